@@ -1,0 +1,1 @@
+"""uasfault: placeholder init during bootstrap."""
