@@ -1,1 +1,52 @@
-"""uasfault: placeholder init during bootstrap."""
+"""uasfault: a Gymnasium environment for actuator faults on a 6-DOF Aerosonde UAS.
+
+Importing the package registers ``UASFault-v0`` (Gymnasium 1.x does not auto-load plugins).
+
+Example:
+    >>> import gymnasium as gym
+    >>> import uasfault_env
+    >>> env = gym.make("UASFault-v0", faults="paper-floating")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape
+    (18,)
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from uasfault_env.dynamics import STATE_NAMES, derivatives
+from uasfault_env.env import UASFaultEnv
+from uasfault_env.faults import Fault, FaultSampler, preset
+from uasfault_env.params import AerosondeParams
+from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
+from uasfault_env.task import TaskParams
+from uasfault_env.trim import TrimPoint, trim
+from uasfault_env.wind import WindParams
+
+__all__ = [
+    "MEASUREMENT_NAMES",
+    "STATE_NAMES",
+    "AerosondeParams",
+    "Fault",
+    "FaultSampler",
+    "SensorParams",
+    "TaskParams",
+    "TrimPoint",
+    "UASFaultEnv",
+    "WindParams",
+    "derivatives",
+    "preset",
+    "trim",
+]
+__version__ = "0.1.0"
+
+#: Episode length in steps at the default dt = 0.01 s: the paper's 100 s runs.
+MAX_EPISODE_STEPS = 10_000
+
+if "UASFault-v0" not in gym.registry:
+    gym.register(
+        id="UASFault-v0",
+        entry_point="uasfault_env.env:UASFaultEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )

@@ -1,0 +1,205 @@
+"""Nonlinear 6-DOF rigid-body dynamics of the Aerosonde, compiled and batched.
+
+State order (12 rigid-body states, SI units, angles in rad)::
+
+    0 north  1 east  2 down    position in the NED frame (m)
+    3 u      4 v     5 w       body velocity relative to the ground (m/s)
+    6 phi    7 theta 8 psi     3-2-1 Euler angles (rad)
+    9 p     10 q    11 r       body rates (rad/s)
+
+The plant adds ``12 omega``, the propeller shaft speed (rad/s). Equations: the paper's
+eqs. (1)-(8) (flat Earth, body axes) plus yaw and position kinematics; forces and moments
+from :func:`uasfault_env.aerodynamics.aero_forces`. The alpha-dot terms make the equations
+implicit in the vertical acceleration; lift and pitch moment are affine in alpha-dot, so
+the kernel solves that linear equation exactly instead of lagging alpha-dot by a step.
+Wind acceleration is neglected in alpha-dot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from uasfault_env.aerodynamics import aero_forces, air_data
+from uasfault_env.atmosphere import isa
+from uasfault_env.params import AerosondeParams, KernelParams
+from uasfault_env.propulsion import (
+    PropulsionTables,
+    engine_power,
+    propeller,
+    shaft_acceleration,
+)
+
+STATE_NAMES = ("north", "east", "down", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r")
+NORTH, EAST, DOWN, U, V, W, PHI, THETA, PSI, P, Q, R = range(12)
+OMEGA = 12
+PLANT_STATES = 13
+
+
+@njit(cache=True)
+def wind_in_body(phi: float, theta: float, psi: float,
+                 wind_ned: np.ndarray) -> tuple[float, float, float]:
+    """Rotate an NED vector into body axes (3-2-1 Euler angles, rad)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    wn, we, wd = wind_ned[0], wind_ned[1], wind_ned[2]
+    bx = ct * cp * wn + ct * sp * we - st * wd
+    by = (sf * st * cp - cf * sp) * wn + (sf * st * sp + cf * cp) * we + sf * ct * wd
+    bz = (cf * st * cp + sf * sp) * wn + (cf * st * sp - sf * cp) * we + cf * ct * wd
+    return bx, by, bz
+
+
+@njit(cache=True)
+def rigid_body(x: np.ndarray, aileron: float, elevator: float, thrust: float,
+               wind_ned: np.ndarray, gust: np.ndarray, kp: KernelParams,
+               out: np.ndarray) -> tuple[float, float, float, float]:
+    """Write the 12 rigid-body state derivatives into ``out[:12]``.
+
+    Args:
+        x: state, at least the 12 rigid-body entries (order in the module docstring).
+        aileron, elevator: effective surface deflections (rad).
+        thrust: propeller thrust along body x (N), acting at the hub.
+        wind_ned: steady wind (m/s, NED); gust: turbulence velocity (m/s, body axes).
+        kp: airframe constants.
+        out: array of at least 12 entries receiving the derivatives.
+
+    Returns:
+        ``(airspeed m/s, alpha rad, beta rad, alpha_dot rad/s)`` at this state.
+    """
+    u, v, w = x[U], x[V], x[W]
+    phi, theta, psi = x[PHI], x[THETA], x[PSI]
+    p, q, r = x[P], x[Q], x[R]
+    wbx, wby, wbz = wind_in_body(phi, theta, psi, wind_ned)
+    ur, vr, wr = u - wbx - gust[0], v - wby - gust[1], w - wbz - gust[2]
+    _, _, rho = isa(-x[DOWN])
+
+    fx, fy, fz, mx, my, mz, dfx, dfz, dl, dm, dn = aero_forces(
+        ur, vr, wr, p, q, r, 0.0, aileron, elevator, rho, kp)
+    fx += thrust
+    my += kp.hub_z * thrust
+    mz -= kp.hub_y * thrust
+
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    inv_m = 1.0 / kp.mass
+    # Accelerations at alpha_dot = 0, and their slopes in alpha_dot.
+    du0 = r * v - q * w - kp.g * st + fx * inv_m
+    dw0 = q * u - p * v + kp.g * cf * ct + fz * inv_m
+    vxz2 = ur * ur + wr * wr
+    alpha_dot = 0.0
+    if vxz2 > 1e-6:
+        denom = vxz2 - (ur * dfz - wr * dfx) * inv_m
+        alpha_dot = (ur * dw0 - wr * du0) / denom
+    mx += dl * alpha_dot
+    my += dm * alpha_dot
+    mz += dn * alpha_dot
+
+    out[U] = du0 + dfx * alpha_dot * inv_m
+    out[V] = p * w - r * u + kp.g * sf * ct + fy * inv_m  # side force has no alpha-dot term
+    out[W] = dw0 + dfz * alpha_dot * inv_m
+    out[P] = kp.k1 * p * q - kp.k2 * q * r + kp.k3 * mx + kp.k4 * mz
+    out[Q] = kp.k5 * p * r - kp.k6 * (p * p - r * r) + kp.k7 * my
+    out[R] = kp.k8 * p * q - kp.k1 * q * r + kp.k4 * mx + kp.k9 * mz
+    tt = st / ct
+    out[PHI] = p + (q * sf + r * cf) * tt
+    out[THETA] = q * cf - r * sf
+    out[PSI] = (q * sf + r * cf) / ct
+    # Position: NED velocity = R_bn^T (u, v, w).
+    cp, sp = math.cos(psi), math.sin(psi)
+    out[NORTH] = (ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w)
+    out[EAST] = (ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w)
+    out[DOWN] = -st * u + sf * ct * v + cf * ct * w
+    va, alpha, beta = air_data(ur, vr, wr)
+    return va, alpha, beta, alpha_dot
+
+
+@njit(cache=True)
+def plant_derivatives(x: np.ndarray, aileron: float, elevator: float, throttle: float,
+                      wind_ned: np.ndarray, gust: np.ndarray, kp: KernelParams,
+                      tables: PropulsionTables, out: np.ndarray) -> float:
+    """Write the 13 plant derivatives (rigid body + shaft speed) into ``out``.
+
+    Returns the thrust (N) at this state.
+    """
+    temperature, pressure, rho = isa(-x[DOWN])
+    wbx, wby, wbz = wind_in_body(x[PHI], x[THETA], x[PSI], wind_ned)
+    va = math.sqrt((x[U] - wbx - gust[0]) ** 2 + (x[V] - wby - gust[1]) ** 2
+                   + (x[W] - wbz - gust[2]) ** 2)
+    omega = x[OMEGA]
+    thrust, prop_w = propeller(va, omega, rho, tables)
+    engine_w = engine_power(omega, throttle, pressure, temperature, tables)
+    rigid_body(x, aileron, elevator, thrust, wind_ned, gust, kp, out)
+    out[OMEGA] = shaft_acceleration(omega, engine_w, prop_w, tables)
+    return thrust
+
+
+@njit(cache=True)
+def rk4_step(x: np.ndarray, aileron: float, elevator: float, throttle: float,
+             wind_ned: np.ndarray, gust: np.ndarray, dt: float, kp: KernelParams,
+             tables: PropulsionTables, work: np.ndarray) -> None:
+    """Advance one aircraft's 13-state plant by ``dt`` (s) with classical RK4, in place.
+
+    Controls and wind are held over the step (zero-order hold). ``work`` is a scratch
+    array of shape (5, 13).
+    """
+    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
+    plant_derivatives(x, aileron, elevator, throttle, wind_ned, gust, kp, tables, k1)
+    for i in range(PLANT_STATES):
+        xs[i] = x[i] + 0.5 * dt * k1[i]
+    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, tables, k2)
+    for i in range(PLANT_STATES):
+        xs[i] = x[i] + 0.5 * dt * k2[i]
+    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, tables, k3)
+    for i in range(PLANT_STATES):
+        xs[i] = x[i] + dt * k3[i]
+    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, tables, k4)
+    for i in range(PLANT_STATES):
+        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def air_outputs(x: np.ndarray, wind_ned: np.ndarray, gust: np.ndarray,
+                tables: PropulsionTables) -> tuple[float, float, float, float]:
+    """Airspeed (m/s), alpha, beta (rad) and thrust (N) at a plant state."""
+    wbx, wby, wbz = wind_in_body(x[PHI], x[THETA], x[PSI], wind_ned)
+    va, alpha, beta = air_data(x[U] - wbx - gust[0], x[V] - wby - gust[1],
+                               x[W] - wbz - gust[2])
+    _, _, rho = isa(-x[DOWN])
+    thrust, _ = propeller(va, x[OMEGA], rho, tables)
+    return va, alpha, beta, thrust
+
+
+_ZERO3 = np.zeros(3)
+
+
+def derivatives(state: np.ndarray, aileron: float, elevator: float, thrust: float,
+                params: AerosondeParams | None = None) -> np.ndarray:
+    """Time derivative of the 12-state rigid body, for one aircraft in still air.
+
+    The same compiled kernel the environment integrates. Use it to check the plant against
+    an independent flight dynamics model.
+
+    Args:
+        state: the 12 rigid-body states (order in the module docstring; SI, rad).
+        aileron, elevator: effective surface deflections (rad).
+        thrust: thrust along body x (N), at the propeller hub.
+        params: airframe; the default Aerosonde when None.
+
+    Returns:
+        Array of shape (12,): d(state)/dt.
+    """
+    x = np.asarray(state, dtype=np.float64)
+    if x.shape != (12,):
+        raise ValueError(f"state must have shape (12,), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("state must be finite")
+    kp = (params or _DEFAULT).kernel()
+    out = np.zeros(12)
+    rigid_body(x, float(aileron), float(elevator), float(thrust), _ZERO3, _ZERO3, kp, out)
+    return out
+
+
+_DEFAULT = AerosondeParams()

@@ -1,0 +1,57 @@
+"""Sensors: the paper's measurement y = x + noise, plus air data, thrust and altitude.
+
+The paper (Section IV) adds white noise of standard deviation 0.3, 0.3 and 1.2 m/s to
+u, v, w and 0.1 deg (deg/s) to every attitude angle and body rate. It does not give the
+air-data, thrust or altitude noise: those defaults are our choice and say so.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass, fields
+
+import numpy as np
+
+#: Order of the measurement vector (``info["measurement"]``).
+MEASUREMENT_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta",
+                     "airspeed", "alpha", "beta", "thrust")
+#: Number of standard normals each sensor sample consumes (measurements + altitude).
+NOISE_WIDTH = len(MEASUREMENT_NAMES) + 1
+
+_DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """White measurement-noise standard deviations (SI units, rad)."""
+
+    # Paper, Section IV.
+    u: float = 0.3  #: m/s
+    v: float = 0.3  #: m/s
+    w: float = 1.2  #: m/s
+    p: float = 0.1 * _DEG  #: rad/s
+    q: float = 0.1 * _DEG  #: rad/s
+    r: float = 0.1 * _DEG  #: rad/s
+    phi: float = 0.1 * _DEG  #: rad
+    theta: float = 0.1 * _DEG  #: rad
+    # Our choice (not in the paper): pitot, vanes, thrust estimate, barometric altitude.
+    airspeed: float = 0.3  #: m/s
+    alpha: float = 0.1 * _DEG  #: rad
+    beta: float = 0.1 * _DEG  #: rad
+    thrust: float = 0.2  #: N
+    altitude: float = 0.5  #: m
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"SensorParams.{f.name} must be a finite std >= 0, got {value!r}")
+
+    def std(self) -> np.ndarray:
+        """Standard deviations in the order of :data:`MEASUREMENT_NAMES`, then altitude."""
+        return np.array(astuple(self), dtype=np.float64)
+
+    @classmethod
+    def noiseless(cls) -> SensorParams:
+        """Sensors with every noise switched off."""
+        return cls(**{f.name: 0.0 for f in fields(cls)})

@@ -1,0 +1,152 @@
+"""The cruise-holding task: references, reward terms and termination, batched.
+
+The task knows nothing of the plant's internals; it reads true states and air data from
+the simulator's arrays. Every function works on N aircraft at once (compiled), so the
+single and the vector environment share it.
+
+Reward, per environment step (every term is in ``info["reward_terms"]``)::
+
+    alive    = + alive_bonus
+    airspeed = - w_airspeed * min((Va - Va_ref)^2 / s_airspeed^2, 1)
+    altitude = - w_altitude * min((h - h_ref)^2 / s_altitude^2, 1)
+    roll     = - w_roll     * min((phi - phi_ref)^2 / s_roll^2, 1)
+    effort   = - w_effort   * mean((a - a_prev)^2)      (normalised actions in [-1, 1])
+
+so the reward lies in ``[alive - w_airspeed - w_altitude - w_roll - 4 w_effort, alive]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numba import njit
+
+from uasfault_env.dynamics import DOWN, PHI, THETA
+
+REWARD_TERMS = ("alive", "airspeed", "altitude", "roll", "effort")
+TERMINATION_REASONS = ("", "ground", "airspeed", "alpha", "beta", "roll", "pitch", "non_finite")
+
+
+@dataclass(frozen=True)
+class TaskParams:
+    """References, reward weights and the safe envelope (SI units, rad)."""
+
+    # References: the paper's cruise (Section IV: airspeed held at 27.5 m/s).
+    airspeed: float = 27.5  #: m/s
+    altitude: float = 200.0  #: m (our choice: inside the Dryden low-altitude model's range)
+    roll: float = 0.0  #: rad, wings level
+    #: Per-episode randomisation of the references, half-widths (0 = fixed references).
+    airspeed_spread: float = 0.0  #: m/s
+    altitude_spread: float = 0.0  #: m
+    roll_spread: float = 0.0  #: rad
+    # Reward.
+    alive_bonus: float = 1.0
+    w_airspeed: float = 0.3
+    w_altitude: float = 0.3
+    w_roll: float = 0.3
+    w_effort: float = 0.1
+    s_airspeed: float = 3.0  #: m/s
+    s_altitude: float = 20.0  #: m
+    s_roll: float = 0.35  #: rad
+    # Safe envelope beyond the airframe's validity box (our choice).
+    max_roll: float = math.radians(90.0)  #: rad
+    max_pitch: float = math.radians(60.0)  #: rad
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"TaskParams.{f.name} must be a finite number, got {value!r}")
+        for name in ("airspeed", "altitude", "s_airspeed", "s_altitude", "s_roll",
+                     "max_roll", "max_pitch"):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"TaskParams.{name} must be > 0, got {getattr(self, name)}")
+        for name in ("airspeed_spread", "altitude_spread", "roll_spread", "w_airspeed",
+                     "w_altitude", "w_roll", "w_effort"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"TaskParams.{name} must be >= 0, got {getattr(self, name)}")
+
+    def sample_references(self, rng: np.random.Generator) -> np.ndarray:
+        """References (airspeed m/s, altitude m, roll rad) for one episode."""
+        spread = np.array([self.airspeed_spread, self.altitude_spread, self.roll_spread])
+        base = np.array([self.airspeed, self.altitude, self.roll])
+        if not spread.any():
+            return base
+        return base + spread * rng.uniform(-1.0, 1.0, size=3)
+
+    def weights(self) -> np.ndarray:
+        """Reward constants in the order the kernel reads them."""
+        return np.array([self.alive_bonus, self.w_airspeed, self.w_altitude, self.w_roll,
+                         self.w_effort, self.s_airspeed, self.s_altitude, self.s_roll])
+
+    def envelope(self, airspeed_range: tuple[float, float], alpha_range: tuple[float, float],
+                 beta_range: tuple[float, float]) -> np.ndarray:
+        """Termination bounds: airframe validity box, then the roll/pitch envelope."""
+        return np.array([*airspeed_range, *alpha_range, *beta_range, self.max_roll,
+                         self.max_pitch])
+
+
+@njit(cache=True)
+def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarray,
+             prev_action: np.ndarray, weights: np.ndarray, envelope: np.ndarray,
+             terms: np.ndarray, reason: np.ndarray) -> None:
+    """Reward terms (N, 5) and termination reason codes (N,) (0 = flying on).
+
+    Args:
+        x: (N, 13) plant states. air: (N, 4) airspeed, alpha, beta, thrust.
+        refs: (N, 3) references. action, prev_action: (N, A) normalised actions.
+        weights: from :meth:`TaskParams.weights`. envelope: from :meth:`TaskParams.envelope`.
+        terms: (N, 5) output, ordered as :data:`REWARD_TERMS`.
+        reason: (N,) int64 output, index into :data:`TERMINATION_REASONS`.
+    """
+    n, a = action.shape
+    for i in range(n):
+        e_va = (air[i, 0] - refs[i, 0]) / weights[5]
+        e_h = (-x[i, DOWN] - refs[i, 1]) / weights[6]
+        e_phi = (x[i, PHI] - refs[i, 2]) / weights[7]
+        effort = 0.0
+        for j in range(a):
+            effort += (action[i, j] - prev_action[i, j]) ** 2
+        finite = True
+        for j in range(x.shape[1]):
+            if not math.isfinite(x[i, j]):
+                finite = False
+        if not finite:  # worst tracking penalty instead of NaN
+            e_va = e_h = e_phi = 1.0
+        terms[i, 0] = weights[0]
+        terms[i, 1] = -weights[1] * min(e_va * e_va, 1.0)
+        terms[i, 2] = -weights[2] * min(e_h * e_h, 1.0)
+        terms[i, 3] = -weights[3] * min(e_phi * e_phi, 1.0)
+        terms[i, 4] = -weights[4] * effort / a
+        code = 0
+        if not finite:
+            code = 7
+        elif x[i, DOWN] > 0.0:
+            code = 1
+        elif not envelope[0] <= air[i, 0] <= envelope[1]:
+            code = 2
+        elif not envelope[2] <= air[i, 1] <= envelope[3]:
+            code = 3
+        elif not envelope[4] <= air[i, 2] <= envelope[5]:
+            code = 4
+        elif abs(x[i, PHI]) > envelope[6]:
+            code = 5
+        elif abs(x[i, THETA]) > envelope[7]:
+            code = 6
+        reason[i] = code
+
+
+@njit(cache=True)
+def observe(meas: np.ndarray, refs: np.ndarray, action: np.ndarray, out: np.ndarray) -> None:
+    """Fill the (N, 15 + A) float32 observations (layout in the environment's docstring)."""
+    n, a = action.shape
+    for i in range(n):
+        for j in range(12):
+            out[i, j] = meas[i, j]
+        out[i, 12] = meas[i, 8] - refs[i, 0]
+        out[i, 13] = meas[i, 12] - refs[i, 1]
+        out[i, 14] = meas[i, 6] - refs[i, 2]
+        for j in range(a):
+            out[i, 15 + j] = action[i, j]
