@@ -54,7 +54,8 @@ def hx_batch(X: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _make_filterpy() -> UnscentedKalmanFilter:
-    ukf = UnscentedKalmanFilter(N_X, N_Z, DT, hx_one, fx_one, MerweScaledSigmaPoints(N_X, 1e-3, 2.0, 0.0))
+    points = MerweScaledSigmaPoints(N_X, 1e-3, 2.0, 0.0)
+    ukf = UnscentedKalmanFilter(N_X, N_Z, DT, hx_one, fx_one, points)
     ukf.x = np.linspace(0.1, 0.9, N_X)
     ukf.P = 0.1 * np.eye(N_X)
     ukf.Q, ukf.R = _Q.copy(), _R.copy()

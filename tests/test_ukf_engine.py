@@ -18,7 +18,7 @@ def _random_spd(rng: np.random.Generator, n: int, scale: float = 1.0) -> Array:
 
 
 def _rel(a: Array, b: Array) -> float:
-    return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
+    return float(np.linalg.norm(a - b)) / max(float(np.linalg.norm(b)), 1e-300)
 
 
 # ----------------------------------------------------------------------------- 1. weights
@@ -295,7 +295,7 @@ def test_shape_and_value_validation():
 
 # ---------------------------------------------------------------------------- 7. reset
 @pytest.mark.parametrize("index", [[1, 3], np.array([False, True, False, True])])
-def test_reset_subset_leaves_others_untouched(index: object):
+def test_reset_subset_leaves_others_untouched(index: list[int] | NDArray[np.bool_]):
     rng = np.random.default_rng(6)
     nb = 4
     a, b = _cv_filter(nb), _cv_filter(nb)

@@ -113,7 +113,9 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     Version history: v0 (0.1.0) first release.
     """
 
-    metadata: dict[str, Any] = {  # noqa: RUF012 (Gymnasium declares it an instance dict)"render_modes": ["human", "rgb_array"], "render_fps": 25}
+    # Gymnasium declares metadata as a plain attribute, so it cannot be a ClassVar here.
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"],  # noqa: RUF012
+                                "render_fps": 25}
 
     def __init__(
         self,
