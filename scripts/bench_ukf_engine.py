@@ -128,8 +128,15 @@ def main() -> int:
     t_b1 = _time(b1_step, args.steps)
     print(f"numba {numba.__version__}, threads={numba.get_num_threads()}, 9 states, 8 measurements")
     print(f"filterpy UnscentedKalmanFilter  batch=1   : {t_fp * 1e6:8.1f} us / predict+update")
+    X1 = np.broadcast_to(np.linspace(0.1, 0.9, N_X), (1, 2 * N_X + 1, N_X)).copy()
+
+    def model1(k: int) -> None:
+        hx_batch(fx_batch(X1, DT))
+
+    t_model1 = _time(model1, args.steps)
     print(f"BatchUKF                        batch=1   : {t_b1 * 1e6:8.1f} us / predict+update"
-          f"   ({t_fp / t_b1:.1f}x faster)")
+          f"   ({t_fp / t_b1:.1f}x faster; engine only, without fx/hx: "
+          f"{(t_b1 - t_model1) * 1e6:.1f} us)")
 
     for nb in args.batches:
         zbn = np.broadcast_to(zs[:, None, :], (args.steps, nb, N_Z))

@@ -51,6 +51,14 @@ def aero_forces(
     """
     va, alpha, beta = air_data(ur, vr, wr)
     va = max(va, MIN_AIRSPEED)
+    # cos/sin of alpha and beta from the velocity components (cheaper than trig calls).
+    vxz = math.sqrt(ur * ur + wr * wr)
+    if vxz > 1e-9:
+        ca, sa = ur / vxz, wr / vxz
+    else:
+        ca, sa = 1.0, 0.0
+    sb = min(max(vr / va, -1.0), 1.0)  # sin(beta)
+    cb = math.sqrt(1.0 - sb * sb)
     qbar_s = 0.5 * rho * va * va * kp.S
     c2v = kp.c / (2.0 * va)
     b2v = kp.b / (2.0 * va)
@@ -68,7 +76,6 @@ def aero_forces(
     lift = qbar_s * cl
     drag = qbar_s * cd
     side = qbar_s * cy
-    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
     # Wind axes (-D, Y, -L) to body axes.
     fx = -ca * cb * drag - ca * sb * side + sa * lift
     fy = -sb * drag + cb * side

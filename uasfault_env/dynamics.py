@@ -25,12 +25,7 @@ from numba import njit
 from uasfault_env.aerodynamics import aero_forces, air_data
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import AerosondeParams, KernelParams
-from uasfault_env.propulsion import (
-    PropulsionTables,
-    engine_power,
-    propeller,
-    shaft_acceleration,
-)
+from uasfault_env.propulsion import engine_power, propeller, shaft_acceleration
 
 STATE_NAMES = ("north", "east", "down", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r")
 NORTH, EAST, DOWN, U, V, W, PHI, THETA, PSI, P, Q, R = range(12)
@@ -53,29 +48,13 @@ def wind_in_body(phi: float, theta: float, psi: float,
 
 
 @njit(cache=True)
-def rigid_body(x: np.ndarray, aileron: float, elevator: float, thrust: float,
-               wind_ned: np.ndarray, gust: np.ndarray, kp: KernelParams,
-               out: np.ndarray) -> tuple[float, float, float, float]:
-    """Write the 12 rigid-body state derivatives into ``out[:12]``.
-
-    Args:
-        x: state, at least the 12 rigid-body entries (order in the module docstring).
-        aileron, elevator: effective surface deflections (rad).
-        thrust: propeller thrust along body x (N), acting at the hub.
-        wind_ned: steady wind (m/s, NED); gust: turbulence velocity (m/s, body axes).
-        kp: airframe constants.
-        out: array of at least 12 entries receiving the derivatives.
-
-    Returns:
-        ``(airspeed m/s, alpha rad, beta rad, alpha_dot rad/s)`` at this state.
-    """
+def _rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
+                    aileron: float, elevator: float, thrust: float, kp: KernelParams,
+                    out: np.ndarray) -> float:
+    """Rigid-body derivatives given the air-relative body velocity; returns alpha-dot."""
     u, v, w = x[U], x[V], x[W]
     phi, theta, psi = x[PHI], x[THETA], x[PSI]
     p, q, r = x[P], x[Q], x[R]
-    wbx, wby, wbz = wind_in_body(phi, theta, psi, wind_ned)
-    ur, vr, wr = u - wbx - gust[0], v - wby - gust[1], w - wbz - gust[2]
-    _, _, rho = isa(-x[DOWN])
-
     fx, fy, fz, mx, my, mz, dfx, dfz, dl, dm, dn = aero_forces(
         ur, vr, wr, p, q, r, 0.0, aileron, elevator, rho, kp)
     fx += thrust
@@ -85,7 +64,8 @@ def rigid_body(x: np.ndarray, aileron: float, elevator: float, thrust: float,
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     inv_m = 1.0 / kp.mass
-    # Accelerations at alpha_dot = 0, and their slopes in alpha_dot.
+    # Accelerations at alpha_dot = 0; u' and w' are affine in alpha_dot with slopes dfx/m,
+    # dfz/m, so alpha_dot = (ur w' - wr u') / (ur^2 + wr^2) is solved in closed form.
     du0 = r * v - q * w - kp.g * st + fx * inv_m
     dw0 = q * u - p * v + kp.g * cf * ct + fz * inv_m
     vxz2 = ur * ur + wr * wr
@@ -103,15 +83,49 @@ def rigid_body(x: np.ndarray, aileron: float, elevator: float, thrust: float,
     out[P] = kp.k1 * p * q - kp.k2 * q * r + kp.k3 * mx + kp.k4 * mz
     out[Q] = kp.k5 * p * r - kp.k6 * (p * p - r * r) + kp.k7 * my
     out[R] = kp.k8 * p * q - kp.k1 * q * r + kp.k4 * mx + kp.k9 * mz
-    tt = st / ct
-    out[PHI] = p + (q * sf + r * cf) * tt
+    qs_rc = q * sf + r * cf
+    out[PHI] = p + qs_rc * st / ct
     out[THETA] = q * cf - r * sf
-    out[PSI] = (q * sf + r * cf) / ct
+    out[PSI] = qs_rc / ct
     # Position: NED velocity = R_bn^T (u, v, w).
     cp, sp = math.cos(psi), math.sin(psi)
-    out[NORTH] = (ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w)
-    out[EAST] = (ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w)
+    out[NORTH] = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w
+    out[EAST] = ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w
     out[DOWN] = -st * u + sf * ct * v + cf * ct * w
+    return alpha_dot
+
+
+@njit(cache=True)
+def _air_velocity(x: np.ndarray, wind_ned: np.ndarray,
+                  gust: np.ndarray) -> tuple[float, float, float]:
+    """Air-relative body velocity (m/s): ground velocity minus steady wind and gust."""
+    if wind_ned[0] == 0.0 and wind_ned[1] == 0.0 and wind_ned[2] == 0.0:
+        wbx = wby = wbz = 0.0
+    else:
+        wbx, wby, wbz = wind_in_body(x[PHI], x[THETA], x[PSI], wind_ned)
+    return x[U] - wbx - gust[0], x[V] - wby - gust[1], x[W] - wbz - gust[2]
+
+
+@njit(cache=True)
+def rigid_body(x: np.ndarray, aileron: float, elevator: float, thrust: float,
+               wind_ned: np.ndarray, gust: np.ndarray, kp: KernelParams,
+               out: np.ndarray) -> tuple[float, float, float, float]:
+    """Write the 12 rigid-body state derivatives into ``out[:12]``.
+
+    Args:
+        x: state, at least the 12 rigid-body entries (order in the module docstring).
+        aileron, elevator: effective surface deflections (rad).
+        thrust: propeller thrust along body x (N), acting at the hub.
+        wind_ned: steady wind (m/s, NED); gust: turbulence velocity (m/s, body axes).
+        kp: airframe constants.
+        out: array of at least 12 entries receiving the derivatives.
+
+    Returns:
+        ``(airspeed m/s, alpha rad, beta rad, alpha_dot rad/s)`` at this state.
+    """
+    ur, vr, wr = _air_velocity(x, wind_ned, gust)
+    _, _, rho = isa(-x[DOWN])
+    alpha_dot = _rigid_body_air(x, ur, vr, wr, rho, aileron, elevator, thrust, kp, out)
     va, alpha, beta = air_data(ur, vr, wr)
     return va, alpha, beta, alpha_dot
 
@@ -119,56 +133,54 @@ def rigid_body(x: np.ndarray, aileron: float, elevator: float, thrust: float,
 @njit(cache=True)
 def plant_derivatives(x: np.ndarray, aileron: float, elevator: float, throttle: float,
                       wind_ned: np.ndarray, gust: np.ndarray, kp: KernelParams,
-                      tables: PropulsionTables, out: np.ndarray) -> float:
+                      out: np.ndarray) -> float:
     """Write the 13 plant derivatives (rigid body + shaft speed) into ``out``.
 
     Returns the thrust (N) at this state.
     """
     temperature, pressure, rho = isa(-x[DOWN])
-    wbx, wby, wbz = wind_in_body(x[PHI], x[THETA], x[PSI], wind_ned)
-    va = math.sqrt((x[U] - wbx - gust[0]) ** 2 + (x[V] - wby - gust[1]) ** 2
-                   + (x[W] - wbz - gust[2]) ** 2)
+    ur, vr, wr = _air_velocity(x, wind_ned, gust)
+    va = math.sqrt(ur * ur + vr * vr + wr * wr)
     omega = x[OMEGA]
-    thrust, prop_w = propeller(va, omega, rho, tables)
-    engine_w = engine_power(omega, throttle, pressure, temperature, tables)
-    rigid_body(x, aileron, elevator, thrust, wind_ned, gust, kp, out)
-    out[OMEGA] = shaft_acceleration(omega, engine_w, prop_w, tables)
+    thrust, prop_w = propeller(va, omega, rho, kp)
+    engine_w = engine_power(omega, throttle, pressure, temperature, kp)
+    _rigid_body_air(x, ur, vr, wr, rho, aileron, elevator, thrust, kp, out)
+    out[OMEGA] = shaft_acceleration(omega, engine_w, prop_w, kp)
     return thrust
 
 
 @njit(cache=True)
 def rk4_step(x: np.ndarray, aileron: float, elevator: float, throttle: float,
              wind_ned: np.ndarray, gust: np.ndarray, dt: float, kp: KernelParams,
-             tables: PropulsionTables, work: np.ndarray) -> None:
+             work: np.ndarray) -> None:
     """Advance one aircraft's 13-state plant by ``dt`` (s) with classical RK4, in place.
 
     Controls and wind are held over the step (zero-order hold). ``work`` is a scratch
     array of shape (5, 13).
     """
     k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
-    plant_derivatives(x, aileron, elevator, throttle, wind_ned, gust, kp, tables, k1)
+    plant_derivatives(x, aileron, elevator, throttle, wind_ned, gust, kp, k1)
     for i in range(PLANT_STATES):
         xs[i] = x[i] + 0.5 * dt * k1[i]
-    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, tables, k2)
+    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, k2)
     for i in range(PLANT_STATES):
         xs[i] = x[i] + 0.5 * dt * k2[i]
-    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, tables, k3)
+    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, k3)
     for i in range(PLANT_STATES):
         xs[i] = x[i] + dt * k3[i]
-    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, tables, k4)
+    plant_derivatives(xs, aileron, elevator, throttle, wind_ned, gust, kp, k4)
     for i in range(PLANT_STATES):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @njit(cache=True)
 def air_outputs(x: np.ndarray, wind_ned: np.ndarray, gust: np.ndarray,
-                tables: PropulsionTables) -> tuple[float, float, float, float]:
+                kp: KernelParams) -> tuple[float, float, float, float]:
     """Airspeed (m/s), alpha, beta (rad) and thrust (N) at a plant state."""
-    wbx, wby, wbz = wind_in_body(x[PHI], x[THETA], x[PSI], wind_ned)
-    va, alpha, beta = air_data(x[U] - wbx - gust[0], x[V] - wby - gust[1],
-                               x[W] - wbz - gust[2])
+    ur, vr, wr = _air_velocity(x, wind_ned, gust)
+    va, alpha, beta = air_data(ur, vr, wr)
     _, _, rho = isa(-x[DOWN])
-    thrust, _ = propeller(va, x[OMEGA], rho, tables)
+    thrust, _ = propeller(va, x[OMEGA], rho, kp)
     return va, alpha, beta, thrust
 
 

@@ -140,6 +140,9 @@ class AerosondeParams:
             cl_beta=self.cl_beta, cl_p=self.cl_p, cl_r=self.cl_r, cl_da=self.cl_da,
             cn_beta=self.cn_beta, cn_p=self.cn_p, cn_r=self.cn_r, cn_da=self.cn_da,
             g=GRAVITY,
+            prop_diameter=2.0 * self.prop_radius,
+            shaft_inertia=self.prop_inertia + self.engine_inertia,
+            map_min_kpa=self.map_min_kpa,
         )
 
 
@@ -202,3 +205,6 @@ class KernelParams(NamedTuple):
     cn_r: float
     cn_da: float
     g: float
+    prop_diameter: float
+    shaft_inertia: float
+    map_min_kpa: float

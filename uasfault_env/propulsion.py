@@ -19,12 +19,10 @@ Modelling choices (AeroSim leaves them to the user; ours, documented here):
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
-
 import numpy as np
 from numba import njit
 
-from uasfault_env.params import AerosondeParams
+from uasfault_env.params import KernelParams
 
 _ADVANCE_RATIO = (-1.0, 0.0, 0.1, 0.2, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2,
                   2.0)
@@ -46,35 +44,19 @@ _POWER = (
     (163.36, 276.46, 420.97, 565.49, 609.47, 691.15, 860.80, 1130.97, 1193.81),
     (124.62, 249.23, 417.83, 586.43, 645.07, 762.36, 996.93, 1246.17, 1429.42),
 )
-_TABLE_TEMPERATURE = 291.15  #: K, the power table's reference temperature
+TABLE_TEMPERATURE = 291.15  #: K, the power table's reference temperature
 #: Shaft speed floor (rad/s) used to keep omega' finite when the engine stalls.
 MIN_SHAFT_SPEED = 10.0
 
 
-class PropulsionTables(NamedTuple):
-    """Arrays and constants the compiled propulsion kernels read."""
-
-    advance_ratio: np.ndarray
-    ct: np.ndarray
-    cp: np.ndarray
-    rpm: np.ndarray
-    map_kpa: np.ndarray
-    power: np.ndarray
-    diameter: float
-    shaft_inertia: float
-    map_min_kpa: float
-    table_temperature: float
-
-
-def propulsion_tables(params: AerosondeParams) -> PropulsionTables:
-    """Build the propulsion tables for an airframe."""
-    return PropulsionTables(
-        advance_ratio=np.array(_ADVANCE_RATIO), ct=np.array(_CT), cp=np.array(_CP),
-        rpm=np.array(_RPM), map_kpa=np.array(_MAP_KPA), power=np.array(_POWER),
-        diameter=2.0 * params.prop_radius,
-        shaft_inertia=params.prop_inertia + params.engine_inertia,
-        map_min_kpa=params.map_min_kpa, table_temperature=_TABLE_TEMPERATURE,
-    )
+# Compiled kernels read these module constants directly (numba freezes global arrays into
+# the machine code, which is faster than passing them down the call chain).
+_J_GRID = np.array(_ADVANCE_RATIO)
+_CT_TABLE = np.array(_CT)
+_CP_TABLE = np.array(_CP)
+_RPM_GRID = np.array(_RPM)
+_MAP_GRID = np.array(_MAP_KPA)
+_POWER_TABLE = np.array(_POWER)
 
 
 @njit(cache=True)
@@ -93,35 +75,34 @@ def _bracket(grid: np.ndarray, x: float) -> tuple[int, float]:
 
 @njit(cache=True)
 def propeller(airspeed: float, omega: float, rho: float,
-              tables: PropulsionTables) -> tuple[float, float]:
+              kp: KernelParams) -> tuple[float, float]:
     """Thrust (N) and absorbed shaft power (W) at airspeed (m/s) and shaft speed (rad/s)."""
     n = max(omega, MIN_SHAFT_SPEED) / (2.0 * math.pi)
-    d = tables.diameter
-    i, w = _bracket(tables.advance_ratio, airspeed / (n * d))
-    ct = tables.ct[i] * (1.0 - w) + tables.ct[i + 1] * w
-    cp = tables.cp[i] * (1.0 - w) + tables.cp[i + 1] * w
-    thrust = rho * n * n * d**4 * ct
-    power = rho * n**3 * d**5 * cp
-    return thrust, power
+    d = kp.prop_diameter
+    i, w = _bracket(_J_GRID, airspeed / (n * d))
+    ct = _CT_TABLE[i] * (1.0 - w) + _CT_TABLE[i + 1] * w
+    cp = _CP_TABLE[i] * (1.0 - w) + _CP_TABLE[i + 1] * w
+    rho_n2_d4 = rho * n * n * (d * d) * (d * d)
+    return rho_n2_d4 * ct, rho_n2_d4 * n * d * cp
 
 
 @njit(cache=True)
 def engine_power(omega: float, throttle: float, pressure: float, temperature: float,
-                 tables: PropulsionTables) -> float:
+                 kp: KernelParams) -> float:
     """Engine shaft power (W) at shaft speed (rad/s), throttle in [0, 1] and ambient air."""
     rpm = omega * 60.0 / (2.0 * math.pi)
-    map_kpa = tables.map_min_kpa + throttle * (pressure / 1000.0 - tables.map_min_kpa)
-    i, wi = _bracket(tables.rpm, rpm)
-    j, wj = _bracket(tables.map_kpa, map_kpa)
-    pw = tables.power
+    map_kpa = kp.map_min_kpa + throttle * (pressure / 1000.0 - kp.map_min_kpa)
+    i, wi = _bracket(_RPM_GRID, rpm)
+    j, wj = _bracket(_MAP_GRID, map_kpa)
+    pw = _POWER_TABLE
     p_low = pw[i, j] * (1.0 - wj) + pw[i, j + 1] * wj
     p_high = pw[i + 1, j] * (1.0 - wj) + pw[i + 1, j + 1] * wj
     power = p_low * (1.0 - wi) + p_high * wi
-    return power * math.sqrt(tables.table_temperature / temperature)
+    return power * math.sqrt(TABLE_TEMPERATURE / temperature)
 
 
 @njit(cache=True)
 def shaft_acceleration(omega: float, engine_w: float, prop_w: float,
-                       tables: PropulsionTables) -> float:
+                       kp: KernelParams) -> float:
     """Shaft angular acceleration (rad/s^2) from the engine and propeller powers (W)."""
-    return (engine_w - prop_w) / (tables.shaft_inertia * max(omega, MIN_SHAFT_SPEED))
+    return (engine_w - prop_w) / (kp.shaft_inertia * max(omega, MIN_SHAFT_SPEED))

@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
+from numba import get_num_threads, njit, prange
 
 from uasfault_env.actuators import (
     FSTATE_WIDTH,
@@ -29,7 +29,6 @@ from uasfault_env.actuators import (
 from uasfault_env.dynamics import DOWN, PLANT_STATES, air_outputs, rk4_step
 from uasfault_env.faults import TABLE_WIDTH, Fault, compile_faults
 from uasfault_env.params import AerosondeParams, KernelParams
-from uasfault_env.propulsion import PropulsionTables, propulsion_tables
 from uasfault_env.randomness import NormalStream
 from uasfault_env.sensors import NOISE_WIDTH, SensorParams
 from uasfault_env.wind import (
@@ -42,6 +41,8 @@ from uasfault_env.wind import (
 
 #: Fault table rows per aircraft.
 FAULT_CAPACITY = 8
+#: From this many aircraft on, the step runs in parallel chunks (one per thread).
+PARALLEL_THRESHOLD = 128
 
 
 @njit(cache=True)
@@ -51,7 +52,7 @@ def _advance(x: np.ndarray, pos: np.ndarray, cmd: np.ndarray, t: np.ndarray, dt:
              fault_buf: np.ndarray, fault_cursor: np.ndarray, turb: np.ndarray,
              gust: np.ndarray, turbulence_on: bool, sigma_w: float, wind_buf: np.ndarray,
              wind_cursor: np.ndarray, wind_ned: np.ndarray, kp: KernelParams,
-             tables: PropulsionTables, std: np.ndarray, sensor_buf: np.ndarray,
+             std: np.ndarray, sensor_buf: np.ndarray,
              sensor_cursor: np.ndarray, meas: np.ndarray, air: np.ndarray) -> None:
     n = x.shape[0]
     m = table.shape[1]
@@ -79,10 +80,9 @@ def _advance(x: np.ndarray, pos: np.ndarray, cmd: np.ndarray, t: np.ndarray, dt:
         for i in range(n):
             aileron = 0.5 * (pos[i, 0] - pos[i, 1])
             elevator = 0.5 * (pos[i, 2] + pos[i, 3])
-            rk4_step(x[i], aileron, elevator, pos[i, 4], wind_ned[i], gust[i], dt, kp,
-                     tables, work)
+            rk4_step(x[i], aileron, elevator, pos[i, 4], wind_ned[i], gust[i], dt, kp, work)
             t[i] += dt
-            va, alpha, beta, thrust = air_outputs(x[i], wind_ned[i], gust[i], tables)
+            va, alpha, beta, thrust = air_outputs(x[i], wind_ned[i], gust[i], kp)
             air[i, 0] = va
             air[i, 1] = alpha
             air[i, 2] = beta
@@ -98,6 +98,31 @@ def _advance(x: np.ndarray, pos: np.ndarray, cmd: np.ndarray, t: np.ndarray, dt:
         for j in range(4):
             meas[i, 8 + j] = air[i, j] + std[8 + j] * row[8 + j]  # Va alpha beta thrust
         meas[i, 12] = -x[i, DOWN] + std[12] * row[12]  # altitude
+
+
+@njit(cache=True, parallel=True)
+def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, cmd: np.ndarray,
+                    t: np.ndarray, dt: float, substeps: int, tau: np.ndarray,
+                    rate: np.ndarray, lo: np.ndarray, hi: np.ndarray, table: np.ndarray,
+                    fstate: np.ndarray, kinds: np.ndarray, fault_buf: np.ndarray,
+                    fault_cursor: np.ndarray, turb: np.ndarray, gust: np.ndarray,
+                    turbulence_on: bool, sigma_w: float, wind_buf: np.ndarray,
+                    wind_cursor: np.ndarray, wind_ned: np.ndarray, kp: KernelParams,
+                    std: np.ndarray, sensor_buf: np.ndarray, sensor_cursor: np.ndarray,
+                    meas: np.ndarray, air: np.ndarray) -> None:
+    """:func:`_advance` over contiguous chunks of aircraft in parallel threads.
+
+    Aircraft are independent, so the result is identical to the serial call.
+    """
+    n = x.shape[0]
+    for c in prange(chunks):
+        a = c * n // chunks
+        b = (c + 1) * n // chunks
+        _advance(x[a:b], pos[a:b], cmd[a:b], t[a:b], dt, substeps, tau, rate, lo, hi,
+                 table[a:b], fstate[a:b], kinds[a:b], fault_buf[a:b], fault_cursor[a:b],
+                 turb[a:b], gust[a:b], turbulence_on, sigma_w, wind_buf[a:b],
+                 wind_cursor[a:b], wind_ned[a:b], kp, std, sensor_buf[a:b],
+                 sensor_cursor[a:b], meas[a:b], air[a:b])
 
 
 class Simulator:
@@ -124,7 +149,6 @@ class Simulator:
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.kernel_params = airframe.kernel()
-        self.tables = propulsion_tables(airframe)
         self.tau, self.rate, self.lo, self.hi = actuators.arrays()
         self.std = sensors.std()
         self.turbulence = DrydenTurbulence(wind, self.dt)
@@ -171,7 +195,7 @@ class Simulator:
         self.gust[index] = self.turbulence.gust(self.turb[index:index + 1],
                                                 -state[DOWN])[0]
         self.air[index] = air_outputs(self.x[index], self.wind_ned[index], self.gust[index],
-                                      self.tables)
+                                      self.kernel_params)
         self._sample_sensors(index)
 
     def _sample_sensors(self, index: int) -> None:
@@ -187,10 +211,14 @@ class Simulator:
         self.fault_noise.reserve(k)
         self.wind_noise.reserve(k)
         self.sensor_noise.reserve(1)
-        _advance(self.x, self.pos, self.cmd, self.t, self.dt, k, self.tau, self.rate,
-                 self.lo, self.hi, self.table, self.fstate, self.kinds,
-                 self.fault_noise.buffer, self.fault_noise.cursor, self.turb, self.gust,
-                 self.turbulence.enabled, self._sigma_w,
-                 self.wind_noise.buffer, self.wind_noise.cursor, self.wind_ned,
-                 self.kernel_params, self.tables, self.std, self.sensor_noise.buffer,
-                 self.sensor_noise.cursor, self.meas, self.air)
+        args = (self.x, self.pos, self.cmd, self.t, self.dt, k, self.tau, self.rate,
+                self.lo, self.hi, self.table, self.fstate, self.kinds,
+                self.fault_noise.buffer, self.fault_noise.cursor, self.turb, self.gust,
+                self.turbulence.enabled, self._sigma_w,
+                self.wind_noise.buffer, self.wind_noise.cursor, self.wind_ned,
+                self.kernel_params, self.std, self.sensor_noise.buffer,
+                self.sensor_noise.cursor, self.meas, self.air)
+        if self.num >= PARALLEL_THRESHOLD:
+            _advance_chunks(get_num_threads(), *args)
+        else:
+            _advance(*args)

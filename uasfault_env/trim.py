@@ -18,7 +18,6 @@ from uasfault_env.dynamics import (
     plant_derivatives,
 )
 from uasfault_env.params import AerosondeParams
-from uasfault_env.propulsion import propulsion_tables
 
 _ZERO3 = np.zeros(3)
 
@@ -85,7 +84,6 @@ def trim(airspeed: float = 27.5, altitude: float = 1000.0, flight_path_angle: fl
         raise ValueError("trim: flight_path_angle must be within (-0.5, 0.5) rad")
     airframe = params or AerosondeParams()
     kp = airframe.kernel()
-    tables = propulsion_tables(airframe)
     out = np.zeros(PLANT_STATES)
     idx = (U, W, 10, OMEGA)  # u', w', q', omega'
     scale = np.array([1.0, 1.0, 1.0, 100.0])  # unknown scales: rad, rad, -, rad/s
@@ -93,7 +91,7 @@ def trim(airspeed: float = 27.5, altitude: float = 1000.0, flight_path_angle: fl
     def residual(z: np.ndarray) -> np.ndarray:
         alpha, elevator, throttle, omega = z * scale
         x = _plant_state(alpha, omega, airspeed, altitude, flight_path_angle, heading)
-        plant_derivatives(x, 0.0, elevator, throttle, _ZERO3, _ZERO3, kp, tables, out)
+        plant_derivatives(x, 0.0, elevator, throttle, _ZERO3, _ZERO3, kp, out)
         return np.array([out[i] for i in idx])
 
     z = np.array([0.05, 0.0, 0.6, 5.5])
@@ -111,7 +109,7 @@ def trim(airspeed: float = 27.5, altitude: float = 1000.0, flight_path_angle: fl
         z = z + step * min(1.0, 0.5 / max(np.max(np.abs(step)), 1e-12))
     alpha, elevator, throttle, omega = z * scale
     x = _plant_state(alpha, omega, airspeed, altitude, flight_path_angle, heading)
-    thrust = plant_derivatives(x, 0.0, elevator, throttle, _ZERO3, _ZERO3, kp, tables, out)
+    thrust = plant_derivatives(x, 0.0, elevator, throttle, _ZERO3, _ZERO3, kp, out)
     worst = float(np.max(np.abs(out[3:])))
     if worst > 1e-6 or not 0.0 <= throttle <= 1.0:
         raise RuntimeError(
