@@ -19,6 +19,7 @@ Modelling choices (AeroSim leaves them to the user; ours, documented here):
 from __future__ import annotations
 
 import math
+
 import numpy as np
 from numba import njit
 
