@@ -1,1 +1,17 @@
-"""Detectors."""
+"""The UKF-bank actuator fault detector of Yang et al. (2013), and its extensions.
+
+Modules: :mod:`detectors.ukf` (batched UKF engine), :mod:`detectors.process_model` (the
+paper's augmented models on the plant's aerodynamics), :mod:`detectors.bank` (the bank of
+two UKFs), :mod:`detectors.decision` (flags, detection times, kinds),
+:mod:`detectors.wrappers` (Gymnasium observation wrapper), :mod:`detectors.metrics`.
+"""
+
+# isort: off
+from uasfault_env import _numba_cache  # noqa: F401  (first: keys numba's cache by source)
+# isort: on
+
+from detectors.bank import BankParams, UKFBank
+from detectors.decision import DecisionParams, FaultDecision
+from detectors.wrappers import UKFBankObservation
+
+__all__ = ["BankParams", "DecisionParams", "FaultDecision", "UKFBank", "UKFBankObservation"]

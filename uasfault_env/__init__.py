@@ -13,6 +13,10 @@ Example:
 
 from __future__ import annotations
 
+# isort: off
+from uasfault_env import _numba_cache  # noqa: F401  (first: keys numba's cache by source)
+# isort: on
+
 import gymnasium as gym
 
 from uasfault_env.dynamics import STATE_NAMES, derivatives

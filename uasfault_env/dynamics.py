@@ -48,9 +48,9 @@ def wind_in_body(phi: float, theta: float, psi: float,
 
 
 @njit(cache=True)
-def _rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
-                    aileron: float, elevator: float, thrust: float, kp: KernelParams,
-                    out: np.ndarray) -> float:
+def rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
+                   aileron: float, elevator: float, thrust: float, kp: KernelParams,
+                   out: np.ndarray) -> float:
     """Rigid-body derivatives given the air-relative body velocity; returns alpha-dot."""
     u, v, w = x[U], x[V], x[W]
     phi, theta, psi = x[PHI], x[THETA], x[PSI]
@@ -125,7 +125,7 @@ def rigid_body(x: np.ndarray, aileron: float, elevator: float, thrust: float,
     """
     ur, vr, wr = _air_velocity(x, wind_ned, gust)
     _, _, rho = isa(-x[DOWN])
-    alpha_dot = _rigid_body_air(x, ur, vr, wr, rho, aileron, elevator, thrust, kp, out)
+    alpha_dot = rigid_body_air(x, ur, vr, wr, rho, aileron, elevator, thrust, kp, out)
     va, alpha, beta = air_data(ur, vr, wr)
     return va, alpha, beta, alpha_dot
 
@@ -144,7 +144,7 @@ def plant_derivatives(x: np.ndarray, aileron: float, elevator: float, throttle: 
     omega = x[OMEGA]
     thrust, prop_w = propeller(va, omega, rho, kp)
     engine_w = engine_power(omega, throttle, pressure, temperature, kp)
-    _rigid_body_air(x, ur, vr, wr, rho, aileron, elevator, thrust, kp, out)
+    rigid_body_air(x, ur, vr, wr, rho, aileron, elevator, thrust, kp, out)
     out[OMEGA] = shaft_acceleration(omega, engine_w, prop_w, kp)
     return thrust
 

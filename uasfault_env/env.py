@@ -16,13 +16,21 @@ from gymnasium import spaces
 
 from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.dynamics import STATE_NAMES
-from uasfault_env.faults import FAULT_KINDS, PHYSICAL_SURFACES, Fault, FaultSampler, preset
+from uasfault_env.faults import (
+    FAULT_KINDS,
+    PHYSICAL_SURFACES,
+    PRESETS,
+    Fault,
+    FaultSampler,
+    compile_faults,
+    preset,
+)
 from uasfault_env.params import AerosondeParams
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
-from uasfault_env.simulator import Simulator
+from uasfault_env.simulator import FAULT_CAPACITY, Simulator
 from uasfault_env.task import REWARD_TERMS, TERMINATION_REASONS, TaskParams, evaluate, observe
 from uasfault_env.trim import TrimPoint, trim
-from uasfault_env.wind import WindParams
+from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 
 ACTION_MODES = ("effective", "surfaces")
 OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
@@ -51,8 +59,9 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
 
     The aircraft starts trimmed at the reference cruise (27.5 m/s, 200 m, wings level). Each
     step advances ``substeps`` simulation steps of ``dt`` (default one step of 0.01 s, the
-    paper's sampling time). Episodes last 100 s through the registered
-    ``max_episode_steps`` (10,000 steps).
+    paper's sampling time). The registered ``max_episode_steps`` (10,000 steps) makes an
+    episode 100 s at the defaults (``10,000 * dt * substeps`` otherwise); ``duration``
+    (default 100 s) is the horizon within which sampled faults start.
 
     **Actions** (``Box(-1, 1)``, float32). Values outside [-1, 1] are clipped: they command
     a surface past its travel, which saturates as a real servo does. NaN, inf or a wrong
@@ -83,7 +92,8 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     12     airspeed_error       measured airspeed - reference (m/s)
     13     altitude_error       barometric altitude - reference (m)
     14     roll_error           measured roll - reference (rad)
-    15-    previous action      the last normalised action applied
+    15-    previous action      the last normalised action applied (after reset: the
+                                trim action, so a controller can take over at trim)
     =====  ===================  ====================================================
 
     **Reward**: the terms of :mod:`uasfault_env.task` (alive bonus minus saturated squared
@@ -97,13 +107,19 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
 
     **Faults** (``faults=`` or ``reset(options={"faults": ...})``): ``"random"`` (drawn by
     ``sampler`` each reset), ``"none"``, a preset name (``"paper-floating"``,
-    ``"paper-lock-in-place"``) or a sequence of :class:`~uasfault_env.faults.Fault`.
+    ``"paper-lock-in-place"``) or a sequence of :class:`~uasfault_env.faults.Fault` (at most
+    8 physical-surface rows: an effective-surface fault takes two).
+
+    **Sensors**: ``noise=False`` switches the paper's noise off; an explicit ``sensors``
+    (:class:`~uasfault_env.sensors.SensorParams`) takes precedence over ``noise``.
 
     **Info**, every step: ``true_state`` (dict: north, east, down, u, v, w, phi, theta,
     psi, p, q, r, airspeed, alpha, beta; SI, rad), ``measurement`` (float64 array,
-    ``MEASUREMENT_NAMES`` order), ``actuators`` (dict, rad: aileron, elevator, aileron_cmd,
-    elevator_cmd, each physical surface and its ``*_cmd``, throttle, throttle_cmd),
-    ``faults`` (dict per physical surface: active kind or "none"), ``reward_terms``,
+    ``MEASUREMENT_NAMES`` order), ``measurement_substeps`` (float64 (substeps, 13): every
+    sub-step's measurement, then barometric altitude in m, for detectors), ``actuators``
+    (dict, rad: aileron, elevator, aileron_cmd, elevator_cmd, each physical surface and
+    its ``*_cmd``; throttle, throttle_cmd as fractions), ``faults`` (dict per physical
+    surface: active kind or "none"), ``reward_terms`` (zeros after reset),
     ``references``, ``time`` (s), ``termination``; after reset also ``scheduled_faults``.
 
     **Seeding**: ``reset(seed=...)`` seeds one generator; references, faults, turbulence,
@@ -141,15 +157,21 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"dt must be in (0, 0.1] s, got {dt!r}")
         if not (isinstance(substeps, int) and substeps >= 1):
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        if not (isinstance(duration, (int, float)) and duration > 0.0):
-            raise ValueError(f"duration must be > 0 s, got {duration!r}")
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration)
+                and duration > 0.0):
+            raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
         self.render_mode = render_mode
         self.action_mode = action_mode
         self.airframe = airframe or AerosondeParams()
         self.actuator_params = actuators or ActuatorParams()
         self.sensor_params = sensors or (SensorParams() if noise else SensorParams.noiseless())
-        self.wind_params = WindParams(turbulence=wind) if isinstance(wind, str) else (
-            wind or WindParams())
+        if isinstance(wind, str):
+            if wind not in TURBULENCE_LEVELS:
+                raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS}, "
+                                 f"got {wind!r}")
+            self.wind_params = WindParams(turbulence=wind)
+        else:
+            self.wind_params = wind or WindParams()
         self.task = task or TaskParams()
         self.sampler = sampler or FaultSampler()
         self.duration = float(duration)
@@ -182,12 +204,17 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     @staticmethod
     def _check_faults(spec: object, field: str) -> None:
         if isinstance(spec, str):
-            if spec not in ("random", "none"):
-                preset(spec)  # raises with the list of presets
+            if spec not in ("random", "none", *PRESETS):
+                raise ValueError(f"{field}: unknown preset {spec!r}; known presets: "
+                                 f"{sorted(PRESETS)}, or 'random', 'none', a sequence of Fault")
             return
         if not (isinstance(spec, Sequence) and all(isinstance(f, Fault) for f in spec)):
             raise ValueError(f"{field} must be 'random', 'none', a preset name or a sequence "
                              f"of Fault, got {spec!r}")
+        try:
+            compile_faults(spec, FAULT_CAPACITY)
+        except ValueError as err:
+            raise ValueError(f"{field}: {err}") from None
 
     def _resolve_faults(self, spec: FaultSpec, rng: np.random.Generator) -> tuple[Fault, ...]:
         if spec == "random":
@@ -265,6 +292,7 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
             "time": float(sim.t[0]),
             "true_state": true_state,
             "measurement": sim.meas[0, :len(MEASUREMENT_NAMES)].copy(),
+            "measurement_substeps": sim.meas_sub[0].copy(),
             "actuators": actuators,
             "faults": {s: _KIND_NAMES[k] for s, k in zip(PHYSICAL_SURFACES, kinds,
                                                           strict=True)},

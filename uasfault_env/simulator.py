@@ -9,7 +9,8 @@ Per simulation step of ``dt`` starting at time ``t``, for every aircraft:
 1. actuators and faults advance over the step (:func:`uasfault_env.actuators.actuator_step`);
 2. the Dryden turbulence advances one step (when on);
 3. the plant is integrated with RK4, surfaces, throttle and wind held over the step;
-4. after the last sub-step, the sensors sample the new state.
+4. the sensors sample the new state (every sub-step, so a detector can run at the
+   simulation rate).
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ PARALLEL_THRESHOLD = 128
 
 
 @njit(cache=True)
-def _advance(x: np.ndarray, pos: np.ndarray, cmd: np.ndarray, t: np.ndarray, dt: float,
+def _advance(x: np.ndarray, pos: np.ndarray, cmd: np.ndarray, t: np.ndarray,
+             steps: np.ndarray, dt: float,
              substeps: int, tau: np.ndarray, rate: np.ndarray, lo: np.ndarray,
              hi: np.ndarray, table: np.ndarray, fstate: np.ndarray, kinds: np.ndarray,
              fault_buf: np.ndarray, fault_cursor: np.ndarray, turb: np.ndarray,
@@ -61,7 +63,7 @@ def _advance(x: np.ndarray, pos: np.ndarray, cmd: np.ndarray, t: np.ndarray, dt:
     speed = np.empty(n)
     height = np.empty(n)
     work = np.empty((5, PLANT_STATES))
-    for _ in range(substeps):
+    for sub in range(substeps):
         for i in range(n):
             row = fault_buf[i, fault_cursor[i]]
             for j in range(m):
@@ -81,28 +83,30 @@ def _advance(x: np.ndarray, pos: np.ndarray, cmd: np.ndarray, t: np.ndarray, dt:
             aileron = 0.5 * (pos[i, 0] - pos[i, 1])
             elevator = 0.5 * (pos[i, 2] + pos[i, 3])
             rk4_step(x[i], aileron, elevator, pos[i, 4], wind_ned[i], gust[i], dt, kp, work)
-            t[i] += dt
+            steps[i] += 1
+            t[i] = steps[i] * dt  # no drift from repeated addition
             va, alpha, beta, thrust = air_outputs(x[i], wind_ned[i], gust[i], kp)
             air[i, 0] = va
             air[i, 1] = alpha
             air[i, 2] = beta
             air[i, 3] = thrust
-    for i in range(n):
-        row = sensor_buf[i, sensor_cursor[i]]
-        sensor_cursor[i] += 1
-        for j in range(3):
-            meas[i, j] = x[i, 3 + j] + std[j] * row[j]  # u v w
-            meas[i, 3 + j] = x[i, 9 + j] + std[3 + j] * row[3 + j]  # p q r
-        meas[i, 6] = x[i, 6] + std[6] * row[6]  # phi
-        meas[i, 7] = x[i, 7] + std[7] * row[7]  # theta
-        for j in range(4):
-            meas[i, 8 + j] = air[i, j] + std[8 + j] * row[8 + j]  # Va alpha beta thrust
-        meas[i, 12] = -x[i, DOWN] + std[12] * row[12]  # altitude
+            row = sensor_buf[i, sensor_cursor[i]]
+            sensor_cursor[i] += 1
+            out = meas[i, sub]
+            for j in range(3):
+                out[j] = x[i, 3 + j] + std[j] * row[j]  # u v w
+                out[3 + j] = x[i, 9 + j] + std[3 + j] * row[3 + j]  # p q r
+            out[6] = x[i, 6] + std[6] * row[6]  # phi
+            out[7] = x[i, 7] + std[7] * row[7]  # theta
+            for j in range(4):
+                out[8 + j] = air[i, j] + std[8 + j] * row[8 + j]  # Va alpha beta thrust
+            out[12] = -x[i, DOWN] + std[12] * row[12]  # altitude
 
 
 @njit(cache=True, parallel=True)
 def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, cmd: np.ndarray,
-                    t: np.ndarray, dt: float, substeps: int, tau: np.ndarray,
+                    t: np.ndarray, steps: np.ndarray, dt: float, substeps: int,
+                    tau: np.ndarray,
                     rate: np.ndarray, lo: np.ndarray, hi: np.ndarray, table: np.ndarray,
                     fstate: np.ndarray, kinds: np.ndarray, fault_buf: np.ndarray,
                     fault_cursor: np.ndarray, turb: np.ndarray, gust: np.ndarray,
@@ -118,7 +122,8 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, cmd: np.ndarray
     for c in prange(chunks):
         a = c * n // chunks
         b = (c + 1) * n // chunks
-        _advance(x[a:b], pos[a:b], cmd[a:b], t[a:b], dt, substeps, tau, rate, lo, hi,
+        _advance(x[a:b], pos[a:b], cmd[a:b], t[a:b], steps[a:b], dt, substeps, tau, rate,
+                 lo, hi,
                  table[a:b], fstate[a:b], kinds[a:b], fault_buf[a:b], fault_cursor[a:b],
                  turb[a:b], gust[a:b], turbulence_on, sigma_w, wind_buf[a:b],
                  wind_cursor[a:b], wind_ned[a:b], kp, std, sensor_buf[a:b],
@@ -137,8 +142,10 @@ class Simulator:
     Attributes (arrays, row i = aircraft i):
         x: (N, 13) plant states (see :mod:`uasfault_env.dynamics`).
         pos, cmd: (N, 5) actuator positions and commands (rad; throttle fraction).
-        t: (N,) time (s). kinds: (N, 4) active fault kind code per physical surface.
-        meas: (N, 13) last measurement: ``MEASUREMENT_NAMES`` order, then altitude (m).
+        t: (N,) time (s), ``steps * dt``; steps: (N,) simulation steps since reset.
+        kinds: (N, 4) active fault kind code per physical surface.
+        meas_sub: (N, substeps, 13) measurements of the last step's sub-steps,
+            ``MEASUREMENT_NAMES`` order then barometric altitude (m); ``meas`` is the last.
         air: (N, 4) true airspeed (m/s), alpha, beta (rad), thrust (N).
         gust: (N, 3) turbulence velocity, body axes (m/s); wind_ned: (N, 3) steady wind.
     """
@@ -157,13 +164,15 @@ class Simulator:
         self.pos = np.zeros((num, N_CHANNELS))
         self.cmd = np.zeros((num, N_CHANNELS))
         self.t = np.zeros(num)
+        self.steps = np.zeros(num, dtype=np.int64)
         self.table = np.zeros((num, FAULT_CAPACITY, TABLE_WIDTH))
         self.fstate = np.zeros((num, FAULT_CAPACITY, FSTATE_WIDTH))
         self.kinds = np.zeros((num, N_SURFACES), dtype=np.int64)
         self.turb = np.zeros((num, STATE_DIM))
         self.gust = np.zeros((num, 3))
         self.wind_ned = np.tile(np.asarray(wind.steady_ned, dtype=np.float64), (num, 1))
-        self.meas = np.zeros((num, NOISE_WIDTH))
+        self.meas_sub = np.zeros((num, self.substeps, NOISE_WIDTH))
+        self.meas = self.meas_sub[:, -1, :]
         self.air = np.zeros((num, 4))
         self.fault_noise = NormalStream(num, FAULT_CAPACITY)
         self.wind_noise = NormalStream(num, self.turbulence.noise_dim)
@@ -181,6 +190,7 @@ class Simulator:
         self.pos[index] = surfaces
         self.cmd[index] = surfaces
         self.t[index] = 0.0
+        self.steps[index] = 0
         self.table[index] = compile_faults(faults, FAULT_CAPACITY)
         self.fstate[index] = 0.0
         self.kinds[index] = 0
@@ -203,21 +213,22 @@ class Simulator:
         row = self.sensor_noise.take(index)
         x = self.x[index]
         truth = np.concatenate([x[3:6], x[9:12], x[6:8], self.air[index], [-x[DOWN]]])
-        self.meas[index] = truth + self.std * row
+        self.meas_sub[index] = truth + self.std * row
 
     def step(self) -> None:
         """Advance every aircraft by ``substeps`` steps with the commands in ``cmd``."""
         k = self.substeps
         self.fault_noise.reserve(k)
         self.wind_noise.reserve(k)
-        self.sensor_noise.reserve(1)
-        args = (self.x, self.pos, self.cmd, self.t, self.dt, k, self.tau, self.rate,
+        self.sensor_noise.reserve(k)
+        args = (self.x, self.pos, self.cmd, self.t, self.steps, self.dt, k, self.tau,
+                self.rate,
                 self.lo, self.hi, self.table, self.fstate, self.kinds,
                 self.fault_noise.buffer, self.fault_noise.cursor, self.turb, self.gust,
                 self.turbulence.enabled, self._sigma_w,
                 self.wind_noise.buffer, self.wind_noise.cursor, self.wind_ned,
                 self.kernel_params, self.std, self.sensor_noise.buffer,
-                self.sensor_noise.cursor, self.meas, self.air)
+                self.sensor_noise.cursor, self.meas_sub, self.air)
         if self.num >= PARALLEL_THRESHOLD:
             _advance_chunks(get_num_threads(), *args)
         else:

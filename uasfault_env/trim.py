@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,12 +57,13 @@ def _plant_state(alpha: float, omega: float, airspeed: float, altitude: float,
     return x
 
 
-def trim(airspeed: float = 27.5, altitude: float = 1000.0, flight_path_angle: float = 0.0,
+def trim(airspeed: float = 27.5, altitude: float = 200.0, flight_path_angle: float = 0.0,
          params: AerosondeParams | None = None, heading: float = 0.0) -> TrimPoint:
     """Trim the plant for steady wings-level flight in still air.
 
     Solves for angle of attack, elevator, throttle and shaft speed (Newton's method with a
-    central-difference Jacobian) so that u', w', q' and omega' vanish; the symmetric
+    central-difference Jacobian, a backtracking line search, throttle kept in [0, 1]) so
+    that u', w', q' and omega' vanish; the symmetric
     airframe then has v' = p' = r' = 0 with zero aileron and sideslip.
 
     Args:
@@ -94,19 +96,17 @@ def trim(airspeed: float = 27.5, altitude: float = 1000.0, flight_path_angle: fl
         plant_derivatives(x, 0.0, elevator, throttle, _ZERO3, _ZERO3, kp, out)
         return np.array([out[i] for i in idx])
 
-    z = np.array([0.05, 0.0, 0.6, 5.5])
-    for _ in range(50):
-        f = residual(z)
-        if np.max(np.abs(f)) < 1e-12:
+    best = np.array([0.05, 0.0, 0.6, 5.5])
+    best_f = residual(best)
+    # The propulsion tables are piecewise linear, so a damped Newton iteration can stall
+    # on a kink; a few starting points (throttle, shaft speed) make the search robust.
+    for throttle0, omega0 in ((0.6, 5.5), (0.9, 6.5), (0.3, 4.5), (0.8, 7.0), (0.5, 3.5)):
+        z, f = _newton(residual, np.array([0.05, 0.0, throttle0, omega0]))
+        if np.max(np.abs(f)) < np.max(np.abs(best_f)):
+            best, best_f = z, f
+        if np.max(np.abs(best_f)) < 1e-10:
             break
-        jac = np.empty((4, 4))
-        for j in range(4):
-            h = 1e-7
-            dz = np.zeros(4)
-            dz[j] = h
-            jac[:, j] = (residual(z + dz) - residual(z - dz)) / (2 * h)
-        step = np.linalg.solve(jac, -f)
-        z = z + step * min(1.0, 0.5 / max(np.max(np.abs(step)), 1e-12))
+    z = best
     alpha, elevator, throttle, omega = z * scale
     x = _plant_state(alpha, omega, airspeed, altitude, flight_path_angle, heading)
     thrust = plant_derivatives(x, 0.0, elevator, throttle, _ZERO3, _ZERO3, kp, out)
@@ -117,3 +117,31 @@ def trim(airspeed: float = 27.5, altitude: float = 1000.0, flight_path_angle: fl
             f"(residual {worst:.2e}, throttle {throttle:.3f})")
     return TrimPoint(state=x, aileron=0.0, elevator=float(elevator), throttle=float(throttle),
                      thrust=float(thrust), alpha=float(alpha), residual=worst)
+
+
+def _newton(residual: Callable[[np.ndarray], np.ndarray],
+            z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Damped Newton from ``z`` (central-difference Jacobian, backtracking on |f|)."""
+    f = residual(z)
+    for _ in range(100):
+        if np.max(np.abs(f)) < 1e-12:
+            break
+        jac = np.empty((4, 4))
+        for j in range(4):
+            dz = np.zeros(4)
+            dz[j] = 1e-7
+            jac[:, j] = (residual(z + dz) - residual(z - dz)) / 2e-7
+        # Least squares copes with a flat column (a table edge).
+        step = np.linalg.lstsq(jac, -f, rcond=None)[0]
+        step *= min(1.0, 0.5 / max(float(np.max(np.abs(step))), 1e-12))
+        for _ in range(30):
+            trial = z + step
+            trial[2] = min(max(trial[2], 0.0), 1.0)  # throttle stays physical
+            f_trial = residual(trial)
+            if np.linalg.norm(f_trial) < np.linalg.norm(f):
+                break
+            step *= 0.5
+        else:
+            break  # no descent from here
+        z, f = trial, f_trial
+    return z, f

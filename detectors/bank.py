@@ -1,0 +1,259 @@
+"""The paper's bank of two UKFs (Yang et al. 2013, Sec. III-B and Fig. 1), for N aircraft.
+
+UKF1 estimates the effective aileron as a ninth state and takes UKF2's elevator estimate as
+if it were the command; UKF2 estimates the effective elevator and takes UKF1's aileron
+estimate. Both run on the measurements ``u v w p q r phi theta`` plus airspeed, angle of
+attack and sideslip, with the measured thrust and altitude as inputs.
+
+Two engines run the same bank:
+
+* ``"batched"``: one :class:`detectors.ukf.BatchUKF` holding all 2N filters (filter ``2i``
+  is aircraft i's UKF1, ``2i + 1`` its UKF2), with compiled process and measurement models;
+* ``"filterpy"``: one :class:`filterpy.kalman.UnscentedKalmanFilter` object per filter, the
+  reference a user trusts (slow: Python calls per sigma point).
+
+The bank knows nothing of Gymnasium; :mod:`detectors.wrappers` connects it to the env.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from detectors.process_model import (
+    DELTA,
+    DIM_X,
+    DIM_Z,
+    measure,
+    measure_batch,
+    propagate,
+    propagate_batch,
+)
+from detectors.ukf import BatchUKF
+from uasfault_env.atmosphere import isa
+from uasfault_env.dynamics import PLANT_STATES
+from uasfault_env.params import AerosondeParams, KernelParams
+
+ENGINES = ("batched", "filterpy")
+#: Column of thrust and altitude in a sensor sample (``MEASUREMENT_NAMES`` then altitude).
+THRUST, ALTITUDE = 11, 12
+_DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class BankParams:
+    """Tuning of the bank (process noise as standard deviations per filter step).
+
+    The paper gives no filter tuning; these values are ours, chosen on the paper presets
+    (``scripts/reproduce_paper.py``) and held by the tests.
+    """
+
+    alpha: float = 1.0  #: Merwe sigma spread (1: no negative mean weight)
+    beta: float = 2.0  #: Merwe prior-distribution parameter (2: Gaussian)
+    kappa: float = 0.0  #: Merwe secondary scaling
+    q_velocity: float = 0.005  #: m/s per step, u v w
+    q_rate: float = 0.002  #: rad/s per step, p q r
+    q_angle: float = 1e-4  #: rad per step, phi theta
+    q_aileron: float = 0.5 * _DEG  #: rad per step, random walk of the aileron state
+    q_elevator: float = 0.5 * _DEG  #: rad per step, random walk of the elevator state
+    initial_surface_std: float = 5.0 * _DEG  #: rad, prior spread of the surface states
+    #: Floor on each measurement standard deviation (keeps R invertible without noise),
+    #: as a fraction of the paper's noise level of that channel.
+    noise_floor: float = 1e-2
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"BankParams.{f.name} must be a finite number, got {value!r}")
+            if f.name != "kappa" and value <= 0.0:
+                raise ValueError(f"BankParams.{f.name} must be > 0, got {value!r}")
+
+    def process_noise(self, own_is_aileron: bool) -> np.ndarray:
+        """Q (9, 9) of UKF1 (aileron) or UKF2 (elevator)."""
+        q_surface = self.q_aileron if own_is_aileron else self.q_elevator
+        std = np.array([self.q_velocity] * 3 + [self.q_rate] * 3 + [self.q_angle] * 2
+                       + [q_surface])
+        return np.diag(std**2)
+
+
+def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
+    """R (11, 11) from the sensors' standard deviations (``SensorParams.std()``)."""
+    from uasfault_env.sensors import SensorParams
+
+    paper = SensorParams().std()[:DIM_Z]
+    std = np.maximum(np.asarray(sensor_std, dtype=np.float64)[:DIM_Z], floor * paper)
+    return np.diag(std**2)
+
+
+class UKFBank:
+    """Two UKFs per aircraft estimating the effective aileron and elevator.
+
+    Args:
+        num: number of aircraft N.
+        dt: filter step (s): the simulation step.
+        sensor_std: the sensors' standard deviations (13,), ``SensorParams.std()``.
+        airframe: the airframe the process model flies (default Aerosonde).
+        params: tuning; :class:`BankParams` defaults when None.
+        engine: ``"batched"`` or ``"filterpy"``.
+
+    Attributes:
+        x_hat: (N, 8) state estimates ``u v w p q r phi theta`` (UKF1's, which has the
+            measured aileron-driven dynamics; UKF2's agrees closely).
+        delta_hat: (N, 2) effective aileron and elevator estimates (rad).
+        delta_std: (N, 2) their standard deviations (rad).
+    """
+
+    def __init__(self, num: int, dt: float, sensor_std: np.ndarray,
+                 airframe: AerosondeParams | None = None, params: BankParams | None = None,
+                 engine: str = "batched") -> None:
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        if not (isinstance(num, int) and num >= 1):
+            raise ValueError(f"num must be an integer >= 1, got {num!r}")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be > 0 s, got {dt!r}")
+        self.num = num
+        self.dt = float(dt)
+        self.engine = engine
+        self.params = params or BankParams()
+        self.kernel_params: KernelParams = (airframe or AerosondeParams()).kernel()
+        self._own_is_aileron = np.tile(np.array([True, False]), num)
+        q = np.stack([self.params.process_noise(bool(a)) for a in self._own_is_aileron])
+        r = measurement_noise(sensor_std, self.params.noise_floor)
+        self._r_std = np.sqrt(np.diag(r))
+        self._filters: list[UnscentedKalmanFilter] = []
+        if engine == "batched":
+            self.ukf = BatchUKF(DIM_X, DIM_Z, self.dt, self._fx, self._hx,
+                                alpha=self.params.alpha, beta=self.params.beta,
+                                kappa=self.params.kappa, batch=2 * num)
+            self.ukf.Q = q
+            self.ukf.R = r
+        else:
+            self._filters = [self._filterpy_filter(q[b], r, bool(self._own_is_aileron[b]))
+                             for b in range(2 * num)]
+        self._x = np.zeros((2 * num, DIM_X))
+        self._P = np.tile(np.eye(DIM_X), (2 * num, 1, 1))
+        self._other = np.zeros(2 * num)
+        self._thrust = np.zeros(2 * num)
+        self._rho = np.zeros(2 * num)
+        self._z = np.zeros((2 * num, DIM_Z))
+
+    # --- models ------------------------------------------------------------------------
+    def _fx(self, sigmas: np.ndarray, dt: float, **_: Any) -> np.ndarray:
+        out = np.empty_like(sigmas)
+        propagate_batch(sigmas, dt, self._own_is_aileron, self._other, self._thrust,
+                        self._rho, self.kernel_params, out)
+        return out
+
+    @staticmethod
+    def _hx(sigmas: np.ndarray, **_: Any) -> np.ndarray:
+        out = np.empty((*sigmas.shape[:2], DIM_Z))
+        measure_batch(sigmas, out)
+        return out
+
+    def _filterpy_filter(self, q: np.ndarray, r: np.ndarray,
+                         own_is_aileron: bool) -> UnscentedKalmanFilter:
+        kp = self.kernel_params
+        full = np.zeros(PLANT_STATES)
+        deriv = np.zeros(PLANT_STATES)
+
+        def fx(x: np.ndarray, dt: float, other: float, thrust: float,
+               rho: float) -> np.ndarray:
+            out = np.empty(DIM_X)
+            propagate(np.ascontiguousarray(x), own_is_aileron, other, thrust, rho, dt, kp,
+                      full, deriv, out)
+            return out
+
+        def hx(x: np.ndarray) -> np.ndarray:
+            out = np.empty(DIM_Z)
+            measure(np.ascontiguousarray(x), out)
+            return out
+
+        points = MerweScaledSigmaPoints(DIM_X, alpha=self.params.alpha,
+                                        beta=self.params.beta, kappa=self.params.kappa)
+        f = UnscentedKalmanFilter(DIM_X, DIM_Z, self.dt, hx, fx, points)
+        f.Q = q.copy()
+        f.R = r.copy()
+        return f
+
+    # --- life cycle --------------------------------------------------------------------
+    def reset(self, index: int, measurement: np.ndarray, surfaces: np.ndarray) -> None:
+        """Start aircraft ``index``'s two filters from a sensor sample (13,).
+
+        The rigid-body states start at the measurement with the sensor noise as spread;
+        the surfaces start at ``surfaces`` (effective aileron, elevator; rad), e.g. the
+        commanded trim, with ``initial_surface_std``.
+        """
+        meas = np.asarray(measurement, dtype=np.float64)
+        x0 = np.empty((2, DIM_X))
+        x0[:, :8] = meas[:8]
+        x0[0, DELTA], x0[1, DELTA] = surfaces[0], surfaces[1]
+        p0 = np.diag(np.r_[self._r_std[:8] ** 2, self.params.initial_surface_std**2])
+        rows = [2 * index, 2 * index + 1]
+        if self.engine == "batched":
+            self.ukf.reset(rows, x0, p0)
+        else:
+            for k, b in enumerate(rows):
+                self._filters[b].x = x0[k].copy()
+                self._filters[b].P = p0.copy()
+        self._x[rows] = x0
+        self._P[rows] = p0
+
+    def step(self, measurement: np.ndarray) -> None:
+        """One predict/update of every filter with the sensor samples (N, 13)."""
+        meas = np.asarray(measurement, dtype=np.float64)
+        # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
+        self._other[0::2] = self._x[1::2, DELTA]
+        self._other[1::2] = self._x[0::2, DELTA]
+        self._thrust[0::2] = self._thrust[1::2] = meas[:, THRUST]
+        rho = np.array([isa(h)[2] for h in meas[:, ALTITUDE]])
+        self._rho[0::2] = self._rho[1::2] = rho
+        self._z[0::2] = self._z[1::2] = meas[:, :DIM_Z]
+        if self.engine == "batched":
+            self.ukf.predict()
+            self.ukf.update(self._z)
+            self._x = self.ukf.x
+            self._P = self.ukf.P
+        else:
+            for b, f in enumerate(self._filters):
+                f.predict(other=self._other[b], thrust=self._thrust[b], rho=self._rho[b])
+                f.update(self._z[b])
+                self._x[b] = f.x
+                self._P[b] = f.P
+
+    # --- read-outs ---------------------------------------------------------------------
+    @property
+    def x_hat(self) -> np.ndarray:
+        """(N, 8) rigid-body state estimates (UKF1's)."""
+        return self._x[0::2, :8]
+
+    @property
+    def delta_hat(self) -> np.ndarray:
+        """(N, 2) effective aileron (UKF1) and elevator (UKF2) estimates, rad."""
+        return np.stack([self._x[0::2, DELTA], self._x[1::2, DELTA]], axis=1)
+
+    @property
+    def delta_std(self) -> np.ndarray:
+        """(N, 2) standard deviations of the surface estimates, rad."""
+        return np.sqrt(np.stack([self._P[0::2, DELTA, DELTA], self._P[1::2, DELTA, DELTA]],
+                                axis=1))
+
+    @property
+    def states(self) -> np.ndarray:
+        """(2N, 9) every filter's augmented state (filter 2i: UKF1 of aircraft i)."""
+        return self._x
+
+    @property
+    def covariances(self) -> np.ndarray:
+        """(2N, 9, 9) every filter's covariance."""
+        return self._P
+
+    @property
+    def repairs(self) -> int:
+        """Covariance repairs so far (batched engine; filterpy raises instead)."""
+        return self.ukf.repairs if self.engine == "batched" else 0

@@ -1,0 +1,135 @@
+"""Gymnasium wrapper that runs the UKF bank and the decision logic on ``UASFault-v0``."""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import RecordConstructorArgs
+
+from detectors.bank import ENGINES, BankParams, UKFBank
+from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
+from uasfault_env.actuators import CHANNELS
+from uasfault_env.env import UASFaultEnv
+
+#: Entries appended to the observation, in order.
+DETECTOR_OBSERVATION = ("aileron_hat", "elevator_hat", "aileron_std", "elevator_std",
+                        "aileron_residual", "elevator_residual", "aileron_fault",
+                        "elevator_fault")
+ACTUATORS = ("aileron", "elevator")
+
+
+class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarray],
+                         RecordConstructorArgs):
+    """Append the fault detector's outputs to the observation of ``UASFault-v0``.
+
+    Every simulation sub-step, the bank of two UKFs (:class:`detectors.bank.UKFBank`)
+    estimates the effective aileron and elevator from the sensor samples, and the decision
+    logic (:class:`detectors.decision.FaultDecision`) flags and classifies faults.
+
+    Observation: the env's, then ``DETECTOR_OBSERVATION``: estimated effective aileron and
+    elevator (rad), their standard deviations (rad), the normalised residuals against the
+    healthy actuator model (dimensionless) and the fault flags (0/1). With
+    ``replace_measurements=True`` the UKF's ``u v w p q r phi theta`` estimate replaces the
+    first eight (measured) entries.
+
+    ``info["detector"]``: ``delta_hat``, ``delta_std`` (dicts keyed ``aileron``,
+    ``elevator``, rad), ``x_hat`` (array (8,), ``u v w p q r phi theta``), ``residual``
+    (dict), ``fault`` (dict of bool), ``fault_kind`` (dict of kind names or "none"),
+    ``kind_confidence`` (dict in [0, 1]), ``detection_time`` and ``onset_time`` (dicts of
+    s or None), ``healthy`` (dict: where healthy surfaces would be, rad).
+
+    Args:
+        env: a ``UASFault-v0`` environment (possibly wrapped).
+        engine: ``"batched"`` (compiled) or ``"filterpy"`` (reference).
+        replace_measurements: put the UKF state estimate in place of the measurements.
+        bank_params: filter tuning. decision_params: decision-logic settings.
+    """
+
+    def __init__(self, env: gym.Env[np.ndarray, np.ndarray], engine: str = "batched",
+                 replace_measurements: bool = False, bank_params: BankParams | None = None,
+                 decision_params: DecisionParams | None = None) -> None:
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        if not isinstance(replace_measurements, bool):
+            raise ValueError(f"replace_measurements must be a bool, got {replace_measurements!r}")
+        RecordConstructorArgs.__init__(self, engine=engine,
+                                       replace_measurements=replace_measurements,
+                                       bank_params=bank_params,
+                                       decision_params=decision_params)
+        gym.ObservationWrapper.__init__(self, env)
+        base = env.unwrapped
+        if not isinstance(base, UASFaultEnv):
+            raise ValueError("UKFBankObservation needs a UASFault-v0 environment "
+                             f"(got {type(base).__name__})")
+        sim = base.sim
+        self.engine = engine
+        self.replace_measurements = replace_measurements
+        self.bank = UKFBank(1, sim.dt, base.sensor_params.std(), airframe=base.airframe,
+                            params=bank_params, engine=engine)
+        self.decision = FaultDecision(1, sim.dt, base.actuator_params, decision_params)
+        inner = env.observation_space
+        assert isinstance(inner, spaces.Box)
+        n = inner.shape[0] + len(DETECTOR_OBSERVATION)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
+        self._obs = np.zeros(n, dtype=np.float32)
+        self._cmd = np.zeros((1, len(CHANNELS)))
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        act = info["actuators"]
+        self._cmd[0] = [act[f"{c}_cmd"] for c in CHANNELS]
+        self.bank.reset(0, info["measurement_substeps"][-1],
+                        np.array([act["aileron_cmd"], act["elevator_cmd"]]))
+        self.decision.reset(0, self._cmd[0])
+        info["detector"] = self._detector_info()
+        return self.observation(obs), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
+                                                  dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        act = info["actuators"]
+        self._cmd[0] = [act[f"{c}_cmd"] for c in CHANNELS]
+        for sample in info["measurement_substeps"]:
+            self.bank.step(sample[np.newaxis])
+            self.decision.step(self._cmd, self.bank.delta_hat, self.bank.delta_std)
+        info["detector"] = self._detector_info()
+        return self.observation(obs), reward, terminated, truncated, info
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        out = self._obs.copy()
+        n = observation.shape[0]
+        out[:n] = observation
+        if self.replace_measurements:
+            out[:8] = self.bank.x_hat[0]
+        d = self.decision
+        out[n:n + 2] = self.bank.delta_hat[0]
+        out[n + 2:n + 4] = self.bank.delta_std[0]
+        out[n + 4:n + 6] = d.z[0]
+        out[n + 6:n + 8] = d.flag[0]
+        return out
+
+    def _detector_info(self) -> dict[str, Any]:
+        d = self.decision
+        hat, std = self.bank.delta_hat[0].tolist(), self.bank.delta_std[0].tolist()
+
+        def times(arr: np.ndarray) -> dict[str, float | None]:
+            return {a: (None if (np.isnan(v) or not d.flag[0, j]) else float(v))
+                    for j, (a, v) in enumerate(zip(ACTUATORS, arr, strict=True))}
+
+        return {
+            "delta_hat": dict(zip(ACTUATORS, hat, strict=True)),
+            "delta_std": dict(zip(ACTUATORS, std, strict=True)),
+            "x_hat": self.bank.x_hat[0].copy(),
+            "residual": dict(zip(ACTUATORS, d.z[0].tolist(), strict=True)),
+            "fault": dict(zip(ACTUATORS, d.flag[0].tolist(), strict=True)),
+            "fault_kind": dict(zip(ACTUATORS, (KIND_NAMES[k] for k in d.kind[0]),
+                                   strict=True)),
+            "kind_confidence": dict(zip(ACTUATORS, d.confidence[0].tolist(), strict=True)),
+            "detection_time": times(d.detection_time[0]),
+            "onset_time": times(d.onset_time[0]),
+            "healthy": dict(zip(ACTUATORS, d.reference[0].tolist(), strict=True)),
+        }

@@ -1,0 +1,129 @@
+"""Closed-loop tests of :class:`agents.PIDAutopilot` on ``UASFault-v0``.
+
+The references are the env's documented cruise (27.5 m/s, 200 m, wings level). Errors are
+taken from ``info["true_state"]`` (what the aircraft does), not from the noisy observation.
+
+Stated bounds (100 s flights, errors after the first second):
+
+============================  ==============  =================  ==========================
+flight                        |airspeed err|  |altitude err|     attitude
+============================  ==============  =================  ==========================
+noise off, calm               < 1e-3 m/s      < 1e-3 m           |roll| < 1e-3 deg
+sensor noise, calm            < 1 m/s         < 5 m              |roll| < 3 deg
+sensor noise, moderate        < 8 m/s,        < 30 m,            |roll| < 5 deg,
+Dryden turbulence             RMS < 3 m/s     RMS < 12 m         |pitch| < 20 deg
+============================  ==============  =================  ==========================
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from agents import Controller, PIDAutopilot
+from uasfault_env.env import UASFaultEnv
+
+DEG = math.pi / 180.0
+STEPS_100_S = 10_000  # at the env's default dt = 0.01 s
+AIRSPEED_REF = 27.5  # m/s
+ALTITUDE_REF = 200.0  # m
+
+
+def fly(env: UASFaultEnv, seed: int, steps: int = STEPS_100_S,
+        pilot: PIDAutopilot | None = None) -> dict[str, Any]:
+    """Fly the autopilot; return per-step true errors (after 1 s), actions and the end."""
+    pilot = pilot or PIDAutopilot()
+    obs, info = env.reset(seed=seed)
+    pilot.reset(seed)
+    rows, actions = [], []
+    terminated = False
+    for _ in range(steps):
+        action = pilot.act(obs, info)
+        actions.append(np.array(action, copy=True))
+        obs, _, terminated, truncated, info = env.step(action)
+        assert not truncated
+        ts = info["true_state"]
+        if info["time"] > 1.0 + 1e-9:
+            rows.append((ts["airspeed"] - AIRSPEED_REF, -ts["down"] - ALTITUDE_REF,
+                         ts["phi"], ts["theta"]))
+        if terminated:
+            break
+    errors = np.array(rows)
+    return {"airspeed": errors[:, 0], "altitude": errors[:, 1], "roll": errors[:, 2],
+            "pitch": errors[:, 3], "actions": np.array(actions), "terminated": terminated,
+            "termination": info["termination"], "time": info["time"]}
+
+
+def assert_survived(result: dict[str, Any]) -> None:
+    assert not result["terminated"], (
+        f"terminated at {result['time']:.2f} s: {result['termination']}")
+    assert result["time"] == pytest.approx(100.0, abs=1e-6)
+
+
+def assert_valid_actions(result: dict[str, Any], env: UASFaultEnv) -> None:
+    actions = result["actions"]
+    assert actions.shape[1:] == env.action_space.shape
+    assert actions.dtype == env.action_space.dtype
+    assert np.isfinite(actions).all()
+    assert actions.min() >= -1.0 and actions.max() <= 1.0
+    assert all(env.action_space.contains(a) for a in actions[::100])
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+def test_pid_satisfies_controller_protocol() -> None:
+    assert isinstance(PIDAutopilot(), Controller)
+
+
+def test_pid_takes_over_at_trim_without_transient() -> None:
+    """The first action is the trim the env reports (obs[15:18]); the flight stays there."""
+    env = UASFaultEnv(faults="none", noise=False)
+    obs, info = env.reset(seed=0)
+    pilot = PIDAutopilot()
+    pilot.reset()
+    np.testing.assert_allclose(pilot.act(obs, info), obs[15:18], atol=1e-6)
+    result = fly(env, seed=0)
+    assert_survived(result)
+    assert np.abs(result["airspeed"]).max() < 1e-3
+    assert np.abs(result["altitude"]).max() < 1e-3
+    assert np.abs(result["roll"]).max() < 1e-3 * DEG
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_pid_holds_cruise_with_sensor_noise(seed: int) -> None:
+    env = UASFaultEnv(faults="none", noise=True, wind=None)
+    result = fly(env, seed)
+    assert_survived(result)
+    assert_valid_actions(result, env)
+    assert np.abs(result["airspeed"]).max() < 1.0
+    assert np.abs(result["altitude"]).max() < 5.0
+    assert np.abs(result["roll"]).max() < 3.0 * DEG
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pid_survives_moderate_turbulence(seed: int) -> None:
+    env = UASFaultEnv(faults="none", noise=True, wind="moderate")
+    result = fly(env, seed)
+    assert_survived(result)
+    assert_valid_actions(result, env)
+    assert np.abs(result["airspeed"]).max() < 8.0
+    assert rms(result["airspeed"]) < 3.0
+    assert np.abs(result["altitude"]).max() < 30.0
+    assert rms(result["altitude"]) < 12.0
+    assert np.abs(result["roll"]).max() < 5.0 * DEG
+    assert np.abs(result["pitch"]).max() < 20.0 * DEG
+
+
+def test_pid_reset_clears_state_between_episodes() -> None:
+    """One pilot, two episodes with the same seed: same actions, so reset really resets."""
+    env = UASFaultEnv(faults="none", noise=True, wind="moderate")
+    pilot = PIDAutopilot()
+    first = fly(env, seed=3, steps=500, pilot=pilot)
+    fly(env, seed=4, steps=300, pilot=pilot)  # wind up the integrators differently
+    second = fly(env, seed=3, steps=500, pilot=pilot)
+    np.testing.assert_array_equal(first["actions"], second["actions"])
