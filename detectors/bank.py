@@ -39,9 +39,12 @@ from uasfault_env.dynamics import PLANT_STATES
 from uasfault_env.params import AerosondeParams, KernelParams
 
 ENGINES = ("batched", "filterpy")
+#: Process-model discretisations and their order.
+INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
 #: Column of thrust and altitude in a sensor sample (``MEASUREMENT_NAMES`` then altitude).
 THRUST, ALTITUDE = 11, 12
 _DEG = math.pi / 180.0
+_LATERAL = [1, 3, 5, 6]  # v, p, r, phi
 
 
 @dataclass(frozen=True)
@@ -52,33 +55,54 @@ class BankParams:
     (``scripts/reproduce_paper.py``) and held by the tests.
     """
 
+    #: Discretisation of the process model: "euler" (the paper's eq. 27), "heun" or "rk4".
+    integrator: str = "heun"
     alpha: float = 1.0  #: Merwe sigma spread (1: no negative mean weight)
     beta: float = 2.0  #: Merwe prior-distribution parameter (2: Gaussian)
     kappa: float = 0.0  #: Merwe secondary scaling
     q_velocity: float = 0.005  #: m/s per step, u v w
-    q_rate: float = 0.002  #: rad/s per step, p q r
+    q_rate: float = 0.0005  #: rad/s per step, p q r
     q_angle: float = 1e-4  #: rad per step, phi theta
-    q_aileron: float = 0.5 * _DEG  #: rad per step, random walk of the aileron state
-    q_elevator: float = 0.5 * _DEG  #: rad per step, random walk of the elevator state
+    #: rad per step, random walk of the surface states while the surface is steady ...
+    q_surface_min: float = 0.1 * _DEG
+    #: ... and while it moves: see :meth:`UKFBank.step` (innovation-adaptive process noise).
+    q_surface_max: float = 1.0 * _DEG
+    #: Squared normalised innovation of the surface's key rate (p for the aileron, q for
+    #: the elevator) at which adaptation starts, and at which it is complete.
+    adapt_low: float = 4.0
+    adapt_high: float = 25.0
     initial_surface_std: float = 5.0 * _DEG  #: rad, prior spread of the surface states
     #: Floor on each measurement standard deviation (keeps R invertible without noise),
     #: as a fraction of the paper's noise level of that channel.
     noise_floor: float = 1e-2
 
     def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"BankParams.integrator must be one of {tuple(INTEGRATORS)}, "
+                             f"got {self.integrator!r}")
         for f in fields(self):
+            if f.name == "integrator":
+                continue
             value = getattr(self, f.name)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"BankParams.{f.name} must be a finite number, got {value!r}")
             if f.name != "kappa" and value <= 0.0:
                 raise ValueError(f"BankParams.{f.name} must be > 0, got {value!r}")
+        if not self.q_surface_min <= self.q_surface_max:
+            raise ValueError("BankParams.q_surface_min must be <= q_surface_max")
+        if not self.adapt_low < self.adapt_high:
+            raise ValueError("BankParams.adapt_low must be < adapt_high")
 
-    def process_noise(self, own_is_aileron: bool) -> np.ndarray:
-        """Q (9, 9) of UKF1 (aileron) or UKF2 (elevator)."""
-        q_surface = self.q_aileron if own_is_aileron else self.q_elevator
+    def process_noise(self) -> np.ndarray:
+        """Q (9, 9) of a filter whose surface is steady."""
         std = np.array([self.q_velocity] * 3 + [self.q_rate] * 3 + [self.q_angle] * 2
-                       + [q_surface])
+                       + [self.q_surface_min])
         return np.diag(std**2)
+
+    def surface_variance(self, nis: np.ndarray) -> np.ndarray:
+        """Surface process variance (rad^2) for squared normalised innovations ``nis``."""
+        w = np.clip((nis - self.adapt_low) / (self.adapt_high - self.adapt_low), 0.0, 1.0)
+        return (1.0 - w) * self.q_surface_min**2 + w * self.q_surface_max**2
 
 
 def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
@@ -102,8 +126,8 @@ class UKFBank:
         engine: ``"batched"`` or ``"filterpy"``.
 
     Attributes:
-        x_hat: (N, 8) state estimates ``u v w p q r phi theta`` (UKF1's, which has the
-            measured aileron-driven dynamics; UKF2's agrees closely).
+        x_hat: (N, 8) state estimates ``u v w p q r phi theta`` (lateral from UKF1,
+            longitudinal from UKF2).
         delta_hat: (N, 2) effective aileron and elevator estimates (rad).
         delta_std: (N, 2) their standard deviations (rad).
     """
@@ -122,8 +146,13 @@ class UKFBank:
         self.engine = engine
         self.params = params or BankParams()
         self.kernel_params: KernelParams = (airframe or AerosondeParams()).kernel()
+        self._order = INTEGRATORS[self.params.integrator]
         self._own_is_aileron = np.tile(np.array([True, False]), num)
-        q = np.stack([self.params.process_noise(bool(a)) for a in self._own_is_aileron])
+        # Each filter's key channel: roll rate p for UKF1, pitch rate q for UKF2.
+        self._key = np.tile(np.array([3, 4]), num)
+        self._rows = np.arange(2 * num)
+        q = np.tile(self.params.process_noise(), (2 * num, 1, 1))
+        self._q = q
         r = measurement_noise(sensor_std, self.params.noise_floor)
         self._r_std = np.sqrt(np.diag(r))
         self._filters: list[UnscentedKalmanFilter] = []
@@ -136,6 +165,8 @@ class UKFBank:
         else:
             self._filters = [self._filterpy_filter(q[b], r, bool(self._own_is_aileron[b]))
                              for b in range(2 * num)]
+        self._y = np.zeros((2 * num, DIM_Z))
+        self._s_key = np.ones(2 * num)
         self._x = np.zeros((2 * num, DIM_X))
         self._P = np.tile(np.eye(DIM_X), (2 * num, 1, 1))
         self._other = np.zeros(2 * num)
@@ -146,8 +177,8 @@ class UKFBank:
     # --- models ------------------------------------------------------------------------
     def _fx(self, sigmas: np.ndarray, dt: float, **_: Any) -> np.ndarray:
         out = np.empty_like(sigmas)
-        propagate_batch(sigmas, dt, self._own_is_aileron, self._other, self._thrust,
-                        self._rho, self.kernel_params, out)
+        propagate_batch(sigmas, dt, self._order, self._own_is_aileron, self._other,
+                        self._thrust, self._rho, self.kernel_params, out)
         return out
 
     @staticmethod
@@ -159,14 +190,14 @@ class UKFBank:
     def _filterpy_filter(self, q: np.ndarray, r: np.ndarray,
                          own_is_aileron: bool) -> UnscentedKalmanFilter:
         kp = self.kernel_params
-        full = np.zeros(PLANT_STATES)
-        deriv = np.zeros(PLANT_STATES)
+        order = self._order
+        work = np.zeros((8, PLANT_STATES))
 
         def fx(x: np.ndarray, dt: float, other: float, thrust: float,
                rho: float) -> np.ndarray:
             out = np.empty(DIM_X)
-            propagate(np.ascontiguousarray(x), own_is_aileron, other, thrust, rho, dt, kp,
-                      full, deriv, out)
+            propagate(np.ascontiguousarray(x), own_is_aileron, other, thrust, rho, dt, order,
+                      kp, work, out)
             return out
 
         def hx(x: np.ndarray) -> np.ndarray:
@@ -195,17 +226,28 @@ class UKFBank:
         x0[0, DELTA], x0[1, DELTA] = surfaces[0], surfaces[1]
         p0 = np.diag(np.r_[self._r_std[:8] ** 2, self.params.initial_surface_std**2])
         rows = [2 * index, 2 * index + 1]
+        self._q[rows, DELTA, DELTA] = self.params.q_surface_min**2
         if self.engine == "batched":
+            self.ukf.Q = self._q
             self.ukf.reset(rows, x0, p0)
         else:
             for k, b in enumerate(rows):
                 self._filters[b].x = x0[k].copy()
                 self._filters[b].P = p0.copy()
+                self._filters[b].Q = self._q[b].copy()
         self._x[rows] = x0
         self._P[rows] = p0
 
     def step(self, measurement: np.ndarray) -> None:
-        """One predict/update of every filter with the sensor samples (N, 13)."""
+        """One predict/update of every filter with the sensor samples (N, 13).
+
+        Innovation-adaptive process noise (our extension; the paper uses a fixed Q): a
+        surface is steady most of the time and then moves fast (a fault's onset, a
+        hard-over at the servo's rate limit). After each update, the squared normalised
+        innovation of the filter's key rate sets the surface's random-walk variance for
+        the next step between ``q_surface_min``^2 and ``q_surface_max``^2, so the filter
+        smooths when the surface is steady and follows it when it moves.
+        """
         meas = np.asarray(measurement, dtype=np.float64)
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
         self._other[0::2] = self._x[1::2, DELTA]
@@ -219,18 +261,37 @@ class UKFBank:
             self.ukf.update(self._z)
             self._x = self.ukf.x
             self._P = self.ukf.P
+            self._y = self.ukf.y
+            self._s_key = self.ukf.S[self._rows, self._key, self._key]
         else:
             for b, f in enumerate(self._filters):
                 f.predict(other=self._other[b], thrust=self._thrust[b], rho=self._rho[b])
                 f.update(self._z[b])
                 self._x[b] = f.x
                 self._P[b] = f.P
+                self._y[b] = f.y
+                self._s_key[b] = f.S[self._key[b], self._key[b]]
+        nis = self._y[self._rows, self._key] ** 2 / self._s_key
+        self._q[:, DELTA, DELTA] = self.params.surface_variance(nis)
+        if self.engine == "batched":
+            self.ukf.Q = self._q
+        else:
+            for b, f in enumerate(self._filters):
+                f.Q[DELTA, DELTA] = self._q[b, DELTA, DELTA]
 
     # --- read-outs ---------------------------------------------------------------------
     @property
     def x_hat(self) -> np.ndarray:
-        """(N, 8) rigid-body state estimates (UKF1's)."""
-        return self._x[0::2, :8]
+        """(N, 8) rigid-body state estimates ``u v w p q r phi theta``.
+
+        Lateral states (v, p, r, phi) come from UKF1, which estimates the aileron that
+        drives them; longitudinal states (u, w, q, theta) from UKF2, which estimates the
+        elevator. (Each filter treats the other surface as a known input, so its own
+        estimate of the states that surface drives is over-confident.)
+        """
+        out = self._x[1::2, :8].copy()
+        out[:, _LATERAL] = self._x[0::2, _LATERAL]
+        return out
 
     @property
     def delta_hat(self) -> np.ndarray:

@@ -45,10 +45,10 @@ _DEG = math.pi / 180.0
 class DecisionParams:
     """Decision-logic settings (our design; units in the comments)."""
 
-    drift: float = 0.5  #: CUSUM reference value nu, in residual standard deviations
+    drift: float = 1.0  #: CUSUM reference value nu, in residual standard deviations
     false_alarm_rate: float = 0.01  #: per flight hour and actuator, stated target
     correlation_time: float = 0.1  #: s, residual decorrelation time used for the threshold
-    model_std: float = 0.15 * _DEG  #: rad, model-error floor sigma_m in the normalisation
+    model_std: float = 0.35 * _DEG  #: rad, model-error floor sigma_m in the normalisation
     clear_time: float = 0.5  #: s of |z| < 1 before a flag clears
     window: float = 1.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still

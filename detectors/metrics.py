@@ -8,8 +8,8 @@ then :func:`evaluate` it. Definitions (per effective actuator, aileron and eleva
   ``fault_tol`` (1 deg), gaps shorter than ``merge_gap`` merged.
 * **detection delay**: from an episode's start to the first raised flag in
   ``[start, end + grace]``; an episode with none is a **missed detection**.
-* **false alarm**: a flag raised outside every episode of that actuator (and its grace
-  period); reported per flight hour.
+* **false alarm**: a flag raised while no fault acts on that actuator (ground truth) and
+  outside every episode of it (each with its grace period); reported per flight hour.
 * **isolation accuracy**: among detected episodes, the fraction in which the other
   actuator raised no flag without an episode of its own.
 * **kind accuracy**: among detected episodes, the fraction whose most frequent
@@ -156,7 +156,8 @@ def evaluate(record: dict[str, np.ndarray], params: MetricParams | None = None) 
             truth = np.bincount(record["true_kind"][inside, j], minlength=len(KIND_NAMES))
             truth[0] = 0
             kind_ok += int(np.argmax(got) == np.argmax(truth))
-        covered = _covered(t, episodes, p.grace)
+        covered = _covered(t, episodes, p.grace) | _covered_mask(
+            t, record["true_kind"][:, j] > 0, p.grace)
         false_alarms = int(np.sum(~covered[rises]))
         detected = len(delays)
         active = record["true_kind"][:, j] > 0
@@ -191,3 +192,11 @@ def _covered(t: np.ndarray, episodes: list[tuple[float, float]], grace: float) -
     for start, end in episodes:
         mask |= (t >= start) & (t <= end + grace)
     return mask
+
+
+def _covered_mask(t: np.ndarray, mask: np.ndarray, grace: float) -> np.ndarray:
+    """``mask`` extended by ``grace`` seconds after the end of each of its runs."""
+    out = mask.copy()
+    for _, b in _runs(mask):
+        out |= (t >= t[b - 1]) & (t <= t[b - 1] + grace)
+    return out

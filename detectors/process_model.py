@@ -10,7 +10,8 @@ process noise). The other actuator is an input: the other filter's latest estima
 (paper Fig. 1). The state derivative comes from the environment's rigid-body kernel
 (:func:`uasfault_env.dynamics.rigid_body_air`, the package's one copy of the
 aerodynamics) in still air, with the measured thrust and the air density at the measured
-altitude, and is Euler-discretised at the filter's ``dt`` (eq. 27).
+altitude, discretised at the filter's ``dt`` by Euler's method (the paper's eq. 27) or,
+optionally, by a higher-order explicit method (see ``BankParams.integrator``).
 
 The measurement model (eq. 47, ``C_e = [I_8, 0]``) is extended with the air data the paper
 lists as filter inputs: airspeed, angle of attack and sideslip, computed from the state's
@@ -35,17 +36,9 @@ DELTA = 8
 
 
 @njit(cache=True)
-def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float, rho: float,
-              dt: float, kp: KernelParams, full: np.ndarray, deriv: np.ndarray,
-              out: np.ndarray) -> None:
-    """One Euler step of one augmented state ``xa`` (9,) into ``out`` (9,).
-
-    Args:
-        own_is_aileron: whether ``xa[8]`` is the effective aileron (else the elevator).
-        other: the other effective surface (rad), the other filter's estimate.
-        thrust: measured thrust (N). rho: air density (kg/m^3). dt: step (s).
-        full, deriv: scratch arrays of the plant's size (13,).
-    """
+def _rate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float, rho: float,
+          kp: KernelParams, full: np.ndarray, deriv: np.ndarray, out: np.ndarray) -> None:
+    """Time derivative (8,) of the rigid-body part of an augmented state (9,)."""
     full[U], full[V], full[W] = xa[0], xa[1], xa[2]
     full[P], full[Q], full[R] = xa[3], xa[4], xa[5]
     full[PHI], full[THETA] = xa[6], xa[7]
@@ -54,14 +47,50 @@ def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float,
     else:
         aileron, elevator = other, xa[8]
     rigid_body_air(full, xa[0], xa[1], xa[2], rho, aileron, elevator, thrust, kp, deriv)
-    out[0] = xa[0] + dt * deriv[U]
-    out[1] = xa[1] + dt * deriv[V]
-    out[2] = xa[2] + dt * deriv[W]
-    out[3] = xa[3] + dt * deriv[P]
-    out[4] = xa[4] + dt * deriv[Q]
-    out[5] = xa[5] + dt * deriv[R]
-    out[6] = xa[6] + dt * deriv[PHI]
-    out[7] = xa[7] + dt * deriv[THETA]
+    out[0], out[1], out[2] = deriv[U], deriv[V], deriv[W]
+    out[3], out[4], out[5] = deriv[P], deriv[Q], deriv[R]
+    out[6], out[7] = deriv[PHI], deriv[THETA]
+
+
+@njit(cache=True)
+def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float, rho: float,
+              dt: float, order: int, kp: KernelParams, work: np.ndarray,
+              out: np.ndarray) -> None:
+    """One step of one augmented state ``xa`` (9,) into ``out`` (9,); ``delta`` is held.
+
+    Args:
+        own_is_aileron: whether ``xa[8]`` is the effective aileron (else the elevator).
+        other: the other effective surface (rad), the other filter's estimate.
+        thrust: measured thrust (N). rho: air density (kg/m^3). dt: step (s).
+        order: 1 Euler (the paper's eq. 27), 2 Heun (explicit trapezoid), 4 classical RK4.
+        work: scratch array (8, 13).
+    """
+    full, deriv = work[0], work[1]
+    k1, k2, k3, k4, xs = work[2, :8], work[3, :8], work[4, :8], work[5, :8], work[6, :9]
+    _rate(xa, own_is_aileron, other, thrust, rho, kp, full, deriv, k1)
+    if order == 1:
+        for j in range(8):
+            out[j] = xa[j] + dt * k1[j]
+    elif order == 2:
+        for j in range(8):
+            xs[j] = xa[j] + dt * k1[j]
+        xs[8] = xa[8]
+        _rate(xs, own_is_aileron, other, thrust, rho, kp, full, deriv, k2)
+        for j in range(8):
+            out[j] = xa[j] + 0.5 * dt * (k1[j] + k2[j])
+    else:
+        xs[8] = xa[8]
+        for j in range(8):
+            xs[j] = xa[j] + 0.5 * dt * k1[j]
+        _rate(xs, own_is_aileron, other, thrust, rho, kp, full, deriv, k2)
+        for j in range(8):
+            xs[j] = xa[j] + 0.5 * dt * k2[j]
+        _rate(xs, own_is_aileron, other, thrust, rho, kp, full, deriv, k3)
+        for j in range(8):
+            xs[j] = xa[j] + dt * k3[j]
+        _rate(xs, own_is_aileron, other, thrust, rho, kp, full, deriv, k4)
+        for j in range(8):
+            out[j] = xa[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
     out[8] = xa[8]
 
 
@@ -74,16 +103,15 @@ def measure(xa: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def propagate_batch(sigmas: np.ndarray, dt: float, own_is_aileron: np.ndarray,
+def propagate_batch(sigmas: np.ndarray, dt: float, order: int, own_is_aileron: np.ndarray,
                     other: np.ndarray, thrust: np.ndarray, rho: np.ndarray, kp: KernelParams,
                     out: np.ndarray) -> None:
     """:func:`propagate` for all sigma points (B, S, 9) of all filters; inputs are (B,)."""
-    full = np.zeros(PLANT_STATES)
-    deriv = np.zeros(PLANT_STATES)
+    work = np.zeros((8, PLANT_STATES))
     for b in range(sigmas.shape[0]):
         for s in range(sigmas.shape[1]):
-            propagate(sigmas[b, s], own_is_aileron[b], other[b], thrust[b], rho[b], dt, kp,
-                      full, deriv, out[b, s])
+            propagate(sigmas[b, s], own_is_aileron[b], other[b], thrust[b], rho[b], dt, order,
+                      kp, work, out[b, s])
 
 
 @njit(cache=True)
