@@ -7,8 +7,9 @@ attack and sideslip, with the measured thrust and altitude as inputs.
 
 Two engines run the same bank:
 
-* ``"batched"``: one :class:`detectors.ukf.BatchUKF` holding all 2N filters (filter ``2i``
-  is aircraft i's UKF1, ``2i + 1`` its UKF2), with compiled process and measurement models;
+* ``"batched"``: all 2N filters (filter ``2i`` is aircraft i's UKF1, ``2i + 1`` its UKF2)
+  advanced in one compiled call (:mod:`detectors.bank_kernel`) built from the kernels of
+  the UKF engine :mod:`detectors.ukf` and the compiled process and measurement models;
 * ``"filterpy"``: one :class:`filterpy.kalman.UnscentedKalmanFilter` object per filter, the
   reference a user trusts (slow: Python calls per sigma point).
 
@@ -19,26 +20,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
 
+import numba
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from detectors.process_model import (
-    DELTA,
-    DIM_X,
-    DIM_Z,
-    measure,
-    measure_batch,
-    propagate,
-    propagate_batch,
-)
-from detectors.ukf import BatchUKF
+from detectors.bank_kernel import bank_parallel, bank_range
+from detectors.process_model import DELTA, DIM_X, DIM_Z, measure, propagate
 from uasfault_env.atmosphere import isa
 from uasfault_env.dynamics import PLANT_STATES
 from uasfault_env.params import AerosondeParams, KernelParams
 
 ENGINES = ("batched", "filterpy")
+#: From this many aircraft on, the batched engine runs in parallel threads.
+PARALLEL_MIN_AIRCRAFT = 64
 #: Process-model discretisations and their order.
 INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
 #: Column of thrust and altitude in a sensor sample (``MEASUREMENT_NAMES`` then altitude).
@@ -114,6 +109,19 @@ def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
     return np.diag(std**2)
 
 
+@numba.njit(cache=True)
+def _bank_serial(meas: np.ndarray, dt: float, order: int, kp: KernelParams, wm: np.ndarray,
+                 wc: np.ndarray, scale: float, adapt: np.ndarray, x: np.ndarray,
+                 P: np.ndarray, Q: np.ndarray, R: np.ndarray, z: np.ndarray,
+                 sig: np.ndarray, sig_f: np.ndarray, sig_h: np.ndarray, x_prior: np.ndarray,
+                 P_prior: np.ndarray, x_post: np.ndarray, P_post: np.ndarray, zp: np.ndarray,
+                 S: np.ndarray, K: np.ndarray, y: np.ndarray, maha: np.ndarray,
+                 loglik: np.ndarray, repairs: np.ndarray) -> int:
+    return bank_range(0, meas.shape[0], meas, dt, order, kp, wm, wc, scale, adapt, x, P, Q, R,
+                      z, sig, sig_f, sig_h, x_prior, P_prior, x_post, P_post, zp, S, K, y,
+                      maha, loglik, repairs)
+
+
 class UKFBank:
     """Two UKFs per aircraft estimating the effective aileron and elevator.
 
@@ -155,38 +163,46 @@ class UKFBank:
         self._q = q
         r = measurement_noise(sensor_std, self.params.noise_floor)
         self._r_std = np.sqrt(np.diag(r))
+        nb, ns = 2 * num, 2 * DIM_X + 1
+        points = MerweScaledSigmaPoints(DIM_X, alpha=self.params.alpha, beta=self.params.beta,
+                                        kappa=self.params.kappa)
+        self._wm = np.ascontiguousarray(points.Wm, dtype=np.float64)
+        self._wc = np.ascontiguousarray(points.Wc, dtype=np.float64)
+        # (lambda + n), with the same arithmetic as filterpy's sigma_points.
+        lambda_ = points.alpha**2 * (DIM_X + points.kappa) - DIM_X
+        self._scale = float(lambda_ + DIM_X)
+        self._adapt = np.array([self.params.q_surface_min**2, self.params.q_surface_max**2,
+                                self.params.adapt_low, self.params.adapt_high])
+        self._r = r[np.newaxis].copy()
         self._filters: list[UnscentedKalmanFilter] = []
-        if engine == "batched":
-            self.ukf = BatchUKF(DIM_X, DIM_Z, self.dt, self._fx, self._hx,
-                                alpha=self.params.alpha, beta=self.params.beta,
-                                kappa=self.params.kappa, batch=2 * num)
-            self.ukf.Q = q
-            self.ukf.R = r
-        else:
+        if engine == "filterpy":
             self._filters = [self._filterpy_filter(q[b], r, bool(self._own_is_aileron[b]))
-                             for b in range(2 * num)]
-        self._y = np.zeros((2 * num, DIM_Z))
-        self._s_key = np.ones(2 * num)
-        self._x = np.zeros((2 * num, DIM_X))
-        self._P = np.tile(np.eye(DIM_X), (2 * num, 1, 1))
-        self._other = np.zeros(2 * num)
-        self._thrust = np.zeros(2 * num)
-        self._rho = np.zeros(2 * num)
-        self._z = np.zeros((2 * num, DIM_Z))
+                             for b in range(nb)]
+        self._x = np.zeros((nb, DIM_X))
+        self._P = np.tile(np.eye(DIM_X), (nb, 1, 1))
+        self._y = np.zeros((nb, DIM_Z))
+        self._s_key = np.ones(nb)
+        self._other = np.zeros(nb)
+        self._thrust = np.zeros(nb)
+        self._rho = np.zeros(nb)
+        self._z = np.zeros((nb, DIM_Z))
+        # Scratch and read-outs of the compiled engine (shapes as in BatchUKF).
+        self._sig = np.zeros((nb, ns, DIM_X))
+        self._sig_f = np.zeros((nb, ns, DIM_X))
+        self._sig_h = np.zeros((nb, ns, DIM_Z))
+        self._x_prior, self._x_post = np.zeros((nb, DIM_X)), np.zeros((nb, DIM_X))
+        self._P_prior = np.zeros((nb, DIM_X, DIM_X))
+        self._P_post = np.zeros((nb, DIM_X, DIM_X))
+        self._zp = np.zeros((nb, DIM_Z))
+        self._S = np.zeros((nb, DIM_Z, DIM_Z))
+        self._K = np.zeros((nb, DIM_X, DIM_Z))
+        self._maha, self._loglik = np.zeros(nb), np.zeros(nb)
+        self._repairs = np.zeros(nb, dtype=np.int64)
+        self._parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
+        self._delta_hat = np.zeros((num, 2))
+        self._delta_std = np.zeros((num, 2))
 
     # --- models ------------------------------------------------------------------------
-    def _fx(self, sigmas: np.ndarray, dt: float, **_: Any) -> np.ndarray:
-        out = np.empty_like(sigmas)
-        propagate_batch(sigmas, dt, self._order, self._own_is_aileron, self._other,
-                        self._thrust, self._rho, self.kernel_params, out)
-        return out
-
-    @staticmethod
-    def _hx(sigmas: np.ndarray, **_: Any) -> np.ndarray:
-        out = np.empty((*sigmas.shape[:2], DIM_Z))
-        measure_batch(sigmas, out)
-        return out
-
     def _filterpy_filter(self, q: np.ndarray, r: np.ndarray,
                          own_is_aileron: bool) -> UnscentedKalmanFilter:
         kp = self.kernel_params
@@ -227,16 +243,14 @@ class UKFBank:
         p0 = np.diag(np.r_[self._r_std[:8] ** 2, self.params.initial_surface_std**2])
         rows = [2 * index, 2 * index + 1]
         self._q[rows, DELTA, DELTA] = self.params.q_surface_min**2
-        if self.engine == "batched":
-            self.ukf.Q = self._q
-            self.ukf.reset(rows, x0, p0)
-        else:
+        if self.engine == "filterpy":
             for k, b in enumerate(rows):
                 self._filters[b].x = x0[k].copy()
                 self._filters[b].P = p0.copy()
                 self._filters[b].Q = self._q[b].copy()
         self._x[rows] = x0
         self._P[rows] = p0
+        self._read_out()
 
     def step(self, measurement: np.ndarray) -> None:
         """One predict/update of every filter with the sensor samples (N, 13).
@@ -249,6 +263,18 @@ class UKFBank:
         smooths when the surface is steady and follows it when it moves.
         """
         meas = np.asarray(measurement, dtype=np.float64)
+        if self.engine == "batched":
+            kernel = bank_parallel if self._parallel else _bank_serial
+            kernel(meas, self.dt, self._order, self.kernel_params, self._wm, self._wc,
+                   self._scale, self._adapt, self._x, self._P, self._q, self._r, self._z,
+                   self._sig, self._sig_f, self._sig_h, self._x_prior, self._P_prior,
+                   self._x_post, self._P_post, self._zp, self._S, self._K, self._y,
+                   self._maha, self._loglik, self._repairs)
+        else:
+            self._step_filterpy(meas)
+        self._read_out()
+
+    def _step_filterpy(self, meas: np.ndarray) -> None:
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
         self._other[0::2] = self._x[1::2, DELTA]
         self._other[1::2] = self._x[0::2, DELTA]
@@ -256,28 +282,23 @@ class UKFBank:
         rho = np.array([isa(h)[2] for h in meas[:, ALTITUDE]])
         self._rho[0::2] = self._rho[1::2] = rho
         self._z[0::2] = self._z[1::2] = meas[:, :DIM_Z]
-        if self.engine == "batched":
-            self.ukf.predict()
-            self.ukf.update(self._z)
-            self._x = self.ukf.x
-            self._P = self.ukf.P
-            self._y = self.ukf.y
-            self._s_key = self.ukf.S[self._rows, self._key, self._key]
-        else:
-            for b, f in enumerate(self._filters):
-                f.predict(other=self._other[b], thrust=self._thrust[b], rho=self._rho[b])
-                f.update(self._z[b])
-                self._x[b] = f.x
-                self._P[b] = f.P
-                self._y[b] = f.y
-                self._s_key[b] = f.S[self._key[b], self._key[b]]
+        for b, f in enumerate(self._filters):
+            f.predict(other=self._other[b], thrust=self._thrust[b], rho=self._rho[b])
+            f.update(self._z[b])
+            self._x[b] = f.x
+            self._P[b] = f.P
+            self._y[b] = f.y
+            self._s_key[b] = f.S[self._key[b], self._key[b]]
         nis = self._y[self._rows, self._key] ** 2 / self._s_key
         self._q[:, DELTA, DELTA] = self.params.surface_variance(nis)
-        if self.engine == "batched":
-            self.ukf.Q = self._q
-        else:
-            for b, f in enumerate(self._filters):
-                f.Q[DELTA, DELTA] = self._q[b, DELTA, DELTA]
+        for b, f in enumerate(self._filters):
+            f.Q[DELTA, DELTA] = self._q[b, DELTA, DELTA]
+
+    def _read_out(self) -> None:
+        self._delta_hat[:, 0] = self._x[0::2, DELTA]
+        self._delta_hat[:, 1] = self._x[1::2, DELTA]
+        self._delta_std[:, 0] = np.sqrt(self._P[0::2, DELTA, DELTA])
+        self._delta_std[:, 1] = np.sqrt(self._P[1::2, DELTA, DELTA])
 
     # --- read-outs ---------------------------------------------------------------------
     @property
@@ -296,13 +317,12 @@ class UKFBank:
     @property
     def delta_hat(self) -> np.ndarray:
         """(N, 2) effective aileron (UKF1) and elevator (UKF2) estimates, rad."""
-        return np.stack([self._x[0::2, DELTA], self._x[1::2, DELTA]], axis=1)
+        return self._delta_hat
 
     @property
     def delta_std(self) -> np.ndarray:
         """(N, 2) standard deviations of the surface estimates, rad."""
-        return np.sqrt(np.stack([self._P[0::2, DELTA, DELTA], self._P[1::2, DELTA, DELTA]],
-                                axis=1))
+        return self._delta_std
 
     @property
     def states(self) -> np.ndarray:
@@ -317,4 +337,4 @@ class UKFBank:
     @property
     def repairs(self) -> int:
         """Covariance repairs so far (batched engine; filterpy raises instead)."""
-        return self.ukf.repairs if self.engine == "batched" else 0
+        return int(self._repairs.sum())

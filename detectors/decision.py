@@ -4,9 +4,10 @@ The paper leaves fault isolation to future work ("a fault isolation method ... w
 occurrence probability exceeds a certain value for a sufficient period of time"). This
 module is our design of it, per effective actuator (aileron, elevator):
 
-1. **Healthy reference.** A replica of the nominal servos (:mod:`uasfault_env.actuators`
-   with no faults) is driven by the commands; its effective deflection ``delta_h`` is where
-   a healthy surface would be.
+1. **Healthy reference.** A replica of the nominal servos (the first-order lag, rate and
+   travel limits of :class:`uasfault_env.actuators.ActuatorParams`, without faults) is
+   driven by the commands; its effective deflection ``delta_h`` is where a healthy surface
+   would be.
 2. **Residual.** ``z = (delta_hat - delta_h) / sqrt(sigma_hat^2 + sigma_m^2)``: the UKF
    estimate against the healthy reference, normalised by the estimate's predicted standard
    deviation and a model-error floor ``sigma_m``.
@@ -34,7 +35,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from uasfault_env.actuators import ActuatorParams, actuator_step
+from uasfault_env.actuators import ActuatorParams, servo_step
 from uasfault_env.faults import FAULT_KINDS
 
 KIND_NAMES = ("none", *FAULT_KINDS)
@@ -128,91 +129,82 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     return 2, min(1.0, sd_hat / (4.0 * still_std))
 
 
-@njit(cache=True)
-def decide(t: np.ndarray, dt: float, delta_hat: np.ndarray, delta_std: np.ndarray,
-           delta_ref: np.ndarray, limits: np.ndarray, model_std: float, drift: float,
-           threshold: float, clear_time: float, still_std: float, limit_fraction: float,
-           g_pos: np.ndarray, g_neg: np.ndarray, zero_pos: np.ndarray, zero_neg: np.ndarray,
-           calm: np.ndarray, flag: np.ndarray, detect_time: np.ndarray,
-           onset_time: np.ndarray, hist_hat: np.ndarray, hist_ref: np.ndarray,
-           hist_count: np.ndarray, z_out: np.ndarray, kind_out: np.ndarray,
-           confidence_out: np.ndarray) -> None:
-    """Advance the decision state of N aircraft x 2 actuators by one sample at times ``t``.
+# Columns of the packed per-actuator float state (N, 2, _WIDTH).
+G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE = range(10)
+_WIDTH = 10
 
-    Arrays are (N, 2) except the histories (N, 2, W) and ``limits`` (2,). Detection and
-    onset times are NaN until a flag is raised.
+
+@njit(cache=True)
+def decide(steps: np.ndarray, dt: float, commands: np.ndarray, delta_hat: np.ndarray,
+           delta_std: np.ndarray, servo: np.ndarray, const: np.ndarray, state: np.ndarray,
+           flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
+           hist_count: np.ndarray) -> None:
+    """Advance the healthy servos and the decision state of N aircraft by one sample.
+
+    Args:
+        steps: (N,) samples since reset (incremented; time = steps * dt).
+        commands: (N, 5) actuator commands applied over the step.
+        delta_hat, delta_std: (N, 2) estimates and their standard deviations (rad).
+        servo: (N, 5 + 4 * 5) healthy servo positions, then tau, rate, lo, hi (5 each).
+        const: model_std, drift, threshold, clear_time, still_std, limit_fraction,
+            aileron limit, elevator limit.
+        state: (N, 2, 10) packed float state (columns G_POS .. REFERENCE).
+        flag: (N, 2) bool. kind: (N, 2) int64. hist: (N, 2, 2, W) estimate and reference
+            histories (ring buffers). hist_count: (N, 2) int64 samples in them.
     """
+    model_std, drift, threshold = const[0], const[1], const[2]
+    clear_time, still_std, limit_fraction = const[3], const[4], const[5]
     n = delta_hat.shape[0]
-    w = hist_hat.shape[2]
+    w = hist.shape[3]
     for i in range(n):
-        ti = t[i]
+        # Healthy servo replica: the same first-order lag and limits as the plant's.
+        for c in range(5):
+            tau, rate, lo, hi = servo[i, 5 + c], servo[i, 10 + c], servo[i, 15 + c], \
+                servo[i, 20 + c]
+            gain = 1.0 - math.exp(-dt / tau) if tau > 0.0 else 1.0
+            servo[i, c] = servo_step(servo[i, c], min(max(commands[i, c], lo), hi), gain,
+                                     rate * dt, lo, hi)
+        state[i, 0, REFERENCE] = 0.5 * (servo[i, 0] - servo[i, 1])
+        state[i, 1, REFERENCE] = 0.5 * (servo[i, 2] + servo[i, 3])
+        steps[i] += 1
+        ti = steps[i] * dt
         for j in range(2):
+            st = state[i, j]
+            ref = st[REFERENCE]
             sigma = math.sqrt(delta_std[i, j] ** 2 + model_std**2)
-            z = (delta_hat[i, j] - delta_ref[i, j]) / sigma
-            z_out[i, j] = z
-            g_pos[i, j] = max(0.0, g_pos[i, j] + z - drift)
-            g_neg[i, j] = max(0.0, g_neg[i, j] - z - drift)
-            if g_pos[i, j] == 0.0:
-                zero_pos[i, j] = ti
-            if g_neg[i, j] == 0.0:
-                zero_neg[i, j] = ti
+            z = (delta_hat[i, j] - ref) / sigma
+            st[Z] = z
+            st[G_POS] = max(0.0, st[G_POS] + z - drift)
+            st[G_NEG] = max(0.0, st[G_NEG] - z - drift)
+            if st[G_POS] == 0.0:
+                st[ZERO_POS] = ti
+            if st[G_NEG] == 0.0:
+                st[ZERO_NEG] = ti
             k = hist_count[i, j] % w
-            hist_hat[i, j, k] = delta_hat[i, j]
-            hist_ref[i, j, k] = delta_ref[i, j]
+            hist[i, j, 0, k] = delta_hat[i, j]
+            hist[i, j, 1, k] = ref
             hist_count[i, j] += 1
             if not flag[i, j]:
-                if g_pos[i, j] > threshold or g_neg[i, j] > threshold:
+                if st[G_POS] > threshold or st[G_NEG] > threshold:
                     flag[i, j] = True
-                    calm[i, j] = 0.0
-                    detect_time[i, j] = ti
-                    onset_time[i, j] = (zero_pos[i, j] if g_pos[i, j] > threshold
-                                        else zero_neg[i, j])
+                    st[CALM] = 0.0
+                    st[DETECT] = ti
+                    st[ONSET] = st[ZERO_POS] if st[G_POS] > threshold else st[ZERO_NEG]
                     hist_count[i, j] = 0
             else:
-                calm[i, j] = calm[i, j] + dt if abs(z) < 1.0 else 0.0
-                if calm[i, j] >= clear_time:
+                st[CALM] = st[CALM] + dt if abs(z) < 1.0 else 0.0
+                if st[CALM] >= clear_time:
                     flag[i, j] = False
-                    g_pos[i, j] = 0.0
-                    g_neg[i, j] = 0.0
+                    st[G_POS] = 0.0
+                    st[G_NEG] = 0.0
             if flag[i, j]:
-                code, conf = _classify(hist_hat[i, j], hist_ref[i, j], hist_count[i, j],
-                                       limits[j], still_std, limit_fraction)
-                kind_out[i, j] = code
-                confidence_out[i, j] = conf
+                code, conf = _classify(hist[i, j, 0], hist[i, j, 1], hist_count[i, j],
+                                       const[6 + j], still_std, limit_fraction)
+                kind[i, j] = code
+                st[CONFIDENCE] = conf
             else:
-                kind_out[i, j] = 0
-                confidence_out[i, j] = 0.0
-
-
-class HealthyActuators:
-    """Replica of N aircraft's nominal servos: where healthy surfaces would be (rad)."""
-
-    def __init__(self, num: int, dt: float, actuators: ActuatorParams | None = None) -> None:
-        self.dt = float(dt)
-        self.tau, self.rate, self.lo, self.hi = (actuators or ActuatorParams()).arrays()
-        self.pos = np.zeros((num, 5))
-        self.t = np.zeros(num)
-        self._table = np.zeros((num, 1, 7))
-        self._fstate = np.zeros((num, 1, 4))
-        self._noise = np.zeros((num, 1))
-        self._kinds = np.zeros((num, 4), dtype=np.int64)
-
-    def reset(self, index: int, positions: np.ndarray) -> None:
-        """Start aircraft ``index``'s replica at the given channel positions (5,)."""
-        self.pos[index] = positions
-        self.t[index] = 0.0
-
-    def step(self, commands: np.ndarray) -> np.ndarray:
-        """Advance by one step with commands (N, 5); return effective (aileron, elevator)."""
-        actuator_step(self.pos, commands, self.t, self.dt, self.tau, self.rate, self.lo,
-                      self.hi, self._table, self._fstate, self._noise, self._kinds)
-        self.t += self.dt
-        return self.effective()
-
-    def effective(self) -> np.ndarray:
-        """(N, 2) effective aileron and elevator of the replica."""
-        p = self.pos
-        return np.stack([0.5 * (p[:, 0] - p[:, 1]), 0.5 * (p[:, 2] + p[:, 3])], axis=1)
+                kind[i, j] = 0
+                st[CONFIDENCE] = 0.0
 
 
 class FaultDecision:
@@ -220,8 +212,15 @@ class FaultDecision:
 
     Args:
         num: number of aircraft. dt: sample interval (s).
-        actuators: the nominal actuator model (limits and servo dynamics).
+        actuators: the nominal actuator model (limits and servo dynamics) of the replica.
         params: :class:`DecisionParams`.
+
+    Attributes (row i = aircraft i, column 0 aileron, 1 elevator):
+        flag: (N, 2) bool fault flags. kind: (N, 2) kind codes (``KIND_NAMES``).
+        confidence: (N, 2) kind confidence in [0, 1]. z: (N, 2) normalised residuals.
+        detection_time, onset_time: (N, 2) s of the latest detection and its onset
+            estimate (NaN before the first). reference: (N, 2) healthy deflections (rad).
+        threshold: the CUSUM threshold h.
     """
 
     def __init__(self, num: int, dt: float, actuators: ActuatorParams | None = None,
@@ -230,49 +229,45 @@ class FaultDecision:
         act = actuators or ActuatorParams()
         self.dt = float(dt)
         self.threshold = self.params.threshold()
-        self.healthy = HealthyActuators(num, dt, act)
-        self.limits = np.array([act.aileron_limit, act.elevator_limit])
-        w = max(5, round(self.params.window / self.dt))
-        self.t = np.zeros(num)
-        shape = (num, 2)
-        self.g_pos, self.g_neg = np.zeros(shape), np.zeros(shape)
-        self.zero_pos, self.zero_neg = np.zeros(shape), np.zeros(shape)
-        self.calm = np.zeros(shape)
-        self.flag = np.zeros(shape, dtype=np.bool_)
-        self.detection_time = np.full(shape, np.nan)
-        self.onset_time = np.full(shape, np.nan)
-        self.hist_hat, self.hist_ref = np.zeros((num, 2, w)), np.zeros((num, 2, w))
-        self.hist_count = np.zeros(shape, dtype=np.int64)
-        self.z = np.zeros(shape)
-        self.kind = np.zeros(shape, dtype=np.int64)
-        self.confidence = np.zeros(shape)
-        self.reference = np.zeros(shape)
+        p = self.params
+        self._const = np.array([p.model_std, p.drift, self.threshold, p.clear_time,
+                                p.still_std, p.limit_fraction, act.aileron_limit,
+                                act.elevator_limit])
+        self._servo = np.zeros((num, 25))
+        self._servo[:, 5:] = np.concatenate(act.arrays())
+        w = max(5, round(p.window / self.dt))
+        self._steps = np.zeros(num, dtype=np.int64)
+        self._state = np.zeros((num, 2, _WIDTH))
+        self._state[:, :, DETECT] = np.nan
+        self._state[:, :, ONSET] = np.nan
+        self.flag = np.zeros((num, 2), dtype=np.bool_)
+        self.kind = np.zeros((num, 2), dtype=np.int64)
+        self._hist = np.zeros((num, 2, 2, w))
+        self._hist_count = np.zeros((num, 2), dtype=np.int64)
+        self.z = self._state[:, :, Z]
+        self.confidence = self._state[:, :, CONFIDENCE]
+        self.detection_time = self._state[:, :, DETECT]
+        self.onset_time = self._state[:, :, ONSET]
+        self.reference = self._state[:, :, REFERENCE]
 
     def reset(self, index: int, positions: np.ndarray) -> None:
-        """Clear aircraft ``index``'s state; its servos start at ``positions`` (5,)."""
-        self.healthy.reset(index, positions)
-        self.t[index] = 0.0
-        for arr in (self.g_pos, self.g_neg, self.zero_pos, self.zero_neg, self.calm,
-                    self.z, self.confidence):
-            arr[index] = 0.0
+        """Clear aircraft ``index``'s state; its servo replica starts at ``positions`` (5,)."""
+        pos = np.asarray(positions, dtype=np.float64)
+        self._servo[index, :5] = pos
+        self._steps[index] = 0
+        self._state[index] = 0.0
+        self._state[index, :, DETECT] = np.nan
+        self._state[index, :, ONSET] = np.nan
+        self._state[index, 0, REFERENCE] = 0.5 * (pos[0] - pos[1])
+        self._state[index, 1, REFERENCE] = 0.5 * (pos[2] + pos[3])
         self.flag[index] = False
-        self.detection_time[index] = np.nan
-        self.onset_time[index] = np.nan
-        self.hist_count[index] = 0
         self.kind[index] = 0
-        self.reference[index] = self.healthy.effective()[index]
+        self._hist_count[index] = 0
 
     def step(self, commands: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:
         """One sample: commands (N, 5) applied over the step, estimates after it."""
-        p = self.params
-        self.reference = self.healthy.step(commands)
-        self.t += self.dt
-        decide(self.t, self.dt, np.ascontiguousarray(delta_hat),
-               np.ascontiguousarray(delta_std), self.reference, self.limits, p.model_std,
-               p.drift, self.threshold, p.clear_time, p.still_std, p.limit_fraction,
-               self.g_pos, self.g_neg, self.zero_pos, self.zero_neg, self.calm, self.flag,
-               self.detection_time, self.onset_time, self.hist_hat, self.hist_ref,
-               self.hist_count, self.z, self.kind, self.confidence)
+        decide(self._steps, self.dt, commands, delta_hat, delta_std, self._servo, self._const,
+               self._state, self.flag, self.kind, self._hist, self._hist_count)
 
     def kind_names(self, index: int) -> tuple[str, str]:
         """Kind names of aircraft ``index``'s aileron and elevator."""

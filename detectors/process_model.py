@@ -46,7 +46,8 @@ def _rate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float, rho
         aileron, elevator = xa[8], other
     else:
         aileron, elevator = other, xa[8]
-    rigid_body_air(full, xa[0], xa[1], xa[2], rho, aileron, elevator, thrust, kp, deriv)
+    rigid_body_air(full, xa[0], xa[1], xa[2], rho, aileron, elevator, thrust, kp, deriv,
+                   False)
     out[0], out[1], out[2] = deriv[U], deriv[V], deriv[W]
     out[3], out[4], out[5] = deriv[P], deriv[Q], deriv[R]
     out[6], out[7] = deriv[PHI], deriv[THETA]

@@ -11,14 +11,12 @@ from gymnasium.utils import RecordConstructorArgs
 
 from detectors.bank import ENGINES, BankParams, UKFBank
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
-from uasfault_env.actuators import CHANNELS
 from uasfault_env.env import UASFaultEnv
 
 #: Entries appended to the observation, in order.
 DETECTOR_OBSERVATION = ("aileron_hat", "elevator_hat", "aileron_std", "elevator_std",
                         "aileron_residual", "elevator_residual", "aileron_fault",
                         "elevator_fault")
-ACTUATORS = ("aileron", "elevator")
 
 
 class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarray],
@@ -75,27 +73,27 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         n = inner.shape[0] + len(DETECTOR_OBSERVATION)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
         self._obs = np.zeros(n, dtype=np.float32)
-        self._cmd = np.zeros((1, len(CHANNELS)))
+        self._sim = sim
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         act = info["actuators"]
-        self._cmd[0] = [act[f"{c}_cmd"] for c in CHANNELS]
         self.bank.reset(0, info["measurement_substeps"][-1],
                         np.array([act["aileron_cmd"], act["elevator_cmd"]]))
-        self.decision.reset(0, self._cmd[0])
+        self.decision.reset(0, self._sim.cmd[0])
         info["detector"] = self._detector_info()
         return self.observation(obs), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
                                                   dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        act = info["actuators"]
-        self._cmd[0] = [act[f"{c}_cmd"] for c in CHANNELS]
-        for sample in info["measurement_substeps"]:
-            self.bank.step(sample[np.newaxis])
-            self.decision.step(self._cmd, self.bank.delta_hat, self.bank.delta_std)
+        # The simulator's own arrays (the same numbers as info["actuators"] and
+        # info["measurement_substeps"]) spare a dict lookup per channel and sub-step.
+        sim = self._sim
+        for k in range(sim.substeps):
+            self.bank.step(sim.meas_sub[:, k])
+            self.decision.step(sim.cmd, self.bank.delta_hat, self.bank.delta_std)
         info["detector"] = self._detector_info()
         return self.observation(obs), reward, terminated, truncated, info
 
@@ -115,21 +113,21 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     def _detector_info(self) -> dict[str, Any]:
         d = self.decision
         hat, std = self.bank.delta_hat[0].tolist(), self.bank.delta_std[0].tolist()
-
-        def times(arr: np.ndarray) -> dict[str, float | None]:
-            return {a: (None if (np.isnan(v) or not d.flag[0, j]) else float(v))
-                    for j, (a, v) in enumerate(zip(ACTUATORS, arr, strict=True))}
-
+        flags = d.flag[0].tolist()
+        detect, onset = d.detection_time[0].tolist(), d.onset_time[0].tolist()
+        z, conf, ref = d.z[0].tolist(), d.confidence[0].tolist(), d.reference[0].tolist()
+        kinds = d.kind[0].tolist()
         return {
-            "delta_hat": dict(zip(ACTUATORS, hat, strict=True)),
-            "delta_std": dict(zip(ACTUATORS, std, strict=True)),
-            "x_hat": self.bank.x_hat[0].copy(),
-            "residual": dict(zip(ACTUATORS, d.z[0].tolist(), strict=True)),
-            "fault": dict(zip(ACTUATORS, d.flag[0].tolist(), strict=True)),
-            "fault_kind": dict(zip(ACTUATORS, (KIND_NAMES[k] for k in d.kind[0]),
-                                   strict=True)),
-            "kind_confidence": dict(zip(ACTUATORS, d.confidence[0].tolist(), strict=True)),
-            "detection_time": times(d.detection_time[0]),
-            "onset_time": times(d.onset_time[0]),
-            "healthy": dict(zip(ACTUATORS, d.reference[0].tolist(), strict=True)),
+            "delta_hat": {"aileron": hat[0], "elevator": hat[1]},
+            "delta_std": {"aileron": std[0], "elevator": std[1]},
+            "x_hat": self.bank.x_hat[0],
+            "residual": {"aileron": z[0], "elevator": z[1]},
+            "fault": {"aileron": flags[0], "elevator": flags[1]},
+            "fault_kind": {"aileron": KIND_NAMES[kinds[0]], "elevator": KIND_NAMES[kinds[1]]},
+            "kind_confidence": {"aileron": conf[0], "elevator": conf[1]},
+            "detection_time": {"aileron": detect[0] if flags[0] else None,
+                               "elevator": detect[1] if flags[1] else None},
+            "onset_time": {"aileron": onset[0] if flags[0] else None,
+                           "elevator": onset[1] if flags[1] else None},
+            "healthy": {"aileron": ref[0], "elevator": ref[1]},
         }

@@ -34,7 +34,7 @@ def configure() -> Path:
     base = Path(user) if user else Path(os.environ.get(
         "XDG_CACHE_HOME", Path.home() / ".cache")) / "uasfault" / "numba"
     folder = base / _source_key()
-    numba.config.CACHE_DIR = str(folder)
+    numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
     return folder
 
 

@@ -103,6 +103,7 @@ __all__ = [
     "allocate_fault_state",
     "effective",
     "mix",
+    "servo_step",
 ]
 
 CHANNELS: tuple[str, ...] = (
@@ -221,7 +222,9 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 
 @njit(cache=True)
-def _servo(p: float, target: float, alpha: float, max_step: float, lo: float, hi: float) -> float:
+def servo_step(p: float, target: float, alpha: float, max_step: float, lo: float,
+               hi: float) -> float:
+    """One healthy servo step from ``p`` towards ``target``: lag gain, rate step, travel."""
     step = alpha * (target - p)
     if step > max_step:
         step = max_step
@@ -330,7 +333,7 @@ def actuator_step(
             p = pos[n, s]
             if win < 0:
                 kind_out[n, s] = KIND_NONE
-                pos[n, s] = _servo(p, command, alpha[s], max_step[s], c_lo, c_hi)
+                pos[n, s] = servo_step(p, command, alpha[s], max_step[s], c_lo, c_hi)
                 continue
             kind = int(table[n, win, COL_KIND])
             p0 = table[n, win, COL_P0]
@@ -340,27 +343,27 @@ def actuator_step(
                     pos[n, s] = fstate[n, win, FS_LOCK_POSITION]
                 else:
                     target = _clip(p0, c_lo, c_hi)
-                    pos[n, s] = _servo(p, target, alpha[s], max_step[s], c_lo, c_hi)
+                    pos[n, s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
             elif kind == KIND_FLOATING:
                 k = int(table[n, win, COL_FAULT])
                 target = _clip(p0 * fstate[n, k, FS_FLOAT_X], c_lo, c_hi)
-                pos[n, s] = _servo(p, target, alpha[s], max_step[s], c_lo, c_hi)
+                pos[n, s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
             elif kind == KIND_HARD_OVER:
                 target = c_hi if p0 > 0.0 else c_lo
-                pos[n, s] = _servo(p, target, 1.0, max_step[s], c_lo, c_hi)
+                pos[n, s] = servo_step(p, target, 1.0, max_step[s], c_lo, c_hi)
             elif kind == KIND_LOSS_OF_EFFECTIVENESS:
                 target = _clip(p0 * command, c_lo, c_hi)
-                pos[n, s] = _servo(p, target, alpha[s], max_step[s], c_lo, c_hi)
+                pos[n, s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
             elif kind == KIND_BIAS:
                 target = _clip(command + p0, c_lo, c_hi)
-                pos[n, s] = _servo(p, target, alpha[s], max_step[s], c_lo, c_hi)
+                pos[n, s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
             else:
                 raise ValueError("unknown fault kind code in the fault table")
 
         # Throttle: never faulted.
         c = N_CHANNELS - 1
         command = _clip(cmd[n, c], lo[c], hi[c])
-        pos[n, c] = _servo(pos[n, c], command, alpha[c], max_step[c], lo[c], hi[c])
+        pos[n, c] = servo_step(pos[n, c], command, alpha[c], max_step[c], lo[c], hi[c])
 
 
 @njit(cache=True)

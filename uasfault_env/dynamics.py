@@ -50,8 +50,12 @@ def wind_in_body(phi: float, theta: float, psi: float,
 @njit(cache=True)
 def rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
                    aileron: float, elevator: float, thrust: float, kp: KernelParams,
-                   out: np.ndarray) -> float:
-    """Rigid-body derivatives given the air-relative body velocity; returns alpha-dot."""
+                   out: np.ndarray, navigation: bool = True) -> float:
+    """Rigid-body derivatives given the air-relative body velocity; returns alpha-dot.
+
+    With ``navigation=False`` the heading and position rates (``out[PSI]``, ``out[:3]``)
+    are not computed (the detector's 8-state model does not need them).
+    """
     u, v, w = x[U], x[V], x[W]
     phi, theta, psi = x[PHI], x[THETA], x[PSI]
     p, q, r = x[P], x[Q], x[R]
@@ -86,6 +90,8 @@ def rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
     qs_rc = q * sf + r * cf
     out[PHI] = p + qs_rc * st / ct
     out[THETA] = q * cf - r * sf
+    if not navigation:
+        return alpha_dot
     out[PSI] = qs_rc / ct
     # Position: NED velocity = R_bn^T (u, v, w).
     cp, sp = math.cos(psi), math.sin(psi)

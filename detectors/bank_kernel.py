@@ -1,0 +1,111 @@
+"""One compiled call per bank step: inputs, predict, update and adaptive noise of all filters.
+
+The bank's ``"batched"`` engine. It composes the UKF engine's own kernels
+(:mod:`detectors.ukf`: sigma points with Cholesky repair, unscented transform, update) with
+the process and measurement models of :mod:`detectors.process_model`, so no Python runs
+between the stages and the per-step cost is that of the arithmetic. Filters ``2i`` and
+``2i + 1`` belong to aircraft ``i``; chunks of aircraft can run in parallel threads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from detectors.process_model import DELTA, measure, propagate
+from detectors.ukf import (
+    REPAIR_ABS_FLOOR,
+    REPAIR_REL_FLOOR,
+    _draw_range,
+    _predict_range,
+    _update_range,
+)
+from uasfault_env.atmosphere import isa
+from uasfault_env.dynamics import PLANT_STATES
+from uasfault_env.params import KernelParams
+
+#: Columns of a sensor sample (``MEASUREMENT_NAMES`` then altitude) used as inputs.
+_THRUST, _ALTITUDE = 11, 12
+#: Aircraft per parallel work item.
+_CHUNK = 16
+
+
+@njit(cache=True)
+def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: KernelParams,
+               Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
+               x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
+               z: np.ndarray, sig: np.ndarray, sig_f: np.ndarray, sig_h: np.ndarray,
+               x_prior: np.ndarray,
+               P_prior: np.ndarray, x_post: np.ndarray, P_post: np.ndarray,
+               zp: np.ndarray, S: np.ndarray, K: np.ndarray, y: np.ndarray,
+               maha: np.ndarray, loglik: np.ndarray, repairs: np.ndarray) -> int:
+    """Advance the filters of aircraft ``lo..hi-1`` by one sample; returns repairs made.
+
+    Args:
+        meas: (N, 13) sensor samples. dt: step (s). order: integrator order (1, 2 or 4).
+        kp: airframe constants. Wm, Wc: sigma weights. scale: ``n + lambda``.
+        adapt: (4,) ``q_min^2, q_max^2, nis_low, nis_high`` of the adaptive surface noise.
+        x, P, Q: (2N, 9), (2N, 9, 9), (2N, 9, 9) filter states, covariances, process noise
+            (updated in place). R: (1, 11, 11) measurement noise.
+        z: (2N, 11) scratch for the measurements. The remaining arrays are scratch and
+            read-outs, shaped as in :class:`detectors.ukf.BatchUKF`.
+    """
+    a = 2 * lo
+    b = 2 * hi
+    ns = sig.shape[1]
+    m = zp.shape[1]
+    work = np.zeros((8, PLANT_STATES))
+    total = _draw_range(a, b, x, P, scale, sig, repairs, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
+    for i in range(lo, hi):
+        thrust = meas[i, _THRUST]
+        rho = isa(meas[i, _ALTITUDE])[2]
+        # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
+        ail = x[2 * i, DELTA]
+        ele = x[2 * i + 1, DELTA]
+        for k in range(ns):
+            propagate(sig[2 * i, k], True, ele, thrust, rho, dt, order, kp, work,
+                      sig_f[2 * i, k])
+            propagate(sig[2 * i + 1, k], False, ail, thrust, rho, dt, order, kp, work,
+                      sig_f[2 * i + 1, k])
+        for f in (2 * i, 2 * i + 1):
+            for j in range(m):
+                z[f, j] = meas[i, j]
+    total += _predict_range(a, b, sig_f, Wm, Wc, Q, scale, x, P, x_prior, P_prior, sig,
+                            repairs, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
+    for f in range(a, b):
+        for k in range(ns):
+            measure(sig[f, k], sig_h[f, k])
+    x_in = x_prior
+    P_in = P_prior
+    total += _update_range(a, b, x_in, P_in, sig, sig_h, z, R, Wm, Wc, x, P, x_post, P_post,
+                           zp, S, K, y, maha, loglik, repairs, REPAIR_REL_FLOOR,
+                           REPAIR_ABS_FLOOR)
+    # Innovation-adaptive random walk of the surface state (see UKFBank.step).
+    q_min2, q_max2, low, high = adapt[0], adapt[1], adapt[2], adapt[3]
+    for f in range(a, b):
+        key = 3 if f % 2 == 0 else 4  # roll rate for UKF1, pitch rate for UKF2
+        nis = y[f, key] ** 2 / S[f, key, key]
+        w = min(max((nis - low) / (high - low), 0.0), 1.0)
+        Q[f, DELTA, DELTA] = (1.0 - w) * q_min2 + w * q_max2
+    return total
+
+
+@njit(cache=True, parallel=True)
+def bank_parallel(meas: np.ndarray, dt: float, order: int, kp: KernelParams, Wm: np.ndarray,
+                  Wc: np.ndarray, scale: float, adapt: np.ndarray, x: np.ndarray,
+                  P: np.ndarray, Q: np.ndarray, R: np.ndarray, z: np.ndarray, sig: np.ndarray,
+                  sig_f: np.ndarray, sig_h: np.ndarray, x_prior: np.ndarray,
+                  P_prior: np.ndarray, x_post: np.ndarray, P_post: np.ndarray,
+                  zp: np.ndarray, S: np.ndarray, K: np.ndarray, y: np.ndarray,
+                  maha: np.ndarray, loglik: np.ndarray, repairs: np.ndarray) -> int:
+    """:func:`bank_range` over chunks of aircraft in parallel threads (same results)."""
+    num = meas.shape[0]
+    chunks = (num + _CHUNK - 1) // _CHUNK
+    total = 0
+    for c in prange(chunks):
+        lo = c * _CHUNK
+        hi = min(num, lo + _CHUNK)
+        total += bank_range(lo, hi, meas, dt, order, kp, Wm, Wc, scale, adapt, x, P, Q, R,
+                            z, sig, sig_f, sig_h, x_prior, P_prior, x_post, P_post, zp, S, K,
+                            y, maha, loglik, repairs)
+    return total
