@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from uasfault_env.aerodynamics import air_data
-from uasfault_env.dynamics import PHI, PLANT_STATES, THETA, P, Q, R, U, V, W, rigid_body_air
+from uasfault_env.dynamics import PHI, THETA, P, Q, R, U, V, W, rigid_body_air
 from uasfault_env.params import KernelParams
 
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "delta")
@@ -101,23 +101,3 @@ def measure(xa: np.ndarray, out: np.ndarray) -> None:
     for j in range(8):
         out[j] = xa[j]
     out[8], out[9], out[10] = air_data(xa[0], xa[1], xa[2])
-
-
-@njit(cache=True)
-def propagate_batch(sigmas: np.ndarray, dt: float, order: int, own_is_aileron: np.ndarray,
-                    other: np.ndarray, thrust: np.ndarray, rho: np.ndarray, kp: KernelParams,
-                    out: np.ndarray) -> None:
-    """:func:`propagate` for all sigma points (B, S, 9) of all filters; inputs are (B,)."""
-    work = np.zeros((8, PLANT_STATES))
-    for b in range(sigmas.shape[0]):
-        for s in range(sigmas.shape[1]):
-            propagate(sigmas[b, s], own_is_aileron[b], other[b], thrust[b], rho[b], dt, order,
-                      kp, work, out[b, s])
-
-
-@njit(cache=True)
-def measure_batch(sigmas: np.ndarray, out: np.ndarray) -> None:
-    """:func:`measure` for all sigma points (B, S, 9) into (B, S, 11)."""
-    for b in range(sigmas.shape[0]):
-        for s in range(sigmas.shape[1]):
-            measure(sigmas[b, s], out[b, s])
