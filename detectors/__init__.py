@@ -3,7 +3,8 @@
 Modules: :mod:`detectors.ukf` (batched UKF engine), :mod:`detectors.process_model` (the
 paper's augmented models on the plant's aerodynamics), :mod:`detectors.bank` (the bank of
 two UKFs), :mod:`detectors.decision` (flags, detection times, kinds),
-:mod:`detectors.wrappers` (Gymnasium observation wrapper), :mod:`detectors.metrics`.
+:mod:`detectors.wrappers` (Gymnasium observation wrapper), :mod:`detectors.vector_wrappers`
+(its vector-environment counterpart), :mod:`detectors.metrics`.
 """
 
 # isort: off
@@ -12,6 +13,8 @@ from uasfault_env import _numba_cache  # noqa: F401  (first: keys numba's cache 
 
 from detectors.bank import BankParams, UKFBank
 from detectors.decision import DecisionParams, FaultDecision
+from detectors.vector_wrappers import UKFBankVectorObservation
 from detectors.wrappers import UKFBankObservation
 
-__all__ = ["BankParams", "DecisionParams", "FaultDecision", "UKFBank", "UKFBankObservation"]
+__all__ = ["BankParams", "DecisionParams", "FaultDecision", "UKFBank", "UKFBankObservation",
+           "UKFBankVectorObservation"]

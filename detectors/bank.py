@@ -79,7 +79,8 @@ class BankParams:
             if f.name == "integrator":
                 continue
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not math.isfinite(value)):
                 raise ValueError(f"BankParams.{f.name} must be a finite number, got {value!r}")
             if f.name != "kappa" and value <= 0.0:
                 raise ValueError(f"BankParams.{f.name} must be > 0, got {value!r}")
@@ -105,7 +106,11 @@ def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
     from uasfault_env.sensors import SensorParams
 
     paper = SensorParams().std()[:DIM_Z]
-    std = np.maximum(np.asarray(sensor_std, dtype=np.float64)[:DIM_Z], floor * paper)
+    given = np.asarray(sensor_std, dtype=np.float64)
+    if given.ndim != 1 or given.shape[0] < DIM_Z or not np.all(np.isfinite(given)):
+        raise ValueError(f"sensor_std must be a finite 1-D array of at least {DIM_Z} "
+                         f"standard deviations (SensorParams.std()), got shape {given.shape}")
+    std = np.maximum(given[:DIM_Z], floor * paper)
     return np.diag(std**2)
 
 
@@ -132,6 +137,9 @@ class UKFBank:
         airframe: the airframe the process model flies (default Aerosonde).
         params: tuning; :class:`BankParams` defaults when None.
         engine: ``"batched"`` or ``"filterpy"``.
+
+    Read-outs are views of the bank's buffers, valid until the next :meth:`step`; copy
+    them to keep them.
 
     Attributes:
         x_hat: (N, 8) state estimates ``u v w p q r phi theta`` (lateral from UKF1,
@@ -263,6 +271,9 @@ class UKFBank:
         smooths when the surface is steady and follows it when it moves.
         """
         meas = np.asarray(measurement, dtype=np.float64)
+        if meas.shape != (self.num, 13):
+            raise ValueError(f"measurement must have shape ({self.num}, 13) (N sensor "
+                             f"samples), got {meas.shape}")
         if self.engine == "batched":
             kernel = bank_parallel if self._parallel else _bank_serial
             kernel(meas, self.dt, self._order, self.kernel_params, self._wm, self._wc,

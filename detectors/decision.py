@@ -18,13 +18,21 @@ module is our design of it, per effective actuator (aileron, elevator):
    ``ARL0(h) = (exp(2 nu b) - 2 nu b - 1) / (2 nu^2)``, ``b = h + 1.166``, counting one
    independent sample per ``correlation_time`` (the filter's residual is not white).
    The onset estimate is the last time the alarming statistic was zero (the CUSUM
-   change-point estimate). The flag clears after ``clear_time`` of ``|z| < 1``.
-4. **Kind.** While flagged, the last ``window`` seconds of ``delta_hat`` against
-   ``delta_h`` are fitted as ``delta_hat = a delta_h + b`` and classified: hard-over (at a
-   travel limit the healthy surface is not at), lock-in-place (estimate still while the
-   reference moves, or still and offset), floating (moving, unexplained by the
-   reference), bias (slope near 1, offset), loss of effectiveness (slope below 1). The
-   confidence is a margin score in [0, 1].
+   change-point estimate). The flag clears after ``clear_time`` of
+   ``|z| < clear_level``. The bank's residual is smoother than white noise (its spread in
+   nominal flight is about 0.1-0.3 of a standard deviation), so the real false-alarm rate
+   lies well below the stated one.
+4. **Kind.** While flagged, the last ``window`` seconds (at most) of ``delta_hat`` since the
+   flag against ``delta_h`` are fitted as ``delta_hat = a delta_h + b`` and classified: hard-over (at a
+   travel limit, far from the healthy surface), then, when the reference moves,
+   lock-in-place (slope near 0), bias (slope near 1, offset), loss of effectiveness
+   (slope below 1) or floating (motion the fit does not explain); when the reference is
+   still, floating if the estimate moves, else no new verdict: the kind found while the
+   reference moved is kept (a lock, a bias and a loss of effectiveness cannot be told
+   apart while the command is still), or lock-in-place with confidence 0.3 if none was.
+   "Moving" is judged against the estimate's own noise. The kind is "none" for the first
+   five samples after a flag is raised (too little history). The confidence is a margin
+   score in [0, 1].
 """
 
 from __future__ import annotations
@@ -50,17 +58,22 @@ class DecisionParams:
     false_alarm_rate: float = 0.01  #: per flight hour and actuator, stated target
     correlation_time: float = 0.1  #: s, residual decorrelation time used for the threshold
     model_std: float = 0.35 * _DEG  #: rad, model-error floor sigma_m in the normalisation
-    clear_time: float = 0.5  #: s of |z| < 1 before a flag clears
-    window: float = 1.0  #: s of history used to classify the kind
+    clear_time: float = 0.5  #: s of |z| < clear_level before a flag clears
+    clear_level: float = 2.0  #: residual level (standard deviations) that counts as healthy
+    window: float = 3.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
     limit_fraction: float = 0.9  #: of the travel limit, counts as at the limit
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not math.isfinite(value) or value <= 0):
                 raise ValueError(f"DecisionParams.{f.name} must be a finite number > 0, "
                                  f"got {value!r}")
+        if self.limit_fraction > 1.0:
+            raise ValueError(f"DecisionParams.limit_fraction must be in (0, 1], "
+                             f"got {self.limit_fraction!r}")
 
     def threshold(self) -> float:
         """CUSUM threshold h meeting ``false_alarm_rate`` (Siegmund's approximation)."""
@@ -83,8 +96,13 @@ class DecisionParams:
 
 @njit(cache=True)
 def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: float,
-              still_std: float, limit_fraction: float) -> tuple[int, float]:
-    """Kind code and confidence from the newest ``count`` samples of a ring buffer."""
+              still: float, limit_fraction: float) -> tuple[int, float]:
+    """Kind code and confidence from the newest ``count`` samples of a ring buffer.
+
+    ``still`` is the spread (rad) below which a signal counts as not moving: the larger
+    of ``still_std`` and twice the estimate's own standard deviation, so that estimation
+    noise is not mistaken for motion.
+    """
     n = min(count, hist_hat.shape[0])
     if n < 5:
         return 0, 0.0
@@ -106,27 +124,27 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     offset = mh - mr
     last = hist_hat[(count - 1) % hist_hat.shape[0]]
     last_ref = hist_ref[(count - 1) % hist_ref.shape[0]]
-    # Hard-over: at a travel limit that the healthy surface is not at.
-    if abs(last) > limit_fraction * limit and abs(last_ref) < limit_fraction * limit:
-        return 3, min(1.0, (abs(last) - abs(last_ref)) / (0.1 * limit))
-    if sd_hat < still_std:
-        # Still: a lock, unless the reference is equally still (then a bias looks the
-        # same; call it a lock with low confidence).
-        if sd_ref > 2.0 * still_std:
-            return 1, min(1.0, sd_ref / (4.0 * still_std))
-        return 1, 0.5
-    if sd_ref > still_std:
+    # Hard-over: at a travel limit, far from where the healthy surface is.
+    if abs(last) > limit_fraction * limit and abs(last - last_ref) > 0.2 * limit:
+        return 3, min(1.0, abs(last - last_ref) / (0.4 * limit))
+    if sd_ref > 2.0 * still:
+        # The healthy surface moves: regress the estimate on it.
         slope = shr / srr
         resid = math.sqrt(max(shh - slope * shr, 0.0) / n)
-        if resid > 0.5 * sd_hat:
-            return 2, min(1.0, resid / sd_hat)
+        if resid > max(0.5 * sd_hat, still):
+            return 2, min(1.0, resid / max(sd_hat, 1e-12))  # unexplained motion: floating
+        if abs(slope) < 0.2:
+            return 1, min(1.0, (sd_ref - sd_hat) / sd_ref)  # ignores the command: lock
         if abs(slope - 1.0) < 0.2:
-            return 5, min(1.0, abs(offset) / (5.0 * still_std))
+            return 5, min(1.0, abs(offset) / (5.0 * still))  # follows it, offset: bias
         if slope < 0.8:
-            return 4, min(1.0, (1.0 - slope) / 0.4)
+            return 4, min(1.0, (1.0 - slope) / 0.4)  # follows a fraction of it: LoE
         return 2, 0.3
-    # The reference is still but the estimate moves: floating.
-    return 2, min(1.0, sd_hat / (4.0 * still_std))
+    if sd_hat > 2.0 * still:
+        return 2, min(1.0, sd_hat / (4.0 * still))  # moves on its own: floating
+    # Both still: a lock, a bias and a loss of effectiveness look alike until the
+    # command moves. No verdict (the caller keeps its last one, else calls it a lock).
+    return 0, 0.0
 
 
 # Columns of the packed per-actuator float state (N, 2, _WIDTH).
@@ -147,13 +165,14 @@ def decide(steps: np.ndarray, dt: float, commands: np.ndarray, delta_hat: np.nda
         delta_hat, delta_std: (N, 2) estimates and their standard deviations (rad).
         servo: (N, 5 + 4 * 5) healthy servo positions, then tau, rate, lo, hi (5 each).
         const: model_std, drift, threshold, clear_time, still_std, limit_fraction,
-            aileron limit, elevator limit.
+            aileron limit, elevator limit, clear_level.
         state: (N, 2, 10) packed float state (columns G_POS .. REFERENCE).
         flag: (N, 2) bool. kind: (N, 2) int64. hist: (N, 2, 2, W) estimate and reference
             histories (ring buffers). hist_count: (N, 2) int64 samples in them.
     """
     model_std, drift, threshold = const[0], const[1], const[2]
     clear_time, still_std, limit_fraction = const[3], const[4], const[5]
+    clear_level = const[8]
     n = delta_hat.shape[0]
     w = hist.shape[3]
     for i in range(n):
@@ -192,16 +211,21 @@ def decide(steps: np.ndarray, dt: float, commands: np.ndarray, delta_hat: np.nda
                     st[ONSET] = st[ZERO_POS] if st[G_POS] > threshold else st[ZERO_NEG]
                     hist_count[i, j] = 0
             else:
-                st[CALM] = st[CALM] + dt if abs(z) < 1.0 else 0.0
+                st[CALM] = st[CALM] + dt if abs(z) < clear_level else 0.0
                 if st[CALM] >= clear_time:
                     flag[i, j] = False
                     st[G_POS] = 0.0
                     st[G_NEG] = 0.0
             if flag[i, j]:
+                still = max(still_std, 2.0 * delta_std[i, j])
                 code, conf = _classify(hist[i, j, 0], hist[i, j, 1], hist_count[i, j],
-                                       const[6 + j], still_std, limit_fraction)
-                kind[i, j] = code
-                st[CONFIDENCE] = conf
+                                       const[6 + j], still, limit_fraction)
+                if code == 0 and hist_count[i, j] >= 5:
+                    if kind[i, j] == 0:  # uninformative from the start: most common kind
+                        kind[i, j], st[CONFIDENCE] = 1, 0.3
+                else:
+                    kind[i, j] = code
+                    st[CONFIDENCE] = conf
             else:
                 kind[i, j] = 0
                 st[CONFIDENCE] = 0.0
@@ -225,6 +249,10 @@ class FaultDecision:
 
     def __init__(self, num: int, dt: float, actuators: ActuatorParams | None = None,
                  params: DecisionParams | None = None) -> None:
+        if not (isinstance(num, int) and num >= 1):
+            raise ValueError(f"num must be an integer >= 1, got {num!r}")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a finite number of seconds > 0, got {dt!r}")
         self.params = params or DecisionParams()
         act = actuators or ActuatorParams()
         self.dt = float(dt)
@@ -232,7 +260,7 @@ class FaultDecision:
         p = self.params
         self._const = np.array([p.model_std, p.drift, self.threshold, p.clear_time,
                                 p.still_std, p.limit_fraction, act.aileron_limit,
-                                act.elevator_limit])
+                                act.elevator_limit, p.clear_level])
         self._servo = np.zeros((num, 25))
         self._servo[:, 5:] = np.concatenate(act.arrays())
         w = max(5, round(p.window / self.dt))

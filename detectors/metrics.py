@@ -131,6 +131,10 @@ def evaluate(record: dict[str, np.ndarray], params: MetricParams | None = None) 
     duration_h = (float(t[-1] - t[0]) + float(np.median(np.diff(t)))) / 3600.0
     err = record["hat"] - record["true"]
     settle = initial_transient(t, err, p)
+    # Absolute time half a sample before the first settled sample (the record starts one
+    # sample after the reset), so that comparisons with it are clear of rounding.
+    dt = float(np.median(np.diff(t)))
+    settled_at = float(t[0]) - 1.5 * dt + settle
     out: dict[str, Any] = {"initial_transient": settle, "duration": duration_h * 3600.0}
     episodes_all = {a: fault_episodes(t, record["true"][:, j], record["healthy"][:, j], p)
                     for j, a in enumerate(ACTUATORS)}
@@ -170,12 +174,12 @@ def evaluate(record: dict[str, np.ndarray], params: MetricParams | None = None) 
             "false_alarms_per_hour": false_alarms / duration_h,
             "isolation_accuracy": isolated / detected if detected else math.nan,
             "kind_accuracy": kind_ok / detected if detected else math.nan,
-            "estimation_delay": estimation_delay(t, err[:, j], settle, p),
+            "estimation_delay": estimation_delay(t, err[:, j], settled_at, p),
             "rms_error_faulty": (float(np.sqrt(np.mean(err[active, j] ** 2)))
                                  if active.any() else math.nan),
-            "rms_error": float(np.sqrt(np.mean(err[t > settle, j] ** 2))),
+            "rms_error": float(np.sqrt(np.mean(err[t > settled_at, j] ** 2))),
         }
-    after = t > settle
+    after = t > settled_at
     x_err = record["x_hat"][after] - record["x_true"][after]
     m_err = record["x_meas"][after] - record["x_true"][after]
     out["states"] = {

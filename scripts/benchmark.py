@@ -2,15 +2,20 @@
 
 Run: ``.venv/bin/python scripts/benchmark.py [--quick] [--json results/benchmark.json]``
 
-Measured in one run (so ratios are free of machine drift):
+Measured in one run, so that ratios are free of machine drift:
 
-* ``env_step``: one ``UASFault-v0`` step through ``gym.make`` (all wrappers), no detector,
-  paper-floating faults, sensor noise on; steps/s.
-* ``simulator N``: the batched simulator kernel (actuators, faults, turbulence, RK4 plant,
-  sensors) for N aircraft in one call; aircraft-steps/s.
+1. ``env_step``: one ``UASFault-v0`` step through ``gym.make`` (all wrappers), no detector;
+2. ``env_bank_batched`` and ``env_bank_filterpy``: the same with ``UKFBankObservation``,
+   with the compiled bank and with filterpy's ``UnscentedKalmanFilter`` objects;
+3. ``vector_bank_N``: ``gym.make_vec`` + ``UKFBankVectorObservation`` for N = 1, 16, 256,
+   1024, 4096: env-steps/s and microseconds per env-step;
+4. ratios: batched bank over filterpy bank per env-step (single and N = 1024), cost per
+   env-step at N = 4096 over N = 256;
+5. ``simulator_1024``: the batched simulator kernel alone, aircraft-steps/s;
+6. memory per environment of the vector env with the bank, at N = 4096.
 
-Targets (issue 2): env_step >= 20,000 steps/s; simulator at N = 1024 >= 1,000,000
-aircraft-steps/s. The script prints by how much a target is met or missed.
+Every scenario flies paper-floating faults with the paper's sensor noise. Targets (issues
+2-4) are printed with the ratio to them; a missed target says by how much.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import platform
 import statistics
 import sys
 import time
+import tracemalloc
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -31,6 +37,7 @@ import numba
 import numpy as np
 
 import uasfault_env
+from detectors import UKFBankObservation, UKFBankVectorObservation
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import preset
 from uasfault_env.params import AerosondeParams
@@ -38,7 +45,17 @@ from uasfault_env.sensors import SensorParams
 from uasfault_env.simulator import Simulator
 from uasfault_env.wind import WindParams
 
-TARGETS = {"env_step": 20_000.0, "simulator_1024": 1_000_000.0}
+VECTOR_SIZES = (1, 16, 256, 1024, 4096)
+#: (figure, target, higher is better) from the issues.
+TARGETS: list[tuple[str, float, bool]] = [
+    ("env_step", 20_000.0, True),
+    ("simulator_1024", 1_000_000.0, True),
+    ("ratio_single_batched_over_filterpy", 20.0, True),
+    ("ratio_1024_batched_over_filterpy", 200.0, True),
+    ("vector_bank_1024", 200_000.0, True),
+    ("ratio_cost_4096_over_256", 1.2, False),
+    ("memory_bytes_per_env", 20_000.0, False),
+]
 
 
 def _median_rate(run: Callable[[], None], items: int, repeats: int) -> float:
@@ -51,8 +68,11 @@ def _median_rate(run: Callable[[], None], items: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def bench_env_step(steps: int, repeats: int) -> float:
-    env = gym.make("UASFault-v0", faults="paper-floating")
+def bench_single(steps: int, repeats: int, engine: str | None) -> float:
+    """Env steps/s of one env, bare (engine None) or with the bank."""
+    env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults="paper-floating")
+    if engine is not None:
+        env = UKFBankObservation(env, engine=engine)
     obs, _ = env.reset(seed=0)
     action = obs[15:18].copy()
 
@@ -66,9 +86,26 @@ def bench_env_step(steps: int, repeats: int) -> float:
     return _median_rate(run, steps, repeats)
 
 
-def bench_simulator(num: int, steps: int, repeats: int, turbulence: str = "moderate") -> float:
+def bench_vector(num: int, steps: int, repeats: int) -> float:
+    """Env-steps/s of the vector env with the bank."""
+    env = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=num,
+                                                faults="paper-floating"))
+    obs, _ = env.reset(seed=0)
+    action = np.tile(obs[0, 15:18], (num, 1))
+
+    def run() -> None:
+        for _ in range(steps):
+            env.step(action)
+
+    run()
+    rate = _median_rate(run, steps * num, repeats)
+    env.close()
+    return rate
+
+
+def bench_simulator(num: int, steps: int, repeats: int) -> float:
     sim = Simulator(num, AerosondeParams(), ActuatorParams(), SensorParams(),
-                    WindParams(turbulence=turbulence), dt=0.01)
+                    WindParams(turbulence="moderate"), dt=0.01)
     tp = uasfault_env.trim(27.5, 200.0)
     surfaces = np.array([0.0, 0.0, tp.elevator, tp.elevator, tp.throttle])
     for i in range(num):
@@ -84,39 +121,68 @@ def bench_simulator(num: int, steps: int, repeats: int, turbulence: str = "moder
     return _median_rate(run, steps * num, repeats)
 
 
+def memory_per_env(num: int) -> float:
+    """Bytes allocated per environment by building and stepping the vector env + bank."""
+    tracemalloc.start()
+    before = tracemalloc.take_snapshot()
+    env = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=num,
+                                                faults="paper-floating"))
+    obs, _ = env.reset(seed=0)
+    env.step(np.tile(obs[0, 15:18], (num, 1)))
+    after = tracemalloc.take_snapshot()
+    tracemalloc.stop()
+    total = sum(s.size_diff for s in after.compare_to(before, "filename"))
+    env.close()
+    return total / num
+
+
 def machine() -> dict[str, Any]:
     return {
         "python": sys.version.split()[0], "numpy": np.__version__, "numba": numba.__version__,
         "gymnasium": gym.__version__, "uasfault": uasfault_env.__version__,
         "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+        "numba_threads": numba.get_num_threads(),
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke run)")
+    parser.add_argument("--quick", action="store_true", help="fewer steps and repeats")
     parser.add_argument("--json", type=Path, default=Path("results/benchmark.json"))
     args = parser.parse_args()
-    repeats = 3 if args.quick else 7
-    figures: dict[str, float] = {}
-    figures["env_step"] = bench_env_step(2_000 if args.quick else 10_000, repeats)
-    for num in (1, 1024):
-        figures[f"simulator_{num}"] = bench_simulator(num, 50 if num > 1 else 2_000, repeats)
+    repeats = 3 if args.quick else 5
+    scale = 0.2 if args.quick else 1.0
+    f: dict[str, float] = {}
+    f["env_step"] = bench_single(int(5000 * scale), repeats, None)
+    f["env_bank_batched"] = bench_single(int(2000 * scale), repeats, "batched")
+    f["env_bank_filterpy"] = bench_single(int(200 * scale), repeats, "filterpy")
+    for num in VECTOR_SIZES:
+        steps = max(3, int(scale * 20_000 / num)) if num > 1 else int(2000 * scale)
+        f[f"vector_bank_{num}"] = bench_vector(num, min(steps, 2000), repeats)
+        f[f"us_per_env_step_{num}"] = 1e6 / f[f"vector_bank_{num}"]
+    f["simulator_1024"] = bench_simulator(1024, max(10, int(50 * scale)), repeats)
+    f["ratio_single_batched_over_filterpy"] = f["env_bank_batched"] / f["env_bank_filterpy"]
+    f["ratio_1024_batched_over_filterpy"] = f["vector_bank_1024"] / f["env_bank_filterpy"]
+    f["ratio_cost_4096_over_256"] = f["us_per_env_step_4096"] / f["us_per_env_step_256"]
+    f["memory_bytes_per_env"] = memory_per_env(4096)
 
     info = machine()
     print("machine: " + ", ".join(f"{k} {v}" for k, v in info.items()))
-    print(f"| figure | median ({repeats} repeats) | target | ratio to target |")
+    print(f"| figure | median of {repeats} | target | verdict |")
     print("| --- | --- | --- | --- |")
-    for name, value in figures.items():
-        target = TARGETS.get(name)
-        unit = "steps/s" if name == "env_step" else "aircraft-steps/s"
-        verdict = f"{value / target:.2f}x {'met' if value >= target else 'MISSED'}" if target \
-            else ""
-        print(f"| {name} | {value:,.0f} {unit} | {f'{target:,.0f}' if target else ''} "
-              f"| {verdict} |")
+    targets = {name: (value, higher) for name, value, higher in TARGETS}
+    for name, value in f.items():
+        verdict, goal = "", ""
+        if name in targets:
+            target, higher = targets[name]
+            goal = f"{'>=' if higher else '<='} {target:,.4g}"
+            met = value >= target if higher else value <= target
+            ratio = value / target if higher else target / value
+            verdict = "met" if met else f"MISSED by {1 / ratio:.2f}x"
+        print(f"| {name} | {value:,.4g} | {goal} | {verdict} |")
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"machine": info, "figures": figures,
-                                     "targets": TARGETS}, indent=2))
+    args.json.write_text(json.dumps({"machine": info, "figures": f,
+                                     "targets": {n: t for n, t, _ in TARGETS}}, indent=2))
     print(f"wrote {args.json}")
 
 

@@ -20,15 +20,17 @@ from uasfault_env import _numba_cache  # noqa: F401  (first: keys numba's cache 
 import gymnasium as gym
 
 from uasfault_env.dynamics import STATE_NAMES, derivatives
-from uasfault_env.env import UASFaultEnv
+from uasfault_env.env import MAX_EPISODE_STEPS, UASFaultEnv
 from uasfault_env.faults import Fault, FaultSampler, preset
 from uasfault_env.params import AerosondeParams
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
 from uasfault_env.task import TaskParams
 from uasfault_env.trim import TrimPoint, trim
+from uasfault_env.vector_env import UASFaultVectorEnv
 from uasfault_env.wind import WindParams
 
 __all__ = [
+    "MAX_EPISODE_STEPS",
     "MEASUREMENT_NAMES",
     "STATE_NAMES",
     "AerosondeParams",
@@ -38,6 +40,7 @@ __all__ = [
     "TaskParams",
     "TrimPoint",
     "UASFaultEnv",
+    "UASFaultVectorEnv",
     "WindParams",
     "derivatives",
     "preset",
@@ -45,12 +48,10 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-#: Episode length in steps at the default dt = 0.01 s: the paper's 100 s runs.
-MAX_EPISODE_STEPS = 10_000
-
 if "UASFault-v0" not in gym.registry:
     gym.register(
         id="UASFault-v0",
         entry_point="uasfault_env.env:UASFaultEnv",
+        vector_entry_point="uasfault_env.vector_env:UASFaultVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )

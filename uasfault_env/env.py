@@ -1,7 +1,9 @@
 """``UASFault-v0``: hold the seed paper's cruise while actuators fail.
 
 The environment composes the simulator (plant, actuators, faults, wind, sensors) and the
-task (references, reward, termination); it owns no physics of its own.
+task (references, reward, termination); it owns no physics of its own. The composition
+itself, :class:`FlightBatch`, works on N aircraft at once, so that this single environment
+(N = 1) and the vector environment (:mod:`uasfault_env.vector_env`) share every line of it.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.dynamics import STATE_NAMES
@@ -34,7 +37,12 @@ from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 
 ACTION_MODES = ("effective", "surfaces")
 OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
-_KIND_NAMES = ("none", *FAULT_KINDS)
+REFERENCE_NAMES = ("airspeed", "altitude", "roll")
+#: Episode length in steps at the default dt = 0.01 s: the paper's 100 s runs. The
+#: registration's ``max_episode_steps`` (the single env has no time limit of its own).
+MAX_EPISODE_STEPS = 10_000
+_KIND_NAMES = np.array(("none", *FAULT_KINDS), dtype=object)
+_REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
 
 FaultSpec = str | Sequence[Fault]
 
@@ -52,6 +60,234 @@ def action_matrix(mode: str, actuators: ActuatorParams) -> tuple[np.ndarray, np.
         raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {mode!r}")
     offset = np.array([0.0, 0.0, 0.0, 0.0, 0.5 * (hi + lo)])
     return m, offset
+
+
+@njit(cache=True)
+def _command(action: np.ndarray, m: np.ndarray, offset: np.ndarray, cmd: np.ndarray) -> None:
+    """``cmd[i] = m @ action[i] + offset`` for every row, summed in a fixed order.
+
+    A fixed loop (not BLAS) makes row i's command independent of how many rows there are.
+    """
+    n, a = action.shape
+    for i in range(n):
+        for c in range(m.shape[0]):
+            acc = 0.0
+            for j in range(a):
+                acc += m[c, j] * action[i, j]
+            cmd[i, c] = acc + offset[c]
+
+
+# --- fault specifications ---------------------------------------------------------------
+def check_faults(spec: object, field: str) -> None:
+    """Raise ``ValueError`` (naming ``field``) unless ``spec`` is a valid fault spec.
+
+    Valid: ``"random"``, ``"none"``, a preset name, or a sequence of :class:`Fault` that
+    fits the fault table.
+    """
+    if isinstance(spec, str):
+        if spec not in ("random", "none", *PRESETS):
+            raise ValueError(f"{field}: unknown preset {spec!r}; known presets: "
+                             f"{sorted(PRESETS)}, or 'random', 'none', a sequence of Fault")
+        return
+    if not (isinstance(spec, Sequence) and all(isinstance(f, Fault) for f in spec)):
+        raise ValueError(f"{field} must be 'random', 'none', a preset name or a sequence "
+                         f"of Fault, got {spec!r}")
+    try:
+        compile_faults(spec, FAULT_CAPACITY)
+    except ValueError as err:
+        raise ValueError(f"{field}: {err}") from None
+
+
+def resolve_faults(spec: FaultSpec, sampler: FaultSampler, duration: float,
+                   rng: np.random.Generator) -> tuple[Fault, ...]:
+    """The faults of one episode: sampled (``"random"``, from ``rng``), a preset or as given."""
+    if spec == "random":
+        return sampler.sample(rng, duration)
+    if spec == "none":
+        return ()
+    if isinstance(spec, str):
+        return preset(spec)
+    return tuple(spec)
+
+
+def check_actions(actions: object, shape: tuple[int, ...], mode: str) -> np.ndarray:
+    """``actions`` as float64 of exactly ``shape``, or ``ValueError`` (wrong shape, NaN, inf)."""
+    a = np.asarray(actions, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape} ({mode} mode), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"action must be finite, got {a}")
+    return a
+
+
+# --- the composition ----------------------------------------------------------------------
+class FlightBatch:
+    """N aircraft flying the cruise task: the simulator composed with the task kernels.
+
+    Validates the environment's constructor arguments (see :class:`UASFaultEnv`) and holds
+    the per-aircraft arrays (row i = aircraft i). Every method but :meth:`reset_aircraft`
+    works on all N rows at once; row i's results do not depend on N.
+
+    Attributes:
+        sim: the :class:`~uasfault_env.simulator.Simulator`.
+        refs: (N, 3) references. action, prev_action: (N, A) normalised actions.
+        terms: (N, 5) reward terms. reason: (N,) termination codes. obs: (N, 15 + A) float32.
+    """
+
+    def __init__(
+        self,
+        num: int,
+        *,
+        action_mode: str = "effective",
+        faults: FaultSpec = "random",
+        noise: bool = True,
+        sensors: SensorParams | None = None,
+        wind: WindParams | str | None = None,
+        airframe: AerosondeParams | None = None,
+        actuators: ActuatorParams | None = None,
+        task: TaskParams | None = None,
+        sampler: FaultSampler | None = None,
+        dt: float = 0.01,
+        substeps: int = 1,
+        duration: float = 100.0,
+    ) -> None:
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= 0.1):
+            raise ValueError(f"dt must be in (0, 0.1] s, got {dt!r}")
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration)
+                and duration > 0.0):
+            raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
+        self.num = num
+        self.action_mode = action_mode
+        self.airframe = airframe or AerosondeParams()
+        self.actuator_params = actuators or ActuatorParams()
+        self.sensor_params = sensors or (SensorParams() if noise else SensorParams.noiseless())
+        if isinstance(wind, str):
+            if wind not in TURBULENCE_LEVELS:
+                raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS}, "
+                                 f"got {wind!r}")
+            self.wind_params = WindParams(turbulence=wind)
+        else:
+            self.wind_params = wind or WindParams()
+        self.task = task or TaskParams()
+        self.sampler = sampler or FaultSampler()
+        self.duration = float(duration)
+        self.faults = faults
+        check_faults(faults, "faults")
+        self.map, self.offset = action_matrix(action_mode, self.actuator_params)
+        self.n_actions = self.map.shape[1]
+        self.sim = Simulator(num, self.airframe, self.actuator_params, self.sensor_params,
+                             self.wind_params, dt, substeps)
+        self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
+                                          params=self.airframe)
+        tp = self.trim_point
+        self.trim_surfaces = np.array([tp.aileron, -tp.aileron, tp.elevator, tp.elevator,
+                                       tp.throttle])
+        self.trim_action = np.linalg.lstsq(self.map, self.trim_surfaces - self.offset,
+                                           rcond=None)[0]
+        self._weights = self.task.weights()
+        self._envelope = self.task.envelope(self.airframe.airspeed_range,
+                                            self.airframe.alpha_range,
+                                            self.airframe.beta_range)
+        self.refs = np.zeros((num, 3))
+        self.action = np.zeros((num, self.n_actions))
+        self.prev_action = np.zeros((num, self.n_actions))
+        self.terms = np.zeros((num, len(REWARD_TERMS)))
+        self.reason = np.zeros(num, dtype=np.int64)
+        self.obs = np.zeros((num, 15 + self.n_actions), dtype=np.float32)
+
+    def reset_aircraft(self, index: int, spec: FaultSpec,
+                       rng: np.random.Generator) -> tuple[Fault, ...]:
+        """Start aircraft ``index``'s episode at trim; return its scheduled faults.
+
+        ``rng`` is the episode's generator: references, faults and the simulator's streams
+        come from its three spawned children, in that order. Call :meth:`observe` after.
+        """
+        ref_rng, fault_rng, sim_rng = rng.spawn(3)
+        self.refs[index] = self.task.sample_references(ref_rng)
+        scheduled = resolve_faults(spec, self.sampler, self.duration, fault_rng)
+        self.sim.reset_aircraft(index, self.trim_point.state, self.trim_surfaces, scheduled,
+                                sim_rng)
+        self.action[index] = self.trim_action
+        self.prev_action[index] = self.trim_action
+        self.terms[index] = 0.0
+        self.reason[index] = 0
+        return scheduled
+
+    def apply(self, actions: np.ndarray) -> None:
+        """Set the (N, A) normalised actions (clipped to [-1, 1]) and the commands."""
+        self.prev_action[:] = self.action
+        np.clip(actions, -1.0, 1.0, out=self.action)
+        _command(self.action, self.map, self.offset, self.sim.cmd)
+
+    def advance(self) -> None:
+        """Step every aircraft, then evaluate the task and observe."""
+        sim = self.sim
+        sim.step()
+        evaluate(sim.x, sim.air, self.refs, self.action, self.prev_action, self._weights,
+                 self._envelope, self.terms, self.reason)
+        self.observe()
+
+    def observe(self) -> None:
+        """Fill :attr:`obs` from the current measurements."""
+        observe(self.sim.meas, self.refs, self.action, self.obs)
+
+    def rewards(self) -> np.ndarray:
+        """(N,) rewards: the sum of each row's terms."""
+        out: np.ndarray = self.terms.sum(axis=1)
+        return out
+
+    def info(self) -> dict[str, Any]:
+        """Every aircraft's info as arrays (row i = aircraft i), fresh copies.
+
+        The keys of :class:`UASFaultEnv`'s info; each scalar becomes an (N,) array (names
+        an object array of str) and each array gains a leading N axis.
+        """
+        sim = self.sim
+        x = sim.x[:, :12].T.copy()
+        air = sim.air[:, :3].T.copy()
+        true_state: dict[str, Any] = dict(zip(STATE_NAMES, x, strict=True))
+        true_state.update(zip(("airspeed", "alpha", "beta"), air, strict=True))
+        pos = sim.pos.T.copy()
+        cmd = sim.cmd.T.copy()
+        actuators: dict[str, Any] = dict(zip(CHANNELS, pos, strict=True))
+        actuators.update({f"{name}_cmd": c for name, c in zip(CHANNELS, cmd, strict=True)})
+        actuators["aileron"] = 0.5 * (pos[0] - pos[1])
+        actuators["elevator"] = 0.5 * (pos[2] + pos[3])
+        actuators["aileron_cmd"] = 0.5 * (cmd[0] - cmd[1])
+        actuators["elevator_cmd"] = 0.5 * (cmd[2] + cmd[3])
+        kinds = _KIND_NAMES[sim.kinds.T]
+        return {
+            "time": sim.t.copy(),
+            "true_state": true_state,
+            "measurement": sim.meas[:, :len(MEASUREMENT_NAMES)].copy(),
+            "measurement_substeps": sim.meas_sub.copy(),
+            "actuators": actuators,
+            "faults": dict(zip(PHYSICAL_SURFACES, kinds, strict=True)),
+            "reward_terms": dict(zip(REWARD_TERMS, self.terms.T.copy(), strict=True)),
+            "references": dict(zip(REFERENCE_NAMES, self.refs.T.copy(), strict=True)),
+            "termination": _REASON_NAMES[self.reason],
+        }
+
+
+def info_row(info: dict[str, Any], index: int) -> dict[str, Any]:
+    """Row ``index`` of a batched info (:meth:`FlightBatch.info`) as one environment's info.
+
+    (N,) arrays become Python scalars (float, bool, str), others keep their trailing shape.
+    """
+    out: dict[str, Any] = {}
+    for key, value in info.items():
+        if isinstance(value, dict):
+            out[key] = info_row(value, index)
+        elif isinstance(value, np.ndarray) and value.ndim == 1:
+            item = value[index]
+            out[key] = item.item() if isinstance(item, np.generic) else item
+        elif isinstance(value, np.ndarray):
+            out[key] = value[index].copy()
+        else:
+            out[key] = value[index]
+    return out
 
 
 class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -153,77 +389,29 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= 0.1):
-            raise ValueError(f"dt must be in (0, 0.1] s, got {dt!r}")
-        if not (isinstance(substeps, int) and substeps >= 1):
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration)
-                and duration > 0.0):
-            raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
         self.render_mode = render_mode
+        self.flight = FlightBatch(1, action_mode=action_mode, faults=faults, noise=noise,
+                                  sensors=sensors, wind=wind, airframe=airframe,
+                                  actuators=actuators, task=task, sampler=sampler, dt=dt,
+                                  substeps=substeps, duration=duration)
+        fl = self.flight
         self.action_mode = action_mode
-        self.airframe = airframe or AerosondeParams()
-        self.actuator_params = actuators or ActuatorParams()
-        self.sensor_params = sensors or (SensorParams() if noise else SensorParams.noiseless())
-        if isinstance(wind, str):
-            if wind not in TURBULENCE_LEVELS:
-                raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS}, "
-                                 f"got {wind!r}")
-            self.wind_params = WindParams(turbulence=wind)
-        else:
-            self.wind_params = wind or WindParams()
-        self.task = task or TaskParams()
-        self.sampler = sampler or FaultSampler()
-        self.duration = float(duration)
-        self._faults = faults
-        self._check_faults(faults, "faults")
-        self._map, self._offset = action_matrix(action_mode, self.actuator_params)
-        n_act = self._map.shape[1]
+        self.airframe = fl.airframe
+        self.actuator_params = fl.actuator_params
+        self.sensor_params = fl.sensor_params
+        self.wind_params = fl.wind_params
+        self.task = fl.task
+        self.sampler = fl.sampler
+        self.duration = fl.duration
+        self.sim = fl.sim
+        self.trim_point: TrimPoint = fl.trim_point
+        n_act = fl.n_actions
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(15 + n_act,),
                                             dtype=np.float32)
-        self.sim = Simulator(1, self.airframe, self.actuator_params, self.sensor_params,
-                             self.wind_params, dt, substeps)
-        self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
-                                          params=self.airframe)
-        self._weights = self.task.weights()
-        self._envelope = self.task.envelope(self.airframe.airspeed_range,
-                                            self.airframe.alpha_range,
-                                            self.airframe.beta_range)
-        self._refs = np.zeros((1, 3))
-        self._action = np.zeros((1, n_act))
-        self._prev_action = np.zeros((1, n_act))
-        self._terms = np.zeros((1, len(REWARD_TERMS)))
-        self._reason = np.zeros(1, dtype=np.int64)
-        self._obs = np.zeros((1, 15 + n_act), dtype=np.float32)
         self._scheduled: tuple[Fault, ...] = ()
         self._renderer: Any = None
         self._last_info: dict[str, Any] = {}
-
-    # --- fault specification ---------------------------------------------------------
-    @staticmethod
-    def _check_faults(spec: object, field: str) -> None:
-        if isinstance(spec, str):
-            if spec not in ("random", "none", *PRESETS):
-                raise ValueError(f"{field}: unknown preset {spec!r}; known presets: "
-                                 f"{sorted(PRESETS)}, or 'random', 'none', a sequence of Fault")
-            return
-        if not (isinstance(spec, Sequence) and all(isinstance(f, Fault) for f in spec)):
-            raise ValueError(f"{field} must be 'random', 'none', a preset name or a sequence "
-                             f"of Fault, got {spec!r}")
-        try:
-            compile_faults(spec, FAULT_CAPACITY)
-        except ValueError as err:
-            raise ValueError(f"{field}: {err}") from None
-
-    def _resolve_faults(self, spec: FaultSpec, rng: np.random.Generator) -> tuple[Fault, ...]:
-        if spec == "random":
-            return self.sampler.sample(rng, self.duration)
-        if spec == "none":
-            return ()
-        if isinstance(spec, str):
-            return preset(spec)
-        return tuple(spec)
 
     # --- Gymnasium API ---------------------------------------------------------------
     def reset(self, *, seed: int | None = None,
@@ -233,95 +421,38 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         unknown = set(options) - {"faults"}
         if unknown:
             raise ValueError(f"reset options: unknown keys {sorted(unknown)}; allowed: ['faults']")
-        spec = options.get("faults", self._faults)
-        self._check_faults(spec, "options['faults']")
-        ref_rng, fault_rng, sim_rng = self.np_random.spawn(3)
-        self._refs[0] = self.task.sample_references(ref_rng)
-        self._scheduled = self._resolve_faults(spec, fault_rng)
-        tp = self.trim_point
-        surfaces = np.array([tp.aileron, -tp.aileron, tp.elevator, tp.elevator, tp.throttle])
-        self.sim.reset_aircraft(0, tp.state, surfaces, self._scheduled, sim_rng)
-        trim_action = np.linalg.lstsq(self._map, surfaces - self._offset, rcond=None)[0]
-        self._action[0] = trim_action
-        self._prev_action[0] = trim_action
-        self._terms[:] = 0.0
-        self._reason[:] = 0
-        observe(self.sim.meas, self._refs, self._action, self._obs)
+        spec = options.get("faults", self.flight.faults)
+        check_faults(spec, "options['faults']")
+        self._scheduled = self.flight.reset_aircraft(0, spec, self.np_random)
+        self.flight.observe()
         info = self._info()
         info["scheduled_faults"] = self._scheduled
-        return self._obs[0].copy(), info
+        return self.flight.obs[0].copy(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
                                                   dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} "
-                             f"({self.action_mode} mode), got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action must be finite, got {a}")
-        self._prev_action[0] = self._action[0]
-        np.clip(a, -1.0, 1.0, out=self._action[0])
-        sim = self.sim
-        sim.cmd[0] = self._map @ self._action[0] + self._offset
-        sim.step()
-        evaluate(sim.x, sim.air, self._refs, self._action, self._prev_action, self._weights,
-                 self._envelope, self._terms, self._reason)
-        observe(sim.meas, self._refs, self._action, self._obs)
+        a = check_actions(action, (self.flight.n_actions,), self.action_mode)
+        fl = self.flight
+        fl.apply(a[np.newaxis])
+        fl.advance()
         info = self._info()
         if self.render_mode == "human":
             self.render()
-        return (self._obs[0].copy(), float(self._terms[0].sum()), bool(self._reason[0]),
-                False, info)
+        return (fl.obs[0].copy(), float(fl.rewards()[0]), bool(fl.reason[0]), False, info)
 
     def _info(self) -> dict[str, Any]:
-        sim = self.sim
-        x = sim.x[0]
-        air = sim.air[0]
-        true_state = dict(zip(STATE_NAMES, x[:12].tolist(), strict=True))
-        true_state["airspeed"], true_state["alpha"], true_state["beta"] = air[:3].tolist()
-        pos = sim.pos[0].tolist()
-        cmd = sim.cmd[0].tolist()
-        actuators = dict(zip(CHANNELS, pos, strict=True))
-        actuators.update({f"{name}_cmd": c for name, c in zip(CHANNELS, cmd, strict=True)})
-        actuators["aileron"] = 0.5 * (pos[0] - pos[1])
-        actuators["elevator"] = 0.5 * (pos[2] + pos[3])
-        actuators["aileron_cmd"] = 0.5 * (cmd[0] - cmd[1])
-        actuators["elevator_cmd"] = 0.5 * (cmd[2] + cmd[3])
-        kinds = sim.kinds[0].tolist()
-        info = {
-            "time": float(sim.t[0]),
-            "true_state": true_state,
-            "measurement": sim.meas[0, :len(MEASUREMENT_NAMES)].copy(),
-            "measurement_substeps": sim.meas_sub[0].copy(),
-            "actuators": actuators,
-            "faults": {s: _KIND_NAMES[k] for s, k in zip(PHYSICAL_SURFACES, kinds,
-                                                          strict=True)},
-            "reward_terms": dict(zip(REWARD_TERMS, self._terms[0].tolist(), strict=True)),
-            "references": dict(zip(("airspeed", "altitude", "roll"), self._refs[0].tolist(),
-                                   strict=True)),
-            "termination": TERMINATION_REASONS[int(self._reason[0])],
-        }
-        self._last_info = info
-        return info
+        self._last_info = info_row(self.flight.info(), 0)
+        return self._last_info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to make")
             return None
-        from uasfault_env.render import Renderer
-
         if self._renderer is None:
+            from uasfault_env.render import Renderer
+
             self._renderer = Renderer()
-        info = self._last_info
-        snapshot = {
-            "time": info.get("time", 0.0),
-            "true_state": info.get("true_state", {}),
-            "actuators": info.get("actuators", {}),
-            "faults": info.get("faults", {}),
-            "limits": {"aileron": self.actuator_params.aileron_limit,
-                       "elevator": self.actuator_params.elevator_limit},
-            "reference": info.get("references", {}),
-        }
+        snapshot = render_snapshot(self._last_info, self.actuator_params)
         if self.render_mode == "rgb_array":
             frame: np.ndarray = self._renderer.frame(snapshot)
             return frame
@@ -332,3 +463,15 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def render_snapshot(info: dict[str, Any], actuators: ActuatorParams) -> dict[str, Any]:
+    """The renderer's snapshot of one environment's info (empty before the first reset)."""
+    return {
+        "time": info.get("time", 0.0),
+        "true_state": info.get("true_state", {}),
+        "actuators": info.get("actuators", {}),
+        "faults": info.get("faults", {}),
+        "limits": {"aileron": actuators.aileron_limit, "elevator": actuators.elevator_limit},
+        "reference": info.get("references", {}),
+    }

@@ -1,0 +1,161 @@
+"""Stable-Baselines3 on a native Gymnasium vector environment.
+
+SB3 (2.x) trains on its own :class:`~stable_baselines3.common.vec_env.VecEnv` interface and
+wraps anything else in a ``DummyVecEnv`` of single environments; it cannot take a
+:class:`gymnasium.vector.VectorEnv`. :class:`SB3VecEnv` is the thin adapter: SB3's
+conventions on top of one batched environment such as ``gym.make_vec("UASFault-v0")``.
+
+Example:
+    >>> import gymnasium as gym
+    >>> import uasfault_env
+    >>> from agents.sb3_vec import SB3VecEnv
+    >>> venv = SB3VecEnv(gym.make_vec("UASFault-v0", num_envs=2, faults="none"))
+    >>> venv.seed(0)
+    [0, 1]
+    >>> venv.reset().shape
+    (2, 18)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
+
+
+def _unbatch(info: dict[str, Any], index: int) -> dict[str, Any]:
+    """Environment ``index``'s entries of a Gymnasium vector info (masks dropped)."""
+    out: dict[str, Any] = {}
+    for key, value in info.items():
+        if key.startswith("_"):
+            continue
+        mask = info.get(f"_{key}")
+        if mask is not None and not mask[index]:
+            continue
+        out[key] = _unbatch(value, index) if isinstance(value, dict) else value[index]
+    return out
+
+
+class SB3VecEnv(VecEnv):
+    """SB3's ``VecEnv`` interface over a Gymnasium vector environment.
+
+    SB3's conventions: ``reset()`` takes no arguments (seeds from :meth:`seed` and options
+    from :meth:`set_options` apply to the next reset); ``step_wait`` returns
+    ``(obs, rewards, dones, infos)`` with ``dones = terminated | truncated``, ``infos`` a
+    list of N dicts with ``"TimeLimit.truncated"`` (truncated and not terminated), and an
+    environment that is done has already been reset: its row of ``obs`` is the new
+    episode's first observation and ``infos[i]["terminal_observation"]`` the last one of
+    the old episode (plus ``infos[i]["termination"]`` when the env reports one).
+
+    With the vector env in ``NEXT_STEP`` or ``DISABLED`` autoreset mode, done environments
+    are reset at once with ``reset(options={"reset_mask": dones})`` (which continues each
+    one's generator, exactly as its autoreset would); in ``SAME_STEP`` mode the terminal
+    observation comes from ``info["final_obs"]``. Per-environment Python work is limited to
+    building SB3's list of info dicts.
+
+    ``get_attr``, ``set_attr`` and ``env_method`` address the one vector environment:
+    ``get_attr`` repeats its value for every index, ``env_method`` calls it once and repeats
+    the result, and ``set_attr`` only accepts all indices.
+
+    Args:
+        env: a Gymnasium vector environment with a Box observation space (possibly wrapped,
+            e.g. by :class:`detectors.UKFBankVectorObservation`).
+    """
+
+    def __init__(self, env: VectorEnv[Any, Any, Any]) -> None:
+        if not isinstance(env, VectorEnv):
+            raise ValueError(f"SB3VecEnv needs a gymnasium.vector.VectorEnv, got "
+                             f"{type(env).__name__}")
+        mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        self.autoreset_mode = AutoresetMode(mode)
+        self.env = env
+        self._actions: np.ndarray | None = None
+        super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+
+    # --- VecEnv API ----------------------------------------------------------------------
+    def reset(self) -> VecEnvObs:
+        seeds: list[int | None] | None = None
+        if any(s is not None for s in self._seeds):
+            seeds = list(self._seeds)
+        options = self._shared_options()
+        obs, info = self.env.reset(seed=seeds, options=options)  # type: ignore[arg-type]
+        self.reset_infos = [_unbatch(info, i) for i in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return np.asarray(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        obs, rewards, terminated, truncated, info = self.env.step(self._actions)
+        self._actions = None
+        obs = np.array(obs)
+        dones = np.logical_or(terminated, truncated)
+        time_limit = np.logical_and(truncated, np.logical_not(terminated)).tolist()
+        infos: list[dict[str, Any]] = [{"TimeLimit.truncated": t} for t in time_limit]
+        if dones.any():
+            rows = np.flatnonzero(dones).tolist()
+            reasons = info.get("termination")
+            if self.autoreset_mode is AutoresetMode.SAME_STEP:
+                for i in rows:
+                    infos[i]["terminal_observation"] = info["final_obs"][i]
+            else:
+                for i in rows:
+                    infos[i]["terminal_observation"] = obs[i].copy()
+                    if reasons is not None:
+                        infos[i]["termination"] = reasons[i]
+                new_obs, reset_info = self.env.reset(options={"reset_mask": dones})
+                obs[dones] = np.asarray(new_obs)[dones]
+                for i in rows:
+                    self.reset_infos[i] = _unbatch(reset_info, i)
+        return obs, np.asarray(rewards, dtype=np.float32), dones, infos
+
+    def close(self) -> None:
+        self.env.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self.env, attr_name) if hasattr(self.env, attr_name) \
+            else getattr(self.env.unwrapped, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        if sorted(self._get_indices(indices)) != list(range(self.num_envs)):
+            raise NotImplementedError("SB3VecEnv.set_attr applies to all environments at once")
+        setattr(self.env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> list[Any]:
+        result = getattr(self.env, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper[Any, Any, Any, Any]],
+                       indices: VecEnvIndices = None) -> list[bool]:
+        # A vector env has no single-env wrappers (gymnasium.Wrapper) around it.
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        frames = self.env.render()
+        if frames is None:
+            return [None for _ in range(self.num_envs)]
+        return [np.asarray(f) for f in frames]
+
+    # --- helpers ----------------------------------------------------------------------
+    def _shared_options(self) -> dict[str, Any] | None:
+        """The one options dict of the vector reset (SB3 keeps one per environment)."""
+        first = self._options[0]
+        if any(o != first for o in self._options[1:]):
+            raise ValueError("SB3VecEnv: a vector environment takes one options dict for all "
+                             "environments; set_options() got different ones per env")
+        return dict(first) if first else None

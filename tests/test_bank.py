@@ -1,0 +1,281 @@
+"""Tests of :class:`detectors.bank.UKFBank`, the paper's bank of two UKFs (Yang et al. 2013).
+
+Oracles:
+
+* filterpy: the ``"filterpy"`` engine runs one :class:`filterpy.kalman.UnscentedKalmanFilter`
+  per filter; fed the same sensor samples, the batched engine must agree with it to 1e-9;
+* the plant: with the sensor noise off, the bank's surface estimates must converge to the
+  simulator's true effective surfaces;
+* the docstrings: ``x_hat``, ``delta_hat``, ``delta_std`` are documented read-outs of
+  ``states`` and ``covariances`` (filter ``2i`` is aircraft i's UKF1, ``2i + 1`` its UKF2;
+  lateral states from UKF1, longitudinal ones from UKF2), and ``reset`` starts a filter at
+  the measurement with the sensor noise as spread.
+
+Only public attributes are used, so the tests hold across optimisations of the engine.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import uasfault_env  # noqa: F401  (registers UASFault-v0)
+from agents import PIDAutopilot
+from detectors import BankParams, UKFBank
+from uasfault_env.sensors import SensorParams
+
+DEG = math.pi / 180.0
+DT = 0.01  #: s, the env's default step
+SENSOR_STD = SensorParams().std()  #: the paper's noise (13,), last entry altitude
+LATERAL = [1, 3, 5, 6]  #: v p r phi: documented to come from UKF1
+LONGITUDINAL = [0, 2, 4, 7]  #: u w q theta: from UKF2
+#: Typical size of each augmented state, for the norm-relative comparisons: the paper's
+#: sensor noise of u v w p q r phi theta, and 1 deg for the surface.
+STATE_SCALE = np.r_[SENSOR_STD[:8], 1.0 * DEG]
+RTOL = 1e-9
+
+
+def fly(faults: str, steps: int, *, noise: bool = True, seed: int = 0) -> dict[str, Any]:
+    """Fly ``steps`` env steps under the PID autopilot; record sensor samples and truth."""
+    env = gym.make("UASFault-v0", faults=faults, noise=noise)
+    pilot = PIDAutopilot()
+    obs, info = env.reset(seed=seed)
+    pilot.reset(seed=seed)
+    rec: dict[str, list[Any]] = {"meas": [], "cmd": [], "true": [], "time": []}
+
+    def add(info: dict[str, Any]) -> None:
+        act = info["actuators"]
+        rec["meas"].append(info["measurement_substeps"][-1].copy())
+        rec["cmd"].append([act["aileron_cmd"], act["elevator_cmd"]])
+        rec["true"].append([act["aileron"], act["elevator"]])
+        rec["time"].append(info["time"])
+
+    add(info)
+    for _ in range(steps):
+        obs, _, terminated, truncated, info = env.step(pilot.act(obs, info))
+        assert not (terminated or truncated)
+        add(info)
+    env.close()
+    out = {k: np.asarray(v) for k, v in rec.items()}
+    out["sensor_std"] = env.unwrapped.sensor_params.std()
+    return out
+
+
+@pytest.fixture(scope="module")
+def lock_flight() -> dict[str, Any]:
+    """25 s of the paper's lock-in-place scenario at the paper's noise (aileron locks at 15 s,
+    elevator at 22 s)."""
+    return fly("paper-lock-in-place", 2500)
+
+
+def assert_close_scaled(a: np.ndarray, b: np.ndarray, scale: np.ndarray, what: str) -> None:
+    """|a - b| <= RTOL (|b| + scale), elementwise, with a readable failure."""
+    err = np.abs(a - b)
+    bound = RTOL * (np.abs(b) + scale)
+    worst = np.unravel_index(np.argmax(err / bound), err.shape)
+    assert np.all(err <= bound), (
+        f"{what}: worst at {worst}: {a[worst]!r} vs {b[worst]!r} "
+        f"(|diff| {err[worst]:.3e} > bound {bound[worst]:.3e})")
+
+
+# ------------------------------------------------------------------ 1. filterpy as oracle
+@pytest.mark.parametrize("integrator", ["heun", "euler"])
+def test_batched_engine_equals_filterpy_engine(lock_flight: dict[str, Any], integrator: str):
+    """1,000 steps through the aileron lock (15 s): the two engines agree to 1e-9."""
+    params = BankParams(integrator=integrator)
+    start, steps = 1000, 1000  # t = 10 s .. 20 s: steady cruise, then the lock's onset
+    meas, cmd = lock_flight["meas"], lock_flight["cmd"]
+    banks = {e: UKFBank(1, DT, lock_flight["sensor_std"], params=params, engine=e)
+             for e in ("batched", "filterpy")}
+    for bank in banks.values():
+        bank.reset(0, meas[start], cmd[start])
+    fast, ref = banks["batched"], banks["filterpy"]
+    for k in range(start + 1, start + 1 + steps):
+        for bank in banks.values():
+            bank.step(meas[k][np.newaxis])
+        if (k - start) % 50 and k != start + steps:
+            continue
+        tag = f"{integrator}, step {k - start}"
+        assert_close_scaled(fast.states, ref.states, STATE_SCALE, f"states ({tag})")
+        assert_close_scaled(fast.delta_hat, ref.delta_hat, np.full(2, DEG), f"delta ({tag})")
+        assert_close_scaled(fast.x_hat, ref.x_hat, STATE_SCALE[:8], f"x_hat ({tag})")
+        sd = np.sqrt(np.einsum("bii->bi", np.abs(ref.covariances)))
+        cov_scale = sd[:, :, None] * sd[:, None, :]
+        assert_close_scaled(fast.covariances, ref.covariances, cov_scale,
+                            f"covariances ({tag})")
+        assert_close_scaled(fast.delta_std, ref.delta_std, 1e-3 * np.full(2, DEG),
+                            f"delta_std ({tag})")
+    # The comparison is not vacuous: the lock moved the aileron and the filters followed.
+    true = lock_flight["true"][start + steps]
+    assert abs(true[0] - lock_flight["true"][start][0]) > 1.0 * DEG
+    assert np.all(np.abs(ref.delta_hat[0] - true) < 0.5 * DEG)
+
+
+def test_integrator_choice_changes_the_estimates(lock_flight: dict[str, Any]):
+    """``BankParams.integrator`` reaches the process model (Euler differs from Heun)."""
+    meas, cmd = lock_flight["meas"], lock_flight["cmd"]
+    out = {}
+    for integrator in ("euler", "heun", "rk4"):
+        bank = UKFBank(1, DT, lock_flight["sensor_std"], params=BankParams(integrator=integrator))
+        bank.reset(0, meas[1000], cmd[1000])
+        for k in range(1001, 1101):
+            bank.step(meas[k][np.newaxis])
+        out[integrator] = bank.states.copy()
+    scale = np.abs(out["heun"]) + STATE_SCALE
+    assert np.max(np.abs(out["euler"] - out["heun"]) / scale) > 1e-7
+    # Heun and RK4 are both accurate at 0.01 s: they differ far less from each other than
+    # Euler does from either.
+    assert (np.max(np.abs(out["rk4"] - out["heun"]) / scale)
+            < np.max(np.abs(out["euler"] - out["heun"]) / scale))
+
+
+# ------------------------------------------------------------------ 2. the plant as oracle
+def test_noiseless_estimates_converge_to_the_truth():
+    """Noise off, surfaces started 3 deg wrong: in steady flight delta is within 0.05 deg."""
+    flight = fly("paper-lock-in-place", 3000, noise=False)
+    assert np.all(flight["sensor_std"] == 0.0)
+    bank = UKFBank(1, DT, flight["sensor_std"])
+    start = flight["cmd"][0] + np.array([3.0, -3.0]) * DEG
+    bank.reset(0, flight["meas"][0], start)
+    hat = [bank.delta_hat[0].copy()]
+    for sample in flight["meas"][1:]:
+        bank.step(sample[np.newaxis])
+        hat.append(bank.delta_hat[0].copy())
+    t, true, err = flight["time"], flight["true"], np.abs(np.array(hat) - flight["true"])
+    assert np.all(err[0] > 2.9 * DEG)
+    # Steady: the true surface moved by less than 0.01 deg over the last 0.5 s.
+    hold = 50
+    steady = np.zeros_like(true, dtype=bool)
+    for k in range(hold, len(t)):
+        window = true[k - hold:k + 1]
+        steady[k] = np.ptp(window, axis=0) < 0.01 * DEG
+    mask = steady & (t[:, None] > 1.0)
+    assert mask.mean(axis=0).min() > 0.5, "too little steady flight to test"
+    worst = np.degrees(np.where(mask, err, 0.0).max(axis=0))
+    assert np.all(worst < 0.05), f"steady-state error (deg) aileron, elevator: {worst}"
+    # Both steady levels are covered: cruise trim and the aileron locked at 2 deg.
+    locked = mask[:, 0] & (t > 16.5) & (t < 25.0)
+    assert locked.sum() > 300 and np.all(np.abs(true[locked, 0] - 2.0 * DEG) < 1e-6)
+
+
+# ------------------------------------------------------------------ 3. documented read-outs
+def test_readouts_follow_the_documented_layout(lock_flight: dict[str, Any]):
+    meas, cmd = lock_flight["meas"], lock_flight["cmd"]
+    bank = UKFBank(2, DT, lock_flight["sensor_std"])
+    for i in range(2):
+        bank.reset(i, meas[1000 + 300 * i], cmd[1000 + 300 * i])
+    for k in range(1001, 1201):
+        bank.step(np.stack([meas[k], meas[k + 300]]))
+    x, cov = bank.states, bank.covariances
+    assert x.shape == (4, 9) and cov.shape == (4, 9, 9)
+    assert bank.x_hat.shape == (2, 8) and bank.delta_hat.shape == bank.delta_std.shape == (2, 2)
+    for i in range(2):
+        ukf1, ukf2 = 2 * i, 2 * i + 1
+        np.testing.assert_array_equal(bank.x_hat[i, LATERAL], x[ukf1, LATERAL])
+        np.testing.assert_array_equal(bank.x_hat[i, LONGITUDINAL], x[ukf2, LONGITUDINAL])
+        np.testing.assert_array_equal(bank.delta_hat[i], [x[ukf1, 8], x[ukf2, 8]])
+        np.testing.assert_allclose(bank.delta_std[i], np.sqrt([cov[ukf1, 8, 8], cov[ukf2, 8, 8]]),
+                                   rtol=1e-15)
+        np.testing.assert_allclose(cov[2 * i:2 * i + 2], np.swapaxes(cov[2 * i:2 * i + 2], 1, 2),
+                                   rtol=0, atol=1e-15)
+        assert np.all(np.linalg.eigvalsh(cov[2 * i:2 * i + 2]) > 0.0)
+
+
+def test_reset_starts_at_the_measurement_with_sensor_spread(lock_flight: dict[str, Any]):
+    bank = UKFBank(1, DT, SENSOR_STD)
+    surfaces = np.array([1.0, -4.0]) * DEG
+    sample = lock_flight["meas"][700]
+    bank.reset(0, sample, surfaces)
+    for b in range(2):
+        np.testing.assert_array_equal(bank.states[b, :8], sample[:8])
+        expected = np.diag(np.r_[SENSOR_STD[:8] ** 2, BankParams().initial_surface_std ** 2])
+        np.testing.assert_allclose(bank.covariances[b], expected, rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(bank.delta_hat[0], surfaces)
+    np.testing.assert_allclose(bank.delta_std[0], BankParams().initial_surface_std, rtol=1e-15)
+
+
+@pytest.mark.parametrize(("engine", "steps"), [("batched", 300), ("filterpy", 60)])
+def test_reset_of_one_aircraft_leaves_the_others_untouched(lock_flight: dict[str, Any],
+                                                           engine: str, steps: int):
+    """num=3: resetting aircraft 1 changes neither aircraft 0 nor 2, now or later, and
+    aircraft 1 then runs as a fresh single-aircraft bank would."""
+    meas, cmd, std = lock_flight["meas"], lock_flight["cmd"], lock_flight["sensor_std"]
+    offsets = np.array([1000, 1250, 1500])  # three different stretches of flight
+
+    def samples(k: int) -> np.ndarray:
+        return meas[offsets + k]
+
+    a, b = (UKFBank(3, DT, std, engine=engine) for _ in range(2))
+    for bank in (a, b):
+        for i in range(3):
+            bank.reset(i, meas[offsets[i]], cmd[offsets[i]])
+    for k in range(1, steps + 1):
+        a.step(samples(k))
+        b.step(samples(k))
+    np.testing.assert_array_equal(a.states, b.states)
+
+    k_reset = steps
+    a.reset(1, samples(k_reset)[1], cmd[offsets[1] + k_reset])
+    single = UKFBank(1, DT, std, engine=engine)
+    single.reset(0, samples(k_reset)[1], cmd[offsets[1] + k_reset])
+    others = [0, 1, 4, 5]  # filters of aircraft 0 and 2
+    np.testing.assert_array_equal(a.states[others], b.states[others])
+    np.testing.assert_array_equal(a.covariances[others], b.covariances[others])
+    np.testing.assert_array_equal(a.states[2:4], single.states)
+    assert not np.allclose(a.states[2:4], b.states[2:4])
+
+    for k in range(k_reset + 1, k_reset + steps + 1):
+        a.step(samples(k))
+        b.step(samples(k))
+        single.step(samples(k)[1][np.newaxis])
+    for got, want in ((a.states[others], b.states[others]), (a.states[2:4], single.states)):
+        assert_close_scaled(got, want, STATE_SCALE, "states after reset")
+    for got, want in ((a.covariances[others], b.covariances[others]),
+                      (a.covariances[2:4], single.covariances)):
+        sd = np.sqrt(np.einsum("bii->bi", want))
+        assert_close_scaled(got, want, sd[:, :, None] * sd[:, None, :], "covariances")
+    assert_close_scaled(a.delta_hat[[0, 2]], b.delta_hat[[0, 2]], np.full(2, DEG), "delta")
+
+
+# ------------------------------------------------------------------ 4. argument checks
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"integrator": "rk5"}, "integrator"),
+    ({"alpha": 0.0}, "alpha"),
+    ({"beta": -1.0}, "beta"),
+    ({"kappa": math.nan}, "kappa"),
+    ({"q_velocity": math.nan}, "q_velocity"),
+    ({"q_rate": math.inf}, "q_rate"),
+    ({"q_angle": -1e-4}, "q_angle"),
+    ({"q_surface_min": 0.0}, "q_surface_min"),
+    ({"q_surface_min": 2.0 * DEG, "q_surface_max": 1.0 * DEG}, "q_surface_min"),
+    ({"adapt_low": 30.0}, "adapt_low"),
+    ({"initial_surface_std": -1.0}, "initial_surface_std"),
+    ({"noise_floor": 0.0}, "noise_floor"),
+    ({"alpha": "1"}, "alpha"),
+])
+def test_bank_params_reject_invalid_values(kwargs: dict[str, Any], field: str):
+    with pytest.raises(ValueError, match=field):
+        BankParams(**kwargs)
+
+
+def test_bank_params_accept_a_negative_kappa():
+    assert BankParams(kappa=-1.0).kappa == -1.0
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"engine": "numpy"}, "engine"),
+    ({"engine": "Batched"}, "engine"),
+    ({"num": 0}, "num"),
+    ({"num": 2.0}, "num"),
+    ({"dt": 0.0}, "dt"),
+    ({"dt": -0.01}, "dt"),
+    ({"dt": math.nan}, "dt"),
+])
+def test_bank_rejects_invalid_arguments(kwargs: dict[str, Any], field: str):
+    args: dict[str, Any] = {"num": 1, "dt": DT, "sensor_std": SENSOR_STD, **kwargs}
+    with pytest.raises(ValueError, match=field):
+        UKFBank(**args)

@@ -1,0 +1,350 @@
+"""``UASFault-v0`` as a native Gymnasium vector environment: N aircraft, one compiled step.
+
+``gym.make_vec("UASFault-v0", num_envs=N)`` builds :class:`UASFaultVectorEnv` (the
+registration's ``vector_entry_point``). It composes the same :class:`~uasfault_env.env.
+FlightBatch` as the single environment, with N rows: one :class:`~uasfault_env.simulator.
+Simulator` call and one call of each task kernel step all N aircraft. Python work per
+environment happens only when an environment resets (fault sampling, generator spawning).
+
+Example:
+    >>> import gymnasium as gym
+    >>> import numpy as np
+    >>> import uasfault_env
+    >>> envs = gym.make_vec("UASFault-v0", num_envs=4, faults="none")
+    >>> obs, info = envs.reset(seed=0)
+    >>> obs.shape, info["time"].shape, info["measurement_substeps"].shape
+    ((4, 18), (4,), (4, 1, 13))
+    >>> obs, reward, terminated, truncated, info = envs.step(obs[:, 15:])
+    >>> reward.shape, bool(info["_time"].all()), envs.metadata["autoreset_mode"].name
+    ((4,), True, 'NEXT_STEP')
+    >>> envs.close()
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from uasfault_env.actuators import ActuatorParams
+from uasfault_env.env import (
+    MAX_EPISODE_STEPS,
+    FaultSpec,
+    FlightBatch,
+    check_actions,
+    check_faults,
+    info_row,
+    render_snapshot,
+)
+from uasfault_env.faults import Fault, FaultSampler
+from uasfault_env.params import AerosondeParams
+from uasfault_env.sensors import SensorParams
+from uasfault_env.task import TaskParams
+from uasfault_env.wind import WindParams
+
+#: ``reset`` options the vector environment accepts.
+RESET_OPTIONS = ("faults", "reset_mask")
+
+
+def with_masks(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    """Gymnasium's vector-info layout: each key followed by ``_key``, a copy of ``mask``.
+
+    Nested dicts get masks at every level, as :meth:`gymnasium.vector.VectorEnv._add_info`
+    builds them.
+    """
+    out: dict[str, Any] = {}
+    for key, value in info.items():
+        out[key] = with_masks(value, mask) if isinstance(value, dict) else value
+        out[f"_{key}"] = mask.copy()
+    return out
+
+
+class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+    """N independent ``UASFault-v0`` environments stepped as one batch.
+
+    Every keyword of :class:`~uasfault_env.env.UASFaultEnv` is accepted with the same
+    meaning and validation; ``faults`` (and ``reset(options={"faults": ...})``) may also be
+    a list of N specs, one per environment. Spaces: ``single_observation_space`` and
+    ``single_action_space`` are the single env's; ``observation_space`` (N, 15 + A) and
+    ``action_space`` (N, A) their batches.
+
+    **Time limit**: vector environments are not wrapped by ``TimeLimit``, so this env
+    truncates an episode itself after ``max_episode_steps`` steps (``make_vec`` passes the
+    registered 10,000; ``None`` disables it). As with ``TimeLimit``, a step can be both
+    terminated and truncated.
+
+    **Autoreset** (``autoreset_mode``, also in ``metadata["autoreset_mode"]``):
+
+    * ``NEXT_STEP`` (default, as gymnasium's ``SyncVectorEnv``): the step after an
+      environment's episode ended ignores its action and returns its reset observation,
+      reward 0, ``terminated = truncated = False`` and the reset info (with
+      ``scheduled_faults``).
+    * ``SAME_STEP``: an ended environment resets in the same step; ``info["final_obs"]``
+      (object array) and ``info["final_info"]`` (masked) hold the last step's.
+    * ``DISABLED``: reset ended environments with ``reset(options={"reset_mask": m})``.
+
+    **Info**: the single env's keys as arrays, row i = environment i, each followed by a
+    ``_key`` boolean mask (Gymnasium's vector layout): scalars become (N,) arrays (names
+    are object arrays of str), ``measurement`` is (N, 12), ``measurement_substeps``
+    (N, substeps, 13); ``true_state``, ``actuators``, ``faults``, ``reward_terms`` and
+    ``references`` are dicts of (N,) arrays. ``scheduled_faults`` (object array of fault
+    tuples) is present, and masked, for the environments that reset in that call.
+
+    **Seeding**: ``reset(seed=s)`` gives environment i the generator ``seeding.np_random(s
+    + i)`` (a list of N seeds also works), exactly as a single env reset with seed
+    ``s + i``; every later (auto)reset of environment i spawns its episode from that
+    generator, as the single env's ``reset()`` does. Environment i therefore flies, bit for
+    bit, the trajectory of a single env seeded ``s + i``, across autoresets.
+
+    Args:
+        num_envs: N, at least 1.
+        render_mode: None or ``"rgb_array"`` (``render()`` returns one frame per env).
+        autoreset_mode: an :class:`~gymnasium.vector.AutoresetMode` or its value.
+        max_episode_steps: steps before truncation, or None for no limit.
+        **kwargs of :class:`~uasfault_env.env.UASFaultEnv`: action_mode, faults, noise,
+        sensors, wind, airframe, actuators, task, sampler, dt, substeps, duration.
+    """
+
+    # Gymnasium declares metadata as a plain attribute, so it cannot be a ClassVar here.
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"],  # noqa: RUF012
+                                "render_fps": 25, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        render_mode: str | None = None,
+        *,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        max_episode_steps: int | None = MAX_EPISODE_STEPS,
+        action_mode: str = "effective",
+        faults: FaultSpec | Sequence[FaultSpec] = "random",
+        noise: bool = True,
+        sensors: SensorParams | None = None,
+        wind: WindParams | str | None = None,
+        airframe: AerosondeParams | None = None,
+        actuators: ActuatorParams | None = None,
+        task: TaskParams | None = None,
+        sampler: FaultSampler | None = None,
+        dt: float = 0.01,
+        substeps: int = 1,
+        duration: float = 100.0,
+    ) -> None:
+        if not (isinstance(num_envs, int) and not isinstance(num_envs, bool)
+                and num_envs >= 1):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(f"autoreset_mode must be one of "
+                             f"{[m.value for m in AutoresetMode]}, got {autoreset_mode!r}"
+                             ) from None
+        if max_episode_steps is not None and not (
+                isinstance(max_episode_steps, int) and max_episode_steps >= 1):
+            raise ValueError(f"max_episode_steps must be an integer >= 1 or None, "
+                             f"got {max_episode_steps!r}")
+        self.num_envs = num_envs
+        self.render_mode = render_mode
+        self.autoreset_mode = mode
+        self.max_episode_steps = max_episode_steps
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.flight = FlightBatch(num_envs, action_mode=action_mode, faults="none",
+                                  noise=noise, sensors=sensors, wind=wind,
+                                  airframe=airframe, actuators=actuators, task=task,
+                                  sampler=sampler, dt=dt, substeps=substeps,
+                                  duration=duration)
+        self._faults = self._per_env_faults(faults, "faults")
+        fl = self.flight
+        self.action_mode = action_mode
+        self.airframe = fl.airframe
+        self.actuator_params = fl.actuator_params
+        self.sensor_params = fl.sensor_params
+        self.wind_params = fl.wind_params
+        self.task = fl.task
+        self.sampler = fl.sampler
+        self.duration = fl.duration
+        self.sim = fl.sim
+        self.trim_point = fl.trim_point
+        n_act = fl.n_actions
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(15 + n_act,),
+                                                   dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self._generators: list[np.random.Generator | None] = [None] * num_envs
+        self._seeds: list[int | None] = [None] * num_envs
+        self._elapsed = np.zeros(num_envs, dtype=np.int64)
+        self._ended = np.zeros(num_envs, dtype=np.bool_)  # episode over, not reset yet
+        self._scheduled: list[tuple[Fault, ...]] = [()] * num_envs
+        self._reset_once = False
+        self._renderer: Any = None
+        self._last_info: dict[str, Any] = {}
+
+    # --- fault specifications ---------------------------------------------------------
+    def _per_env_faults(self, spec: object, field: str) -> list[FaultSpec]:
+        """One validated fault spec per environment from a shared spec or a list of N."""
+        if (isinstance(spec, (list, tuple)) and len(spec) > 0
+                and not any(isinstance(s, Fault) for s in spec)):
+            if len(spec) != self.num_envs:
+                raise ValueError(f"{field}: a per-environment list needs num_envs="
+                                 f"{self.num_envs} specs, got {len(spec)}")
+            for k, s in enumerate(spec):
+                check_faults(s, f"{field}[{k}]")
+            return list(spec)
+        check_faults(spec, field)
+        return [spec] * self.num_envs  # type: ignore[list-item]
+
+    @property
+    def scheduled_faults(self) -> tuple[tuple[Fault, ...], ...]:
+        """Each environment's faults of its current episode."""
+        return tuple(self._scheduled)
+
+    @property
+    def seeds(self) -> tuple[int | None, ...]:
+        """The seed each environment's generator was last created from (None: unseeded)."""
+        return tuple(self._seeds)
+
+    # --- Gymnasium VectorEnv API --------------------------------------------------------
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all environments, or those in ``options["reset_mask"]``.
+
+        Args:
+            seed: None (continue each env's generator; fresh entropy the first time), an
+                int ``s`` (env i gets ``s + i``) or a list of N seeds (None entries continue).
+            options: ``faults`` (a spec or a list of N, for this reset only) and
+                ``reset_mask`` ((N,) bool array: reset only these environments).
+        """
+        n = self.num_envs
+        options = dict(options or {})
+        unknown = set(options) - set(RESET_OPTIONS)
+        if unknown:
+            raise ValueError(f"reset options: unknown keys {sorted(unknown)}; "
+                             f"allowed: {list(RESET_OPTIONS)}")
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed: a list must have num_envs={n} entries, "
+                                 f"got {len(seeds)}")
+        mask = options.get("reset_mask")
+        if mask is None:
+            mask = np.ones(n, dtype=np.bool_)
+        elif not (isinstance(mask, np.ndarray) and mask.shape == (n,)
+                  and mask.dtype == np.bool_ and mask.any()):
+            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) "
+                             f"with at least one True, got {mask!r}")
+        elif not self._reset_once:
+            raise ValueError("options['reset_mask'] needs a full reset() first")
+        specs = (self._per_env_faults(options["faults"], "options['faults']")
+                 if "faults" in options else self._faults)
+        rows = np.flatnonzero(mask)
+        for i in rows.tolist():
+            s = seeds[i]
+            if s is not None or self._generators[i] is None:
+                self._generators[i], self._seeds[i] = seeding.np_random(s)
+        self._reset_rows(rows, specs)
+        self._reset_once = True
+        self.flight.observe()
+        batch = self.flight.info()
+        self._last_info = batch
+        info = with_masks(batch, mask)
+        info.update(self._scheduled_info(rows))
+        return self.flight.obs.copy(), info
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray, dict[str, Any]]:
+        """Step every environment (see the class docstring for autoreset)."""
+        if not self._reset_once:
+            raise RuntimeError("step() before reset(): call reset() first")
+        a = check_actions(actions, (self.num_envs, self.flight.n_actions), self.action_mode)
+        fl = self.flight
+        mode = self.autoreset_mode
+        if mode is AutoresetMode.DISABLED and self._ended.any():
+            raise RuntimeError(
+                f"autoreset_mode is DISABLED and environments "
+                f"{np.flatnonzero(self._ended).tolist()} ended their episode: reset them "
+                f"with reset(options={{'reset_mask': mask}}) before stepping")
+        fl.apply(a)
+        fl.advance()
+        self._elapsed += 1
+        extra: dict[str, Any] = {}
+        if mode is AutoresetMode.NEXT_STEP and self._ended.any():
+            rows = np.flatnonzero(self._ended)
+            self._reset_rows(rows, self._faults)
+            fl.observe()
+            extra = self._scheduled_info(rows)
+        terminated = fl.reason != 0
+        truncated = self._truncated()
+        rewards = fl.rewards()
+        ended = terminated | truncated
+        if mode is AutoresetMode.SAME_STEP and ended.any():
+            rows = np.flatnonzero(ended)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in rows.tolist():
+                final_obs[i] = fl.obs[i].copy()
+            final_info = with_masks(fl.info(), ended)
+            self._reset_rows(rows, self._faults)
+            fl.observe()
+            extra = {"final_obs": final_obs, "_final_obs": ended.copy(),
+                     "final_info": final_info, "_final_info": ended.copy(),
+                     **self._scheduled_info(rows)}
+            self._ended[:] = False
+        else:
+            self._ended = ended
+        batch = fl.info()
+        self._last_info = batch
+        info = with_masks(batch, np.ones(self.num_envs, dtype=np.bool_))
+        info.update(extra)
+        return fl.obs.copy(), rewards, terminated, truncated, info
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One ``rgb_array`` frame per environment, of the last reset or step."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from uasfault_env.render import Renderer
+
+            self._renderer = Renderer()
+        return tuple(self._renderer.frame(render_snapshot(info_row(self._last_info, i),
+                                                          self.actuator_params))
+                     for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # --- helpers ----------------------------------------------------------------------
+    def _reset_rows(self, rows: np.ndarray, specs: Sequence[FaultSpec]) -> None:
+        """Start a new episode for each environment in ``rows`` (per-env Python work)."""
+        for i in rows.tolist():
+            gen = self._generators[i]
+            assert gen is not None
+            self._scheduled[i] = self.flight.reset_aircraft(i, specs[i], gen)
+        self._elapsed[rows] = 0
+        self._ended[rows] = False
+
+    def _truncated(self) -> np.ndarray:
+        if self.max_episode_steps is None:
+            return np.zeros(self.num_envs, dtype=np.bool_)
+        out: np.ndarray = self._elapsed >= self.max_episode_steps
+        return out
+
+    def _scheduled_info(self, rows: np.ndarray) -> dict[str, Any]:
+        values = np.full(self.num_envs, None, dtype=object)
+        for i in rows.tolist():
+            values[i] = self._scheduled[i]
+        mask = np.zeros(self.num_envs, dtype=np.bool_)
+        mask[rows] = True
+        return {"scheduled_faults": values, "_scheduled_faults": mask}
