@@ -22,9 +22,10 @@ module is our design of it, per effective actuator (aileron, elevator):
    ``|z| < clear_level``. The bank's residual is smoother than white noise (its spread in
    nominal flight is about 0.1-0.3 of a standard deviation), so the real false-alarm rate
    lies well below the stated one.
-4. **Kind.** While flagged, the last ``window`` seconds (at most) of ``delta_hat`` since the
-   flag against ``delta_h`` are fitted as ``delta_hat = a delta_h + b`` and classified: hard-over (at a
-   travel limit, far from the healthy surface), then, when the reference moves,
+4. **Kind.** While flagged, the last ``window`` seconds (at most) of ``delta_hat`` since
+   the flag against ``delta_h`` are fitted as ``delta_hat = a delta_h + b`` and
+   classified: hard-over (at a travel limit, far from the healthy surface), then, when
+   the reference moves,
    lock-in-place (slope near 0), bias (slope near 1, offset), loss of effectiveness
    (slope below 1) or floating (motion the fit does not explain); when the reference is
    still, floating if the estimate moves, else no new verdict: the kind found while the
