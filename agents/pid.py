@@ -1,52 +1,178 @@
 """Classical successive-loop-closure autopilot for the Aerosonde (fault-blind).
 
-Loops (Beard & McLain, *Small Unmanned Aircraft*, ch. 6, with gains tuned on this model):
+Loop structures (Beard & McLain, *Small Unmanned Aircraft*, ch. 6), chosen by
+:class:`PIDGains` ``lateral`` and ``longitudinal``:
 
-* roll -> aileron: PI on roll error with rate damping;
-* pitch -> elevator: PD on pitch error (inner loop); altitude -> pitch command: PI;
-* airspeed -> throttle: PI.
+================  ==========================================================================
+``lateral``       loops
+================  ==========================================================================
+``"roll"``        roll -> aileron: PI on the task's roll reference with roll-rate damping
+``"heading"``     heading -> roll command (P, limited), then the roll loop; the heading is
+                  dead-reckoned from the gyros, ``psi' = (q sin phi + r cos phi) / cos theta``,
+                  and held at its take-over value (the observation carries no heading)
+``"sideslip"``    sideslip -> roll command (PI, limited), then the roll loop
+``"paper"``       sideslip -> aileron directly (PI), no roll loop: Yang et al. (2013)
+================  ==========================================================================
 
-Integrators use conditional integration (no integration while the output saturates in
-the direction of the error) as anti-windup, and start at the trim the environment reports
-on reset (the previous-action entries of the first observation), so the autopilot takes
-over a trimmed aircraft without a transient.
+================  ==========================================================================
+``longitudinal``  loops
+================  ==========================================================================
+``"altitude"``    altitude -> pitch command (PI, limited), pitch -> elevator (PD);
+                  airspeed -> throttle (PI)
+``"paper"``       airspeed -> elevator (PID, filtered derivative), throttle held at trim,
+                  no altitude loop: Yang et al. (2013)
+================  ==========================================================================
+
+Every integrator uses conditional integration as anti-windup (it does not integrate while
+its output saturates in the direction of the error), and every output is limited: surface
+commands to their travel, throttle to [0, 1], roll and pitch commands to the ``max_*``
+gains. Integrators start at the trim the environment reports on reset (the previous-action
+entries of the first observation), so the autopilot takes over a trimmed aircraft without
+a transient.
+
+Action modes. In ``"effective"`` mode the action is (aileron, elevator, throttle); in
+``"surfaces"`` mode the effective commands are mixed to the four physical surfaces
+(aileron left = +a, right = -a; both elevator sides = e), so that the effective aileron
+``(left - right) / 2`` and elevator ``(left + right) / 2`` are the commanded ones.
+
+Presets (:meth:`PIDAutopilot.preset`):
+
+* ``"default"``: the tuned gains of :class:`PIDGains` (roll and altitude/airspeed loops).
+* ``"paper"``: the seed paper's loop structure and gains, PI sideslip -> aileron
+  (kp 0.2279, ki 0.0027) and PID airspeed -> elevator (kp -0.055, ki -0.01, kd -0.1), with
+  the throttle held at trim. The paper does not state its error sign; we read its gains on
+  ``error = measured - reference`` with AeroSim's surface signs (positive aileron rolls left,
+  positive elevator pitches nose down), the one reading in which both loops feed back
+  negatively; the derivative is taken on the airspeed error through a first-order filter
+  (``paper_derivative_tau`` = 0.1 s, our choice: the paper does not say).
+
+Measured on our model, 100 s, sensor noise on, calm air (``tests/test_pid.py`` pins the
+first three rows):
+
+==============================  =====================================  ====================
+flight                          ``"paper"``                            ``"default"``
+==============================  =====================================  ====================
+nominal, seed 0                 flies; max errors 0.37 m/s, 2.2 m,     flies (< 1 m/s,
+                                roll 0.7 deg                           < 5 m, < 3 deg)
+``paper-floating``, seed 1      **hits the ground at 75.6 s** (roll    flies; roll <= 53 deg,
+                                up to 86 deg)                          altitude within 29 m
+literal sign (``reference -      **pitches past 60 deg at 14.7 s**      --
+measured``), nominal
+``paper-floating``, seed 0      flies, roll up to 89 deg, altitude     flies; roll <= 63 deg,
+                                132 m low, airspeed 19 m/s off         altitude within 29 m
+``paper-lock-in-place``, 0/1    flies, roll up to 78 deg, altitude     flies, roll <= 80 deg,
+                                98 m low at 100 s                      back within 3 m
+moderate turbulence, seed 1     flies, altitude off by up to 31 m      up to 9 m
+==============================  =====================================  ====================
+
+So the paper's gains stabilise the nominal cruise of our model (it starts at trim, and the
+sideslip and airspeed loops are stable), but the structure holds neither altitude (no
+altitude loop, throttle fixed) nor bank angle (sideslip stays near zero in a banked turn,
+so nothing levels the wings after an aileron fault): it loses the aircraft in one of the
+paper's own fault scenarios. The tuned ``"default"`` stays the default.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from uasfault_env.env import OBSERVATION_NAMES
+from uasfault_env.actuators import ActuatorParams
+from uasfault_env.env import ACTION_MODES, OBSERVATION_NAMES
 
 _IDX = {name: i for i, name in enumerate(OBSERVATION_NAMES)}
 _ACTION = len(OBSERVATION_NAMES)  # first previous-action entry
+#: Number of actions per action mode.
+N_ACTIONS = {"effective": 3, "surfaces": 5}
+#: Entries a detector wrapper (:class:`detectors.wrappers.UKFBankObservation`) appends.
+DETECTOR_ENTRIES = 8
+LATERAL_MODES = ("roll", "heading", "sideslip", "paper")
+LONGITUDINAL_MODES = ("altitude", "paper")
+PRESETS = ("default", "paper")
+_ACTUATORS = ActuatorParams()
+
+
+def clip(x: float, lo: float, hi: float) -> float:
+    """``x`` limited to ``[lo, hi]``."""
+    return lo if x < lo else hi if x > hi else x
 
 
 @dataclass(frozen=True)
 class PIDGains:
-    """Loop gains (SI units, rad; outputs in rad of effective surface or throttle fraction)."""
+    """Loop structure and gains (SI units, rad; outputs in rad of effective surface or
+    throttle fraction). Signs follow the package convention: positive aileron rolls right,
+    positive elevator pitches the nose down. Errors are ``reference - measured`` except in
+    the ``"paper"`` loops (see the module docstring)."""
 
+    lateral: str = "roll"  #: one of :data:`LATERAL_MODES`
+    longitudinal: str = "altitude"  #: one of :data:`LONGITUDINAL_MODES`
+    # Roll -> aileron.
     kp_roll: float = 0.6  #: rad aileron per rad roll error
     ki_roll: float = 0.2  #: rad aileron per rad s
     kd_roll: float = 0.02  #: rad aileron per rad/s roll rate
+    max_roll_command: float = math.radians(30.0)  #: rad, limit of the outer lateral loops
+    # Heading -> roll command (lateral "heading").
+    kp_heading: float = 1.0  #: rad roll per rad heading error
+    # Sideslip -> roll command (lateral "sideslip").
+    kp_sideslip: float = 1.0  #: rad roll per rad sideslip
+    ki_sideslip: float = 0.2  #: rad roll per rad s
+    # Pitch -> elevator, altitude -> pitch command.
     kp_pitch: float = 1.0  #: rad elevator per rad pitch error
     kd_pitch: float = 0.25  #: rad elevator per rad/s pitch rate
     kp_altitude: float = 0.01  #: rad pitch per m
     ki_altitude: float = 0.002  #: rad pitch per m s
-    max_pitch_command: float = math.radians(15.0)  #: rad
+    max_pitch_command: float = math.radians(15.0)  #: rad, about the take-over pitch
+    # Airspeed -> throttle.
     kp_airspeed: float = 0.08  #: throttle per m/s
     ki_airspeed: float = 0.03  #: throttle per m s
+    # The paper's loops (Yang et al. 2013), on error = measured - reference, AeroSim signs.
+    kp_paper_sideslip: float = 0.2279  #: rad aileron (AeroSim sign) per rad sideslip
+    ki_paper_sideslip: float = 0.0027  #: rad aileron per rad s
+    kp_paper_airspeed: float = -0.055  #: rad elevator per m/s
+    ki_paper_airspeed: float = -0.01  #: rad elevator per m
+    kd_paper_airspeed: float = -0.1  #: rad elevator per m/s^2
+    paper_derivative_tau: float = 0.1  #: s, first-order filter on the airspeed derivative
+    #: Read the paper's gains on ``reference - measured`` instead (positive feedback here).
+    paper_literal_sign: bool = False
     dt: float = 0.01  #: controller period, s (the environment's step)
+
+    def __post_init__(self) -> None:
+        if self.lateral not in LATERAL_MODES:
+            raise ValueError(f"PIDGains.lateral must be one of {LATERAL_MODES}, "
+                             f"got {self.lateral!r}")
+        if self.longitudinal not in LONGITUDINAL_MODES:
+            raise ValueError(f"PIDGains.longitudinal must be one of {LONGITUDINAL_MODES}, "
+                             f"got {self.longitudinal!r}")
+        if not (math.isfinite(self.dt) and self.dt > 0.0):
+            raise ValueError(f"PIDGains.dt must be a finite time > 0 s, got {self.dt!r}")
+        if not self.paper_derivative_tau >= 0.0:
+            raise ValueError("PIDGains.paper_derivative_tau must be >= 0 s, "
+                             f"got {self.paper_derivative_tau!r}")
+
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> PIDGains:
+        """Gains of a named preset (:data:`PRESETS`), with field ``overrides``."""
+        if name == "default":
+            return cls(**overrides)
+        if name == "paper":
+            return cls(**{"lateral": "paper", "longitudinal": "paper", **overrides})
+        raise ValueError(f"unknown PID preset {name!r}; known presets: {PRESETS}")
 
 
 class PIDAutopilot:
     """Fault-blind cruise autopilot: holds airspeed, altitude and roll from the observation.
 
-    Works in the environment's ``"effective"`` action mode (aileron, elevator, throttle).
+    Args:
+        gains: loop structure and gains (default: the tuned ``"default"`` preset).
+        action_mode: the environment's action mode, ``"effective"`` or ``"surfaces"``.
+        aileron_limit, elevator_limit: travel of each surface (rad), the environment's
+            :class:`~uasfault_env.actuators.ActuatorParams` limits by default.
+
+    The observation may carry a detector's entries after the environment's (as from
+    :class:`detectors.wrappers.UKFBankObservation`); they are ignored here.
 
     Example:
         >>> import gymnasium as gym, uasfault_env
@@ -54,63 +180,202 @@ class PIDAutopilot:
         >>> pilot = PIDAutopilot()
         >>> obs, info = env.reset(seed=0); pilot.reset()
         >>> obs, *_ = env.step(pilot.act(obs, info))
+        >>> PIDAutopilot.preset("paper", action_mode="surfaces").gains.lateral
+        'paper'
     """
 
-    def __init__(self, gains: PIDGains | None = None, aileron_limit: float = math.radians(15.0),
-                 elevator_limit: float = math.radians(25.0)) -> None:
+    def __init__(self, gains: PIDGains | None = None, action_mode: str = "effective",
+                 aileron_limit: float = _ACTUATORS.aileron_limit,
+                 elevator_limit: float = _ACTUATORS.elevator_limit) -> None:
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
+        for name, value in (("aileron_limit", aileron_limit),
+                            ("elevator_limit", elevator_limit)):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be a finite angle > 0 rad, got {value!r}")
         self.gains = gains or PIDGains()
+        self.action_mode = action_mode
+        self.n_actions = N_ACTIONS[action_mode]
         self.aileron_limit = aileron_limit
         self.elevator_limit = elevator_limit
         self.reset()
 
+    @classmethod
+    def preset(cls, name: str = "default", **kwargs: Any) -> PIDAutopilot:
+        """An autopilot with the gains of preset ``name`` (``"default"`` or ``"paper"``);
+        ``kwargs`` go to the constructor."""
+        return cls(PIDGains.preset(name), **kwargs)
+
+    def with_gains(self, **overrides: Any) -> PIDAutopilot:
+        """A fresh autopilot of the same kind with some gains replaced."""
+        return type(self)(replace(self.gains, **overrides), action_mode=self.action_mode,
+                          aileron_limit=self.aileron_limit,
+                          elevator_limit=self.elevator_limit)
+
+    # --- protocol -------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
-        """Clear the integrators; they are re-initialised from the first observation."""
+        """Clear the loops' states; they are re-initialised from the first observation."""
         self._started = False
-        self._i_roll = 0.0
-        self._i_altitude = 0.0
-        self._i_airspeed = 0.0
+        self._i_roll = 0.0  # aileron integrator (rad), includes the aileron trim
+        self._i_lateral = 0.0  # sideslip integrator (rad roll, or rad aileron for "paper")
+        self._heading = 0.0  # dead-reckoned heading since take-over (rad)
+        self._i_altitude = 0.0  # pitch-command integrator (rad)
+        self._i_airspeed = 0.0  # throttle integrator, includes the trim throttle
+        self._i_paper_airspeed = 0.0  # paper elevator integrator (rad)
+        self._va_prev = math.nan
+        self._d_airspeed = 0.0  # filtered airspeed-error derivative (m/s^2)
         self._pitch_trim = 0.0
+        self._aileron_trim = 0.0
         self._elevator_trim = 0.0
+        self._throttle_trim = 0.0
 
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        """Normalised ``[aileron, elevator, throttle]`` for this observation."""
-        g = self.gains
-        obs = np.asarray(observation, dtype=np.float64)
-        phi, theta = obs[_IDX["phi"]], obs[_IDX["theta"]]
-        p, q = obs[_IDX["p"]], obs[_IDX["q"]]
-        e_roll = -obs[_IDX["roll_error"]]
-        e_alt = -obs[_IDX["altitude_error"]]
-        e_va = -obs[_IDX["airspeed_error"]]
+        """The next normalised action (``"effective"``: aileron, elevator, throttle;
+        ``"surfaces"``: the four surfaces, then throttle)."""
+        obs = self._check(observation)
         if not self._started:
             self._start(obs)
+        aileron, elevator, throttle = self.commands(obs)
+        return self.allocate(aileron, elevator, throttle)
 
-        # Airspeed -> throttle (PI).
-        thr_raw = self._i_airspeed + g.kp_airspeed * e_va
-        throttle = min(max(thr_raw, 0.0), 1.0)
-        if throttle == thr_raw or (throttle > thr_raw) == (e_va > 0):
-            self._i_airspeed += g.ki_airspeed * e_va * g.dt
-        # Altitude -> pitch command (PI), pitch -> elevator (PD).
-        theta_raw = self._pitch_trim + self._i_altitude + g.kp_altitude * e_alt
-        theta_cmd = min(max(theta_raw, -g.max_pitch_command), g.max_pitch_command)
-        if theta_cmd == theta_raw:
-            self._i_altitude += g.ki_altitude * e_alt * g.dt
-        # Positive elevator pitches the nose down, hence the signs.
-        ele_raw = self._elevator_trim - g.kp_pitch * (theta_cmd - theta) + g.kd_pitch * q
-        elevator = min(max(ele_raw, -self.elevator_limit), self.elevator_limit)
-        # Roll -> aileron (PI + rate damping).
-        ail_raw = self._i_roll + g.kp_roll * e_roll - g.kd_roll * p
-        aileron = min(max(ail_raw, -self.aileron_limit), self.aileron_limit)
-        if aileron == ail_raw or (aileron > ail_raw) == (e_roll > 0):
+    # --- loops ----------------------------------------------------------------------
+    def commands(self, obs: np.ndarray) -> tuple[float, float, float]:
+        """Effective aileron and elevator (rad) and throttle (fraction), limited."""
+        if self.gains.longitudinal == "paper":
+            elevator, throttle = self._paper_longitudinal(obs)
+        else:
+            theta_cmd = self.pitch_command(obs)
+            elevator = self.pitch_loop(obs, theta_cmd)
+            throttle = self.airspeed_loop(obs)
+        aileron = self.lateral_loops(obs)
+        return aileron, elevator, throttle
+
+    def lateral_loops(self, obs: np.ndarray) -> float:
+        """Effective aileron (rad) from the lateral loops."""
+        g = self.gains
+        phi, theta = obs[_IDX["phi"]], obs[_IDX["theta"]]
+        q, r, beta = obs[_IDX["q"]], obs[_IDX["r"]], obs[_IDX["beta"]]
+        roll_ref = phi - obs[_IDX["roll_error"]]
+        if g.lateral == "paper":
+            return self._paper_lateral(beta)
+        if g.lateral == "heading":
+            self._heading += g.dt * (q * math.sin(phi) + r * math.cos(phi)) / math.cos(theta)
+            roll_cmd = clip(roll_ref - g.kp_heading * self._heading,
+                            -g.max_roll_command, g.max_roll_command)
+        elif g.lateral == "sideslip":
+            e_beta = -beta
+            raw = roll_ref + self._i_lateral + g.kp_sideslip * e_beta
+            roll_cmd = clip(raw, -g.max_roll_command, g.max_roll_command)
+            if roll_cmd == raw or (roll_cmd > raw) == (e_beta > 0):
+                self._i_lateral += g.ki_sideslip * e_beta * g.dt
+        else:
+            roll_cmd = roll_ref
+        return self.roll_loop(obs, roll_cmd)
+
+    def roll_loop(self, obs: np.ndarray, roll_cmd: float, integrate: bool = True) -> float:
+        """Roll -> effective aileron (PI + rate damping), limited to the travel."""
+        g = self.gains
+        e_roll = roll_cmd - obs[_IDX["phi"]]
+        raw = self._i_roll + g.kp_roll * e_roll - g.kd_roll * obs[_IDX["p"]]
+        lim = self.aileron_limit
+        aileron = clip(raw, -lim, lim)
+        if integrate and (aileron == raw or (aileron > raw) == (e_roll > 0)):
             self._i_roll += g.ki_roll * e_roll * g.dt
-        del phi
-        return np.array([aileron / self.aileron_limit, elevator / self.elevator_limit,
-                         2.0 * throttle - 1.0], dtype=np.float32)
+        return aileron
+
+    def pitch_command(self, obs: np.ndarray, integrate: bool = True) -> float:
+        """Altitude -> pitch command (PI about the take-over pitch), limited (rad)."""
+        g = self.gains
+        e_alt = -obs[_IDX["altitude_error"]]
+        raw = self._pitch_trim + self._i_altitude + g.kp_altitude * e_alt
+        lim = g.max_pitch_command
+        theta_cmd = clip(raw, self._pitch_trim - lim, self._pitch_trim + lim)
+        if integrate and theta_cmd == raw:
+            self._i_altitude += g.ki_altitude * e_alt * g.dt
+        return theta_cmd
+
+    def pitch_loop(self, obs: np.ndarray, theta_cmd: float) -> float:
+        """Pitch -> effective elevator (PD), limited. Positive elevator pitches nose down."""
+        g = self.gains
+        raw = (self._elevator_trim - g.kp_pitch * (theta_cmd - obs[_IDX["theta"]])
+               + g.kd_pitch * obs[_IDX["q"]])
+        return clip(raw, -self.elevator_limit, self.elevator_limit)
+
+    def airspeed_loop(self, obs: np.ndarray, integrate: bool = True) -> float:
+        """Airspeed -> throttle (PI), limited to [0, 1]."""
+        g = self.gains
+        e_va = -obs[_IDX["airspeed_error"]]
+        raw = self._i_airspeed + g.kp_airspeed * e_va
+        throttle = clip(raw, 0.0, 1.0)
+        if integrate and (throttle == raw or (throttle > raw) == (e_va > 0)):
+            self._i_airspeed += g.ki_airspeed * e_va * g.dt
+        return throttle
+
+    def _paper_lateral(self, beta: float) -> float:
+        g = self.gains
+        e = -beta if g.paper_literal_sign else beta  # the paper's: measured - reference
+        # AeroSim's aileron rolls left when positive: ours is its negative.
+        raw = self._aileron_trim - (self._i_lateral + g.kp_paper_sideslip * e)
+        lim = self.aileron_limit
+        aileron = clip(raw, -lim, lim)
+        if aileron == raw or (aileron > raw) == (g.ki_paper_sideslip * e < 0):
+            self._i_lateral += g.ki_paper_sideslip * e * g.dt
+        return aileron
+
+    def _paper_longitudinal(self, obs: np.ndarray) -> tuple[float, float]:
+        g = self.gains
+        e = obs[_IDX["airspeed_error"]]  # measured - reference
+        if g.paper_literal_sign:
+            e = -e
+        if math.isnan(self._va_prev):
+            self._va_prev = e
+        rate = (e - self._va_prev) / g.dt
+        self._va_prev = e
+        a = g.dt / (g.paper_derivative_tau + g.dt)
+        self._d_airspeed += a * (rate - self._d_airspeed)
+        raw = (self._elevator_trim + self._i_paper_airspeed + g.kp_paper_airspeed * e
+               + g.kd_paper_airspeed * self._d_airspeed)
+        lim = self.elevator_limit
+        elevator = clip(raw, -lim, lim)
+        if elevator == raw or (elevator > raw) == (g.ki_paper_airspeed * e > 0):
+            self._i_paper_airspeed += g.ki_paper_airspeed * e * g.dt
+        return elevator, self._throttle_trim
+
+    # --- allocation -----------------------------------------------------------------
+    def allocate(self, aileron: float, elevator: float, throttle: float) -> np.ndarray:
+        """Normalised action for effective commands (mixed to the sides in ``"surfaces"``)."""
+        a = aileron / self.aileron_limit
+        e = elevator / self.elevator_limit
+        t = 2.0 * throttle - 1.0
+        if self.action_mode == "effective":
+            return np.clip(np.array([a, e, t], dtype=np.float32), -1.0, 1.0)
+        return np.clip(np.array([a, -a, e, e, t], dtype=np.float32), -1.0, 1.0)
+
+    def trim_from_action(self, action: np.ndarray) -> tuple[float, float, float]:
+        """Effective aileron, elevator (rad) and throttle of a normalised action."""
+        a = np.asarray(action, dtype=np.float64)
+        if self.action_mode == "effective":
+            ail, ele, thr = a[0], a[1], a[2]
+        else:
+            ail, ele, thr = 0.5 * (a[0] - a[1]), 0.5 * (a[2] + a[3]), a[4]
+        return (float(ail) * self.aileron_limit, float(ele) * self.elevator_limit,
+                0.5 * (float(thr) + 1.0))
+
+    def _check(self, observation: np.ndarray) -> np.ndarray:
+        obs = np.asarray(observation, dtype=np.float64)
+        n = _ACTION + self.n_actions
+        if obs.ndim != 1 or obs.shape[0] not in (n, n + DETECTOR_ENTRIES):
+            raise ValueError(
+                f"{type(self).__name__} ({self.action_mode!r} action mode) expects an "
+                f"observation of shape ({n},), or ({n + DETECTOR_ENTRIES},) with a detector's "
+                f"entries; got {obs.shape}. Is action_mode the environment's?")
+        return obs
 
     def _start(self, obs: np.ndarray) -> None:
         """Take over at the environment's trim (previous action of the reset observation)."""
-        a = obs[_ACTION:_ACTION + 3]
-        self._i_roll = float(a[0]) * self.aileron_limit
-        self._elevator_trim = float(a[1]) * self.elevator_limit
-        self._i_airspeed = 0.5 * (float(a[2]) + 1.0)
+        ail, ele, thr = self.trim_from_action(obs[_ACTION:_ACTION + self.n_actions])
+        self._aileron_trim = self._i_roll = ail
+        self._elevator_trim = ele
+        self._throttle_trim = self._i_airspeed = thr
         self._pitch_trim = float(obs[_IDX["theta"]])
         self._started = True

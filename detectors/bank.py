@@ -117,14 +117,9 @@ def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
 @numba.njit(cache=True)
 def _bank_serial(meas: np.ndarray, dt: float, order: int, kp: KernelParams, wm: np.ndarray,
                  wc: np.ndarray, scale: float, adapt: np.ndarray, x: np.ndarray,
-                 P: np.ndarray, Q: np.ndarray, R: np.ndarray, z: np.ndarray,
-                 sig: np.ndarray, sig_f: np.ndarray, sig_h: np.ndarray, x_prior: np.ndarray,
-                 P_prior: np.ndarray, x_post: np.ndarray, P_post: np.ndarray, zp: np.ndarray,
-                 S: np.ndarray, K: np.ndarray, y: np.ndarray, maha: np.ndarray,
-                 loglik: np.ndarray, repairs: np.ndarray) -> int:
+                 P: np.ndarray, Q: np.ndarray, R: np.ndarray, repairs: np.ndarray) -> int:
     return bank_range(0, meas.shape[0], meas, dt, order, kp, wm, wc, scale, adapt, x, P, Q, R,
-                      z, sig, sig_f, sig_h, x_prior, P_prior, x_post, P_post, zp, S, K, y,
-                      maha, loglik, repairs)
+                      repairs)
 
 
 class UKFBank:
@@ -171,7 +166,7 @@ class UKFBank:
         self._q = q
         r = measurement_noise(sensor_std, self.params.noise_floor)
         self._r_std = np.sqrt(np.diag(r))
-        nb, ns = 2 * num, 2 * DIM_X + 1
+        nb = 2 * num
         points = MerweScaledSigmaPoints(DIM_X, alpha=self.params.alpha, beta=self.params.beta,
                                         kappa=self.params.kappa)
         self._wm = np.ascontiguousarray(points.Wm, dtype=np.float64)
@@ -186,25 +181,15 @@ class UKFBank:
         if engine == "filterpy":
             self._filters = [self._filterpy_filter(q[b], r, bool(self._own_is_aileron[b]))
                              for b in range(nb)]
+            # Per-filter inputs and read-outs of the reference engine.
+            self._y = np.zeros((nb, DIM_Z))
+            self._s_key = np.ones(nb)
+            self._other = np.zeros(nb)
+            self._thrust = np.zeros(nb)
+            self._rho = np.zeros(nb)
+            self._z = np.zeros((nb, DIM_Z))
         self._x = np.zeros((nb, DIM_X))
         self._P = np.tile(np.eye(DIM_X), (nb, 1, 1))
-        self._y = np.zeros((nb, DIM_Z))
-        self._s_key = np.ones(nb)
-        self._other = np.zeros(nb)
-        self._thrust = np.zeros(nb)
-        self._rho = np.zeros(nb)
-        self._z = np.zeros((nb, DIM_Z))
-        # Scratch and read-outs of the compiled engine (shapes as in BatchUKF).
-        self._sig = np.zeros((nb, ns, DIM_X))
-        self._sig_f = np.zeros((nb, ns, DIM_X))
-        self._sig_h = np.zeros((nb, ns, DIM_Z))
-        self._x_prior, self._x_post = np.zeros((nb, DIM_X)), np.zeros((nb, DIM_X))
-        self._P_prior = np.zeros((nb, DIM_X, DIM_X))
-        self._P_post = np.zeros((nb, DIM_X, DIM_X))
-        self._zp = np.zeros((nb, DIM_Z))
-        self._S = np.zeros((nb, DIM_Z, DIM_Z))
-        self._K = np.zeros((nb, DIM_X, DIM_Z))
-        self._maha, self._loglik = np.zeros(nb), np.zeros(nb)
         self._repairs = np.zeros(nb, dtype=np.int64)
         self._parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
         self._delta_hat = np.zeros((num, 2))
@@ -277,10 +262,8 @@ class UKFBank:
         if self.engine == "batched":
             kernel = bank_parallel if self._parallel else _bank_serial
             kernel(meas, self.dt, self._order, self.kernel_params, self._wm, self._wc,
-                   self._scale, self._adapt, self._x, self._P, self._q, self._r, self._z,
-                   self._sig, self._sig_f, self._sig_h, self._x_prior, self._P_prior,
-                   self._x_post, self._P_post, self._zp, self._S, self._K, self._y,
-                   self._maha, self._loglik, self._repairs)
+                   self._scale, self._adapt, self._x, self._P, self._q, self._r,
+                   self._repairs)
         else:
             self._step_filterpy(meas)
         self._read_out()

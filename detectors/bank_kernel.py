@@ -34,11 +34,7 @@ _CHUNK = 16
 def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: KernelParams,
                Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
                x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-               z: np.ndarray, sig: np.ndarray, sig_f: np.ndarray, sig_h: np.ndarray,
-               x_prior: np.ndarray,
-               P_prior: np.ndarray, x_post: np.ndarray, P_post: np.ndarray,
-               zp: np.ndarray, S: np.ndarray, K: np.ndarray, y: np.ndarray,
-               maha: np.ndarray, loglik: np.ndarray, repairs: np.ndarray) -> int:
+               repairs: np.ndarray) -> int:
     """Advance the filters of aircraft ``lo..hi-1`` by one sample; returns repairs made.
 
     Args:
@@ -46,58 +42,63 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
         kp: airframe constants. Wm, Wc: sigma weights. scale: ``n + lambda``.
         adapt: (4,) ``q_min^2, q_max^2, nis_low, nis_high`` of the adaptive surface noise.
         x, P, Q: (2N, 9), (2N, 9, 9), (2N, 9, 9) filter states, covariances, process noise
-            (updated in place). R: (1, 11, 11) measurement noise.
-        z: (2N, 11) scratch for the measurements. The remaining arrays are scratch and
-            read-outs, shaped as in :class:`detectors.ukf.BatchUKF`.
+            (updated in place). R: (1, 11, 11) measurement noise. repairs: (2N,) counts.
+
+    The sigma points and the other per-step quantities live only in this call (sized for
+    the chunk), so the memory kept per aircraft is its states, covariances and noise.
     """
-    a = 2 * lo
-    b = 2 * hi
-    ns = sig.shape[1]
-    m = zp.shape[1]
+    a, b = 2 * lo, 2 * hi
+    nb = b - a
+    n = x.shape[1]
+    ns = Wm.shape[0]
+    m = R.shape[1]
+    xs, Ps, Qs, reps = x[a:b], P[a:b], Q[a:b], repairs[a:b]
+    sig = np.empty((nb, ns, n))
+    sig_f = np.empty((nb, ns, n))
+    sig_h = np.empty((nb, ns, m))
+    x_prior, P_prior = np.empty((nb, n)), np.empty((nb, n, n))
+    x_post, P_post = np.empty((nb, n)), np.empty((nb, n, n))
+    zp, S, K, y = np.empty((nb, m)), np.empty((nb, m, m)), np.empty((nb, n, m)), np.empty((nb, m))
+    z = np.empty((nb, m))
+    maha, loglik = np.empty(nb), np.empty(nb)
     work = np.zeros((8, PLANT_STATES))
-    total = _draw_range(a, b, x, P, scale, sig, repairs, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
+    total = _draw_range(0, nb, xs, Ps, scale, sig, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
     for i in range(lo, hi):
+        f = 2 * (i - lo)
         thrust = meas[i, _THRUST]
         rho = isa(meas[i, _ALTITUDE])[2]
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
-        ail = x[2 * i, DELTA]
-        ele = x[2 * i + 1, DELTA]
+        ail = xs[f, DELTA]
+        ele = xs[f + 1, DELTA]
         for k in range(ns):
-            propagate(sig[2 * i, k], True, ele, thrust, rho, dt, order, kp, work,
-                      sig_f[2 * i, k])
-            propagate(sig[2 * i + 1, k], False, ail, thrust, rho, dt, order, kp, work,
-                      sig_f[2 * i + 1, k])
-        for f in (2 * i, 2 * i + 1):
-            for j in range(m):
-                z[f, j] = meas[i, j]
-    total += _predict_range(a, b, sig_f, Wm, Wc, Q, scale, x, P, x_prior, P_prior, sig,
-                            repairs, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
-    for f in range(a, b):
+            propagate(sig[f, k], True, ele, thrust, rho, dt, order, kp, work, sig_f[f, k])
+            propagate(sig[f + 1, k], False, ail, thrust, rho, dt, order, kp, work,
+                      sig_f[f + 1, k])
+        for j in range(m):
+            z[f, j] = meas[i, j]
+            z[f + 1, j] = meas[i, j]
+    total += _predict_range(0, nb, sig_f, Wm, Wc, Qs, scale, xs, Ps, x_prior, P_prior, sig,
+                            reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
+    for f in range(nb):
         for k in range(ns):
             measure(sig[f, k], sig_h[f, k])
-    x_in = x_prior
-    P_in = P_prior
-    total += _update_range(a, b, x_in, P_in, sig, sig_h, z, R, Wm, Wc, x, P, x_post, P_post,
-                           zp, S, K, y, maha, loglik, repairs, REPAIR_REL_FLOOR,
+    total += _update_range(0, nb, x_prior, P_prior, sig, sig_h, z, R, Wm, Wc, xs, Ps, x_post,
+                           P_post, zp, S, K, y, maha, loglik, reps, REPAIR_REL_FLOOR,
                            REPAIR_ABS_FLOOR)
     # Innovation-adaptive random walk of the surface state (see UKFBank.step).
     q_min2, q_max2, low, high = adapt[0], adapt[1], adapt[2], adapt[3]
-    for f in range(a, b):
+    for f in range(nb):
         key = 3 if f % 2 == 0 else 4  # roll rate for UKF1, pitch rate for UKF2
         nis = y[f, key] ** 2 / S[f, key, key]
         w = min(max((nis - low) / (high - low), 0.0), 1.0)
-        Q[f, DELTA, DELTA] = (1.0 - w) * q_min2 + w * q_max2
+        Qs[f, DELTA, DELTA] = (1.0 - w) * q_min2 + w * q_max2
     return total
 
 
 @njit(cache=True, parallel=True)
 def bank_parallel(meas: np.ndarray, dt: float, order: int, kp: KernelParams, Wm: np.ndarray,
                   Wc: np.ndarray, scale: float, adapt: np.ndarray, x: np.ndarray,
-                  P: np.ndarray, Q: np.ndarray, R: np.ndarray, z: np.ndarray, sig: np.ndarray,
-                  sig_f: np.ndarray, sig_h: np.ndarray, x_prior: np.ndarray,
-                  P_prior: np.ndarray, x_post: np.ndarray, P_post: np.ndarray,
-                  zp: np.ndarray, S: np.ndarray, K: np.ndarray, y: np.ndarray,
-                  maha: np.ndarray, loglik: np.ndarray, repairs: np.ndarray) -> int:
+                  P: np.ndarray, Q: np.ndarray, R: np.ndarray, repairs: np.ndarray) -> int:
     """:func:`bank_range` over chunks of aircraft in parallel threads (same results)."""
     num = meas.shape[0]
     chunks = (num + _CHUNK - 1) // _CHUNK
@@ -106,6 +107,5 @@ def bank_parallel(meas: np.ndarray, dt: float, order: int, kp: KernelParams, Wm:
         lo = c * _CHUNK
         hi = min(num, lo + _CHUNK)
         total += bank_range(lo, hi, meas, dt, order, kp, Wm, Wc, scale, adapt, x, P, Q, R,
-                            z, sig, sig_f, sig_h, x_prior, P_prior, x_post, P_post, zp, S, K,
-                            y, maha, loglik, repairs)
+                            repairs)
     return total

@@ -61,7 +61,7 @@ class DecisionParams:
     model_std: float = 0.35 * _DEG  #: rad, model-error floor sigma_m in the normalisation
     clear_time: float = 0.5  #: s of |z| < clear_level before a flag clears
     clear_level: float = 2.0  #: residual level (standard deviations) that counts as healthy
-    window: float = 3.0  #: s of history used to classify the kind
+    window: float = 2.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
     limit_fraction: float = 0.9  #: of the travel limit, counts as at the limit
 
@@ -128,6 +128,20 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     # Hard-over: at a travel limit, far from where the healthy surface is.
     if abs(last) > limit_fraction * limit and abs(last - last_ref) > 0.2 * limit:
         return 3, min(1.0, abs(last - last_ref) / (0.4 * limit))
+    # Spread of the newest half second of the estimate: a lock holds still after its
+    # servo has reached the angle, even if the window still holds that travel.
+    recent = min(n, 50)
+    w = hist_hat.shape[0]
+    mr_hat = 0.0
+    for k in range(recent):
+        mr_hat += hist_hat[(count - 1 - k) % w]
+    mr_hat /= recent
+    s_recent = 0.0
+    for k in range(recent):
+        s_recent += (hist_hat[(count - 1 - k) % w] - mr_hat) ** 2
+    sd_recent = math.sqrt(s_recent / recent)
+    if sd_ref > 2.0 * still and sd_recent < still:
+        return 1, min(1.0, (sd_ref - sd_recent) / sd_ref)  # still while the command moves
     if sd_ref > 2.0 * still:
         # The healthy surface moves: regress the estimate on it.
         slope = shr / srr
@@ -141,8 +155,8 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
         if slope < 0.8:
             return 4, min(1.0, (1.0 - slope) / 0.4)  # follows a fraction of it: LoE
         return 2, 0.3
-    if sd_hat > 2.0 * still:
-        return 2, min(1.0, sd_hat / (4.0 * still))  # moves on its own: floating
+    if sd_recent > 2.0 * still:
+        return 2, min(1.0, sd_recent / (4.0 * still))  # moves on its own: floating
     # Both still: a lock, a bias and a loss of effectiveness look alike until the
     # command moves. No verdict (the caller keeps its last one, else calls it a lock).
     return 0, 0.0
@@ -271,7 +285,7 @@ class FaultDecision:
         self._state[:, :, ONSET] = np.nan
         self.flag = np.zeros((num, 2), dtype=np.bool_)
         self.kind = np.zeros((num, 2), dtype=np.int64)
-        self._hist = np.zeros((num, 2, 2, w))
+        self._hist = np.zeros((num, 2, 2, w), dtype=np.float32)  # float32: memory
         self._hist_count = np.zeros((num, 2), dtype=np.int64)
         self.z = self._state[:, :, Z]
         self.confidence = self._state[:, :, CONFIDENCE]

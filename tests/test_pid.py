@@ -127,3 +127,86 @@ def test_pid_reset_clears_state_between_episodes() -> None:
     fly(env, seed=4, steps=300, pilot=pilot)  # wind up the integrators differently
     second = fly(env, seed=3, steps=500, pilot=pilot)
     np.testing.assert_array_equal(first["actions"], second["actions"])
+
+
+# --- action modes -----------------------------------------------------------------------
+@pytest.mark.parametrize("seed", [0, 1])
+def test_pid_holds_cruise_in_surfaces_mode(seed: int) -> None:
+    """Same bounds as the effective mode; the mix is left = +a, right = -a, elevator both."""
+    env = UASFaultEnv(faults="none", noise=True, action_mode="surfaces")
+    result = fly(env, seed, pilot=PIDAutopilot(action_mode="surfaces"))
+    assert_survived(result)
+    assert_valid_actions(result, env)
+    assert np.abs(result["airspeed"]).max() < 1.0
+    assert np.abs(result["altitude"]).max() < 5.0
+    assert np.abs(result["roll"]).max() < 3.0 * DEG
+    a = result["actions"]
+    np.testing.assert_allclose(a[:, 0], -a[:, 1], atol=1e-7)
+    np.testing.assert_allclose(a[:, 2], a[:, 3], atol=1e-7)
+
+
+def test_pid_surfaces_mode_flies_like_effective_mode() -> None:
+    """The mixed per-side commands give the same effective surfaces: same flight."""
+    eff = fly(UASFaultEnv(faults="none"), seed=2, steps=2000)
+    srf = fly(UASFaultEnv(faults="none", action_mode="surfaces"), seed=2, steps=2000,
+              pilot=PIDAutopilot(action_mode="surfaces"))
+    np.testing.assert_allclose(srf["altitude"], eff["altitude"], atol=1e-4)
+    np.testing.assert_allclose(srf["actions"][:, [0, 2, 4]], eff["actions"], atol=1e-6)
+
+
+def test_pid_rejects_an_observation_of_the_other_action_mode() -> None:
+    env = UASFaultEnv(faults="none", action_mode="surfaces")
+    obs, info = env.reset(seed=0)
+    with pytest.raises(ValueError, match="action_mode"):
+        PIDAutopilot(action_mode="effective").act(obs, info)
+
+
+@pytest.mark.parametrize("lateral", ["heading", "sideslip"])
+def test_pid_outer_lateral_loops_hold_cruise_in_turbulence(lateral: str) -> None:
+    env = UASFaultEnv(faults="none", wind="moderate")
+    result = fly(env, seed=0, pilot=PIDAutopilot.preset("default").with_gains(lateral=lateral))
+    assert_survived(result)
+    assert np.abs(result["roll"]).max() < 10.0 * DEG
+    assert np.abs(result["altitude"]).max() < 30.0
+
+
+# --- the paper's gains ------------------------------------------------------------------
+# Measured on this model (see agents/pid.py): the paper's structure stabilises the nominal
+# cruise, but with no altitude loop and no roll-angle loop it does not hold the cruise once
+# a surface misbehaves.
+def test_paper_preset_holds_nominal_cruise() -> None:
+    env = UASFaultEnv(faults="none", noise=True)
+    result = fly(env, seed=0, pilot=PIDAutopilot.preset("paper"))
+    assert_survived(result)
+    assert np.abs(result["airspeed"]).max() < 1.0  # measured 0.37 m/s
+    assert np.abs(result["altitude"]).max() < 5.0  # measured 2.2 m
+    assert np.abs(result["roll"]).max() < 2.0 * DEG  # measured 0.7 deg
+
+
+def test_paper_preset_loses_the_aircraft_where_the_default_does_not() -> None:
+    """``paper-floating``, seed 1: paper gains hit the ground (measured 75.6 s, roll up to
+    86 deg); the tuned default survives (roll up to 53 deg, altitude within 29 m)."""
+    env = UASFaultEnv(faults="paper-floating", noise=True)
+    paper = fly(env, seed=1, pilot=PIDAutopilot.preset("paper"))
+    assert paper["terminated"] and paper["termination"] == "ground"
+    assert 60.0 < paper["time"] < 90.0
+    default = fly(env, seed=1, pilot=PIDAutopilot.preset("default"))
+    assert_survived(default)
+    assert np.abs(default["altitude"]).max() < 40.0
+
+
+def test_paper_gains_on_the_literal_error_sign_diverge() -> None:
+    """On ``error = reference - measured`` the gains feed back positively: the nose rises,
+    the aircraft slows and pitches past 60 deg (measured: 14.7 s with noise)."""
+    env = UASFaultEnv(faults="none", noise=True)
+    pilot = PIDAutopilot.preset("paper").with_gains(paper_literal_sign=True)
+    result = fly(env, seed=0, pilot=pilot)
+    assert result["terminated"] and result["termination"] == "pitch"
+    assert result["time"] < 30.0
+
+
+def test_preset_names_are_checked() -> None:
+    with pytest.raises(ValueError, match="known presets"):
+        PIDAutopilot.preset("tuned")
+    with pytest.raises(ValueError, match="lateral"):
+        PIDAutopilot.preset("default").with_gains(lateral="yaw")

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Steps drawn per block.
-BLOCK = 256
+#: Steps drawn per block (the stream does not depend on it; memory and call count do).
+BLOCK = 32
 
 
 class NormalStream:

@@ -1,0 +1,136 @@
+"""Closed-loop tests of :class:`agents.ftpid.FaultTolerantPID` on ``UASFault-v0``.
+
+The fault scenarios are ones in which the fault-blind :class:`agents.PIDAutopilot`
+loses the aircraft within 100 s while a level trim still exists with the failed surface
+held where it is (``uasfault_env.trim``: a level trim needs -0.99 deg of elevator at
+30 m/s and +1.98 deg at 33 m/s, so an elevator stuck at +2 deg trims near 33 m/s with the
+throttle at about 0.92).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from agents import Controller, PIDAutopilot
+from agents.ftpid import FaultTolerantPID, MissingDetectorError
+from detectors.wrappers import UKFBankObservation
+from uasfault_env.env import UASFaultEnv
+from uasfault_env.faults import Fault
+from uasfault_env.trim import trim
+
+STEPS_100_S = 10_000
+ALTITUDE_REF = 200.0
+
+
+def fly(pilot: PIDAutopilot, faults: Any, mode: str = "effective", seed: int = 0,
+        detector: bool = True) -> dict[str, Any]:
+    env: Any = UASFaultEnv(faults=faults, action_mode=mode, noise=True)
+    if detector:
+        env = UKFBankObservation(env)
+    obs, info = env.reset(seed=seed)
+    pilot.reset(seed)
+    alt, speed, actions = [], [], []
+    terminated = False
+    for _ in range(STEPS_100_S):
+        action = pilot.act(obs, info)
+        actions.append(action)
+        obs, _, terminated, _, info = env.step(action)
+        alt.append(-info["true_state"]["down"] - ALTITUDE_REF)
+        speed.append(info["true_state"]["airspeed"])
+        if terminated:
+            break
+    return {"time": info["time"], "terminated": terminated, "termination": info["termination"],
+            "altitude": np.array(alt), "airspeed": np.array(speed),
+            "actions": np.array(actions)}
+
+
+def assert_survived(result: dict[str, Any]) -> None:
+    assert not result["terminated"], (
+        f"terminated at {result['time']:.2f} s: {result['termination']}")
+    assert result["time"] == pytest.approx(100.0, abs=1e-6)
+
+
+def test_ftpid_satisfies_controller_protocol() -> None:
+    assert isinstance(FaultTolerantPID(), Controller)
+
+
+def test_ftpid_requires_the_detector() -> None:
+    env = UASFaultEnv(faults="none")
+    obs, info = env.reset(seed=0)
+    pilot = FaultTolerantPID()
+    with pytest.raises(MissingDetectorError, match="UKFBankObservation"):
+        pilot.act(obs, info)
+    with pytest.raises(ValueError, match="paper"):
+        FaultTolerantPID(PIDAutopilot.preset("paper").gains)
+
+
+@pytest.mark.parametrize("mode", ["effective", "surfaces"])
+def test_ftpid_flies_nominal_cruise_like_the_pid(mode: str) -> None:
+    """No fault, no false alarm: the same loops, so the same actions as the PID."""
+    ft = fly(FaultTolerantPID(action_mode=mode), "none", mode)
+    pid = fly(PIDAutopilot(action_mode=mode), "none", mode, detector=False)
+    assert_survived(ft)
+    np.testing.assert_allclose(ft["actions"], pid["actions"], atol=1e-6)
+    assert np.abs(ft["altitude"]).max() < 5.0
+    assert np.abs(ft["airspeed"][100:] - 27.5).max() < 1.0
+
+
+def test_ftpid_survives_a_stuck_elevator_that_kills_the_pid() -> None:
+    """Effective elevator locked at +2 deg (nose down of trim, -4.3 deg) from 10 s.
+
+    The fault-blind PID holds 27.5 m/s with the throttle, which with the elevator stuck
+    nose-down means a dive: it hits the ground (measured at 63.6 s). The FTPID moves
+    altitude to the throttle and gives up the airspeed reference: it survives, within
+    about 35 m of the altitude (measured -29 / +7 m) at 27-38 m/s, settling near the
+    locked elevator's trim speed.
+    """
+    assert trim(33.0).elevator == pytest.approx(math.radians(1.98), abs=math.radians(0.05))
+    faults = [Fault("elevator", "lock_in_place", 10.0, position=math.radians(2.0))]
+    pid = fly(PIDAutopilot(), faults, detector=False)
+    assert pid["terminated"] and pid["termination"] == "ground"
+    assert pid["time"] < 80.0
+    pilot = FaultTolerantPID()
+    ft = fly(pilot, faults)
+    assert_survived(ft)
+    assert pilot.status["elevator"][0] == "lost" and pilot.throttle_for_altitude
+    assert np.abs(ft["altitude"]).max() < 45.0
+    assert 24.0 < ft["airspeed"].min() and ft["airspeed"].max() < 42.0
+    assert np.abs(ft["airspeed"][-1000:].mean() - 33.0) < 3.0
+
+
+def test_ftpid_counters_a_hard_over_elevator_side_with_the_other() -> None:
+    """Surfaces mode, left elevator hard over to +25 deg from 10 s.
+
+    The effective elevator (left + right)/2 can then be no less than 0 deg, nose down of
+    trim. The PID hits the ground (measured 77.4 s). The FTPID names the left side from
+    its null-channel probe, drives the right side to -25 deg (effective 0 deg) and flies
+    the altitude on the throttle: survives and ends within a few metres of the altitude
+    (measured -0.2 m at 100 s, lowest -24 m).
+    """
+    faults = [Fault("elevator_left", "hard_over", 10.0, direction=1)]
+    pid = fly(PIDAutopilot(action_mode="surfaces"), faults, "surfaces", detector=False)
+    assert pid["terminated"] and pid["termination"] == "ground"
+    pilot = FaultTolerantPID(action_mode="surfaces")
+    ft = fly(pilot, faults, "surfaces")
+    assert_survived(ft)
+    assert pilot.status["elevator"] == ("lost", "left")
+    assert ft["actions"][-1, 3] == pytest.approx(-1.0)  # the right side at -25 deg
+    assert np.abs(ft["altitude"]).max() < 35.0
+    assert np.abs(ft["altitude"][-500:]).max() < 10.0
+
+
+def test_ftpid_identifies_and_tracks_a_floating_right_elevator() -> None:
+    """Surfaces mode, right elevator floating (8 deg): the side is found and the left side
+    compensates; the flight stays closer to the cruise than the PID's."""
+    faults = [Fault("elevator_right", "floating", 10.0, amplitude=math.radians(8.0))]
+    pilot = FaultTolerantPID(action_mode="surfaces")
+    ft = fly(pilot, faults, "surfaces")
+    pid = fly(PIDAutopilot(action_mode="surfaces"), faults, "surfaces", detector=False)
+    assert_survived(ft)
+    assert_survived(pid)
+    assert pilot.status["elevator"] == ("lost", "right")
+    assert np.abs(ft["altitude"]).max() < np.abs(pid["altitude"]).max()
