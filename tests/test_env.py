@@ -861,3 +861,24 @@ def test_trim_hold_flies_level_for_100_s() -> None:
     assert worst["rate"] < 1e-4, worst
     assert info["time"] == pytest.approx(100.0, abs=1e-9)
 
+
+
+def test_single_env_info_equals_the_batched_info_row() -> None:
+    """The single env's fast per-row info carries exactly the batched info's row."""
+    from uasfault_env.env import info_row
+
+    env = UASFaultEnv(faults="paper-floating", wind="moderate")
+    obs, _ = env.reset(seed=3)
+    for _ in range(2100):  # past the first floating onset (20 s)
+        obs, *_ = env.step(obs[15:18])
+    fast, slow = env.flight.row_info(0), info_row(env.flight.info(), 0)
+
+    def same(a: object, b: object) -> bool:
+        if isinstance(a, dict) and isinstance(b, dict):
+            return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+        if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+            return np.array_equal(np.asarray(a), np.asarray(b))
+        return type(a) is type(b) and a == b
+
+    assert same(fast, slow)
+    assert fast["faults"]["aileron_left"] == "floating"

@@ -41,7 +41,9 @@ REFERENCE_NAMES = ("airspeed", "altitude", "roll")
 #: Episode length in steps at the default dt = 0.01 s: the paper's 100 s runs. The
 #: registration's ``max_episode_steps`` (the single env has no time limit of its own).
 MAX_EPISODE_STEPS = 10_000
-_KIND_NAMES = np.array(("none", *FAULT_KINDS), dtype=object)
+_KIND_LIST = ("none", *FAULT_KINDS)
+_KIND_NAMES = np.array(_KIND_LIST, dtype=object)
+_CMD_NAMES = tuple(f"{name}_cmd" for name in CHANNELS)
 _REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
 
 FaultSpec = str | Sequence[Fault]
@@ -252,7 +254,7 @@ class FlightBatch:
         pos = sim.pos.T.copy()
         cmd = sim.cmd.T.copy()
         actuators: dict[str, Any] = dict(zip(CHANNELS, pos, strict=True))
-        actuators.update({f"{name}_cmd": c for name, c in zip(CHANNELS, cmd, strict=True)})
+        actuators.update(zip(_CMD_NAMES, cmd, strict=True))
         actuators["aileron"] = 0.5 * (pos[0] - pos[1])
         actuators["elevator"] = 0.5 * (pos[2] + pos[3])
         actuators["aileron_cmd"] = 0.5 * (cmd[0] - cmd[1])
@@ -268,6 +270,39 @@ class FlightBatch:
             "reward_terms": dict(zip(REWARD_TERMS, self.terms.T.copy(), strict=True)),
             "references": dict(zip(REFERENCE_NAMES, self.refs.T.copy(), strict=True)),
             "termination": _REASON_NAMES[self.reason],
+        }
+
+
+    def row_info(self, index: int) -> dict[str, Any]:
+        """Aircraft ``index``'s info as one environment's (Python scalars, fresh arrays).
+
+        The same content as ``info_row(self.info(), index)``, built directly: the single
+        environment calls this every step.
+        """
+        sim = self.sim
+        x = sim.x[index, :12].tolist()
+        air = sim.air[index, :3].tolist()
+        true_state = dict(zip(STATE_NAMES, x, strict=True))
+        true_state["airspeed"], true_state["alpha"], true_state["beta"] = air
+        pos = sim.pos[index].tolist()
+        cmd = sim.cmd[index].tolist()
+        actuators = dict(zip(CHANNELS, pos, strict=True))
+        actuators.update(zip(_CMD_NAMES, cmd, strict=True))
+        actuators["aileron"] = 0.5 * (pos[0] - pos[1])
+        actuators["elevator"] = 0.5 * (pos[2] + pos[3])
+        actuators["aileron_cmd"] = 0.5 * (cmd[0] - cmd[1])
+        actuators["elevator_cmd"] = 0.5 * (cmd[2] + cmd[3])
+        kinds = sim.kinds[index].tolist()
+        return {
+            "time": float(sim.t[index]),
+            "true_state": true_state,
+            "measurement": sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
+            "measurement_substeps": sim.meas_sub[index].copy(),
+            "actuators": actuators,
+            "faults": {s: _KIND_LIST[k] for s, k in zip(PHYSICAL_SURFACES, kinds, strict=True)},
+            "reward_terms": dict(zip(REWARD_TERMS, self.terms[index].tolist(), strict=True)),
+            "references": dict(zip(REFERENCE_NAMES, self.refs[index].tolist(), strict=True)),
+            "termination": TERMINATION_REASONS[int(self.reason[index])],
         }
 
 
@@ -438,10 +473,10 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         info = self._info()
         if self.render_mode == "human":
             self.render()
-        return (fl.obs[0].copy(), float(fl.rewards()[0]), bool(fl.reason[0]), False, info)
+        return (fl.obs[0].copy(), float(fl.terms[0].sum()), bool(fl.reason[0]), False, info)
 
     def _info(self) -> dict[str, Any]:
-        self._last_info = info_row(self.flight.info(), 0)
+        self._last_info = self.flight.row_info(0)
         return self._last_info
 
     def render(self) -> np.ndarray | None:
