@@ -17,9 +17,9 @@ from gymnasium.utils import RecordConstructorArgs
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorObservationWrapper
 from gymnasium.vector.utils import batch_space
 
-from detectors.bank import ENGINES, BankParams, UKFBank
+from detectors.bank import BankParams, UKFBank
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
-from detectors.wrappers import DETECTOR_OBSERVATION
+from detectors.wrappers import DETECTOR_OBSERVATION, check_wrapper_args
 from uasfault_env.actuators import CHANNELS
 from uasfault_env.vector_env import UASFaultVectorEnv, with_masks
 
@@ -67,10 +67,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
                  engine: str = "batched", replace_measurements: bool = False,
                  bank_params: BankParams | None = None,
                  decision_params: DecisionParams | None = None) -> None:
-        if engine not in ENGINES:
-            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-        if not isinstance(replace_measurements, bool):
-            raise ValueError(f"replace_measurements must be a bool, got {replace_measurements!r}")
+        check_wrapper_args(engine, replace_measurements)
         RecordConstructorArgs.__init__(self, engine=engine,
                                        replace_measurements=replace_measurements,
                                        bank_params=bank_params,

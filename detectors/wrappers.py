@@ -19,6 +19,14 @@ DETECTOR_OBSERVATION = ("aileron_hat", "elevator_hat", "aileron_std", "elevator_
                         "elevator_fault")
 
 
+def check_wrapper_args(engine: str, replace_measurements: object) -> None:
+    """Validate the detector wrappers' shared arguments (``ValueError`` naming the field)."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    if not isinstance(replace_measurements, bool):
+        raise ValueError(f"replace_measurements must be a bool, got {replace_measurements!r}")
+
+
 class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarray],
                          RecordConstructorArgs):
     """Append the fault detector's outputs to the observation of ``UASFault-v0``.
@@ -49,10 +57,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray], engine: str = "batched",
                  replace_measurements: bool = False, bank_params: BankParams | None = None,
                  decision_params: DecisionParams | None = None) -> None:
-        if engine not in ENGINES:
-            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-        if not isinstance(replace_measurements, bool):
-            raise ValueError(f"replace_measurements must be a bool, got {replace_measurements!r}")
+        check_wrapper_args(engine, replace_measurements)
         RecordConstructorArgs.__init__(self, engine=engine,
                                        replace_measurements=replace_measurements,
                                        bank_params=bank_params,
