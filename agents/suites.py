@@ -1,0 +1,731 @@
+"""Frozen benchmark suites of fault scenarios, each with a computed recoverability label.
+
+A :class:`Scenario` is one flight of ``UASFault-v0``: the faults it schedules, the seed,
+the length and the turbulence. :func:`standard_suite` is the frozen fault benchmark
+(:data:`STANDARD_SIZE` scenarios, enumerated, sizes, signs, onsets, seeds and turbulence
+drawn from ``np.random.default_rng(STANDARD_SEED)``); :func:`nominal_suite` flies without
+faults; :func:`load_suite` takes either name or a JSON file.
+
+Standard suite (every scenario 100 s, faults permanent)
+    * 60 single faults: each of the 5 kinds on each of the 6 targets (effective
+      ``aileron``/``elevator`` and the four physical sides) at two sizes; of the two sizes
+      of a (target, kind), one flies in still air and the other in moderate turbulence.
+    * 25 simultaneous effective faults: every (aileron kind, elevator kind) pair.
+    * 20 simultaneous physical-side faults: one aileron side and one elevator side.
+
+    Onsets are drawn from :data:`ONSETS`; in a simultaneous pair the elevator fault starts
+    0 or 5 s after the aileron fault. Sizes (:data:`SIZES`): lock at 2 or 8 deg, or at the
+    onset position (``position=None``); floating with standard deviation 2 or 6 deg at
+    0.5 Hz; hard-over up or down; loss of effectiveness leaving 60 % or 20 %; bias 2 or 6 deg.
+
+Recoverability label
+    A scenario is **recoverable** when, for every set of faults active together (checked at
+    each fault onset), a *steady level flight* of the plant exists with every failed surface
+    held where the fault leaves it and the healthy controls within their travel. Steady
+    level flight means: constant body velocities and rates, zero climb rate, wings level or
+    a steady turn, solved with :func:`uasfault_env.dynamics.plant_derivatives` (all 7
+    dynamic derivatives ``u' v' w' p' q' r' omega'`` zero) for airspeed, angle of attack,
+    sideslip, bank, turn rate, the free effective surfaces, throttle and shaft speed, inside
+    the safety margins of :class:`RecoveryMargins` (airspeed 17-48 m/s, alpha -0.08..0.28
+    rad, |beta| <= 0.4 rad, |bank| <= 45 deg: the termination box shrunk by a margin).
+
+    Where each failed surface is held (per physical side, travel limit ``L``):
+
+    =======================  ==========================================================
+    kind                     steady position of the side
+    =======================  ==========================================================
+    lock_in_place            its lock angle; ``position=None``: the cruise trim position
+                             (the surface is stuck where it was, at trim in steady flight)
+    floating                 in turn 0 (the mean of its zero-mean random target) and
+                             +/- 1 standard deviation (``amplitude``): it wanders there
+                             for long stretches and cannot be commanded back
+    hard_over                the travel limit ``+L`` or ``-L``
+    loss_of_effectiveness    free in ``[-k L, k L]`` (the servo drives to ``k * cmd``)
+    bias                     free in ``[-L + b, L + b]`` clipped to ``[-L, L]``
+    healthy                  free in ``[-L, L]``
+    =======================  ==========================================================
+
+    The plant responds only to the effective surfaces, so a healthy side compensates a
+    failed side of the same pair: the effective aileron ``(left - right)/2`` ranges over
+    ``[(lo_left - hi_right)/2, (hi_left - lo_right)/2]`` and the effective elevator over
+    ``[(lo_left + lo_right)/2, (hi_left + hi_right)/2]``.
+
+    The label is a model-based criterion, not a guarantee. It ignores the transient (a
+    hard-over runs at 100 deg/s), excursions of a floating surface beyond one standard
+    deviation, the turbulence, and where a lock at the onset position really froze the
+    surface; it does not ask that the aircraft hold the reference cruise, and it does not
+    count a descending glide that might last 100 s. A recoverable scenario may therefore
+    crash (even under a controller that finds the trim) and an unrecoverable one may
+    survive by luck or a late onset. Without a rudder, a stuck effective aileron away from
+    zero can be balanced only by sideslip and yaw rate in a steady turn: 0.5 deg already
+    needs about 35 deg of bank, and beyond about 1 deg no such turn exists within the
+    margins, so those scenarios are unrecoverable.
+
+Example:
+    >>> suite = standard_suite()
+    >>> len(suite), suite == standard_suite()
+    (105, True)
+    >>> Scenario.from_dict(suite[0].to_dict()) == suite[0]
+    True
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from uasfault_env.actuators import ActuatorParams
+from uasfault_env.dynamics import (
+    DOWN,
+    OMEGA,
+    PHI,
+    PLANT_STATES,
+    THETA,
+    P,
+    Q,
+    R,
+    U,
+    V,
+    W,
+    plant_derivatives,
+)
+from uasfault_env.faults import FAULT_KINDS, PHYSICAL_SURFACES, Fault, compile_faults
+from uasfault_env.params import AerosondeParams, KernelParams
+from uasfault_env.simulator import FAULT_CAPACITY
+from uasfault_env.task import TaskParams
+from uasfault_env.trim import TrimPoint, trim
+
+__all__ = [
+    "ONSETS",
+    "SIZES",
+    "STANDARD_SEED",
+    "STANDARD_SIZE",
+    "TURBULENCE",
+    "RecoveryMargins",
+    "Scenario",
+    "SteadyFlight",
+    "load_suite",
+    "make_scenario",
+    "nominal_suite",
+    "recoverability",
+    "standard_suite",
+    "steady_flight",
+    "surface_ranges",
+]
+
+TURBULENCE: tuple[str, ...] = ("none", "moderate")
+"""Turbulence settings a suite scenario may fly in (``UASFault-v0``'s ``wind``)."""
+STANDARD_SEED = 20_130_528
+"""Seed of the generator that draws the standard suite (fixed: the suite is frozen)."""
+STANDARD_SIZE = 105
+"""Number of scenarios in :func:`standard_suite`."""
+DURATION = 100.0
+"""Length of a standard or nominal scenario, s (the seed paper's runs)."""
+ONSETS: tuple[float, ...] = (10.0, 30.0, 50.0)
+"""Fault onset times of the standard suite, s."""
+_DEG = math.pi / 180.0
+SIZES: dict[str, tuple[dict[str, float | int | None], ...]] = {
+    "lock_in_place": ({"position": 2.0 * _DEG}, {"position": 8.0 * _DEG}),
+    "floating": ({"amplitude": 2.0 * _DEG, "bandwidth": 0.5},
+                 {"amplitude": 6.0 * _DEG, "bandwidth": 0.5}),
+    "hard_over": ({"direction": 1}, {"direction": -1}),
+    "loss_of_effectiveness": ({"effectiveness": 0.6}, {"effectiveness": 0.2}),
+    "bias": ({"bias": 2.0 * _DEG}, {"bias": 6.0 * _DEG}),
+}
+"""The two sizes of each kind in the standard suite (angles in rad; a drawn sign is applied
+to lock positions and biases; a lock is at the onset position with probability 1/4)."""
+_SIGNED = {"lock_in_place": "position", "bias": "bias"}
+_SIDES = {"aileron": ("aileron_left", "aileron_right"),
+          "elevator": ("elevator_left", "elevator_right")}
+
+
+# --------------------------------------------------------------------------------------------
+# Scenario
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One benchmark flight of ``UASFault-v0``.
+
+    Attributes:
+        name: unique, human-readable identifier.
+        faults: the faults the flight schedules (``faults=list(scenario.faults)``).
+        seed: the seed of ``env.reset`` and ``controller.reset``.
+        duration: flight length, s (``max_episode_steps = round(duration / 0.01)``).
+        turbulence: ``"none"`` or ``"moderate"`` (the env's ``wind``).
+        recoverable: the recoverability label (module docstring); :func:`make_scenario`
+            computes it.
+        recoverability: a one-line justification of the label.
+    """
+
+    name: str
+    faults: tuple[Fault, ...]
+    seed: int
+    duration: float
+    turbulence: str
+    recoverable: bool
+    recoverability: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"Scenario 'name' must be a non-empty str, got {self.name!r}")
+        if not (isinstance(self.faults, tuple) and all(isinstance(f, Fault) for f in self.faults)):
+            raise ValueError(f"Scenario {self.name!r}: 'faults' must be a tuple of Fault, "
+                             f"got {self.faults!r}")
+        if not (isinstance(self.seed, int) and not isinstance(self.seed, bool)
+                and self.seed >= 0):
+            raise ValueError(f"Scenario {self.name!r}: 'seed' must be an int >= 0, "
+                             f"got {self.seed!r}")
+        d = self.duration
+        if not (isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d)
+                and d > 0.0):
+            raise ValueError(f"Scenario {self.name!r}: 'duration' must be > 0 s, got {d!r}")
+        object.__setattr__(self, "duration", float(d))
+        try:
+            compile_faults(self.faults, FAULT_CAPACITY)
+        except ValueError as err:
+            raise ValueError(f"Scenario {self.name!r}: too many faults for the env: {err}"
+                             ) from None
+        if self.turbulence not in TURBULENCE:
+            raise ValueError(f"Scenario {self.name!r}: 'turbulence' must be one of "
+                             f"{TURBULENCE}, got {self.turbulence!r}")
+        if not isinstance(self.recoverable, bool):
+            raise ValueError(f"Scenario {self.name!r}: 'recoverable' must be a bool, "
+                             f"got {self.recoverable!r}")
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The fault kinds, sorted and without repeats (empty when nominal)."""
+        return tuple(sorted({f.kind for f in self.faults}))
+
+    @property
+    def first_onset(self) -> float | None:
+        """The earliest fault onset, s (None when nominal)."""
+        return min((f.start for f in self.faults), default=None)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly dict; ``Scenario.from_dict(s.to_dict()) == s``."""
+        return {
+            "name": self.name,
+            "faults": [f.to_dict() for f in self.faults],
+            "seed": self.seed,
+            "duration": self.duration,
+            "turbulence": self.turbulence,
+            "recoverable": self.recoverable,
+            "recoverability": self.recoverability,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], index: int = 0) -> Scenario:
+        """Build a scenario from a dict such as :meth:`to_dict` returns.
+
+        Required: ``faults`` (list of :class:`Fault` keyword dicts), ``seed``, ``duration``
+        (s) and ``turbulence``. Optional: ``name`` (default ``"scenario-<index>"``) and
+        ``recoverable`` with ``recoverability``; the label is computed when absent.
+
+        Raises:
+            ValueError: on a missing or unknown key or an invalid value.
+        """
+        if not isinstance(data, Mapping):
+            raise ValueError(f"scenario {index}: expected a JSON object, got "
+                             f"{type(data).__name__}")
+        missing = [k for k in ("faults", "seed", "duration", "turbulence") if k not in data]
+        if missing:
+            raise ValueError(f"scenario {index}: missing required field(s) {missing}")
+        allowed = {"name", "faults", "seed", "duration", "turbulence", "recoverable",
+                   "recoverability"}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ValueError(f"scenario {index}: unknown field(s) {unknown}; allowed: "
+                             f"{sorted(allowed)}")
+        if not isinstance(data["faults"], list):
+            raise ValueError(f"scenario {index}: 'faults' must be a list of Fault dicts")
+        try:
+            faults = tuple(Fault.from_dict(f) for f in data["faults"])
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"scenario {index}: {err}") from None
+        name = data.get("name") or f"scenario-{index}"
+        if "recoverable" in data:
+            return cls(name, faults, data["seed"], data["duration"], data["turbulence"],
+                       data["recoverable"], str(data.get("recoverability", "")))
+        return make_scenario(faults, data["seed"], data["duration"], data["turbulence"],
+                             name=name)
+
+
+def make_scenario(faults: Iterable[Fault], seed: int, duration: float = DURATION,
+                  turbulence: str = "none", name: str | None = None) -> Scenario:
+    """A :class:`Scenario` with its recoverability label computed (:func:`recoverability`).
+
+    ``name`` defaults to a description of the faults and the turbulence.
+    """
+    faults = tuple(faults)
+    ok, note = recoverability(faults)
+    if name is None:
+        what = "+".join(_describe(f) for f in faults) or "nominal"
+        name = f"{what}|{turbulence}|seed{seed}"
+    return Scenario(name, faults, seed, duration, turbulence, ok, note)
+
+
+def _describe(fault: Fault) -> str:
+    p = {k: math.nan if v is None else float(v) for k, v in fault.params}
+    if fault.kind == "lock_in_place":
+        pos = p["position"]
+        size = "onset" if math.isnan(pos) else f"{math.degrees(pos):+.0f}deg"
+    elif fault.kind == "floating":
+        size = f"{math.degrees(p['amplitude']):.0f}deg"
+    elif fault.kind == "hard_over":
+        size = "up" if p["direction"] > 0 else "down"
+    elif fault.kind == "loss_of_effectiveness":
+        size = f"{p['effectiveness']:.0%}"
+    else:
+        size = f"{math.degrees(p['bias']):+.0f}deg"
+    return f"{fault.surface}:{fault.kind}:{size}@{fault.start:g}s"
+
+
+# --------------------------------------------------------------------------------------------
+# Suites
+# --------------------------------------------------------------------------------------------
+
+
+def _fault(rng: np.random.Generator, surface: str, kind: str, level: int,
+           start: float) -> Fault:
+    params = dict(SIZES[kind][level])
+    if kind in _SIGNED:
+        key = _SIGNED[kind]
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        params[key] = sign * float(params[key])  # type: ignore[arg-type]
+        if kind == "lock_in_place" and rng.random() < 0.25:
+            params[key] = None
+    return Fault(surface, kind, start, **params)
+
+
+def _onset(rng: np.random.Generator) -> float:
+    return float(ONSETS[int(rng.integers(len(ONSETS)))])
+
+
+def _seed(rng: np.random.Generator) -> int:
+    return int(rng.integers(2**31 - 1))
+
+
+@lru_cache(maxsize=1)
+def _standard() -> tuple[Scenario, ...]:
+    rng = np.random.default_rng(STANDARD_SEED)
+    out: list[Scenario] = []
+    targets = ("aileron", "elevator", *PHYSICAL_SURFACES)
+    for surface in targets:
+        for kind in FAULT_KINDS:
+            calm_level = int(rng.integers(2))
+            for level in (0, 1):
+                turbulence = "none" if level == calm_level else "moderate"
+                fault = _fault(rng, surface, kind, level, _onset(rng))
+                out.append(make_scenario((fault,), _seed(rng), DURATION, turbulence))
+    for kind_a in FAULT_KINDS:
+        for kind_e in FAULT_KINDS:
+            out.append(_pair(rng, "aileron", kind_a, "elevator", kind_e))
+    for _ in range(20):
+        side_a = _SIDES["aileron"][int(rng.integers(2))]
+        side_e = _SIDES["elevator"][int(rng.integers(2))]
+        kind_a = FAULT_KINDS[int(rng.integers(len(FAULT_KINDS)))]
+        kind_e = FAULT_KINDS[int(rng.integers(len(FAULT_KINDS)))]
+        out.append(_pair(rng, side_a, kind_a, side_e, kind_e))
+    assert len(out) == STANDARD_SIZE
+    return tuple(out)
+
+
+def _pair(rng: np.random.Generator, surface_a: str, kind_a: str, surface_e: str,
+          kind_e: str) -> Scenario:
+    start = _onset(rng)
+    lag = 5.0 * float(rng.integers(2))
+    first = _fault(rng, surface_a, kind_a, int(rng.integers(2)), start)
+    second = _fault(rng, surface_e, kind_e, int(rng.integers(2)), start + lag)
+    turbulence = TURBULENCE[int(rng.integers(2))]
+    return make_scenario((first, second), _seed(rng), DURATION, turbulence)
+
+
+def standard_suite() -> list[Scenario]:
+    """The frozen fault benchmark (module docstring): :data:`STANDARD_SIZE` scenarios.
+
+    Deterministic: enumerated, with every random choice drawn from
+    ``np.random.default_rng(STANDARD_SEED)``; the labels are computed once per process.
+    """
+    return list(_standard())
+
+
+def nominal_suite(seeds: Sequence[int] = (0, 1, 2, 3, 4)) -> list[Scenario]:
+    """Fault-free flights: each seed in still air and in moderate turbulence (100 s)."""
+    return [make_scenario((), int(seed), DURATION, turbulence, name=f"nominal|{turbulence}|"
+                          f"seed{seed}")
+            for turbulence in TURBULENCE for seed in seeds]
+
+
+def load_suite(path_or_name: str | Path) -> list[Scenario]:
+    """``"standard"``, ``"nominal"``, or a JSON file listing scenarios.
+
+    The file holds a list of scenario objects (or ``{"scenarios": [...]}``), each as
+    :meth:`Scenario.from_dict` reads it, for example::
+
+        [{"faults": [{"surface": "elevator", "kind": "bias", "start": 5.0,
+                      "bias": 0.05}], "seed": 3, "duration": 20, "turbulence": "none"}]
+
+    Raises:
+        ValueError: on an unknown name, unreadable JSON or an invalid scenario.
+    """
+    if str(path_or_name) == "standard":
+        return standard_suite()
+    if str(path_or_name) == "nominal":
+        return nominal_suite()
+    path = Path(path_or_name)
+    if not path.is_file():
+        raise ValueError(f"suite must be 'standard', 'nominal' or a JSON file; "
+                         f"{str(path)!r} is none of them")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"suite file {str(path)!r} is not valid JSON: {err}") from None
+    if isinstance(data, dict) and "scenarios" in data:
+        data = data["scenarios"]
+    if not isinstance(data, list):
+        raise ValueError(f"suite file {str(path)!r} must hold a list of scenarios")
+    suite = [Scenario.from_dict(item, i) for i, item in enumerate(data)]
+    names = [s.name for s in suite]
+    if len(set(names)) != len(names):
+        raise ValueError(f"suite file {str(path)!r}: scenario names must be unique")
+    return suite
+
+
+# --------------------------------------------------------------------------------------------
+# Recoverability: steady flight with the failed surfaces held
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RecoveryMargins:
+    """Where a steady flight must lie to count (SI, rad): the termination box, shrunk.
+
+    The env terminates outside airspeed 15-50 m/s, alpha -0.1..0.3 rad, |beta| 0.5 rad and
+    |roll| 90 deg (:class:`~uasfault_env.params.AerosondeParams`,
+    :class:`~uasfault_env.task.TaskParams`); the margins are our choice.
+    """
+
+    airspeed: tuple[float, float] = (17.0, 48.0)  #: m/s
+    alpha: tuple[float, float] = (-0.08, 0.28)  #: rad
+    beta: float = 0.4  #: |sideslip| bound, rad
+    bank: float = 45.0 * _DEG  #: |roll| bound, rad
+    turn_rate: float = 1.0  #: |heading rate| bound, rad/s (a search bound only)
+    tolerance: float = 1e-6  #: largest accepted |derivative| (m/s^2, rad/s^2, 100 rad/s^2)
+    #: A floating surface must be trimmable at its mean and this many standard deviations
+    #: either side (0: at the mean only).
+    floating_sigmas: float = 1.0
+
+
+@dataclass(frozen=True)
+class SteadyFlight:
+    """The outcome of :func:`steady_flight` (SI, rad).
+
+    ``found`` says whether a steady level flight exists within the margins; the other
+    fields describe the best point found (the one with the smallest residual).
+    """
+
+    found: bool
+    airspeed: float
+    alpha: float
+    beta: float
+    bank: float
+    turn_rate: float
+    aileron: float
+    elevator: float
+    throttle: float
+    residual: float
+
+
+@lru_cache(maxsize=1)
+def _cruise_trim() -> TrimPoint:
+    task = TaskParams()
+    return trim(task.airspeed, task.altitude)
+
+
+def _side_range(fault: Fault | None, sign: float, limit: float, trim_position: float,
+                floating: float) -> tuple[float, float]:
+    """Steady positions (lo, hi) of one physical side, rad (table in the module docstring).
+
+    ``floating``: the value of a floating fault's unit-variance process.
+    """
+    if fault is None:
+        return -limit, limit
+    p = fault.parameters
+
+    def clip(a: float) -> float:
+        return min(max(a, -limit), limit)
+
+    if fault.kind == "lock_in_place":
+        pos = p["position"]
+        at = trim_position if pos is None else clip(sign * float(pos))
+        return at, at
+    if fault.kind == "floating":
+        at = clip(sign * float(p["amplitude"]) * floating)  # type: ignore[arg-type]
+        return at, at
+    if fault.kind == "hard_over":
+        at = limit if sign * float(p["direction"]) > 0 else -limit  # type: ignore[arg-type]
+        return at, at
+    if fault.kind == "loss_of_effectiveness":
+        k = float(p["effectiveness"])  # type: ignore[arg-type]
+        return -k * limit, k * limit
+    b = sign * float(p["bias"])  # type: ignore[arg-type]
+    return clip(-limit + b), clip(limit + b)
+
+
+def surface_ranges(active: Sequence[Fault], actuators: ActuatorParams | None = None,
+                   floating: Mapping[Fault, float] | None = None,
+                   ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Steady ranges (lo, hi) of the effective aileron and elevator under ``active`` faults.
+
+    Where several faults hit one side, the latest onset wins (the later one on a tie), as
+    in the actuator kernel. A lock at the onset position holds the cruise trim position.
+    A floating fault holds its sides at ``amplitude * floating[fault]`` (default 0, the
+    mean; both sides of an effective-surface fault share one process, as in the kernel).
+    """
+    act = actuators or ActuatorParams()
+    tp = _cruise_trim()
+    trim_side = (tp.aileron, -tp.aileron, tp.elevator, tp.elevator)
+    limits = (act.aileron_limit, act.aileron_limit, act.elevator_limit, act.elevator_limit)
+    ranges: list[tuple[float, float]] = []
+    for side in range(4):
+        hits = [(f.start, i, f, sign) for i, f in enumerate(active)
+                for index, sign in f.physical() if index == side]
+        if hits:
+            _, _, fault, sign = max(hits, key=lambda h: (h[0], h[1]))
+            x = (floating or {}).get(fault, 0.0)
+            ranges.append(_side_range(fault, sign, limits[side], trim_side[side], x))
+        else:
+            ranges.append(_side_range(None, 1.0, limits[side], trim_side[side], 0.0))
+    (l0, h0), (l1, h1), (l2, h2), (l3, h3) = ranges
+    return ((l0 - h1) / 2.0, (h0 - l1) / 2.0), ((l2 + l3) / 2.0, (h2 + h3) / 2.0)
+
+
+@njit(cache=True)
+def _level_state(v: np.ndarray, altitude: float, x: np.ndarray) -> None:
+    """Plant state of a steady level (zero climb) turn in still air (Stevens & Lewis).
+
+    ``v``: airspeed, alpha, beta, bank, turn rate, aileron, elevator, throttle, shaft speed.
+    """
+    airspeed, alpha, beta, bank, turn_rate, omega = v[0], v[1], v[2], v[3], v[4], v[8]
+    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    cf, sf = math.cos(bank), math.sin(bank)
+    # Zero climb rate: -u sin(theta) + (v sin(phi) + w cos(phi)) cos(theta) = 0.
+    theta = math.atan2(sf * sb + cf * sa * cb, ca * cb)
+    ct, st = math.cos(theta), math.sin(theta)
+    x[:] = 0.0
+    x[DOWN] = -altitude
+    x[U] = airspeed * ca * cb
+    x[V] = airspeed * sb
+    x[W] = airspeed * sa * cb
+    x[PHI] = bank
+    x[THETA] = theta
+    x[P] = -turn_rate * st
+    x[Q] = turn_rate * sf * ct
+    x[R] = turn_rate * cf * ct
+    x[OMEGA] = omega
+
+
+@njit(cache=True)
+def _residual(v: np.ndarray, altitude: float, kp: KernelParams, f: np.ndarray) -> None:
+    """The 7 dynamic derivatives (u' v' w' p' q' r', omega' / 100) of the steady flight ``v``."""
+    x = np.empty(PLANT_STATES)
+    out = np.empty(PLANT_STATES)
+    zero = np.zeros(3)
+    _level_state(v, altitude, x)
+    plant_derivatives(x, v[5], v[6], v[7], zero, zero, kp, out)
+    f[0], f[1], f[2] = out[U], out[V], out[W]
+    f[3], f[4], f[5] = out[P], out[Q], out[R]
+    f[6] = 0.01 * out[OMEGA]
+
+
+@njit(cache=True)
+def _jacobian(v: np.ndarray, scale: np.ndarray, altitude: float, kp: KernelParams,
+              jac: np.ndarray) -> None:
+    """Central-difference Jacobian of :func:`_residual` in scaled unknowns ``v / scale``."""
+    fp = np.empty(7)
+    fm = np.empty(7)
+    w = v.copy()
+    for j in range(v.size):
+        h = 1e-7 * scale[j]
+        w[j] = v[j] + h
+        _residual(w, altitude, kp, fp)
+        w[j] = v[j] - h
+        _residual(w, altitude, kp, fm)
+        w[j] = v[j]
+        for i in range(7):
+            jac[i, j] = (fp[i] - fm[i]) / 2e-7
+
+
+_MAX_ITERATIONS = 200
+
+
+def _solve(v0: np.ndarray, lower: np.ndarray, upper: np.ndarray, scale: np.ndarray,
+           altitude: float, kp: KernelParams, tol: float) -> tuple[np.ndarray, float]:
+    """Projected Levenberg-Marquardt on the box ``[lower, upper]`` from ``v0``.
+
+    Returns the best point and its largest absolute residual. Unknowns whose bounds
+    coincide stay fixed; an unknown on a bound whose descent direction leaves the box is
+    held there for the step.
+    """
+    n = v0.size
+    fixed = upper - lower <= 1e-12
+    v = np.clip(v0, lower, upper)
+    f = np.empty(7)
+    trial_f = np.empty(7)
+    jac = np.empty((7, n))
+    _residual(v, altitude, kp, f)
+    cost = float(f @ f)
+    mu = 1e-3
+    for _ in range(_MAX_ITERATIONS):
+        if float(np.max(np.abs(f))) < tol:
+            break
+        _jacobian(v, scale, altitude, kp, jac)
+        grad = jac.T @ f
+        at_lo = (v <= lower + 1e-12 * scale) & (grad > 0.0)
+        at_hi = (v >= upper - 1e-12 * scale) & (grad < 0.0)
+        active = ~(fixed | at_lo | at_hi)
+        if not active.any():
+            break
+        ja = jac[:, active]
+        normal = ja.T @ ja
+        rhs = -ja.T @ f
+        improved = False
+        while mu < 1e10:
+            step = np.linalg.solve(normal + mu * np.eye(normal.shape[0]), rhs)
+            trial = v.copy()
+            trial[active] += step * scale[active]
+            np.clip(trial, lower, upper, out=trial)
+            _residual(trial, altitude, kp, trial_f)
+            trial_cost = float(trial_f @ trial_f)
+            if trial_cost < cost:
+                improved = True
+                break
+            mu *= 4.0
+        if not improved:
+            break
+        gain = (cost - trial_cost) / cost
+        v, cost = trial, trial_cost
+        f[:] = trial_f
+        mu = max(mu / 5.0, 1e-12)
+        if gain < 1e-10:
+            break
+    return v, float(np.max(np.abs(f)))
+
+
+#: Starting points (airspeed m/s (0: cruise), bank rad, turn rate rad/s, throttle).
+_STARTS = ((0.0, 0.0, 0.0, 0.8), (22.0, 0.0, 0.0, 0.5), (35.0, 0.0, 0.0, 1.0),
+           (25.0, 0.4, 0.2, 0.6), (25.0, -0.4, -0.2, 0.6), (22.0, 0.3, -0.3, 0.7),
+           (22.0, -0.3, 0.3, 0.7))
+_SCALE = np.array([10.0, 0.1, 0.1, 0.5, 0.2, 0.1, 0.1, 0.5, 100.0])
+
+
+@lru_cache(maxsize=4096)
+def steady_flight(aileron: tuple[float, float], elevator: tuple[float, float],
+                  margins: RecoveryMargins | None = None,
+                  airframe: AerosondeParams | None = None) -> SteadyFlight:
+    """Search a steady level flight with the effective surfaces in the given ranges.
+
+    Projected Levenberg-Marquardt (box-constrained least squares, compiled residual and
+    central-difference Jacobian) on the 7 dynamic derivatives of the plant, from a few
+    starting points (the cruise trim first), over airspeed, alpha, beta, bank, turn rate,
+    the effective aileron and elevator (those whose range is not a single point),
+    throttle and shaft speed, all within ``margins``. Cached.
+
+    Args:
+        aileron, elevator: (lo, hi) ranges of the effective surfaces, rad; lo == hi fixes it.
+        margins: bounds of the search (default :class:`RecoveryMargins`).
+        airframe: the plant (default Aerosonde).
+
+    Raises:
+        ValueError: if a range is empty (lo > hi).
+    """
+    m = margins or RecoveryMargins()
+    kp = (airframe or AerosondeParams()).kernel()
+    tp = _cruise_trim()
+    altitude = TaskParams().altitude
+    lower = np.array([m.airspeed[0], m.alpha[0], -m.beta, -m.bank, -m.turn_rate,
+                      aileron[0], elevator[0], 0.0, 50.0])
+    upper = np.array([m.airspeed[1], m.alpha[1], m.beta, m.bank, m.turn_rate,
+                      aileron[1], elevator[1], 1.0, 2000.0])
+    if np.any(lower > upper + 1e-12):
+        raise ValueError(f"steady_flight: empty range aileron={aileron}, elevator={elevator}")
+    upper = np.maximum(upper, lower)
+    best: tuple[float, np.ndarray] | None = None
+    for va, bank, turn, throttle in _STARTS:
+        v0 = np.array([va or tp.state[U], tp.alpha, 0.0, bank, turn, tp.aileron,
+                       tp.elevator, throttle, tp.state[OMEGA]])
+        v, worst = _solve(v0, lower, upper, _SCALE, altitude, kp, m.tolerance)
+        if best is None or worst < best[0]:
+            best = (worst, v)
+        if worst < m.tolerance:
+            break
+    assert best is not None
+    worst, v = best
+    va, alpha, beta, bank, turn, da, de, throttle, _ = v.tolist()
+    return SteadyFlight(found=worst < m.tolerance, airspeed=va, alpha=alpha, beta=beta,
+                        bank=bank, turn_rate=turn, aileron=da, elevator=de,
+                        throttle=throttle, residual=worst)
+
+
+def _configurations(faults: Sequence[Fault]) -> list[tuple[Fault, ...]]:
+    """The sets of faults active together, one per distinct onset (in onset order)."""
+    onsets = sorted({f.start for f in faults})
+    return [tuple(f for f in faults if f.active(t)) for t in onsets]
+
+
+@lru_cache(maxsize=4096)
+def recoverability(faults: tuple[Fault, ...],
+                   margins: RecoveryMargins | None = None) -> tuple[bool, str]:
+    """The recoverability label of a fault list and a one-line justification.
+
+    Recoverable iff for every set of simultaneously active faults (at each onset) a
+    steady level flight exists (:func:`steady_flight`) with the surfaces in their
+    :func:`surface_ranges`, every floating fault held in turn at its mean and at
+    ``+/- margins.floating_sigmas`` standard deviations. Cached per fault tuple.
+    """
+    m = margins or RecoveryMargins()
+    faults = tuple(faults)
+    faults_sets: list[tuple[Fault, ...]] = _configurations(faults) if faults else [()]
+    notes = []
+    for active in faults_sets:
+        floats = [f for f in active if f.kind == "floating"]
+        levels = (0.0, -m.floating_sigmas, m.floating_sigmas) if m.floating_sigmas else (0.0,)
+        for k, xs in enumerate(itertools.product(levels, repeat=len(floats))):
+            ail, ele = surface_ranges(active, floating=dict(zip(floats, xs, strict=True)))
+            sf = steady_flight(_rounded(ail), _rounded(ele), m)
+            where = f"aileron {_deg_range(ail)}, elevator {_deg_range(ele)}"
+            if any(xs):
+                where += " (floating at +/-1 sd)" if m.floating_sigmas == 1.0 else (
+                    f" (floating at +/-{m.floating_sigmas:g} sd)")
+            if not sf.found:
+                return False, (f"no steady level flight with {where} (best residual "
+                               f"{sf.residual:.1e})")
+            if k == 0:
+                notes.append(f"steady flight with {where}: {sf.airspeed:.1f} m/s, bank "
+                             f"{math.degrees(sf.bank):.0f} deg, turn "
+                             f"{math.degrees(sf.turn_rate):.1f} deg/s, throttle "
+                             f"{sf.throttle:.2f}")
+    return True, "; ".join(notes)
+
+
+def _rounded(r: tuple[float, float]) -> tuple[float, float]:
+    return round(r[0], 12), round(r[1], 12)
+
+
+def _deg_range(r: tuple[float, float]) -> str:
+    lo, hi = math.degrees(r[0]), math.degrees(r[1])
+    if abs(hi - lo) < 1e-9:
+        return f"held at {lo:+.1f} deg"
+    return f"free in [{lo:+.1f}, {hi:+.1f}] deg"

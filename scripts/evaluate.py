@@ -1,0 +1,138 @@
+"""Fly controllers through a benchmark suite; print a markdown table, write JSON and a plot.
+
+Run, for example::
+
+    .venv/bin/python scripts/evaluate.py --controller pid --controller ftpid \\
+        --suite standard --workers 2 --json results/evaluation.json \\
+        --plot results/evaluation.png
+
+``--controller`` (repeatable): ``pid`` (:class:`agents.pid.PIDAutopilot`), ``ftpid``
+(:class:`agents.ftpid.FaultTolerantPID`) or ``sb3:PATH`` (``agents.sb3_policy.SB3Policy``).
+``--suite``: ``standard``, ``nominal`` or a JSON file of scenarios (see
+:func:`agents.suites.load_suite`). ``--limit K`` flies only the first K scenarios;
+``--no-detector`` flies without the UKF-bank wrapper (fault-tolerant controllers need it).
+The JSON holds the command's settings, the summaries and every per-scenario result
+(fields in :mod:`agents.evaluation`). Exit status 2 when a controller cannot be built.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from agents.evaluation import (
+    ControllerUnavailableError,
+    evaluate,
+    make_factory,
+    markdown_table,
+    summarise,
+)
+from agents.suites import load_suite
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--controller", action="append", required=True,
+                        help="pid | ftpid | sb3:PATH (repeat to compare)")
+    parser.add_argument("--suite", default="standard",
+                        help="standard | nominal | FILE.json (default standard)")
+    parser.add_argument("--json", type=Path, default=None, help="write results here")
+    parser.add_argument("--plot", type=Path, default=None, help="write a comparison plot")
+    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument("--limit", type=int, default=None, help="first K scenarios only")
+    parser.add_argument("--no-detector", action="store_true",
+                        help="fly without the UKF-bank detector wrapper")
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error("--workers must be >= 1")
+    if args.limit is not None and args.limit < 1:
+        parser.error("--limit must be >= 1")
+    return args
+
+
+def plot(summaries: dict[str, dict[str, Any]], path: Path) -> None:
+    """Bar charts comparing the controllers: survival, tracking errors, survival per kind."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    names = list(summaries)
+    width = 0.8 / max(len(names), 1)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    panels = (
+        (axes[0], ("survival_rate", "survival_rate_recoverable"),
+         ("all", "recoverable"), "survival rate"),
+        (axes[1], ("airspeed_error", "altitude_error", "roll_error"),
+         ("airspeed / 3 m/s", "altitude / 20 m", "roll / 20 deg"),
+         "mean abs tracking error (normalised, survived flights)"),
+    )
+    for ax, keys, labels, title in panels:
+        x = np.arange(len(keys))
+        for i, name in enumerate(names):
+            values = [summaries[name][k] or 0.0 for k in keys]
+            ax.bar(x + i * width, values, width, label=name)
+        ax.set_xticks(x + width * (len(names) - 1) / 2, labels)
+        ax.set_title(title)
+    kinds = sorted({k for s in summaries.values() for k in s["survival_by_kind"]})
+    x = np.arange(len(kinds))
+    for i, name in enumerate(names):
+        by_kind = summaries[name]["survival_by_kind"]
+        axes[2].bar(x + i * width, [by_kind.get(k) or 0.0 for k in kinds], width, label=name)
+    axes[2].set_xticks(x + width * (len(names) - 1) / 2, [k.replace("_", "\n") for k in kinds],
+                       fontsize=8)
+    axes[2].set_title("survival rate by fault kind")
+    axes[0].set_ylim(0, 1.05)
+    axes[2].set_ylim(0, 1.05)
+    axes[0].legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        suite = load_suite(args.suite)
+    except ValueError as err:
+        print(f"evaluate.py: {err}", file=sys.stderr)
+        return 2
+    if args.limit is not None:
+        suite = suite[:args.limit]
+    try:
+        factories = {spec: make_factory(spec) for spec in args.controller}
+    except (ControllerUnavailableError, ValueError) as err:
+        print(f"evaluate.py: {err}", file=sys.stderr)
+        return 2
+    detector = not args.no_detector
+    results: list[dict[str, Any]] = []
+    timings: dict[str, float] = {}
+    for spec, factory in factories.items():
+        start = time.perf_counter()
+        results += evaluate(factory, suite, detector=detector, workers=args.workers,
+                            name=spec)
+        timings[spec] = time.perf_counter() - start
+        print(f"{spec}: {len(suite)} scenarios in {timings[spec]:.1f} s", file=sys.stderr)
+    summaries = summarise(results)
+    print(markdown_table(summaries))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        payload = {"suite": str(args.suite), "limit": args.limit, "detector": detector,
+                   "controllers": args.controller, "seconds": timings,
+                   "summaries": summaries, "results": results}
+        args.json.write_text(json.dumps(payload, indent=1))
+        print(f"results: {args.json}", file=sys.stderr)
+    if args.plot is not None:
+        plot(summaries, args.plot)
+        print(f"plot: {args.plot}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

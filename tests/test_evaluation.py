@@ -1,0 +1,171 @@
+"""The evaluation harness: flights, summaries, the table and the script."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from agents.evaluation import (
+    RESULT_FIELDS,
+    ControllerUnavailableError,
+    evaluate,
+    make_factory,
+    markdown_table,
+    summarise,
+)
+from agents.pid import PIDAutopilot
+from agents.suites import Scenario, make_scenario
+from uasfault_env.faults import Fault
+
+DEG = math.pi / 180.0
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def scenarios() -> list[Scenario]:
+    return [
+        make_scenario((), 11, 10.0, "moderate", name="nominal"),
+        make_scenario((Fault("elevator", "bias", 3.0, bias=3 * DEG),), 12, 10.0, "none",
+                      name="elevator-bias"),
+        make_scenario((Fault("elevator", "hard_over", 1.0, direction=1),), 13, 10.0, "none",
+                      name="elevator-hard-over"),
+    ]
+
+
+@pytest.fixture(scope="module")
+def results(scenarios: list[Scenario]) -> list[dict]:
+    return evaluate(PIDAutopilot, scenarios, detector=True, name="pid")
+
+
+def test_results_are_deterministic(scenarios: list[Scenario], results: list[dict]) -> None:
+    again = evaluate("pid", scenarios, detector=True)
+    assert again == results
+
+
+def test_parallel_equals_sequential(scenarios: list[Scenario], results: list[dict]) -> None:
+    """Worker processes (spawned) give the same numbers, in scenario order."""
+    assert evaluate(PIDAutopilot, scenarios, workers=2, name="pid") == results
+
+
+def test_results_carry_the_documented_fields(results: list[dict]) -> None:
+    assert [r["scenario"] for r in results] == ["nominal", "elevator-bias",
+                                                "elevator-hard-over"]
+    for r in results:
+        assert set(r) == set(RESULT_FIELDS)
+        assert r["controller"] == "pid" and r["detector"] is True
+        for key in ("airspeed_error", "altitude_error", "roll_error", "effort"):
+            assert math.isfinite(r[key]) and r[key] >= 0.0
+        assert 0.0 < r["time_flown"] <= r["duration"] + 1e-9
+        assert isinstance(r["false_alarms"], int)
+    json.dumps(results)  # JSON-friendly
+
+
+def test_nominal_and_bias_survive_hard_over_crashes(results: list[dict]) -> None:
+    nominal, bias, hard_over = results
+    assert nominal["survived"] and nominal["termination"] == ""
+    assert nominal["time_flown"] == pytest.approx(10.0)
+    assert nominal["detection_delay"] is None and nominal["detected"] is None
+    assert bias["survived"] and bias["detected"]
+    assert 0.0 <= bias["detection_delay"] < 2.0
+    # Full nose-down elevator from t = 1 s: the aircraft leaves the envelope within seconds.
+    assert not hard_over["survived"]
+    assert hard_over["termination"] in ("ground", "airspeed", "alpha", "pitch", "roll")
+    assert 1.0 < hard_over["time_flown"] < 10.0
+    assert not hard_over["recoverable"]
+
+
+def test_errors_are_normalised_means(results: list[dict]) -> None:
+    # PID holds the calm, biased cruise within a fraction of the normalisers.
+    bias = results[1]
+    assert bias["airspeed_error"] < 0.5 and bias["altitude_error"] < 0.5
+    assert bias["roll_error"] < 0.1
+
+
+def test_summary_and_table(results: list[dict]) -> None:
+    summary = summarise(results)
+    s = summary["pid"]
+    assert s["scenarios"] == 3
+    assert s["survival_rate"] == pytest.approx(2 / 3)
+    assert s["recoverable"] == 2 and s["survival_rate_recoverable"] == 1.0
+    assert s["survival_rate_unrecoverable"] == 0.0
+    assert s["airspeed_error"] == pytest.approx(
+        (results[0]["airspeed_error"] + results[1]["airspeed_error"]) / 2)
+    hours = sum(r["hours"] for r in results)
+    assert s["false_alarms_per_hour"] == pytest.approx(
+        sum(r["false_alarms"] for r in results) / hours)
+    assert s["survival_by_kind"] == {"bias": 1.0, "hard_over": 0.0, "nominal": 1.0}
+    table = markdown_table(summary).splitlines()
+    assert len(table) == 3 and table[2].startswith("| pid | 3 | 66.7% | 100.0% (2) |")
+
+
+def test_without_detector(scenarios: list[Scenario]) -> None:
+    (r,) = evaluate("pid", scenarios[1:2], detector=False)
+    assert r["detector"] is False and r["false_alarms"] is None
+    assert r["detection_delay"] is None
+
+
+class BlindPID(PIDAutopilot):
+    """A PID that declares it was built without the detector (as a blind policy does)."""
+
+    detector = False
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        assert observation.shape == (18,) and "detector" not in info
+        return super().act(observation, info)
+
+
+def test_blind_controller_flies_with_the_detector_as_observer(
+        scenarios: list[Scenario]) -> None:
+    (watched,) = evaluate(BlindPID, scenarios[1:2], detector=True, name="pid")
+    (alone,) = evaluate(BlindPID, scenarios[1:2], detector=False, name="pid")
+    flight = ("survived", "time_flown", "airspeed_error", "altitude_error", "roll_error",
+              "effort", "reward")
+    assert {k: watched[k] for k in flight} == {k: alone[k] for k in flight}
+    assert watched["detected"] is True and alone["detected"] is None
+
+
+def test_factory_errors() -> None:
+    with pytest.raises(ValueError, match="unknown controller"):
+        make_factory("lqr")
+    with pytest.raises(ControllerUnavailableError, match="sb3"):
+        make_factory("sb3:/nonexistent/policy.zip")
+    with pytest.raises(ValueError, match="workers"):
+        evaluate("pid", [], workers=0)
+
+
+def test_script_runs_and_writes_json(tmp_path: Path) -> None:
+    suite = tmp_path / "suite.json"
+    suite.write_text(json.dumps([
+        {"faults": [], "seed": 1, "duration": 2.0, "turbulence": "none"},
+        {"faults": [{"surface": "aileron_left", "kind": "bias", "start": 0.5,
+                     "bias": 0.03}], "seed": 2, "duration": 2.0, "turbulence": "moderate"},
+        {"faults": [], "seed": 3, "duration": 2.0, "turbulence": "none"},
+    ]))
+    out = tmp_path / "results.json"
+    plot = tmp_path / "plot.png"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--controller", "pid",
+         "--suite", str(suite), "--limit", "2", "--json", str(out), "--plot", str(plot)],
+        capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert "| pid | 2 |" in proc.stdout
+    data = json.loads(out.read_text())
+    assert [r["scenario"] for r in data["results"]] == ["scenario-0", "scenario-1"]
+    assert data["summaries"]["pid"]["scenarios"] == 2
+    assert plot.stat().st_size > 0
+
+
+def test_script_reports_unavailable_controller(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--controller",
+         "sb3:/nonexistent.zip", "--suite", "nominal", "--limit", "1"],
+        capture_output=True, text=True, cwd=tmp_path, timeout=60, check=False)
+    assert proc.returncode == 2
+    assert "sb3" in proc.stderr and "Traceback" not in proc.stderr
