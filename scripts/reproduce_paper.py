@@ -22,13 +22,13 @@ import gymnasium as gym
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-import uasfault_env  # noqa: E402, F401  (registers the env)
-from agents import PIDAutopilot  # noqa: E402
-from detectors import BankParams, UKFBankObservation  # noqa: E402
-from detectors.metrics import STATES, RunRecorder, evaluate  # noqa: E402
+import uasfault_env  # noqa: F401  (registers the env)
+from agents import PIDAutopilot
+from detectors import BankParams, UKFBankObservation
+from detectors.metrics import STATES, RunRecorder, evaluate
 
 SCENARIOS = {"paper-floating": ("FL", 3, 4), "paper-lock-in-place": ("LIP", 5, 6)}
 #: Table I of Yang et al. (2013): std of the estimated states (floating, lock-in-place).

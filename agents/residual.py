@@ -1,0 +1,216 @@
+"""Residual-on-PID actions: a learned correction added to the fault-blind autopilot.
+
+The policy's action ``a_rl`` in ``[-1, 1]^3`` is a correction to the normalised action of a
+:class:`~agents.pid.PIDAutopilot` that flies from the same observation::
+
+    action = clip(a_pid + residual_scale * clip(a_rl, -1, 1), -1, 1)
+
+so ``a_rl = 0`` flies the PID exactly, and ``residual_scale`` bounds the policy's authority:
+at the default 0.3 it moves the effective aileron by at most 0.3 x 15 deg = 4.5 deg, the
+elevator by 7.5 deg and the throttle by 0.15 about the PID's command. The PID reads the
+environment's own entries of the observation by index from the front, so it flies equally
+behind a detector wrapper (:class:`detectors.wrappers.UKFBankObservation` appends 8
+entries at the end; with ``replace_measurements=True`` it reads the UKF's estimates).
+
+:class:`ResidualPIDAction` wraps one environment; :class:`ResidualPIDVectorAction` wraps a
+native vector environment (``gym.make_vec("UASFault-v0")``, possibly wrapped), with one
+autopilot per environment that is reset whenever its environment resets (on ``reset``,
+``reset_mask`` resets and autoresets), so that environment i of the vector wrapper flies
+the single wrapper's trajectory on a single env seeded ``s + i``.
+
+Only the ``"effective"`` action mode is supported (the autopilot's default).
+
+Example:
+    >>> import gymnasium as gym, numpy as np, uasfault_env
+    >>> env = ResidualPIDAction(gym.make("UASFault-v0", faults="none"), residual_scale=0.3)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs, reward, terminated, truncated, info = env.step(np.zeros(3, dtype=np.float32))
+    >>> bool(np.array_equal(info["residual"]["action"], info["residual"]["pid"]))
+    True
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import RecordConstructorArgs
+from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
+
+from agents.pid import PIDAutopilot
+from uasfault_env.env import UASFaultEnv
+from uasfault_env.vector_env import UASFaultVectorEnv
+
+#: Default authority of the residual, in normalised action units.
+RESIDUAL_SCALE = 0.3
+#: The action mode the residual composition supports.
+ACTION_MODE = "effective"
+
+
+def check_residual_scale(residual_scale: object) -> float:
+    """``residual_scale`` as a float, or ``ValueError`` unless it is finite and in (0, 2]."""
+    if not (isinstance(residual_scale, (int, float)) and not isinstance(residual_scale, bool)
+            and math.isfinite(residual_scale) and 0.0 < residual_scale <= 2.0):
+        raise ValueError(f"residual_scale must be a finite number in (0, 2], "
+                         f"got {residual_scale!r}")
+    return float(residual_scale)
+
+
+def compose(pid_action: np.ndarray, residual: np.ndarray, residual_scale: float) -> np.ndarray:
+    """``clip(pid_action + residual_scale * clip(residual, -1, 1), -1, 1)`` as float32.
+
+    Works on one action (A,) or a batch (N, A).
+    """
+    out = (np.asarray(pid_action, dtype=np.float64)
+           + residual_scale * np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0))
+    return np.clip(out, -1.0, 1.0).astype(np.float32)
+
+
+def _check_action_space(space: spaces.Space[Any], action_mode: str, who: str) -> None:
+    if action_mode != ACTION_MODE:
+        raise ValueError(f"{who} supports action_mode={ACTION_MODE!r} only, got "
+                         f"{action_mode!r}")
+    if not (isinstance(space, spaces.Box) and space.shape == (3,)):
+        raise ValueError(f"{who} needs a Box action space of shape (3,), got {space}")
+
+
+class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                        RecordConstructorArgs):
+    """Make the action a residual on a :class:`~agents.pid.PIDAutopilot` (one environment).
+
+    The action space is the environment's (``Box(-1, 1, (3,))``); the applied action is
+    :func:`compose` of the autopilot's action on the latest observation (the one this
+    wrapper returned last) and the given residual.
+
+    ``info["residual"]`` after every step: ``pid`` (the autopilot's action), ``policy`` (the
+    residual, clipped to [-1, 1]) and ``action`` (the applied action), float32 (3,).
+
+    Args:
+        env: a ``UASFault-v0`` environment in ``"effective"`` action mode, possibly wrapped
+            (for example by the detector's observation wrapper).
+        residual_scale: authority of the residual, in (0, 2] (module docstring).
+    """
+
+    def __init__(self, env: gym.Env[np.ndarray, np.ndarray],
+                 residual_scale: float = RESIDUAL_SCALE) -> None:
+        scale = check_residual_scale(residual_scale)
+        base = env.unwrapped
+        if not isinstance(base, UASFaultEnv):
+            raise ValueError(f"ResidualPIDAction needs a UASFault-v0 environment, got "
+                             f"{type(base).__name__}")
+        _check_action_space(env.action_space, base.action_mode, "ResidualPIDAction")
+        RecordConstructorArgs.__init__(self, residual_scale=scale)
+        gym.Wrapper.__init__(self, env)
+        self.residual_scale = scale
+        self.pilot = PIDAutopilot()
+        self._obs: np.ndarray | None = None
+        self._info: dict[str, Any] = {}
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.pilot.reset(seed=seed)
+        self._obs, self._info = obs, info
+        return obs, info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
+                                                  dict[str, Any]]:
+        if self._obs is None:
+            raise RuntimeError("step() before reset(): call reset() first")
+        residual = np.asarray(action, dtype=np.float64)
+        if residual.shape != (3,) or not np.isfinite(residual).all():
+            raise ValueError(f"residual action must be finite with shape (3,), got {action!r}")
+        pid = np.asarray(self.pilot.act(self._obs, self._info), dtype=np.float32)
+        applied = compose(pid, residual, self.residual_scale)
+        obs, reward, terminated, truncated, info = self.env.step(applied)
+        info["residual"] = {"pid": pid, "policy": np.clip(residual, -1, 1).astype(np.float32),
+                            "action": applied}
+        self._obs, self._info = obs, info
+        return obs, reward, terminated, truncated, info
+
+
+class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
+    """:class:`ResidualPIDAction` for a native ``UASFault-v0`` vector environment.
+
+    One :class:`~agents.pid.PIDAutopilot` per environment flies from that environment's
+    row of the latest observation; each is reset when its environment starts a new
+    episode: every one on ``reset()``, those of ``options["reset_mask"]``, and after an
+    autoreset (in ``NEXT_STEP`` mode the step after the episode ended, in ``SAME_STEP`` the
+    step that ended it). The autopilots are fault-blind and read only the observation; they
+    get an empty info.
+
+    ``info["residual"]`` (with ``_residual``, Gymnasium's vector layout): the autopilots'
+    actions ``pid`` and the applied ``action``, float32 (N, 3).
+
+    Args:
+        env: ``gym.make_vec("UASFault-v0", ...)`` in ``"effective"`` action mode, possibly
+            wrapped (e.g. by :class:`detectors.UKFBankVectorObservation`).
+        residual_scale: authority of the residual, in (0, 2].
+    """
+
+    def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
+                 residual_scale: float = RESIDUAL_SCALE) -> None:
+        scale = check_residual_scale(residual_scale)
+        base = env.unwrapped
+        if not isinstance(base, UASFaultVectorEnv):
+            raise ValueError(f"ResidualPIDVectorAction needs a UASFault-v0 vector environment "
+                             f"(gym.make_vec), got {type(base).__name__}")
+        _check_action_space(env.single_action_space, base.action_mode,
+                            "ResidualPIDVectorAction")
+        RecordConstructorArgs.__init__(self, residual_scale=scale)
+        VectorWrapper.__init__(self, env)
+        n = env.num_envs
+        self.residual_scale = scale
+        self.pilots = [PIDAutopilot() for _ in range(n)]
+        self._obs: np.ndarray | None = None
+        self._ended = np.zeros(n, dtype=np.bool_)
+        self._empty: dict[str, Any] = {}
+
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the environments (all, or ``options["reset_mask"]``) and their autopilots."""
+        # The vector env takes a list of seeds too (VectorEnv's annotation says int only).
+        obs, info = self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]
+        mask = (options or {}).get("reset_mask")
+        rows = (np.arange(self.num_envs) if mask is None else np.flatnonzero(mask))
+        if self._obs is None:
+            self._obs = np.array(obs, dtype=np.float32)
+        else:
+            self._obs[rows] = obs[rows]
+        for i in rows.tolist():
+            self.pilots[i].reset()
+        self._ended[rows] = False
+        return obs, info
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray, dict[str, Any]]:
+        """Compose each environment's action with its autopilot's, then step them all."""
+        if self._obs is None:
+            raise RuntimeError("step() before reset(): call reset() first")
+        residual = np.asarray(actions, dtype=np.float64)
+        if residual.shape != (self.num_envs, 3) or not np.isfinite(residual).all():
+            raise ValueError(f"residual actions must be finite with shape "
+                             f"({self.num_envs}, 3), got {residual.shape}")
+        pid = np.stack([np.asarray(p.act(self._obs[i], self._empty), dtype=np.float32)
+                        for i, p in enumerate(self.pilots)])
+        applied = compose(pid, residual, self.residual_scale)
+        obs, rewards, terminated, truncated, info = self.env.step(applied)
+        ended = np.logical_or(terminated, truncated)
+        mode = self.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        if mode is AutoresetMode.NEXT_STEP:
+            restarted, self._ended = self._ended, ended
+        elif mode is AutoresetMode.SAME_STEP:
+            restarted = ended
+        else:
+            restarted = np.zeros(self.num_envs, dtype=np.bool_)
+        for i in np.flatnonzero(restarted).tolist():
+            self.pilots[i].reset()
+        self._obs = np.array(obs, dtype=np.float32)
+        info["residual"] = {"pid": pid, "action": applied,
+                            "_pid": np.ones(self.num_envs, dtype=np.bool_),
+                            "_action": np.ones(self.num_envs, dtype=np.bool_)}
+        info["_residual"] = np.ones(self.num_envs, dtype=np.bool_)
+        return obs, rewards, terminated, truncated, info

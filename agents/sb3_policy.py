@@ -1,0 +1,187 @@
+"""A trained Stable-Baselines3 policy behind the :class:`~agents.base.Controller` protocol.
+
+``scripts/train.py`` writes a policy directory with three files, and
+:meth:`SB3Policy.load` reads them together:
+
+===================  ===================================================================
+file                 content
+===================  ===================================================================
+``model.zip``        the SB3 model (PPO or SAC)
+``vecnormalize.pkl`` SB3's ``VecNormalize`` observation statistics from training
+``config.json``      the training configuration: algorithm, detector, action (direct or
+                     residual, and ``residual_scale``), observation size, ...
+===================  ===================================================================
+
+The controller rebuilds the observation pipeline of training: the raw observation of
+``UASFault-v0`` (wrapped in :class:`detectors.wrappers.UKFBankObservation` when the config
+says ``detector``, which the caller does: the detector runs on the environment side) is
+normalised with the saved statistics (``training=False``: frozen), the policy acts
+deterministically (the mean action) and, with ``action = "residual"``, its action is
+composed with the controller's own :class:`~agents.pid.PIDAutopilot` on the raw
+observation (:func:`agents.residual.compose`).
+
+Security: ``model.zip`` and ``vecnormalize.pkl`` hold pickled Python objects; load only
+policies you trust.
+
+Example (``agents/policies/...`` is written by ``scripts/train.py``)::
+
+    policy = SB3Policy.load("agents/policies/ppo_residual_detector")
+    env = gym.make("UASFault-v0")
+    if policy.detector:
+        env = UKFBankObservation(env)
+    obs, info = env.reset(seed=0); policy.reset(seed=0)
+    obs, *_ = env.step(policy.act(obs, info))
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecNormalize
+
+from agents.pid import PIDAutopilot
+from agents.residual import ACTION_MODE, check_residual_scale, compose
+
+MODEL_FILE = "model.zip"
+STATS_FILE = "vecnormalize.pkl"
+CONFIG_FILE = "config.json"
+#: config.json layouts this module reads.
+CONFIG_FORMATS = (1,)
+_ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
+
+
+def _policy_dir(path: str | Path) -> Path:
+    """The policy directory of ``path`` (the directory itself, or its ``model.zip``)."""
+    p = Path(path)
+    if p.is_file() and p.name == MODEL_FILE:
+        p = p.parent
+    if not p.is_dir():
+        raise FileNotFoundError(f"no policy directory at {str(path)!r} (expected a directory "
+                                f"with {MODEL_FILE}, {STATS_FILE}, {CONFIG_FILE})")
+    missing = [f for f in (MODEL_FILE, STATS_FILE, CONFIG_FILE) if not (p / f).is_file()]
+    if missing:
+        raise FileNotFoundError(f"policy directory {str(p)!r} lacks {', '.join(missing)}")
+    return p
+
+
+class SB3Policy:
+    """A trained SB3 policy as a :class:`~agents.base.Controller` (deterministic actions).
+
+    Build it with :meth:`load`. Attributes from the training config: ``algo``,
+    ``detector`` (whether the observation must carry the detector's 8 entries),
+    ``action`` (``"direct"`` or ``"residual"``), ``residual_scale`` (None when direct),
+    ``action_mode`` (``"effective"``), ``observation_size``, and ``config`` (the whole
+    dict); ``path`` is the policy directory.
+
+    Args:
+        model: the SB3 model.
+        normalizer: its ``VecNormalize`` statistics (set to ``training=False`` here).
+        config: the training config (``config.json``).
+        path: where it was loaded from, for messages.
+    """
+
+    def __init__(self, model: BaseAlgorithm, normalizer: VecNormalize,
+                 config: dict[str, Any], path: Path | None = None) -> None:
+        env = config.get("env", {})
+        self.config = config
+        self.path = path
+        self.algo = str(config.get("algo"))
+        self.detector = bool(env.get("detector"))
+        self.action = str(env.get("action"))
+        self.action_mode = str(env.get("action_mode", ACTION_MODE))
+        self.observation_size = int(config.get("observation_size", -1))
+        if self.action not in ("direct", "residual"):
+            raise ValueError(f"{path}: config action must be 'direct' or 'residual', "
+                             f"got {self.action!r}")
+        if self.action_mode != ACTION_MODE:
+            raise ValueError(f"{path}: action_mode {self.action_mode!r} is not supported")
+        for name, space in (("model", model.observation_space),
+                            ("vecnormalize.pkl", normalizer.observation_space)):
+            if not (isinstance(space, spaces.Box) and space.shape == (self.observation_size,)):
+                raise ValueError(f"{path}: the {name} observation space {space} does not match "
+                                 f"config observation_size {self.observation_size}")
+        self.residual_scale: float | None = None
+        self.pilot: PIDAutopilot | None = None
+        if self.action == "residual":
+            self.residual_scale = check_residual_scale(env.get("residual_scale"))
+            self.pilot = PIDAutopilot()
+        normalizer.training = False
+        normalizer.norm_reward = False
+        self.model = model
+        self.normalizer = normalizer
+
+    @classmethod
+    def load(cls, path: str | Path) -> SB3Policy:
+        """Load a policy directory written by ``scripts/train.py`` (or its ``model.zip``).
+
+        Raises:
+            FileNotFoundError: when the directory or one of its three files is missing.
+            ValueError: on an unknown config format or algorithm, or files that disagree.
+        """
+        p = _policy_dir(path)
+        config = json.loads((p / CONFIG_FILE).read_text())
+        if config.get("format") not in CONFIG_FORMATS:
+            raise ValueError(f"{p / CONFIG_FILE}: unknown format {config.get('format')!r}; "
+                             f"this version reads {CONFIG_FORMATS}")
+        algo = _ALGOS.get(str(config.get("algo")))
+        if algo is None:
+            raise ValueError(f"{p / CONFIG_FILE}: unknown algo {config.get('algo')!r}; "
+                             f"known: {sorted(_ALGOS)}")
+        model = algo.load(p / MODEL_FILE, device="cpu")
+        with open(p / STATS_FILE, "rb") as f:
+            normalizer = pickle.load(f)
+        if not isinstance(normalizer, VecNormalize):
+            raise ValueError(f"{p / STATS_FILE} does not hold VecNormalize statistics")
+        return cls(model, normalizer, config, p)
+
+    # --- Controller protocol ----------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode (resets the residual's PID; the policy itself is stateless)."""
+        if self.pilot is not None:
+            self.pilot.reset(seed=seed)
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        """The deterministic normalised action (aileron, elevator, throttle), float32 (3,).
+
+        Raises:
+            ValueError: if ``observation`` is not of the trained shape (for example a policy
+                trained with the detector flown without it, or the reverse).
+        """
+        obs = self._check(observation)
+        action = self.policy_action(obs)
+        if self.pilot is None:
+            return np.clip(action, -1.0, 1.0).astype(np.float32)
+        assert self.residual_scale is not None
+        pid = self.pilot.act(obs, info)
+        return compose(pid, action, self.residual_scale)
+
+    # --- pieces -----------------------------------------------------------------------
+    def normalize(self, observation: np.ndarray) -> np.ndarray:
+        """The observation as the policy sees it (frozen training statistics)."""
+        obs = self._check(observation)
+        out = np.asarray(self.normalizer.normalize_obs(obs[np.newaxis]))
+        return out[0]
+
+    def policy_action(self, observation: np.ndarray) -> np.ndarray:
+        """The network's deterministic action on a raw observation (before any residual
+        composition)."""
+        action, _ = self.model.predict(self.normalize(observation)[np.newaxis],
+                                       deterministic=True)
+        return np.asarray(action[0], dtype=np.float32)
+
+    def _check(self, observation: np.ndarray) -> np.ndarray:
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.shape != (self.observation_size,):
+            hint = ("with the detector (detectors.wrappers.UKFBankObservation)"
+                    if self.detector else "without the detector")
+            raise ValueError(f"SB3Policy {self.path}: observation must have shape "
+                             f"({self.observation_size},): the policy was trained {hint}; "
+                             f"got {obs.shape}")
+        return obs

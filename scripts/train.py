@@ -1,0 +1,339 @@
+"""Train a Stable-Baselines3 PPO or SAC policy to fly ``UASFault-v0`` through faults.
+
+The training environment is the native vector environment
+(``gym.make_vec("UASFault-v0", num_envs=N)``), optionally wrapped in the UKF-bank detector
+(:class:`detectors.UKFBankVectorObservation`, 8 entries appended to the observation) and in
+residual-on-PID actions (:class:`agents.residual.ResidualPIDVectorAction`), then adapted to
+SB3 (:class:`agents.sb3_vec.SB3VecEnv`), monitored (``VecMonitor``) and normalised
+(``VecNormalize``: observations, and rewards for training only). PPO typically runs 8-16
+environments; SAC, off-policy with one gradient step per vector step, 1-4.
+
+Training episodes are ``--episode-seconds`` long (``max_episode_steps``); with
+``--faults random`` the fault sampler's onsets are drawn in ``[1, T - 5]`` s, so that
+faults happen inside the episode with at least 5 s left to fly them.
+
+Written to ``--out DIR`` at the end, together: ``model.zip`` (the SB3 model),
+``vecnormalize.pkl`` (the ``VecNormalize`` statistics) and ``config.json`` (the exact
+configuration: arguments, environment and hyper-parameters, library versions, command
+line, wall-clock time, final episode rewards). :meth:`agents.sb3_policy.SB3Policy.load`
+reads the three. Logs go to ``--log-dir`` (default ``DIR/logs``): TensorBoard
+(``tb/``), ``monitor.csv`` (every training episode's return and length) and
+``checkpoints/`` (model and statistics every ``--checkpoint-every`` steps).
+
+Reproducibility: ``--seed`` seeds SB3 (Python, NumPy, torch) and the environments
+(environment i gets ``seed + i``, continued across resets). torch runs on the CPU with
+``--torch-threads`` threads (default 1): with one thread the same command gives the same
+model on the same machine and library versions; more threads may change the last bits
+of reductions and so the trajectory of training.
+
+Hyper-parameters live in :class:`PPOHyper` and :class:`SACHyper`, apart from the
+environment's parameters; ``--set key=value`` overrides one (repeatable), e.g.
+``--set n_steps=128 --set net_arch=32,32``.
+
+Example::
+
+    python scripts/train.py --algo ppo --detector --action residual --faults random \\
+        --num-envs 16 --timesteps 300000 --episode-seconds 30 \\
+        --out agents/policies/ppo_residual_detector
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import platform
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import stable_baselines3
+import torch
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+
+import uasfault_env
+from agents.residual import RESIDUAL_SCALE, ResidualPIDVectorAction, check_residual_scale
+from agents.sb3_vec import SB3VecEnv
+from detectors import UKFBankVectorObservation
+from uasfault_env.faults import PRESETS, FaultSampler
+
+ALGOS = ("ppo", "sac")
+ACTIONS = ("direct", "residual")
+TURBULENCE = ("none", "light", "moderate")
+DT = 0.01  #: the environment's step at its defaults, s
+#: Version of the config.json layout (read by agents.sb3_policy).
+CONFIG_FORMAT = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOHyper:
+    """PPO hyper-parameters (SB3 names). ``n_steps`` is per environment."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = 256
+    batch_size: int = 512
+    n_epochs: int = 10
+    gamma: float = 0.995  #: 2 s horizon at 100 Hz
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    net_arch: tuple[int, ...] = (64, 64)
+    #: log std of the Gaussian policy at start: -1 (std 0.37) keeps early residuals small.
+    log_std_init: float = -1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SACHyper:
+    """SAC hyper-parameters (SB3 names)."""
+
+    learning_rate: float = 3e-4
+    buffer_size: int = 300_000
+    learning_starts: int = 5_000
+    batch_size: int = 256
+    tau: float = 0.005
+    gamma: float = 0.995
+    train_freq: int = 1
+    gradient_steps: int = 1
+    ent_coef: str = "auto"
+    net_arch: tuple[int, ...] = (64, 64)
+    log_std_init: float = -3.0
+
+
+Hyper = PPOHyper | SACHyper
+_POLICY_KEYS = ("net_arch", "log_std_init")
+
+
+def parse_overrides(cls: type[PPOHyper] | type[SACHyper], items: Sequence[str]) -> Hyper:
+    """Default hyper-parameters of ``cls`` with ``key=value`` overrides, typed by field."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    defaults = cls()
+    values: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or key not in fields:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE with KEY one of "
+                             f"{sorted(fields)} ({cls.__name__})")
+        current = getattr(defaults, key)
+        try:
+            if isinstance(current, tuple):
+                values[key] = tuple(int(v) for v in raw.split(",") if v)
+            elif isinstance(current, bool):
+                values[key] = raw.lower() in ("1", "true", "yes")
+            elif isinstance(current, int):
+                values[key] = int(raw)
+            elif isinstance(current, float):
+                values[key] = float(raw)
+            else:
+                values[key] = raw
+        except ValueError:
+            raise ValueError(f"--set {item!r}: {raw!r} is not a valid "
+                             f"{type(current).__name__}") from None
+    return cls(**values)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        description="Train PPO or SAC on UASFault-v0 (see the module docstring).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--algo", choices=ALGOS, default="ppo")
+    parser.add_argument("--detector", action=argparse.BooleanOptionalAction, default=False,
+                        help="append the UKF-bank detector's 8 outputs to the observation")
+    parser.add_argument("--action", choices=ACTIONS, default="residual",
+                        help="direct: the policy's action is the env's; residual: added to "
+                             "the PID autopilot's")
+    parser.add_argument("--residual-scale", type=float, default=RESIDUAL_SCALE,
+                        help="authority of the residual (normalised action units)")
+    parser.add_argument("--faults", default="random",
+                        help=f"random | none | a preset: {', '.join(sorted(PRESETS))}")
+    parser.add_argument("--turbulence", choices=TURBULENCE, default="none")
+    parser.add_argument("--num-envs", type=int, default=None,
+                        help="parallel environments (default: 16 for PPO, 2 for SAC)")
+    parser.add_argument("--timesteps", type=int, default=300_000,
+                        help="environment steps in total (all environments)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episode-seconds", type=float, default=30.0,
+                        help="training episode length, s")
+    parser.add_argument("--out", type=Path, required=True,
+                        help="directory for model.zip, vecnormalize.pkl, config.json")
+    parser.add_argument("--log-dir", type=Path, default=None,
+                        help="TensorBoard, monitor and checkpoints (default: OUT/logs)")
+    parser.add_argument("--checkpoint-every", type=int, default=50_000,
+                        help="environment steps between checkpoints (0: none)")
+    parser.add_argument("--torch-threads", type=int, default=1)
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                        help="show SB3's progress bar (tqdm + rich)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="override a hyper-parameter")
+    return parser
+
+
+def validate(args: argparse.Namespace) -> None:
+    """Raise ``ValueError`` on inconsistent arguments (argparse checks the choices)."""
+    if args.faults not in ("random", "none", *PRESETS):
+        raise ValueError(f"--faults must be random, none or one of {sorted(PRESETS)}, "
+                         f"got {args.faults!r}")
+    if args.num_envs is not None and args.num_envs < 1:
+        raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+    if args.timesteps < 1:
+        raise ValueError(f"--timesteps must be >= 1, got {args.timesteps}")
+    if not args.episode_seconds > 0.0:
+        raise ValueError(f"--episode-seconds must be > 0, got {args.episode_seconds}")
+    if args.faults == "random" and args.episode_seconds <= 6.0:
+        raise ValueError("--faults random needs --episode-seconds > 6 (onsets in [1, T - 5] s)")
+    if args.torch_threads < 1:
+        raise ValueError(f"--torch-threads must be >= 1, got {args.torch_threads}")
+    if args.checkpoint_every < 0:
+        raise ValueError(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
+    check_residual_scale(args.residual_scale)
+
+
+def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
+    """The environment part of the configuration (JSON-serialisable)."""
+    steps = max(1, round(args.episode_seconds / DT))
+    sampler = (dataclasses.asdict(FaultSampler(onset_range=(1.0, args.episode_seconds - 5.0)))
+               if args.faults == "random" else None)
+    return {
+        "id": "UASFault-v0",
+        "num_envs": num_envs,
+        "action_mode": "effective",
+        "faults": args.faults,
+        "turbulence": args.turbulence,
+        "duration": float(args.episode_seconds),
+        "max_episode_steps": steps,
+        "sampler": sampler,
+        "detector": bool(args.detector),
+        "action": args.action,
+        "residual_scale": float(args.residual_scale) if args.action == "residual" else None,
+    }
+
+
+def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> VecNormalize:
+    """The training pipeline: vector env -> [detector] -> [residual] -> SB3 -> monitor ->
+    normalisation."""
+    kwargs: dict[str, Any] = {
+        "num_envs": env_cfg["num_envs"], "faults": env_cfg["faults"],
+        "wind": env_cfg["turbulence"], "duration": env_cfg["duration"],
+        "max_episode_steps": env_cfg["max_episode_steps"],
+        "action_mode": env_cfg["action_mode"],
+    }
+    if env_cfg["sampler"] is not None:
+        sampler: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                   for k, v in env_cfg["sampler"].items()}
+        kwargs["sampler"] = FaultSampler(**sampler)
+    envs: Any = gym.make_vec(env_cfg["id"], **kwargs)
+    if env_cfg["detector"]:
+        envs = UKFBankVectorObservation(envs)
+    if env_cfg["action"] == "residual":
+        envs = ResidualPIDVectorAction(envs, residual_scale=env_cfg["residual_scale"])
+    venv: VecEnv = VecMonitor(SB3VecEnv(envs), filename=str(log_dir / "monitor.csv"))
+    return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
+
+
+def make_model(algo: str, hyper: Hyper, venv: VecEnv, seed: int,
+               tensorboard_log: str) -> BaseAlgorithm:
+    params = dataclasses.asdict(hyper)
+    policy_kwargs = {"net_arch": list(params.pop("net_arch")),
+                     "log_std_init": params.pop("log_std_init")}
+    if algo == "ppo":
+        return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
+                   tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs, **params)
+    return SAC("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
+               tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs, **params)
+
+
+def versions() -> dict[str, str]:
+    import numba
+
+    return {"python": platform.python_version(), "uasfault_env": uasfault_env.__version__,
+            "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
+            "gymnasium": gym.__version__, "numpy": np.__version__, "numba": numba.__version__}
+
+
+def train(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
+    """Train as ``args`` say; write the three files to ``args.out``; return the config."""
+    validate(args)
+    algo = args.algo
+    num_envs = args.num_envs or (16 if algo == "ppo" else 2)
+    hyper = parse_overrides(PPOHyper if algo == "ppo" else SACHyper, args.overrides)
+    if isinstance(hyper, PPOHyper):  # a minibatch cannot exceed the rollout
+        hyper = dataclasses.replace(hyper, batch_size=min(hyper.batch_size,
+                                                          hyper.n_steps * num_envs))
+    out: Path = args.out
+    log_dir: Path = args.log_dir or out / "logs"
+    out.mkdir(parents=True, exist_ok=True)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(args.torch_threads)
+    env_cfg = env_config(args, num_envs)
+    venv = make_training_env(env_cfg, hyper.gamma, log_dir)
+    model = make_model(algo, hyper, venv, args.seed, str(log_dir / "tb"))
+    callbacks: list[BaseCallback] = []
+    if args.checkpoint_every:
+        callbacks.append(CheckpointCallback(
+            save_freq=max(1, args.checkpoint_every // num_envs),
+            save_path=str(log_dir / "checkpoints"), name_prefix="model",
+            save_vecnormalize=True))
+    started = datetime.datetime.now(datetime.timezone.utc)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=args.timesteps, callback=callbacks,
+                progress_bar=args.progress, tb_log_name=algo)
+    wall = time.perf_counter() - t0
+    model.save(out / "model.zip")
+    venv.save(str(out / "vecnormalize.pkl"))
+    episodes = [float(e["r"]) for e in model.ep_info_buffer or []]
+    obs_space = venv.observation_space
+    assert obs_space.shape is not None
+    config: dict[str, Any] = {
+        "format": CONFIG_FORMAT,
+        "algo": algo,
+        "seed": args.seed,
+        "timesteps": args.timesteps,
+        "timesteps_done": int(model.num_timesteps),
+        "env": env_cfg,
+        "observation_size": int(obs_space.shape[0]),
+        "action_size": 3,
+        "hyperparameters": dataclasses.asdict(hyper),
+        "vecnormalize": {"norm_obs": True, "norm_reward": True, "clip_obs": venv.clip_obs,
+                         "clip_reward": venv.clip_reward, "gamma": venv.gamma,
+                         "epsilon": venv.epsilon},
+        "torch_threads": args.torch_threads,
+        "versions": versions(),
+        "platform": platform.platform(),
+        "command": [sys.executable, *argv],
+        "command_line": shlex.join(["python", "scripts/train.py", *argv[1:]]),
+        "started_utc": started.isoformat(timespec="seconds"),
+        "wall_time_s": round(wall, 2),
+        "episode_reward_recent_mean": (float(np.mean(episodes)) if episodes else None),
+        "episodes_recent": len(episodes),
+        "log_dir": str(log_dir),
+    }
+    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+    venv.close()
+    return config
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv[1:])
+    try:
+        config = train(args, argv)
+    except ValueError as err:
+        parser.error(str(err))
+    print(f"trained {config['algo']} for {config['timesteps_done']} steps in "
+          f"{config['wall_time_s']:.0f} s -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

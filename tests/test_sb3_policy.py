@@ -1,0 +1,188 @@
+"""``agents.SB3Policy``: the saved directory round-trips into a deterministic Controller.
+
+A policy directory comes from a tiny real run of ``scripts/train.py`` (one PPO update, a
+few seconds: no learning is asked of it here; ``tests/test_train.py`` checks learning).
+The normalisation and the residual composition are checked against formulas written out
+here (frozen ``(obs - mean) / sqrt(var + eps)`` clipped to +/-10; PID + scale * a), not
+against the controller's own output.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+import uasfault_env  # noqa: F401  (registers UASFault-v0)
+from agents.base import Controller
+from agents.pid import PIDAutopilot
+from agents.sb3_policy import SB3Policy
+from detectors.wrappers import UKFBankObservation
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "agents" / "policies" / "ppo_residual_detector"
+
+
+def _train(out: Path, *extra: str) -> Path:
+    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "--algo", "ppo",
+           "--num-envs", "2", "--timesteps", "256", "--episode-seconds", "5",
+           "--faults", "none", "--set", "n_steps=128", "--checkpoint-every", "0",
+           "--no-progress", "--out", str(out), *extra]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def residual_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _train(tmp_path_factory.mktemp("residual"), "--detector", "--action", "residual")
+
+
+@pytest.fixture(scope="module")
+def direct_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _train(tmp_path_factory.mktemp("direct"), "--no-detector", "--action", "direct")
+
+
+def _observations(detector: bool, steps: int = 60, seed: int = 3) -> list[np.ndarray]:
+    """Observations of a PID flight with a fault (inputs for the policies)."""
+    env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0",
+                                                    faults="paper-lock-in-place")
+    if detector:
+        env = UKFBankObservation(env)
+    pid = PIDAutopilot()
+    obs, info = env.reset(seed=seed)
+    out = [obs]
+    for _ in range(steps):
+        obs, _, terminated, _, info = env.step(pid.act(obs, info))
+        out.append(obs)
+        assert not terminated
+    return out
+
+
+def test_load_reads_the_config_and_is_a_controller(residual_dir: Path) -> None:
+    policy = SB3Policy.load(residual_dir)
+    config = json.loads((residual_dir / "config.json").read_text())
+    assert isinstance(policy, Controller)
+    assert (policy.algo, policy.detector, policy.action) == ("ppo", True, "residual")
+    assert policy.residual_scale == config["env"]["residual_scale"] == 0.3
+    assert policy.observation_size == 26 and policy.action_mode == "effective"
+    assert policy.normalizer.training is False
+    # A path to the model.zip inside the directory works too.
+    assert SB3Policy.load(residual_dir / "model.zip").observation_size == 26
+
+
+def test_normalisation_is_the_frozen_training_statistics(residual_dir: Path) -> None:
+    policy = SB3Policy.load(residual_dir)
+    rms = policy.normalizer.obs_rms
+    assert isinstance(rms, RunningMeanStd)
+    for obs in _observations(detector=True)[::10]:
+        expected = np.clip((obs - rms.mean) / np.sqrt(rms.var + 1e-8), -10.0, 10.0)
+        np.testing.assert_allclose(policy.normalize(obs), expected, rtol=1e-6, atol=1e-6)
+    before = rms.mean.copy()
+    policy.act(obs, {})
+    np.testing.assert_array_equal(rms.mean, before)  # acting does not update statistics
+
+
+def test_round_trip_gives_deterministic_actions(residual_dir: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "copy"
+    shutil.copytree(residual_dir, copy)
+    a, b = SB3Policy.load(residual_dir), SB3Policy.load(copy)
+    observations = _observations(detector=True)
+    runs = []
+    for policy in (a, b, a):  # a twice: reset() really restarts the episode
+        policy.reset(seed=0)
+        runs.append(np.array([policy.act(obs, {}) for obs in observations]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0], runs[2])
+    assert runs[0].dtype == np.float32 and runs[0].shape == (len(observations), 3)
+    assert np.all(np.abs(runs[0]) <= 1.0)
+    # Deterministic: the network's action is its mean, as SB3's deterministic predict.
+    norm = a.normalize(observations[5])[np.newaxis]
+    mean, _ = a.model.predict(norm, deterministic=True)
+    np.testing.assert_array_equal(a.policy_action(observations[5]), mean[0])
+
+
+def test_residual_composes_with_its_own_pid(residual_dir: Path) -> None:
+    policy = SB3Policy.load(residual_dir)
+    pid = PIDAutopilot()
+    policy.reset()
+    for obs in _observations(detector=True):
+        expected = np.clip(pid.act(obs, {}) + 0.3 * np.clip(policy.policy_action(obs), -1, 1),
+                           -1.0, 1.0)
+        np.testing.assert_allclose(policy.act(obs, {}), expected, rtol=0, atol=1e-6)
+
+
+def test_direct_policy_is_the_network_action(direct_dir: Path) -> None:
+    policy = SB3Policy.load(direct_dir)
+    assert (policy.detector, policy.action, policy.residual_scale) == (False, "direct", None)
+    for obs in _observations(detector=False)[::15]:
+        np.testing.assert_array_equal(policy.act(obs, {}),
+                                      np.clip(policy.policy_action(obs), -1, 1))
+
+
+def test_wrong_observation_size_is_refused(residual_dir: Path, direct_dir: Path) -> None:
+    with_detector, without = SB3Policy.load(residual_dir), SB3Policy.load(direct_dir)
+    plain = _observations(detector=False, steps=1)[0]
+    detected = _observations(detector=True, steps=1)[0]
+    with pytest.raises(ValueError, match=r"shape \(26,\).*trained with the detector"):
+        with_detector.act(plain, {})
+    with pytest.raises(ValueError, match=r"shape \(18,\).*without the detector"):
+        without.act(detected, {})
+    with pytest.raises(ValueError, match="shape"):
+        with_detector.act(detected[np.newaxis], {})
+
+
+def test_missing_files_raise_file_not_found(residual_dir: Path, tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="no policy directory"):
+        SB3Policy.load(tmp_path / "nowhere")
+    partial = tmp_path / "partial"
+    shutil.copytree(residual_dir, partial)
+    (partial / "vecnormalize.pkl").unlink()
+    with pytest.raises(FileNotFoundError, match=r"vecnormalize\.pkl"):
+        SB3Policy.load(partial)
+
+
+def test_inconsistent_config_is_refused(residual_dir: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "bad"
+    shutil.copytree(residual_dir, bad)
+    config = json.loads((bad / "config.json").read_text())
+    config["observation_size"] = 18
+    (bad / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="does not match config observation_size 18"):
+        SB3Policy.load(bad)
+    config["format"] = 99
+    (bad / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="unknown format"):
+        SB3Policy.load(bad)
+
+
+@pytest.mark.skipif(not (SHIPPED / "config.json").is_file(),
+                    reason="no shipped policy in agents/policies/")
+def test_shipped_policy_flies_the_nominal_cruise() -> None:
+    policy = SB3Policy.load(SHIPPED)
+    env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults="none")
+    if policy.detector:
+        env = UKFBankObservation(env)
+    obs, info = env.reset(seed=0)
+    policy.reset(seed=0)
+    worst = np.zeros(3)
+    for _ in range(10_000):  # the paper's 100 s
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+        assert not terminated, info["termination"]
+        ts, ref = info["true_state"], info["references"]
+        worst = np.maximum(worst, [abs(ts["airspeed"] - ref["airspeed"]),
+                                   abs(-ts["down"] - ref["altitude"]),
+                                   abs(ts["phi"] - ref["roll"])])
+    assert truncated
+    # Bounds of a held cruise: 2 m/s, 10 m, 10 deg.
+    assert worst[0] < 2.0 and worst[1] < 10.0 and worst[2] < np.radians(10.0), worst

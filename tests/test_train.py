@@ -1,0 +1,215 @@
+"""Residual-on-PID actions and ``scripts/train.py``.
+
+The residual wrappers are checked against the PID flying the plain environment (a zero
+residual must reproduce it bit for bit) and the vector wrapper against the single one.
+The training run (marked ``training``) checks the saved directory, its config, and that
+PPO learns something measurable (see :func:`test_short_training_run_learns`).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import torch
+
+import uasfault_env
+from agents.pid import PIDAutopilot
+from agents.residual import (
+    ResidualPIDAction,
+    ResidualPIDVectorAction,
+    compose,
+)
+from agents.sb3_policy import SB3Policy
+from agents.sb3_vec import SB3VecEnv
+from detectors import UKFBankObservation, UKFBankVectorObservation
+from uasfault_env.actuators import ActuatorParams
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAIN = ROOT / "scripts" / "train.py"
+# A stuck elevator at 2 s and an aileron bias: the PID's loops saturate and integrate.
+FAULTS = [uasfault_env.Fault("elevator", "lock_in_place", start=2.0, position=0.08),
+          uasfault_env.Fault("aileron", "bias", start=1.0, bias=0.05)]
+
+
+def _run(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, str(TRAIN), *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)
+
+
+# --- residual wrappers ----------------------------------------------------------------
+@pytest.mark.parametrize("detector", [False, True])
+def test_zero_residual_reproduces_the_pid(detector: bool) -> None:
+    def make() -> gym.Env[np.ndarray, np.ndarray]:
+        env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults=FAULTS)
+        return UKFBankObservation(env) if detector else env
+
+    residual = ResidualPIDAction(make(), residual_scale=0.3)
+    plain, pid = make(), PIDAutopilot()
+    obs_r, _ = residual.reset(seed=7)
+    obs_p, info_p = plain.reset(seed=7)
+    pid.reset(seed=7)
+    for _ in range(600):
+        obs_r, rew_r, term_r, _, info_r = residual.step(np.zeros(3, dtype=np.float32))
+        obs_p, rew_p, term_p, _, info_p = plain.step(pid.act(obs_p, info_p))
+        np.testing.assert_array_equal(obs_r, obs_p)
+        assert (rew_r, term_r) == (rew_p, term_p)
+        np.testing.assert_array_equal(info_r["residual"]["action"], info_r["residual"]["pid"])
+    assert info_p["faults"]["elevator_left"] == "lock_in_place"  # the faults did act
+
+
+def test_residual_adds_the_scaled_policy_action_and_clips() -> None:
+    pid = np.array([0.1, -0.9, 0.95], dtype=np.float32)
+    out = compose(pid, np.array([1.0, -1.0, 3.0]), 0.3)  # the residual is clipped to 1
+    np.testing.assert_allclose(out, [0.4, -1.0, 1.0], atol=1e-7)
+    env = ResidualPIDAction(gym.make("UASFault-v0", faults="none"), residual_scale=0.5)
+    obs, info = env.reset(seed=0)
+    pid_a = PIDAutopilot().act(obs, info)
+    _, _, _, _, info = env.step(np.array([0.2, -0.4, 0.0], dtype=np.float32))
+    np.testing.assert_allclose(info["residual"]["action"],
+                               np.clip(pid_a + 0.5 * np.array([0.2, -0.4, 0.0]), -1, 1),
+                               atol=1e-6)
+    np.testing.assert_allclose(info["actuators"]["aileron_cmd"],
+                               info["residual"]["action"][0] * ActuatorParams().aileron_limit,
+                               rtol=1e-6)
+
+
+@pytest.mark.parametrize("scale", [0.0, -0.1, float("nan"), 2.5, True, "0.3"])
+def test_residual_scale_is_validated(scale: object) -> None:
+    with pytest.raises(ValueError, match="residual_scale"):
+        ResidualPIDAction(gym.make("UASFault-v0"), residual_scale=scale)  # type: ignore[arg-type]
+
+
+def test_residual_needs_effective_actions() -> None:
+    with pytest.raises(ValueError, match="effective"):
+        ResidualPIDAction(gym.make("UASFault-v0", action_mode="surfaces"))
+    with pytest.raises(ValueError, match="effective"):
+        ResidualPIDVectorAction(gym.make_vec("UASFault-v0", num_envs=2,
+                                             action_mode="surfaces"))
+
+
+def test_vector_residual_through_sb3_matches_single_residual_envs() -> None:
+    """Env i of the vector wrapper (SB3 adapter, autoresets every 40 steps and on
+    termination) flies the single wrapper seeded 5 + i, episode after episode."""
+    n, limit, steps = 3, 40, 130
+    faults = "random"
+    sampler = uasfault_env.FaultSampler(onset_range=(0.05, 0.3), p_nominal=0.0)
+    venv = SB3VecEnv(ResidualPIDVectorAction(UKFBankVectorObservation(gym.make_vec(
+        "UASFault-v0", num_envs=n, faults=faults, sampler=sampler,
+        max_episode_steps=limit))))
+    venv.seed(5)
+    obs = np.asarray(venv.reset())
+    singles = []
+    for i in range(n):
+        env = ResidualPIDAction(UKFBankObservation(gym.make(
+            "UASFault-v0", faults=faults, sampler=sampler, max_episode_steps=limit)))
+        first, _ = env.reset(seed=5 + i)
+        np.testing.assert_array_equal(obs[i], first)
+        singles.append(env)
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        residual = rng.uniform(-1, 1, size=(n, 3)).astype(np.float32)
+        step_obs, _, dones, infos = venv.step(residual)
+        obs = np.asarray(step_obs)
+        for i, env in enumerate(singles):
+            o, _, term, trunc, _ = env.step(residual[i])
+            assert bool(dones[i]) == (term or trunc)
+            if term or trunc:
+                np.testing.assert_array_equal(infos[i]["terminal_observation"], o)
+                o, _ = env.reset()
+            np.testing.assert_array_equal(obs[i], o)
+
+
+# --- the training script ----------------------------------------------------------------
+def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
+    proc = _run("--faults", "bogus", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--faults must be" in proc.stderr
+    proc = _run("--faults", "random", "--episode-seconds", "5", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "episode-seconds > 6" in proc.stderr
+    proc = _run("--set", "n_stepz=3", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "n_stepz" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def _mean_return(policy: SB3Policy, seeds: range, steps: int) -> float:
+    returns = []
+    for seed in seeds:
+        env = gym.make("UASFault-v0", faults="none", max_episode_steps=steps)
+        obs, info = env.reset(seed=seed)
+        policy.reset(seed=seed)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy.act(obs, info))
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    return float(np.mean(returns))
+
+
+@pytest.mark.training
+def test_short_training_run_learns(tmp_path: Path) -> None:
+    """64k steps of PPO (4 envs, 10 s nominal episodes, direct actions, ~30-60 s here).
+
+    Criterion: on four evaluation seeds not used in training, the trained policy's mean
+    deterministic return beats that of a randomly initialised network of the same
+    architecture (same saved normalisation statistics) by at least 20 (2 % of the
+    maximal return, 1000; the spread over the evaluation seeds is below 3). The initial
+    network outputs almost zero actions (SB3's action head starts at gain 0.01): the
+    aircraft flies off trim and earns 652; learning to hold trim and track raises it
+    (measured here: 692 after this run; 783 with --seed 1 and 60k steps). Direct
+    actions, because with residual actions on nominal flights the PID already earns 999 of
+    1000, leaving nothing measurable to learn in a short run. The criterion fails if the
+    update does nothing (e.g. learning_rate=0) or if the saved model or statistics are not
+    the trained ones; the run is seeded with one torch thread, so it is deterministic.
+    """
+    out = tmp_path / "run"
+    proc = _run("--algo", "ppo", "--no-detector", "--action", "direct", "--faults", "none",
+                "--num-envs", "4", "--timesteps", "64000", "--episode-seconds", "10",
+                "--set", "n_steps=256", "--checkpoint-every", "32000", "--seed", "0",
+                "--out", str(out), timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert {"model.zip", "vecnormalize.pkl", "config.json"} <= {p.name for p in out.iterdir()}
+    config = json.loads((out / "config.json").read_text())
+    assert config["algo"] == "ppo" and config["timesteps_done"] >= 64000
+    assert config["env"]["num_envs"] == 4 and config["env"]["max_episode_steps"] == 1000
+    assert config["hyperparameters"]["n_steps"] == 256
+    assert config["versions"]["stable_baselines3"] and config["wall_time_s"] > 0
+    assert "--timesteps 64000" in config["command_line"]
+    logs = out / "logs"
+    assert list((logs / "tb").rglob("events.out.tfevents.*"))
+    assert len(list((logs / "checkpoints").glob("model_*_steps.zip"))) >= 2
+    assert (logs / "monitor.csv").read_text().count("\n") > 50  # ~64 episodes logged
+
+    policy = SB3Policy.load(out)
+    seeds = range(10_000, 10_004)
+    trained = _mean_return(policy, seeds, 1000)
+    model = policy.model
+    torch.manual_seed(0)
+    model.policy = model.policy_class(model.observation_space, model.action_space,
+                                      lambda _: 0.0, **model.policy_kwargs)
+    initial = _mean_return(policy, seeds, 1000)
+    assert trained > initial + 20.0, (trained, initial)
+
+
+@pytest.mark.training
+def test_training_is_seeded(tmp_path: Path) -> None:
+    """Same seed, same model parameters (one torch thread); another seed differs."""
+    common = ("--algo", "ppo", "--action", "residual", "--faults", "random",
+              "--episode-seconds", "8", "--num-envs", "2", "--timesteps", "1024",
+              "--set", "n_steps=256", "--checkpoint-every", "0", "--no-progress")
+    params = []
+    for name, seed in (("a", "3"), ("b", "3"), ("c", "4")):
+        proc = _run(*common, "--seed", seed, "--out", str(tmp_path / name))
+        assert proc.returncode == 0, proc.stderr
+        params.append(SB3Policy.load(tmp_path / name).model.policy.state_dict())
+    for key, value in params[0].items():
+        assert torch.equal(value, params[1][key]), key
+    assert any(not torch.equal(v, params[2][k]) for k, v in params[0].items())
