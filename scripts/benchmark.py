@@ -11,7 +11,9 @@ Measured in one run, so that ratios are free of machine drift:
    1024, 4096: env-steps/s and microseconds per env-step;
 4. ratios: batched bank over filterpy bank per env-step (single and N = 1024), cost per
    env-step at N = 4096 over N = 256;
-5. ``simulator_1024``: the batched simulator kernel alone, aircraft-steps/s;
+5. ``simulator_1024``: whole simulator steps for N = 1024 (aircraft-steps/s), and
+   ``simulator_kernel_1024``: its compiled kernel alone (without the generators' drawing
+   of the normals);
 6. memory per environment of the vector env with the bank, at N = 4096.
 
 Every scenario flies paper-floating faults with the paper's sensor noise. Targets (issues
@@ -49,7 +51,7 @@ VECTOR_SIZES = (1, 16, 256, 1024, 4096)
 #: (figure, target, higher is better) from the issues.
 TARGETS: list[tuple[str, float, bool]] = [
     ("env_step", 20_000.0, True),
-    ("simulator_1024", 1_000_000.0, True),
+    ("simulator_kernel_1024", 1_000_000.0, True),
     ("ratio_single_batched_over_filterpy", 20.0, True),
     ("ratio_1024_batched_over_filterpy", 200.0, True),
     ("vector_bank_1024", 200_000.0, True),
@@ -103,7 +105,13 @@ def bench_vector(num: int, steps: int, repeats: int) -> float:
     return rate
 
 
-def bench_simulator(num: int, steps: int, repeats: int) -> float:
+def bench_simulator(num: int, steps: int, repeats: int) -> tuple[float, float]:
+    """Aircraft-steps/s of the simulator: whole steps, and the compiled kernel alone.
+
+    Moderate turbulence, paper-floating faults and sensor noise (26 normals per aircraft
+    step). The kernel-alone figure times :meth:`Simulator.advance_reserved` within one
+    noise block, so the generators' drawing of the normals is left out.
+    """
     sim = Simulator(num, AerosondeParams(), ActuatorParams(), SensorParams(),
                     WindParams(turbulence="moderate"), dt=0.01)
     tp = uasfault_env.trim(27.5, 200.0)
@@ -118,7 +126,17 @@ def bench_simulator(num: int, steps: int, repeats: int) -> float:
             sim.step()
 
     run()
-    return _median_rate(run, steps * num, repeats)
+    whole = _median_rate(run, steps * num, repeats)
+    block = sim.sensor_noise.block
+    kernel_rates = []
+    for _ in range(repeats):
+        for stream in (sim.fault_noise, sim.wind_noise, sim.sensor_noise):
+            stream.reserve(block)  # a full block of rows for every aircraft
+        start = time.perf_counter()
+        for _ in range(block):
+            sim.advance_reserved()
+        kernel_rates.append(block * num / (time.perf_counter() - start))
+    return whole, statistics.median(kernel_rates)
 
 
 def memory_per_env(num: int) -> float:
@@ -160,7 +178,8 @@ def main() -> None:
         steps = max(3, int(scale * 20_000 / num)) if num > 1 else int(2000 * scale)
         f[f"vector_bank_{num}"] = bench_vector(num, min(steps, 2000), repeats)
         f[f"us_per_env_step_{num}"] = 1e6 / f[f"vector_bank_{num}"]
-    f["simulator_1024"] = bench_simulator(1024, max(10, int(50 * scale)), repeats)
+    f["simulator_1024"], f["simulator_kernel_1024"] = bench_simulator(
+        1024, max(10, int(50 * scale)), repeats)
     f["ratio_single_batched_over_filterpy"] = f["env_bank_batched"] / f["env_bank_filterpy"]
     f["ratio_1024_batched_over_filterpy"] = f["vector_bank_1024"] / f["env_bank_filterpy"]
     f["ratio_cost_4096_over_256"] = f["us_per_env_step_4096"] / f["us_per_env_step_256"]

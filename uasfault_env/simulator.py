@@ -221,9 +221,17 @@ class Simulator:
         self.fault_noise.reserve(k)
         self.wind_noise.reserve(k)
         self.sensor_noise.reserve(k)
-        args = (self.x, self.pos, self.cmd, self.t, self.steps, self.dt, k, self.tau,
-                self.rate,
-                self.lo, self.hi, self.table, self.fstate, self.kinds,
+        self.advance_reserved()
+
+    def advance_reserved(self) -> None:
+        """The compiled part of :meth:`step`: advance with noise rows already reserved.
+
+        :meth:`step` is this after making sure every stream holds ``substeps`` unread rows
+        (drawing new blocks from the generators when needed). Benchmarks call it alone to
+        time the kernel apart from the random-number generation.
+        """
+        args = (self.x, self.pos, self.cmd, self.t, self.steps, self.dt, self.substeps,
+                self.tau, self.rate, self.lo, self.hi, self.table, self.fstate, self.kinds,
                 self.fault_noise.buffer, self.fault_noise.cursor, self.turb, self.gust,
                 self.turbulence.enabled, self._sigma_w,
                 self.wind_noise.buffer, self.wind_noise.cursor, self.wind_ned,
