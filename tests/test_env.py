@@ -30,6 +30,7 @@ import uasfault_env
 from agents import PIDAutopilot
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.faults import FAULT_KINDS, PRESETS, Fault, FaultSampler, preset
+from uasfault_env.wind import WindParams
 
 DT = 0.01  #: s, the default step (the paper's sampling time)
 DEG = math.pi / 180.0
@@ -882,3 +883,16 @@ def test_single_env_info_equals_the_batched_info_row() -> None:
 
     assert same(fast, slow)
     assert fast["faults"]["aileron_left"] == "floating"
+
+
+def test_reset_in_wind_starts_trimmed_relative_to_the_air() -> None:
+    """In steady wind and turbulence the aircraft starts at the trim airspeed and alpha."""
+    env = UASFaultEnv(faults="none", wind=WindParams(steady_ned=(3.0, -4.0, 0.5),
+                                                     turbulence="severe"))
+    tp = env.trim_point
+    for seed in range(20):
+        _, info = env.reset(seed=seed)
+        ts = info["true_state"]
+        assert ts["airspeed"] == pytest.approx(env.task.airspeed, abs=1e-9)
+        assert ts["alpha"] == pytest.approx(tp.alpha, abs=1e-9)
+        assert ts["beta"] == pytest.approx(0.0, abs=1e-9)

@@ -173,7 +173,7 @@ def test_terminations_autoreset_like_the_single_env() -> None:
     """Held full deflections crash; each crash is followed by a reset episode."""
     n, seed, steps = 3, 4, 560
     envs = gym.make_vec("UASFault-v0", num_envs=n, **RANDOM)
-    held = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]], np.float32)
+    held = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]], np.float32)
     acts = held + actions(steps, n, 3, seed=2, scale=0.2)
     vec = fly_vector(envs, seed, acts)
     crashes = np.sum([s[2] for s in vec], axis=0)

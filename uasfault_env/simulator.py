@@ -27,7 +27,18 @@ from uasfault_env.actuators import (
     ActuatorParams,
     actuator_step,
 )
-from uasfault_env.dynamics import DOWN, PLANT_STATES, air_outputs, rk4_step
+from uasfault_env.dynamics import (
+    DOWN,
+    PHI,
+    PLANT_STATES,
+    PSI,
+    THETA,
+    U,
+    W,
+    air_outputs,
+    rk4_step,
+    wind_in_body,
+)
 from uasfault_env.faults import TABLE_WIDTH, Fault, compile_faults
 from uasfault_env.params import AerosondeParams, KernelParams
 from uasfault_env.randomness import NormalStream
@@ -182,6 +193,9 @@ class Simulator:
                        faults: Sequence[Fault], rng: np.random.Generator) -> None:
         """Put aircraft ``index`` at ``state`` with actuators at ``surfaces`` and new faults.
 
+        The velocity of ``state`` is taken relative to the air (a trim state); the local
+        steady wind and gust are added to make the ground velocity.
+
         ``rng`` seeds this aircraft's fault, wind and sensor streams (spawned children, so
         each stream is independent of how much the others draw) and the turbulence state.
         """
@@ -204,6 +218,12 @@ class Simulator:
             self.turb[index] = 0.0
         self.gust[index] = self.turbulence.gust(self.turb[index:index + 1],
                                                 -state[DOWN])[0]
+        # The aircraft starts trimmed relative to the air it flies in: its ground velocity
+        # is the state's (air-relative) velocity plus the local wind, so a reset in wind or
+        # turbulence does not start off trim (a gust could put alpha out of the model).
+        x = self.x[index]
+        wind_body = np.array(wind_in_body(x[PHI], x[THETA], x[PSI], self.wind_ned[index]))
+        x[U:W + 1] += wind_body + self.gust[index]
         self.air[index] = air_outputs(self.x[index], self.wind_ned[index], self.gust[index],
                                       self.kernel_params)
         self._sample_sensors(index)
