@@ -14,8 +14,10 @@ uasfault_setup() {
         python3 -m venv "$VENV"
     fi
     local want
-    want="$(cat "$ROOT/pyproject.toml" "$ROOT/scripts/_setup.sh" | sha256sum | cut -c1-16)-$extras"
-    local stamp="$VENV/.uasfault-stamp"
+    want="$(cat "$ROOT/pyproject.toml" "$ROOT/scripts/_setup.sh" | sha256sum | cut -c1-16)"
+    # One stamp per set of extras, so that ./scripts/test and ./scripts/demo do not
+    # re-install each other's set.
+    local stamp="$VENV/.uasfault-stamp-${extras//,/-}"
     if [ -f "$stamp" ] && grep -qx -- "$want" "$stamp"; then
         return 0
     fi
