@@ -25,7 +25,7 @@ import numba
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from detectors.bank_kernel import bank_parallel, bank_range
+from detectors.bank_kernel import bank_parallel, bank_range, surface_variance
 from detectors.process_model import DELTA, DIM_X, DIM_Z, measure, propagate
 from uasfault_env.atmosphere import isa
 from uasfault_env.dynamics import PLANT_STATES
@@ -94,11 +94,6 @@ class BankParams:
         std = np.array([self.q_velocity] * 3 + [self.q_rate] * 3 + [self.q_angle] * 2
                        + [self.q_surface_min])
         return np.diag(std**2)
-
-    def surface_variance(self, nis: np.ndarray) -> np.ndarray:
-        """Surface process variance (rad^2) for squared normalised innovations ``nis``."""
-        w = np.clip((nis - self.adapt_low) / (self.adapt_high - self.adapt_low), 0.0, 1.0)
-        return (1.0 - w) * self.q_surface_min**2 + w * self.q_surface_max**2
 
 
 def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
@@ -284,8 +279,8 @@ class UKFBank:
             self._y[b] = f.y
             self._s_key[b] = f.S[self._key[b], self._key[b]]
         nis = self._y[self._rows, self._key] ** 2 / self._s_key
-        self._q[:, DELTA, DELTA] = self.params.surface_variance(nis)
         for b, f in enumerate(self._filters):
+            self._q[b, DELTA, DELTA] = surface_variance(float(nis[b]), self._adapt)
             f.Q[DELTA, DELTA] = self._q[b, DELTA, DELTA]
 
     def _read_out(self) -> None:

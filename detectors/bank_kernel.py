@@ -31,6 +31,17 @@ _CHUNK = 16
 
 
 @njit(cache=True)
+def surface_variance(nis: float, adapt: np.ndarray) -> float:
+    """Surface random-walk variance (rad^2) after a squared normalised innovation ``nis``.
+
+    ``adapt`` is ``q_min^2, q_max^2, nis_low, nis_high``: the variance rises linearly from
+    ``q_min^2`` at ``nis_low`` to ``q_max^2`` at ``nis_high`` (see ``UKFBank.step``).
+    """
+    w = min(max((nis - adapt[2]) / (adapt[3] - adapt[2]), 0.0), 1.0)
+    return (1.0 - w) * adapt[0] + w * adapt[1]
+
+
+@njit(cache=True)
 def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: KernelParams,
                Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
                x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
@@ -86,12 +97,9 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
                            P_post, zp, S, K, y, maha, loglik, reps, REPAIR_REL_FLOOR,
                            REPAIR_ABS_FLOOR)
     # Innovation-adaptive random walk of the surface state (see UKFBank.step).
-    q_min2, q_max2, low, high = adapt[0], adapt[1], adapt[2], adapt[3]
     for f in range(nb):
         key = 3 if f % 2 == 0 else 4  # roll rate for UKF1, pitch rate for UKF2
-        nis = y[f, key] ** 2 / S[f, key, key]
-        w = min(max((nis - low) / (high - low), 0.0), 1.0)
-        Qs[f, DELTA, DELTA] = (1.0 - w) * q_min2 + w * q_max2
+        Qs[f, DELTA, DELTA] = surface_variance(y[f, key] ** 2 / S[f, key, key], adapt)
     return total
 
 
