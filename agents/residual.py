@@ -1,16 +1,20 @@
-"""Residual-on-PID actions: a learned correction added to the fault-blind autopilot.
+"""Residual actions: a learned correction added to a classical autopilot's.
 
 The policy's action ``a_rl`` in ``[-1, 1]^3`` is a correction to the normalised action of a
-:class:`~agents.pid.PIDAutopilot` that flies from the same observation::
+*base* controller that flies from the same observation: the fault-blind
+:class:`~agents.pid.PIDAutopilot` (``base="pid"``) or the
+:class:`~agents.ftpid.FaultTolerantPID` (``base="ftpid"``, which reads the detector's
+``info["detector"]``, so the environment must be wrapped in the detector)::
 
     action = clip(a_pid + residual_scale * clip(a_rl, -1, 1), -1, 1)
 
-so ``a_rl = 0`` flies the PID exactly, and ``residual_scale`` bounds the policy's authority:
-at the default 0.3 it moves the effective aileron by at most 0.3 x 15 deg = 4.5 deg, the
-elevator by 7.5 deg and the throttle by 0.15 about the PID's command. The PID reads the
-environment's own entries of the observation by index from the front, so it flies equally
-behind a detector wrapper (:class:`detectors.wrappers.UKFBankObservation` appends 8
-entries at the end; with ``replace_measurements=True`` it reads the UKF's estimates).
+so ``a_rl = 0`` flies the base controller exactly, and ``residual_scale`` bounds the
+policy's authority: at the default 0.3 it moves the effective aileron by at most
+0.3 x 15 deg = 4.5 deg, the elevator by 7.5 deg and the throttle by 0.15 about the base's
+command. The base reads the environment's own entries of the observation by index from
+the front, so it flies equally behind a detector wrapper
+(:class:`detectors.wrappers.UKFBankObservation` appends 8 entries at the end; with
+``replace_measurements=True`` it reads the UKF's estimates).
 
 :class:`ResidualPIDAction` wraps one environment; :class:`ResidualPIDVectorAction` wraps a
 native vector environment (``gym.make_vec("UASFault-v0")``, possibly wrapped), with one
@@ -40,6 +44,7 @@ from gymnasium import spaces
 from gymnasium.utils import RecordConstructorArgs
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
+from agents.ftpid import FaultTolerantPID
 from agents.pid import PIDAutopilot
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.vector_env import UASFaultVectorEnv
@@ -48,6 +53,29 @@ from uasfault_env.vector_env import UASFaultVectorEnv
 RESIDUAL_SCALE = 0.3
 #: The action mode the residual composition supports.
 ACTION_MODE = "effective"
+#: Base controllers a residual can be added to (:func:`make_base`).
+BASES = ("pid", "ftpid")
+
+
+def make_base(base: str) -> PIDAutopilot:
+    """A fresh base controller: ``"pid"`` (fault-blind) or ``"ftpid"`` (fault-tolerant)."""
+    if base == "pid":
+        return PIDAutopilot()
+    if base == "ftpid":
+        return FaultTolerantPID()
+    raise ValueError(f"base must be one of {BASES}, got {base!r}")
+
+
+def detector_row(info: dict[str, Any], i: int) -> dict[str, Any]:
+    """Environment ``i``'s view of a vector ``info``: ``{"detector": ...}`` as the single
+    wrapper :class:`detectors.wrappers.UKFBankObservation` gives it (empty without one)."""
+    det = info.get("detector")
+    if not isinstance(det, dict):
+        return {}
+    row = {key: ({k: v[i] for k, v in value.items() if not k.startswith("_")}
+                 if isinstance(value, dict) else value[i])
+           for key, value in det.items() if not key.startswith("_")}
+    return {"detector": row}
 
 
 def check_residual_scale(residual_scale: object) -> float:
@@ -79,7 +107,7 @@ def _check_action_space(space: spaces.Space[Any], action_mode: str, who: str) ->
 
 class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
                         RecordConstructorArgs):
-    """Make the action a residual on a :class:`~agents.pid.PIDAutopilot` (one environment).
+    """Make the action a residual on a base autopilot (one environment).
 
     The action space is the environment's (``Box(-1, 1, (3,))``); the applied action is
     :func:`compose` of the autopilot's action on the latest observation (the one this
@@ -92,20 +120,23 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         env: a ``UASFault-v0`` environment in ``"effective"`` action mode, possibly wrapped
             (for example by the detector's observation wrapper).
         residual_scale: authority of the residual, in (0, 2] (module docstring).
+        base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector).
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray],
-                 residual_scale: float = RESIDUAL_SCALE) -> None:
+                 residual_scale: float = RESIDUAL_SCALE, base: str = "pid") -> None:
         scale = check_residual_scale(residual_scale)
-        base = env.unwrapped
-        if not isinstance(base, UASFaultEnv):
+        pilot = make_base(base)
+        inner = env.unwrapped
+        if not isinstance(inner, UASFaultEnv):
             raise ValueError(f"ResidualPIDAction needs a UASFault-v0 environment, got "
-                             f"{type(base).__name__}")
-        _check_action_space(env.action_space, base.action_mode, "ResidualPIDAction")
-        RecordConstructorArgs.__init__(self, residual_scale=scale)
+                             f"{type(inner).__name__}")
+        _check_action_space(env.action_space, inner.action_mode, "ResidualPIDAction")
+        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base)
         gym.Wrapper.__init__(self, env)
         self.residual_scale = scale
-        self.pilot = PIDAutopilot()
+        self.base = base
+        self.pilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
 
@@ -135,12 +166,12 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
 class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
     """:class:`ResidualPIDAction` for a native ``UASFault-v0`` vector environment.
 
-    One :class:`~agents.pid.PIDAutopilot` per environment flies from that environment's
-    row of the latest observation; each is reset when its environment starts a new
-    episode: every one on ``reset()``, those of ``options["reset_mask"]``, and after an
-    autoreset (in ``NEXT_STEP`` mode the step after the episode ended, in ``SAME_STEP`` the
-    step that ended it). The autopilots are fault-blind and read only the observation; they
-    get an empty info.
+    One base controller per environment flies from that environment's row of the latest
+    observation (and, for ``base="ftpid"``, its row of the latest ``info["detector"]``,
+    :func:`detector_row`); each is reset when its environment starts a new episode: every
+    one on ``reset()``, those of ``options["reset_mask"]``, and after an autoreset (in
+    ``NEXT_STEP`` mode the step after the episode ended, in ``SAME_STEP`` the step that
+    ended it). The fault-blind ``"pid"`` base reads only the observation.
 
     ``info["residual"]`` (with ``_residual``, Gymnasium's vector layout): the autopilots'
     actions ``pid`` and the applied ``action``, float32 (N, 3).
@@ -149,23 +180,27 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         env: ``gym.make_vec("UASFault-v0", ...)`` in ``"effective"`` action mode, possibly
             wrapped (e.g. by :class:`detectors.UKFBankVectorObservation`).
         residual_scale: authority of the residual, in (0, 2].
+        base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector).
     """
 
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
-                 residual_scale: float = RESIDUAL_SCALE) -> None:
+                 residual_scale: float = RESIDUAL_SCALE, base: str = "pid") -> None:
         scale = check_residual_scale(residual_scale)
-        base = env.unwrapped
-        if not isinstance(base, UASFaultVectorEnv):
+        make_base(base)  # validates the name
+        inner = env.unwrapped
+        if not isinstance(inner, UASFaultVectorEnv):
             raise ValueError(f"ResidualPIDVectorAction needs a UASFault-v0 vector environment "
-                             f"(gym.make_vec), got {type(base).__name__}")
-        _check_action_space(env.single_action_space, base.action_mode,
+                             f"(gym.make_vec), got {type(inner).__name__}")
+        _check_action_space(env.single_action_space, inner.action_mode,
                             "ResidualPIDVectorAction")
-        RecordConstructorArgs.__init__(self, residual_scale=scale)
+        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base)
         VectorWrapper.__init__(self, env)
         n = env.num_envs
         self.residual_scale = scale
-        self.pilots = [PIDAutopilot() for _ in range(n)]
+        self.base = base
+        self.pilots = [make_base(base) for _ in range(n)]
         self._obs: np.ndarray | None = None
+        self._info: dict[str, Any] = {}
         self._ended = np.zeros(n, dtype=np.bool_)
         self._empty: dict[str, Any] = {}
 
@@ -180,6 +215,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
             self._obs = np.array(obs, dtype=np.float32)
         else:
             self._obs[rows] = obs[rows]
+        self._info = info
         for i in rows.tolist():
             self.pilots[i].reset()
         self._ended[rows] = False
@@ -194,7 +230,10 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         if residual.shape != (self.num_envs, 3) or not np.isfinite(residual).all():
             raise ValueError(f"residual actions must be finite with shape "
                              f"({self.num_envs}, 3), got {residual.shape}")
-        pid = np.stack([np.asarray(p.act(self._obs[i], self._empty), dtype=np.float32)
+        blind = self.base == "pid"
+        pid = np.stack([np.asarray(p.act(self._obs[i], self._empty if blind
+                                         else detector_row(self._info, i)),
+                                   dtype=np.float32)
                         for i, p in enumerate(self.pilots)])
         applied = compose(pid, residual, self.residual_scale)
         obs, rewards, terminated, truncated, info = self.env.step(applied)
@@ -209,6 +248,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         for i in np.flatnonzero(restarted).tolist():
             self.pilots[i].reset()
         self._obs = np.array(obs, dtype=np.float32)
+        self._info = info
         info["residual"] = {"pid": pid, "action": applied,
                             "_pid": np.ones(self.num_envs, dtype=np.bool_),
                             "_action": np.ones(self.num_envs, dtype=np.bool_)}

@@ -17,7 +17,9 @@ The controller rebuilds the observation pipeline of training: the raw observatio
 says ``detector``, which the caller does: the detector runs on the environment side) is
 normalised with the saved statistics (``training=False``: frozen), the policy acts
 deterministically (the mean action) and, with ``action = "residual"``, its action is
-composed with the controller's own :class:`~agents.pid.PIDAutopilot` on the raw
+composed with the controller's own base autopilot (config ``base``: ``"pid"``, the
+fault-blind :class:`~agents.pid.PIDAutopilot`, or ``"ftpid"``, the
+:class:`~agents.ftpid.FaultTolerantPID`, which reads ``info["detector"]``) on the raw
 observation (:func:`agents.residual.compose`).
 
 Security: ``model.zip`` and ``vecnormalize.pkl`` hold pickled Python objects; load only
@@ -47,7 +49,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.pid import PIDAutopilot
-from agents.residual import ACTION_MODE, check_residual_scale, compose
+from agents.residual import ACTION_MODE, check_residual_scale, compose, make_base
 
 MODEL_FILE = "model.zip"
 STATS_FILE = "vecnormalize.pkl"
@@ -77,6 +79,7 @@ class SB3Policy:
     Build it with :meth:`load`. Attributes from the training config: ``algo``,
     ``detector`` (whether the observation must carry the detector's 8 entries),
     ``action`` (``"direct"`` or ``"residual"``), ``residual_scale`` (None when direct),
+    ``base`` (the residual's base autopilot, ``"pid"`` or ``"ftpid"``; None when direct),
     ``action_mode`` (``"effective"``), ``observation_size``, and ``config`` (the whole
     dict); ``path`` is the policy directory.
 
@@ -108,10 +111,18 @@ class SB3Policy:
                 raise ValueError(f"{path}: the {name} observation space {space} does not match "
                                  f"config observation_size {self.observation_size}")
         self.residual_scale: float | None = None
+        self.base: str | None = None
         self.pilot: PIDAutopilot | None = None
         if self.action == "residual":
             self.residual_scale = check_residual_scale(env.get("residual_scale"))
-            self.pilot = PIDAutopilot()
+            self.base = str(env.get("base", "pid"))
+            try:
+                self.pilot = make_base(self.base)
+            except ValueError as err:
+                raise ValueError(f"{path}: config {err}") from None
+            if self.base == "ftpid" and not self.detector:
+                raise ValueError(f"{path}: a residual on 'ftpid' needs the detector, but "
+                                 "the config says detector false")
         normalizer.training = False
         normalizer.norm_reward = False
         self.model = model
@@ -143,7 +154,8 @@ class SB3Policy:
 
     # --- Controller protocol ----------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
-        """Start an episode (resets the residual's PID; the policy itself is stateless)."""
+        """Start an episode (resets the residual's base autopilot; the policy itself is
+        stateless)."""
         if self.pilot is not None:
             self.pilot.reset(seed=seed)
 

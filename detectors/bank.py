@@ -28,7 +28,6 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from detectors.bank_kernel import bank_parallel, bank_range, surface_variance
 from detectors.process_model import DELTA, DIM_X, DIM_Z, measure, propagate
 from uasfault_env.atmosphere import isa
-from uasfault_env.dynamics import PLANT_STATES
 from uasfault_env.params import AerosondeParams, KernelParams
 
 ENGINES = ("batched", "filterpy")
@@ -195,13 +194,11 @@ class UKFBank:
                          own_is_aileron: bool) -> UnscentedKalmanFilter:
         kp = self.kernel_params
         order = self._order
-        work = np.zeros((8, PLANT_STATES))
-
         def fx(x: np.ndarray, dt: float, other: float, thrust: float,
                rho: float) -> np.ndarray:
             out = np.empty(DIM_X)
             propagate(np.ascontiguousarray(x), own_is_aileron, other, thrust, rho, dt, order,
-                      kp, work, out)
+                      kp, out)
             return out
 
         def hx(x: np.ndarray) -> np.ndarray:

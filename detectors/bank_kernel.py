@@ -12,16 +12,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from detectors.process_model import DELTA, measure, propagate
+from detectors.process_model import AIR_CHANNELS, DELTA, propagate
 from detectors.ukf import (
     REPAIR_ABS_FLOOR,
     REPAIR_REL_FLOOR,
     _draw_range,
     _predict_range,
-    _update_range,
+    _update_state_head_range,
 )
+from uasfault_env.aerodynamics import air_data
 from uasfault_env.atmosphere import isa
-from uasfault_env.dynamics import PLANT_STATES
 from uasfault_env.params import KernelParams
 
 #: Columns of a sensor sample (``MEASUREMENT_NAMES`` then altitude) used as inputs.
@@ -66,13 +66,13 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
     xs, Ps, Qs, reps = x[a:b], P[a:b], Q[a:b], repairs[a:b]
     sig = np.empty((nb, ns, n))
     sig_f = np.empty((nb, ns, n))
-    sig_h = np.empty((nb, ns, m))
+    sig_air = np.empty((nb, ns, AIR_CHANNELS))
     x_prior, P_prior = np.empty((nb, n)), np.empty((nb, n, n))
-    x_post, P_post = np.empty((nb, n)), np.empty((nb, n, n))
-    zp, S, K, y = np.empty((nb, m)), np.empty((nb, m, m)), np.empty((nb, n, m)), np.empty((nb, m))
-    z = np.empty((nb, m))
-    maha, loglik = np.empty(nb), np.empty(nb)
-    work = np.zeros((8, PLANT_STATES))
+    zp, S, y, z = np.empty((nb, m)), np.empty((nb, m, m)), np.empty((nb, m)), np.empty((nb, m))
+    # The update's optional outputs (gain, posterior copies, distance, likelihood) are not
+    # asked for: empty placeholders.
+    x_post, P_post, K = np.empty((0, n)), np.empty((0, n, n)), np.empty((0, n, m))
+    maha, loglik = np.empty(0), np.empty(0)
     total = _draw_range(0, nb, xs, Ps, scale, sig, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
     for i in range(lo, hi):
         f = 2 * (i - lo)
@@ -82,20 +82,29 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
         ail = xs[f, DELTA]
         ele = xs[f + 1, DELTA]
         for k in range(ns):
-            propagate(sig[f, k], True, ele, thrust, rho, dt, order, kp, work, sig_f[f, k])
-            propagate(sig[f + 1, k], False, ail, thrust, rho, dt, order, kp, work,
-                      sig_f[f + 1, k])
+            propagate(sig[f, k], True, ele, thrust, rho, dt, order, kp, sig_f[f, k])
+            propagate(sig[f + 1, k], False, ail, thrust, rho, dt, order, kp, sig_f[f + 1, k])
         for j in range(m):
             z[f, j] = meas[i, j]
             z[f + 1, j] = meas[i, j]
     total += _predict_range(0, nb, sig_f, Wm, Wc, Qs, scale, xs, Ps, x_prior, P_prior, sig,
                             reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
+    # The measurement's first 8 channels are the state itself (eq. 47), whose statistics
+    # the update takes from P; only the air data are computed per sigma point. Sigma points
+    # along the covariance factor's columns 4-9 share the mean's u, v, w (the factor is
+    # lower triangular), hence its air data.
     for f in range(nb):
+        va, alpha, beta = air_data(sig[f, 0, 0], sig[f, 0, 1], sig[f, 0, 2])
         for k in range(ns):
-            measure(sig[f, k], sig_h[f, k])
-    total += _update_range(0, nb, x_prior, P_prior, sig, sig_h, z, R, Wm, Wc, xs, Ps, x_post,
-                           P_post, zp, S, K, y, maha, loglik, reps, REPAIR_REL_FLOOR,
-                           REPAIR_ABS_FLOOR)
+            if (sig[f, k, 0] != sig[f, 0, 0] or sig[f, k, 1] != sig[f, 0, 1]
+                    or sig[f, k, 2] != sig[f, 0, 2]):
+                sig_air[f, k, 0], sig_air[f, k, 1], sig_air[f, k, 2] = air_data(
+                    sig[f, k, 0], sig[f, k, 1], sig[f, k, 2])
+            else:
+                sig_air[f, k, 0], sig_air[f, k, 1], sig_air[f, k, 2] = va, alpha, beta
+    total += _update_state_head_range(0, nb, x_prior, P_prior, sig, sig_air, z, R, Wm, Wc, xs,
+                                      Ps, x_post, P_post, zp, S, K, y, maha, loglik, reps,
+                                      REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR, False)
     # Innovation-adaptive random walk of the surface state (see UKFBank.step).
     for f in range(nb):
         key = 3 if f % 2 == 0 else 4  # roll rate for UKF1, pitch rate for UKF2

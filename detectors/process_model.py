@@ -8,7 +8,7 @@ where ``delta`` is the filter's own actuator (effective aileron for UKF1, effect
 for UKF2), modelled as constant over a sample (eq. 56; its changes enter through the
 process noise). The other actuator is an input: the other filter's latest estimate
 (paper Fig. 1). The state derivative comes from the environment's rigid-body kernel
-(:func:`uasfault_env.dynamics.rigid_body_air`, the package's one copy of the
+(:func:`uasfault_env.dynamics.body_rates`, on the package's one copy of the
 aerodynamics) in still air, with the measured thrust and the air density at the measured
 altitude, discretised at the filter's ``dt`` by Euler's method (the paper's eq. 27) or,
 optionally, by a higher-order explicit method (see ``BankParams.integrator``).
@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from uasfault_env.aerodynamics import air_data
-from uasfault_env.dynamics import PHI, THETA, P, Q, R, U, V, W, rigid_body_air
+from uasfault_env.dynamics import body_rates
 from uasfault_env.params import KernelParams
 
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "delta")
@@ -33,30 +33,25 @@ DIM_X = len(STATE_NAMES)
 DIM_Z = len(MEASUREMENT_NAMES)
 #: Index of the actuator state.
 DELTA = 8
+#: The measurement's first channels are the first states themselves (``C_e = [I_8, 0]``);
+#: the last :data:`AIR_CHANNELS` are the air data of ``u, v, w``.
+STATE_CHANNELS = 8
+AIR_CHANNELS = DIM_Z - STATE_CHANNELS
 
 
 @njit(cache=True)
-def _rate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float, rho: float,
-          kp: KernelParams, full: np.ndarray, deriv: np.ndarray, out: np.ndarray) -> None:
-    """Time derivative (8,) of the rigid-body part of an augmented state (9,)."""
-    full[U], full[V], full[W] = xa[0], xa[1], xa[2]
-    full[P], full[Q], full[R] = xa[3], xa[4], xa[5]
-    full[PHI], full[THETA] = xa[6], xa[7]
-    if own_is_aileron:
-        aileron, elevator = xa[8], other
-    else:
-        aileron, elevator = other, xa[8]
-    rigid_body_air(full, xa[0], xa[1], xa[2], rho, aileron, elevator, thrust, kp, deriv,
-                   False)
-    out[0], out[1], out[2] = deriv[U], deriv[V], deriv[W]
-    out[3], out[4], out[5] = deriv[P], deriv[Q], deriv[R]
-    out[6], out[7] = deriv[PHI], deriv[THETA]
+def _rate(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, x6: float,
+          x7: float, aileron: float, elevator: float, thrust: float, rho: float,
+          kp: KernelParams) -> tuple[float, float, float, float, float, float, float, float]:
+    """Time derivative of the 8 rigid-body states ``u v w p q r phi theta`` in still air."""
+    d = body_rates(x0, x1, x2, x3, x4, x5, x6, x7, x0, x1, x2, rho, aileron, elevator,
+                   thrust, kp)
+    return d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]
 
 
 @njit(cache=True)
 def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float, rho: float,
-              dt: float, order: int, kp: KernelParams, work: np.ndarray,
-              out: np.ndarray) -> None:
+              dt: float, order: int, kp: KernelParams, out: np.ndarray) -> None:
     """One step of one augmented state ``xa`` (9,) into ``out`` (9,); ``delta`` is held.
 
     Args:
@@ -64,40 +59,51 @@ def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float,
         other: the other effective surface (rad), the other filter's estimate.
         thrust: measured thrust (N). rho: air density (kg/m^3). dt: step (s).
         order: 1 Euler (the paper's eq. 27), 2 Heun (explicit trapezoid), 4 classical RK4.
-        work: scratch array (8, 13).
+
+    Scalar arithmetic throughout (no scratch arrays), so a stage stays in registers.
     """
-    full, deriv = work[0], work[1]
-    k1, k2, k3, k4, xs = work[2, :8], work[3, :8], work[4, :8], work[5, :8], work[6, :9]
-    _rate(xa, own_is_aileron, other, thrust, rho, kp, full, deriv, k1)
+    ail, ele = (xa[8], other) if own_is_aileron else (other, xa[8])
+    x0, x1, x2, x3, x4, x5, x6, x7 = xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7]
+    a0, a1, a2, a3, a4, a5, a6, a7 = _rate(x0, x1, x2, x3, x4, x5, x6, x7, ail, ele,
+                                           thrust, rho, kp)
     if order == 1:
-        for j in range(8):
-            out[j] = xa[j] + dt * k1[j]
+        out[0], out[1], out[2], out[3] = x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3
+        out[4], out[5], out[6], out[7] = x4 + dt * a4, x5 + dt * a5, x6 + dt * a6, x7 + dt * a7
     elif order == 2:
-        for j in range(8):
-            xs[j] = xa[j] + dt * k1[j]
-        xs[8] = xa[8]
-        _rate(xs, own_is_aileron, other, thrust, rho, kp, full, deriv, k2)
-        for j in range(8):
-            out[j] = xa[j] + 0.5 * dt * (k1[j] + k2[j])
+        b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
+            x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3, x4 + dt * a4,
+            x5 + dt * a5, x6 + dt * a6, x7 + dt * a7, ail, ele, thrust, rho, kp)
+        h = 0.5 * dt
+        out[0], out[1], out[2], out[3] = (x0 + h * (a0 + b0), x1 + h * (a1 + b1),
+                                          x2 + h * (a2 + b2), x3 + h * (a3 + b3))
+        out[4], out[5], out[6], out[7] = (x4 + h * (a4 + b4), x5 + h * (a5 + b5),
+                                          x6 + h * (a6 + b6), x7 + h * (a7 + b7))
     else:
-        xs[8] = xa[8]
-        for j in range(8):
-            xs[j] = xa[j] + 0.5 * dt * k1[j]
-        _rate(xs, own_is_aileron, other, thrust, rho, kp, full, deriv, k2)
-        for j in range(8):
-            xs[j] = xa[j] + 0.5 * dt * k2[j]
-        _rate(xs, own_is_aileron, other, thrust, rho, kp, full, deriv, k3)
-        for j in range(8):
-            xs[j] = xa[j] + dt * k3[j]
-        _rate(xs, own_is_aileron, other, thrust, rho, kp, full, deriv, k4)
-        for j in range(8):
-            out[j] = xa[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        h = 0.5 * dt
+        b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
+            x0 + h * a0, x1 + h * a1, x2 + h * a2, x3 + h * a3, x4 + h * a4, x5 + h * a5,
+            x6 + h * a6, x7 + h * a7, ail, ele, thrust, rho, kp)
+        c0, c1, c2, c3, c4, c5, c6, c7 = _rate(
+            x0 + h * b0, x1 + h * b1, x2 + h * b2, x3 + h * b3, x4 + h * b4, x5 + h * b5,
+            x6 + h * b6, x7 + h * b7, ail, ele, thrust, rho, kp)
+        d0, d1, d2, d3, d4, d5, d6, d7 = _rate(
+            x0 + dt * c0, x1 + dt * c1, x2 + dt * c2, x3 + dt * c3, x4 + dt * c4,
+            x5 + dt * c5, x6 + dt * c6, x7 + dt * c7, ail, ele, thrust, rho, kp)
+        s = dt / 6.0
+        out[0] = x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        out[1] = x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        out[2] = x2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        out[3] = x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        out[4] = x4 + s * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        out[5] = x5 + s * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+        out[6] = x6 + s * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
+        out[7] = x7 + s * (a7 + 2.0 * b7 + 2.0 * c7 + d7)
     out[8] = xa[8]
 
 
 @njit(cache=True)
 def measure(xa: np.ndarray, out: np.ndarray) -> None:
     """Predicted measurement (11,) of one augmented state (9,)."""
-    for j in range(8):
+    for j in range(STATE_CHANNELS):
         out[j] = xa[j]
     out[8], out[9], out[10] = air_data(xa[0], xa[1], xa[2])

@@ -3,7 +3,8 @@
 The training environment is the native vector environment
 (``gym.make_vec("UASFault-v0", num_envs=N)``), optionally wrapped in the UKF-bank detector
 (:class:`detectors.UKFBankVectorObservation`, 8 entries appended to the observation) and in
-residual-on-PID actions (:class:`agents.residual.ResidualPIDVectorAction`), then adapted to
+residual actions on a PID or fault-tolerant PID base (:class:`agents.residual.
+ResidualPIDVectorAction`, ``--base``), then adapted to
 SB3 (:class:`agents.sb3_vec.SB3VecEnv`), monitored (``VecMonitor``) and normalised
 (``VecNormalize``: observations, and rewards for training only). PPO typically runs 8-16
 environments; SAC, off-policy with one gradient step per vector step, 1-4.
@@ -61,7 +62,12 @@ from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import uasfault_env
-from agents.residual import RESIDUAL_SCALE, ResidualPIDVectorAction, check_residual_scale
+from agents.residual import (
+    BASES,
+    RESIDUAL_SCALE,
+    ResidualPIDVectorAction,
+    check_residual_scale,
+)
 from agents.sb3_vec import SB3VecEnv
 from detectors import UKFBankVectorObservation
 from uasfault_env.faults import PRESETS, FaultSampler
@@ -152,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--action", choices=ACTIONS, default="residual",
                         help="direct: the policy's action is the env's; residual: added to "
                              "the PID autopilot's")
+    parser.add_argument("--base", choices=BASES, default="pid",
+                        help="the residual's base autopilot: pid (fault-blind) or ftpid "
+                             "(fault-tolerant; needs --detector)")
     parser.add_argument("--residual-scale", type=float, default=RESIDUAL_SCALE,
                         help="authority of the residual (normalised action units)")
     parser.add_argument("--faults", default="random",
@@ -196,6 +205,8 @@ def validate(args: argparse.Namespace) -> None:
     if args.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
     check_residual_scale(args.residual_scale)
+    if args.action == "residual" and args.base == "ftpid" and not args.detector:
+        raise ValueError("--base ftpid reads the detector's outputs: add --detector")
 
 
 def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
@@ -215,6 +226,7 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
         "detector": bool(args.detector),
         "action": args.action,
         "residual_scale": float(args.residual_scale) if args.action == "residual" else None,
+        "base": args.base if args.action == "residual" else None,
     }
 
 
@@ -235,7 +247,8 @@ def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> V
     if env_cfg["detector"]:
         envs = UKFBankVectorObservation(envs)
     if env_cfg["action"] == "residual":
-        envs = ResidualPIDVectorAction(envs, residual_scale=env_cfg["residual_scale"])
+        envs = ResidualPIDVectorAction(envs, residual_scale=env_cfg["residual_scale"],
+                                       base=env_cfg["base"])
     venv: VecEnv = VecMonitor(SB3VecEnv(envs), filename=str(log_dir / "monitor.csv"))
     return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
 

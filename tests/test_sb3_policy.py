@@ -164,6 +164,15 @@ def test_inconsistent_config_is_refused(residual_dir: Path, tmp_path: Path) -> N
     (bad / "config.json").write_text(json.dumps(config))
     with pytest.raises(ValueError, match="unknown format"):
         SB3Policy.load(bad)
+    config = json.loads((residual_dir / "config.json").read_text())
+    config["env"]["base"] = "lqr"
+    (bad / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="base must be one of"):
+        SB3Policy.load(bad)
+    config["env"].update(base="ftpid", detector=False)
+    (bad / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="needs the detector"):
+        SB3Policy.load(bad)
 
 
 @pytest.mark.skipif(not (SHIPPED / "config.json").is_file(),

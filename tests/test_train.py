@@ -22,6 +22,7 @@ pytest.importorskip("stable_baselines3")
 import torch
 
 import uasfault_env
+from agents.ftpid import FaultTolerantPID, MissingDetectorError
 from agents.pid import PIDAutopilot
 from agents.residual import (
     ResidualPIDAction,
@@ -66,6 +67,35 @@ def test_zero_residual_reproduces_the_pid(detector: bool) -> None:
     assert info_p["faults"]["elevator_left"] == "lock_in_place"  # the faults did act
 
 
+def test_zero_residual_on_ftpid_reproduces_the_ftpid() -> None:
+    """With ``base="ftpid"`` a zero residual flies the FaultTolerantPID bit for bit, and it
+    does reconfigure (the stuck elevator moves altitude to the throttle)."""
+    residual = ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0", faults=FAULTS)),
+                                 residual_scale=0.3, base="ftpid")
+    plain = UKFBankObservation(gym.make("UASFault-v0", faults=FAULTS))
+    ftpid = FaultTolerantPID()
+    obs_r, _ = residual.reset(seed=7)
+    obs_p, info_p = plain.reset(seed=7)
+    ftpid.reset(seed=7)
+    for _ in range(600):
+        obs_r, *_ = residual.step(np.zeros(3, dtype=np.float32))
+        obs_p, _, _, _, info_p = plain.step(ftpid.act(obs_p, info_p))
+        np.testing.assert_array_equal(obs_r, obs_p)
+    assert ftpid.throttle_for_altitude
+    assert isinstance(residual.pilot, FaultTolerantPID) and residual.pilot.throttle_for_altitude
+
+
+def test_residual_on_ftpid_needs_the_detector() -> None:
+    env = ResidualPIDAction(gym.make("UASFault-v0", faults="none"), base="ftpid")
+    env.reset(seed=0)
+    with pytest.raises(MissingDetectorError, match="UKFBankObservation"):
+        env.step(np.zeros(3, dtype=np.float32))
+    with pytest.raises(ValueError, match="base must be one of"):
+        ResidualPIDAction(gym.make("UASFault-v0"), base="lqr")
+    with pytest.raises(ValueError, match="base must be one of"):
+        ResidualPIDVectorAction(gym.make_vec("UASFault-v0", num_envs=2), base="lqr")
+
+
 def test_residual_adds_the_scaled_policy_action_and_clips() -> None:
     pid = np.array([0.1, -0.9, 0.95], dtype=np.float32)
     out = compose(pid, np.array([1.0, -1.0, 3.0]), 0.3)  # the residual is clipped to 1
@@ -96,21 +126,24 @@ def test_residual_needs_effective_actions() -> None:
                                              action_mode="surfaces"))
 
 
-def test_vector_residual_through_sb3_matches_single_residual_envs() -> None:
+@pytest.mark.parametrize("base", ["pid", "ftpid"])
+def test_vector_residual_through_sb3_matches_single_residual_envs(base: str) -> None:
     """Env i of the vector wrapper (SB3 adapter, autoresets every 40 steps and on
-    termination) flies the single wrapper seeded 5 + i, episode after episode."""
+    termination) flies the single wrapper seeded 5 + i, episode after episode; with the
+    fault-tolerant base each env's controller reads its own row of the detector's info."""
     n, limit, steps = 3, 40, 130
     faults = "random"
     sampler = uasfault_env.FaultSampler(onset_range=(0.05, 0.3), p_nominal=0.0)
     venv = SB3VecEnv(ResidualPIDVectorAction(UKFBankVectorObservation(gym.make_vec(
         "UASFault-v0", num_envs=n, faults=faults, sampler=sampler,
-        max_episode_steps=limit))))
+        max_episode_steps=limit)), base=base))
     venv.seed(5)
     obs = np.asarray(venv.reset())
     singles = []
     for i in range(n):
         env = ResidualPIDAction(UKFBankObservation(gym.make(
-            "UASFault-v0", faults=faults, sampler=sampler, max_episode_steps=limit)))
+            "UASFault-v0", faults=faults, sampler=sampler, max_episode_steps=limit)),
+            base=base)
         first, _ = env.reset(seed=5 + i)
         np.testing.assert_array_equal(obs[i], first)
         singles.append(env)
@@ -136,6 +169,8 @@ def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "episode-seconds > 6" in proc.stderr
     proc = _run("--set", "n_stepz=3", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "n_stepz" in proc.stderr
+    proc = _run("--base", "ftpid", "--no-detector", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--base ftpid" in proc.stderr and "--detector" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 

@@ -48,17 +48,20 @@ def wind_in_body(phi: float, theta: float, psi: float,
 
 
 @njit(cache=True)
-def rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
-                   aileron: float, elevator: float, thrust: float, kp: KernelParams,
-                   out: np.ndarray, navigation: bool = True) -> float:
-    """Rigid-body derivatives given the air-relative body velocity; returns alpha-dot.
+def body_rates(u: float, v: float, w: float, p: float, q: float, r: float, phi: float,
+               theta: float, ur: float, vr: float, wr: float, rho: float, aileron: float,
+               elevator: float, thrust: float, kp: KernelParams,
+               ) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """Derivatives of ``u, v, w`` (m/s^2), ``p, q, r`` (rad/s^2), ``phi, theta`` (rad/s),
+    then alpha-dot (rad/s), from scalars: the rigid body's core, shared by the plant and
+    the detector's process model (scalar in, tuple out, so it compiles to registers).
 
-    With ``navigation=False`` the heading and position rates (``out[PSI]``, ``out[:3]``)
-    are not computed (the detector's 8-state model does not need them).
+    Args:
+        u, v, w: ground-relative body velocity (m/s). p, q, r: body rates (rad/s).
+        phi, theta: roll and pitch (rad). ur, vr, wr: air-relative body velocity (m/s).
+        rho: air density (kg/m^3). aileron, elevator: effective deflections (rad).
+        thrust: along body x at the hub (N). kp: airframe constants.
     """
-    u, v, w = x[U], x[V], x[W]
-    phi, theta, psi = x[PHI], x[THETA], x[PSI]
-    p, q, r = x[P], x[Q], x[R]
     fx, fy, fz, mx, my, mz, dfx, dfz, dl, dm, dn = aero_forces(
         ur, vr, wr, p, q, r, 0.0, aileron, elevator, rho, kp)
     fx += thrust
@@ -81,18 +84,33 @@ def rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
     my += dm * alpha_dot
     mz += dn * alpha_dot
 
-    out[U] = du0 + dfx * alpha_dot * inv_m
-    out[V] = p * w - r * u + kp.g * sf * ct + fy * inv_m  # side force has no alpha-dot term
-    out[W] = dw0 + dfz * alpha_dot * inv_m
-    out[P] = kp.k1 * p * q - kp.k2 * q * r + kp.k3 * mx + kp.k4 * mz
-    out[Q] = kp.k5 * p * r - kp.k6 * (p * p - r * r) + kp.k7 * my
-    out[R] = kp.k8 * p * q - kp.k1 * q * r + kp.k4 * mx + kp.k9 * mz
-    qs_rc = q * sf + r * cf
-    out[PHI] = p + qs_rc * st / ct
-    out[THETA] = q * cf - r * sf
-    if not navigation:
-        return alpha_dot
-    out[PSI] = qs_rc / ct
+    du = du0 + dfx * alpha_dot * inv_m
+    dv = p * w - r * u + kp.g * sf * ct + fy * inv_m  # side force has no alpha-dot term
+    dw = dw0 + dfz * alpha_dot * inv_m
+    dp = kp.k1 * p * q - kp.k2 * q * r + kp.k3 * mx + kp.k4 * mz
+    dq = kp.k5 * p * r - kp.k6 * (p * p - r * r) + kp.k7 * my
+    dr = kp.k8 * p * q - kp.k1 * q * r + kp.k4 * mx + kp.k9 * mz
+    dphi = p + (q * sf + r * cf) * st / ct
+    dtheta = q * cf - r * sf
+    return du, dv, dw, dp, dq, dr, dphi, dtheta, alpha_dot
+
+
+@njit(cache=True)
+def rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
+                   aileron: float, elevator: float, thrust: float, kp: KernelParams,
+                   out: np.ndarray) -> float:
+    """Write the 12 rigid-body derivatives of state ``x`` into ``out[:12]``, given the
+    air-relative body velocity (:func:`body_rates` plus heading and position); returns
+    alpha-dot (rad/s)."""
+    u, v, w = x[U], x[V], x[W]
+    phi, theta, psi = x[PHI], x[THETA], x[PSI]
+    p, q, r = x[P], x[Q], x[R]
+    (out[U], out[V], out[W], out[P], out[Q], out[R], out[PHI], out[THETA],
+     alpha_dot) = body_rates(u, v, w, p, q, r, phi, theta, ur, vr, wr, rho, aileron,
+                             elevator, thrust, kp)
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    out[PSI] = (q * sf + r * cf) / ct
     # Position: NED velocity = R_bn^T (u, v, w).
     cp, sp = math.cos(psi), math.sin(psi)
     out[NORTH] = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w
