@@ -3,9 +3,11 @@
 :func:`evaluate` flies one controller on a list of :class:`~agents.suites.Scenario` (in
 parallel processes when ``workers > 1``) and returns one result dict per scenario;
 :func:`summarise` condenses the results per controller; :func:`markdown_table` prints the
-summaries. Every number is deterministic for the scenarios' seeds (the environment and
-the controller are seeded from the scenario; the order of the scenarios and the number of
-workers do not matter).
+summaries; :func:`compare_on_common` compares tracking errors on the scenarios that every
+controller survives (a paired comparison: each controller's own means are over the
+flights it survives, which differ between controllers). Every number is deterministic for
+the scenarios' seeds (the environment and the controller are seeded from the scenario; the
+order of the scenarios and the number of workers do not matter).
 
 Each scenario's flight: ``gym.make("UASFault-v0", faults=list(s.faults), wind=s.turbulence,
 action_mode=<the controller's>, max_episode_steps=round(s.duration / 0.01))``, wrapped in
@@ -77,6 +79,8 @@ __all__ = [
     "CONTROLLER_SPECS",
     "RESULT_FIELDS",
     "ControllerUnavailableError",
+    "common_table",
+    "compare_on_common",
     "evaluate",
     "fly",
     "make_factory",
@@ -347,13 +351,14 @@ def summarise(results: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, Any]]
 
     ``scenarios``; ``survival_rate`` overall, ``survival_rate_recoverable`` on the
     recoverable scenarios (``recoverable`` of them) and ``survival_rate_unrecoverable``;
-    ``airspeed_error``, ``altitude_error``, ``roll_error`` and ``effort``: means over the
-    survived scenarios (a crash shortens the averaging window, so crashed flights would
-    not be comparable); ``detection_delay`` (mean over detected faulty scenarios, s),
-    ``detection_rate`` (detected / faulty scenarios), ``false_alarms_per_hour`` (all false
-    alarms over all flown hours), ``missed_detections`` (total); ``survival_by_kind``
-    (each kind: survival rate of the scenarios with a fault of that kind; ``"nominal"``
-    for none). Missing figures (no detector, nothing survived) are None.
+    ``airspeed_error``, ``altitude_error``, ``roll_error``, ``tracking_error`` (their
+    sum) and ``effort``: means over the survived scenarios (a crash shortens the
+    averaging window, so crashed flights would not be comparable); ``detection_delay``
+    (mean over detected faulty scenarios, s), ``detection_rate`` (detected / faulty
+    scenarios), ``false_alarms_per_hour`` (all false alarms over all flown hours),
+    ``missed_detections`` (total); ``survival_by_kind`` (each kind: survival rate of the
+    scenarios with a fault of that kind; ``"nominal"`` for none). Missing figures (no
+    detector, nothing survived) are None.
     """
     groups: dict[str, list[Mapping[str, Any]]] = {}
     for r in results:
@@ -380,6 +385,7 @@ def summarise(results: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, Any]]
             "airspeed_error": _mean([r["airspeed_error"] for r in alive]),
             "altitude_error": _mean([r["altitude_error"] for r in alive]),
             "roll_error": _mean([r["roll_error"] for r in alive]),
+            "tracking_error": _mean([_tracking(r) for r in alive]),
             "effort": _mean([r["effort"] for r in alive]),
             "detection_delay": _mean(delays),
             "detection_rate": _rate([r["detected"] for r in faulty]),
@@ -392,6 +398,58 @@ def summarise(results: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, Any]]
     return out
 
 
+def _tracking(result: Mapping[str, Any]) -> float:
+    """Sum of a result's three normalised tracking errors."""
+    return float(result["airspeed_error"] + result["altitude_error"] + result["roll_error"])
+
+
+_ERRORS = ("airspeed_error", "altitude_error", "roll_error")
+
+
+def compare_on_common(results: Iterable[Mapping[str, Any]],
+                      recoverable_only: bool = False) -> dict[str, Any]:
+    """Tracking errors of every controller on the scenarios they all survive.
+
+    Returns ``{"scenarios": n, "controllers": {name: {"airspeed_error", "altitude_error",
+    "roll_error", "tracking_error", "effort"}}}``: means over the ``n`` scenarios (by
+    name) that every controller in ``results`` flew and survived (only the recoverable
+    ones with ``recoverable_only``); the figures are None when ``n`` is 0.
+    """
+    rows = list(results)
+    by_controller: dict[str, dict[str, Mapping[str, Any]]] = {}
+    for r in rows:
+        by_controller.setdefault(str(r["controller"]), {})[str(r["scenario"])] = r
+    names = list(by_controller)
+    common: set[str] | None = None
+    for flights in by_controller.values():
+        alive = {s for s, r in flights.items()
+                 if r["survived"] and (r["recoverable"] or not recoverable_only)}
+        common = alive if common is None else common & alive
+    shared = sorted(common or ())
+    out: dict[str, Any] = {"scenarios": len(shared), "controllers": {}}
+    for name in names:
+        picked = [by_controller[name][s] for s in shared]
+        figures = {k: _mean([r[k] for r in picked]) for k in _ERRORS}
+        figures["tracking_error"] = _mean([_tracking(r) for r in picked])
+        figures["effort"] = _mean([r["effort"] for r in picked])
+        out["controllers"][name] = figures
+    return out
+
+
+def common_table(comparison: Mapping[str, Any]) -> str:
+    """A markdown table of :func:`compare_on_common`'s output."""
+    lines = [f"Tracking on the {comparison['scenarios']} scenarios every controller survives:",
+             "",
+             "| controller | airspeed err | altitude err | roll err | tracking err (sum) "
+             "| effort |",
+             "|" + " --- |" * 6]
+    for name, f in comparison["controllers"].items():
+        lines.append(f"| {name} | {_fmt(f['airspeed_error'], '.3f')} "
+                     f"| {_fmt(f['altitude_error'], '.3f')} | {_fmt(f['roll_error'], '.3f')} "
+                     f"| {_fmt(f['tracking_error'], '.3f')} | {_fmt(f['effort'], '.4f')} |")
+    return "\n".join(lines)
+
+
 def _fmt(value: Any, spec: str) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
@@ -401,16 +459,17 @@ def _fmt(value: Any, spec: str) -> str:
 def markdown_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
     """A markdown table of :func:`summarise`'s output, one row per controller."""
     head = ("| controller | scenarios | survival | survival (recoverable) | airspeed err "
-            "| altitude err | roll err | effort | detection delay (s) | detected "
-            "| false alarms / h |")
-    rule = "|" + " --- |" * 11
+            "| altitude err | roll err | tracking err | effort | detection delay (s) "
+            "| detected | false alarms / h |")
+    rule = "|" + " --- |" * 12
     lines = [head, rule]
     for name, s in summaries.items():
         lines.append(
             f"| {name} | {s['scenarios']} | {_fmt(s['survival_rate'], '.1%')} "
             f"| {_fmt(s['survival_rate_recoverable'], '.1%')} ({s['recoverable']}) "
             f"| {_fmt(s['airspeed_error'], '.3f')} | {_fmt(s['altitude_error'], '.3f')} "
-            f"| {_fmt(s['roll_error'], '.3f')} | {_fmt(s['effort'], '.4f')} "
+            f"| {_fmt(s['roll_error'], '.3f')} | {_fmt(s['tracking_error'], '.3f')} "
+            f"| {_fmt(s['effort'], '.4f')} "
             f"| {_fmt(s['detection_delay'], '.2f')} | {_fmt(s['detection_rate'], '.0%')} "
             f"| {_fmt(s['false_alarms_per_hour'], '.1f')} |")
     return "\n".join(lines)

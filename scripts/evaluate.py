@@ -11,8 +11,13 @@ Run, for example::
 ``--suite``: ``standard``, ``nominal`` or a JSON file of scenarios (see
 :func:`agents.suites.load_suite`). ``--limit K`` flies only the first K scenarios;
 ``--no-detector`` flies without the UKF-bank wrapper (fault-tolerant controllers need it).
-The JSON holds the command's settings, the summaries and every per-scenario result
-(fields in :mod:`agents.evaluation`). Exit status 2 when a controller cannot be built.
+``--merge FILE`` adds the results of an earlier ``--json`` run on the same suite (flights
+are deterministic, so they need not be flown again). With two or more controllers a second
+table compares their tracking errors on the scenarios all of them survive
+(:func:`agents.evaluation.compare_on_common`). The JSON holds the command's settings, the
+summaries, that comparison and every per-scenario result (fields in
+:mod:`agents.evaluation`). Exit status 2 when a controller cannot be built or a merged file
+does not match.
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ from typing import Any
 
 from agents.evaluation import (
     ControllerUnavailableError,
+    common_table,
+    compare_on_common,
     evaluate,
     make_factory,
     markdown_table,
@@ -46,6 +53,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--limit", type=int, default=None, help="first K scenarios only")
     parser.add_argument("--no-detector", action="store_true",
                         help="fly without the UKF-bank detector wrapper")
+    parser.add_argument("--merge", type=Path, action="append", default=[],
+                        help="also report the results of an earlier --json run on the same "
+                             "suite (repeatable; its controllers are not flown again)")
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error("--workers must be >= 1")
@@ -113,6 +123,21 @@ def main(argv: list[str] | None = None) -> int:
     detector = not args.no_detector
     results: list[dict[str, Any]] = []
     timings: dict[str, float] = {}
+    names = [s.name for s in suite]
+    for path in args.merge:
+        try:
+            earlier = json.loads(path.read_text())
+            merged = [r for r in earlier["results"] if r["controller"] not in factories]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            print(f"evaluate.py: --merge {path}: cannot read results: {err}", file=sys.stderr)
+            return 2
+        for spec in dict.fromkeys(r["controller"] for r in merged):
+            flown = [r["scenario"] for r in merged if r["controller"] == spec]
+            if flown != names:
+                print(f"evaluate.py: --merge {path}: {spec} flew other scenarios than "
+                      f"--suite {args.suite}", file=sys.stderr)
+                return 2
+        results += merged
     for spec, factory in factories.items():
         start = time.perf_counter()
         results += evaluate(factory, suite, detector=detector, workers=args.workers,
@@ -121,11 +146,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{spec}: {len(suite)} scenarios in {timings[spec]:.1f} s", file=sys.stderr)
     summaries = summarise(results)
     print(markdown_table(summaries))
+    common = compare_on_common(results) if len(summaries) > 1 else None
+    if common is not None:
+        print()
+        print(common_table(common))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         payload = {"suite": str(args.suite), "limit": args.limit, "detector": detector,
                    "controllers": args.controller, "seconds": timings,
-                   "summaries": summaries, "results": results}
+                   "merged": [str(p) for p in args.merge], "summaries": summaries,
+                   "common": common, "results": results}
         args.json.write_text(json.dumps(payload, indent=1))
         print(f"results: {args.json}", file=sys.stderr)
     if args.plot is not None:

@@ -15,6 +15,8 @@ import pytest
 from agents.evaluation import (
     RESULT_FIELDS,
     ControllerUnavailableError,
+    common_table,
+    compare_on_common,
     evaluate,
     make_factory,
     markdown_table,
@@ -105,6 +107,34 @@ def test_summary_and_table(results: list[dict]) -> None:
     assert len(table) == 3 and table[2].startswith("| pid | 3 | 66.7% | 100.0% (2) |")
 
 
+def _row(controller: str, scenario: str, survived: bool, errors: tuple[float, float, float],
+         recoverable: bool = True) -> dict:
+    return {"controller": controller, "scenario": scenario, "survived": survived,
+            "recoverable": recoverable, "airspeed_error": errors[0],
+            "altitude_error": errors[1], "roll_error": errors[2], "effort": 0.01,
+            "detector": False, "false_alarms": None, "faults": [], "kinds": [],
+            "detection_delay": None, "detected": None, "hours": 0.01}
+
+
+def test_compare_on_common_pairs_the_scenarios_all_survive() -> None:
+    rows = [_row("a", "s1", True, (0.1, 0.2, 0.3)), _row("b", "s1", True, (0.4, 0.1, 0.1)),
+            _row("a", "s2", True, (0.3, 0.0, 0.1)), _row("b", "s2", False, (9.0, 9.0, 9.0)),
+            _row("a", "s3", True, (0.5, 0.4, 0.3), recoverable=False),
+            _row("b", "s3", True, (0.1, 0.2, 0.1), recoverable=False)]
+    both = compare_on_common(rows)
+    assert both["scenarios"] == 2  # s1 and s3; b crashed in s2
+    assert both["controllers"]["a"]["airspeed_error"] == pytest.approx(0.3)
+    assert both["controllers"]["a"]["tracking_error"] == pytest.approx((0.6 + 1.2) / 2)
+    assert both["controllers"]["b"]["tracking_error"] == pytest.approx((0.6 + 0.4) / 2)
+    rec = compare_on_common(rows, recoverable_only=True)
+    assert rec["scenarios"] == 1
+    assert rec["controllers"]["b"]["roll_error"] == pytest.approx(0.1)
+    table = common_table(both).splitlines()
+    assert table[0].startswith("Tracking on the 2 scenarios") and table[4].startswith("| a |")
+    # Each controller's own summary averages over its own survived flights instead.
+    assert summarise(rows)["a"]["tracking_error"] == pytest.approx((0.6 + 0.4 + 1.2) / 3)
+
+
 def test_without_detector(scenarios: list[Scenario]) -> None:
     (r,) = evaluate("pid", scenarios[1:2], detector=False)
     assert r["detector"] is False and r["false_alarms"] is None
@@ -160,6 +190,23 @@ def test_script_runs_and_writes_json(tmp_path: Path) -> None:
     assert [r["scenario"] for r in data["results"]] == ["scenario-0", "scenario-1"]
     assert data["summaries"]["pid"]["scenarios"] == 2
     assert plot.stat().st_size > 0
+    # A second run merges the first one's results instead of flying the PID again.
+    both = tmp_path / "both.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--controller", "ftpid",
+         "--suite", str(suite), "--limit", "2", "--merge", str(out), "--json", str(both)],
+        capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert "| pid | 2 |" in proc.stdout and "| ftpid | 2 |" in proc.stdout
+    assert "Tracking on the 2 scenarios every controller survives" in proc.stdout
+    merged = json.loads(both.read_text())
+    assert merged["results"][:2] == data["results"]
+    assert merged["common"]["scenarios"] == 2
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--controller", "ftpid",
+         "--suite", str(suite), "--merge", str(out)],
+        capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False)
+    assert proc.returncode == 2 and "flew other scenarios" in proc.stderr
 
 
 def test_script_reports_unavailable_controller(tmp_path: Path) -> None:
