@@ -324,77 +324,71 @@ def _predict_parallel(sig_f, Wm, Wc, Q, scale, x, P, xp, Pp, so, rep, rel, ab):
 def _gain_and_posterior(
     b: int, x_in: Any, P_in: Any, pxzT: Any, z: Any, x: Any, P: Any, x_post: Any,
     P_post: Any, zp: Any, S: Any, K: Any, y: Any, maha: Any, loglik: Any, L: Any, W: Any,
-    kpk: Any, u: Any, rep: Any, rel: float, ab: float, outputs: bool,
+    V: Any, u: Any, rep: Any, rel: float, ab: float, outputs: bool,
 ) -> int:
     """Filter ``b``'s update from its innovation statistics ``zp[b]``, ``S[b]`` and the
     transposed cross-covariance ``pxzT`` (m, n): gain, posterior, distance, likelihood.
 
-    ``L`` (m, m), ``W`` (m, n), ``kpk`` (n, n) and ``u`` (m,) are scratch. With
+    With ``S = L L^T``, ``W = L^-1 Pxz^T`` and ``u = L^-1 y``: the posterior mean is
+    ``x + W^T u`` (``= x + K y``) and the covariance ``P - W^T W`` (``= P - K S K^T``),
+    symmetric by construction; the gain ``K^T = L^-T W`` is formed only when asked for.
+    ``L`` (m, m), ``W`` and ``V`` (m, n) and ``u`` (m,) are scratch. With
     ``outputs=False`` only ``x``, ``P`` and ``y`` are written (not ``K``, ``x_post``,
     ``P_post``, ``maha``, ``loglik``). Returns the number of repairs of ``S[b]`` (0 or 1).
     """
     m, n = pxzT.shape
     r = _factor_or_repair(S[b], 1.0, L, rel, ab)
     rep[b] += r
+    # forward substitution: W = L^-1 Pxz^T (all columns at once) and u = L^-1 y
     for c in range(m):
         y[b, c] = z[b, c] - zp[b, c]
-    # K^T = S^-1 Pxz^T by forward then backward substitution on all columns at once
-    for c in range(m):
+        t = y[b, c]
         for a in range(n):
             W[c, a] = pxzT[c, a]
         for e in range(c):
-            t = L[c, e]
+            f = L[c, e]
+            t -= f * u[e]
             for a in range(n):
-                W[c, a] -= t * W[e, a]
-        t = 1.0 / L[c, c]
+                W[c, a] -= f * W[e, a]
+        inv = 1.0 / L[c, c]
+        u[c] = t * inv
         for a in range(n):
-            W[c, a] *= t
-    for c in range(m - 1, -1, -1):
-        for e in range(c + 1, m):
-            t = L[e, c]
-            for a in range(n):
-                W[c, a] -= t * W[e, a]
-        t = 1.0 / L[c, c]
-        for a in range(n):
-            W[c, a] *= t
-    if outputs:
-        for a in range(n):
-            for c in range(m):
-                K[b, a, c] = W[c, a]
-    # posterior mean and covariance (K S K^T = K Pxz^T)
+            W[c, a] *= inv
     for a in range(n):
         t = x_in[b, a]
         for c in range(m):
-            t += W[c, a] * y[b, c]
+            t += W[c, a] * u[c]
         x[b, a] = t
-        if outputs:
-            x_post[b, a] = t
-    for a in range(n):
-        for e in range(n):
-            kpk[a, e] = 0.0
-    for c in range(m):
-        for a in range(n):
-            t = W[c, a]
-            for e in range(n):
-                kpk[a, e] += t * pxzT[c, e]
     for a in range(n):
         for e in range(a, n):
-            v = 0.5 * (P_in[b, a, e] + P_in[b, e, a]) - 0.5 * (kpk[a, e] + kpk[e, a])
-            P[b, a, e] = v
-            P[b, e, a] = v
-            if outputs:
-                P_post[b, a, e] = v
-                P_post[b, e, a] = v
+            t = 0.5 * (P_in[b, a, e] + P_in[b, e, a])
+            for c in range(m):
+                t -= W[c, a] * W[c, e]
+            P[b, a, e] = t
+            P[b, e, a] = t
     if not outputs:
         return r
+    # K^T = L^-T W by backward substitution
+    for c in range(m - 1, -1, -1):
+        for a in range(n):
+            V[c, a] = W[c, a]
+        for e in range(c + 1, m):
+            f = L[e, c]
+            for a in range(n):
+                V[c, a] -= f * V[e, a]
+        inv = 1.0 / L[c, c]
+        for a in range(n):
+            V[c, a] *= inv
+    for a in range(n):
+        x_post[b, a] = x[b, a]
+        for c in range(m):
+            K[b, a, c] = V[c, a]
+        for e in range(n):
+            P_post[b, a, e] = P[b, a, e]
     # Mahalanobis distance and Gaussian log-likelihood of the innovation
     dist2 = 0.0
     logdet = 0.0
     for c in range(m):
-        t = y[b, c]
-        for e in range(c):
-            t -= L[c, e] * u[e]
-        u[c] = t / L[c, c]
         dist2 += u[c] * u[c]
         logdet += 2.0 * math.log(L[c, c])
     maha[b] = math.sqrt(dist2)
@@ -434,8 +428,8 @@ def _update_range(
     dx = np.empty((n, ns))  # Wc-weighted state deviations, transposed
     L = np.zeros((m, m))
     pxzT = np.empty((m, n))  # cross-covariance, transposed
-    W = np.empty((m, n))  # L^-1 Pxz^T, then K^T = L^-T L^-1 Pxz^T
-    kpk = np.empty((n, n))
+    W = np.empty((m, n))  # L^-1 Pxz^T
+    V = np.empty((m, n))  # K^T = L^-T L^-1 Pxz^T
     u = np.empty(m)
     shared_r = R.shape[0] == 1
     total = 0
@@ -454,7 +448,7 @@ def _update_range(
                     t += dz[c, i] * dx[a, i]
                 pxzT[c, a] = t
         total += _gain_and_posterior(b, x_in, P_in, pxzT, z, x, P, x_post, P_post, zp, S, K,
-                                     y, maha, loglik, L, W, kpk, u, rep, rel, ab, True)
+                                     y, maha, loglik, L, W, V, u, rep, rel, ab, True)
     return total
 
 
@@ -485,7 +479,7 @@ def _update_state_head_range(
     L = np.zeros((m, m))
     pxzT = np.empty((m, n))
     W = np.empty((m, n))
-    kpk = np.empty((n, n))
+    V = np.empty((m, n))
     u = np.empty(m)
     shared_r = R.shape[0] == 1
     total = 0
@@ -532,7 +526,7 @@ def _update_state_head_range(
                 S[b, c, e] = v
                 S[b, e, c] = v
         total += _gain_and_posterior(b, x_in, P_in, pxzT, z, x, P, x_post, P_post, zp, S, K,
-                                     y, maha, loglik, L, W, kpk, u, rep, rel, ab, outputs)
+                                     y, maha, loglik, L, W, V, u, rep, rel, ab, outputs)
     return total
 
 

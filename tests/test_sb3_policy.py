@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -23,14 +24,14 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
-import uasfault_env  # noqa: F401  (registers UASFault-v0)
+import uasfault_env
 from agents.base import Controller
 from agents.pid import PIDAutopilot
 from agents.sb3_policy import SB3Policy
 from detectors.wrappers import UKFBankObservation
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "agents" / "policies" / "ppo_residual_detector"
+SHIPPED = ROOT / "agents" / "policies" / "ppo_residual_ftpid"
 
 
 def _train(out: Path, *extra: str) -> Path:
@@ -175,8 +176,48 @@ def test_inconsistent_config_is_refused(residual_dir: Path, tmp_path: Path) -> N
         SB3Policy.load(bad)
 
 
-@pytest.mark.skipif(not (SHIPPED / "config.json").is_file(),
-                    reason="no shipped policy in agents/policies/")
+needs_shipped = pytest.mark.skipif(not (SHIPPED / "config.json").is_file(),
+                                   reason="no shipped policy in agents/policies/")
+
+
+def _fly(controller: Controller, faults: Any, detector: bool,
+         steps: int = 10_000) -> tuple[bool, dict[str, Any]]:
+    """Fly 100 s (default) from seed 0; (terminated, last info)."""
+    env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults=faults)
+    if detector:
+        env = UKFBankObservation(env)
+    obs, info = env.reset(seed=0)
+    controller.reset(seed=0)
+    for _ in range(steps):
+        obs, _, terminated, _, info = env.step(controller.act(obs, info))
+        if terminated:
+            return True, info
+    return False, info
+
+
+@needs_shipped
+def test_shipped_policy_survives_a_stuck_elevator_that_kills_the_pid() -> None:
+    """The effective elevator locked at +2 deg from 10 s: the fault-blind PID dives into the
+    ground; the shipped policy (with the detector) flies the 100 s."""
+    faults = [uasfault_env.Fault("elevator", "lock_in_place", 10.0, position=np.radians(2.0))]
+    crashed, info = _fly(PIDAutopilot(), faults, detector=False)
+    assert crashed and info["termination"] == "ground"
+    policy = SB3Policy.load(SHIPPED)
+    assert policy.detector
+    crashed, info = _fly(policy, faults, detector=True)
+    assert not crashed, f"terminated at {info['time']:.2f} s: {info['termination']}"
+
+
+@needs_shipped
+def test_shipped_policy_is_small_and_documents_its_training() -> None:
+    size = sum(f.stat().st_size for f in SHIPPED.iterdir() if f.is_file())
+    assert size < 2 * 1024 * 1024
+    config = json.loads((SHIPPED / "config.json").read_text())
+    assert config["wall_time_s"] < 30 * 60  # trained in under 30 minutes on 2 cores
+    assert config["command_line"].startswith("python scripts/train.py")
+
+
+@needs_shipped
 def test_shipped_policy_flies_the_nominal_cruise() -> None:
     policy = SB3Policy.load(SHIPPED)
     env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults="none")

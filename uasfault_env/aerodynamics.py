@@ -52,16 +52,19 @@ def aero_forces(
     va, alpha, beta = air_data(ur, vr, wr)
     va = max(va, MIN_AIRSPEED)
     # cos/sin of alpha and beta from the velocity components (cheaper than trig calls).
+    # Reciprocals once, then products: a division costs several multiplications.
     vxz = math.sqrt(ur * ur + wr * wr)
     if vxz > 1e-9:
-        ca, sa = ur / vxz, wr / vxz
+        inv_vxz = 1.0 / vxz
+        ca, sa = ur * inv_vxz, wr * inv_vxz
     else:
         ca, sa = 1.0, 0.0
     sb = min(max(vr / va, -1.0), 1.0)  # sin(beta)
     cb = math.sqrt(1.0 - sb * sb)
     qbar_s = 0.5 * rho * va * va * kp.S
-    c2v = kp.c / (2.0 * va)
-    b2v = kp.b / (2.0 * va)
+    half_inv_va = 0.5 / va
+    c2v = kp.c * half_inv_va
+    b2v = kp.b * half_inv_va
 
     cl_static = kp.cl0 + kp.cl_alpha * alpha + kp.cl_q * c2v * q + kp.cl_de * elevator
     cl = cl_static + kp.cl_alpha_dot * c2v * alpha_dot
