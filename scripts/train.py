@@ -31,11 +31,14 @@ Hyper-parameters live in :class:`PPOHyper` and :class:`SACHyper`, apart from the
 environment's parameters; ``--set key=value`` overrides one (repeatable), e.g.
 ``--set n_steps=128 --set net_arch=32,32``.
 
-Example::
+Example (the command of the shipped ``agents/policies/ppo_residual_ftpid``, 12.5 min
+here; ``--no-detector --base pid`` trains its detector-free twin
+``agents/policies/ppo_residual_pid_blind``)::
 
-    python scripts/train.py --algo ppo --detector --action residual --faults random \\
-        --num-envs 16 --timesteps 300000 --episode-seconds 30 \\
-        --out agents/policies/ppo_residual_detector
+    python scripts/train.py --algo ppo --action residual --detector --base ftpid \\
+        --residual-scale 0.1 --faults random --turbulence none --num-envs 16 \\
+        --timesteps 3000000 --episode-seconds 100 --set gamma=0.998 \\
+        --set log_std_init=-1.5 --checkpoint-every 1000000 --out runs/ftA
 """
 
 from __future__ import annotations
