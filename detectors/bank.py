@@ -28,7 +28,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from detectors.bank_kernel import bank_parallel, bank_range, surface_variance
 from detectors.process_model import DELTA, DIM_X, DIM_Z, measure, propagate
 from uasfault_env.atmosphere import isa
-from uasfault_env.params import AerosondeParams, KernelParams
+from uasfault_env.params import AerosondeParams, KernelParams, kernel_record
 
 ENGINES = ("batched", "filterpy")
 #: From this many aircraft on, the batched engine runs in parallel threads.
@@ -109,11 +109,12 @@ def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _bank_serial(meas: np.ndarray, dt: float, order: int, kp: KernelParams, wm: np.ndarray,
-                 wc: np.ndarray, scale: float, adapt: np.ndarray, x: np.ndarray,
-                 P: np.ndarray, Q: np.ndarray, R: np.ndarray, repairs: np.ndarray) -> int:
-    return bank_range(0, meas.shape[0], meas, dt, order, kp, wm, wc, scale, adapt, x, P, Q, R,
-                      repairs)
+def _bank_serial(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
+                 wm: np.ndarray, wc: np.ndarray, scale: float, adapt: np.ndarray,
+                 x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                 repairs: np.ndarray) -> int:
+    return bank_range(0, meas.shape[0], meas, dt, order, kp_record[0], wm, wc, scale, adapt,
+                      x, P, Q, R, repairs)
 
 
 class UKFBank:
@@ -151,6 +152,7 @@ class UKFBank:
         self.engine = engine
         self.params = params or BankParams()
         self.kernel_params: KernelParams = (airframe or AerosondeParams()).kernel()
+        self._kernel_record = kernel_record(self.kernel_params)
         self._order = INTEGRATORS[self.params.integrator]
         self._own_is_aileron = np.tile(np.array([True, False]), num)
         # Each filter's key channel: roll rate p for UKF1, pitch rate q for UKF2.
@@ -253,7 +255,7 @@ class UKFBank:
                              f"samples), got {meas.shape}")
         if self.engine == "batched":
             kernel = bank_parallel if self._parallel else _bank_serial
-            kernel(meas, self.dt, self._order, self.kernel_params, self._wm, self._wc,
+            kernel(meas, self.dt, self._order, self._kernel_record, self._wm, self._wc,
                    self._scale, self._adapt, self._x, self._P, self._q, self._r,
                    self._repairs)
         else:

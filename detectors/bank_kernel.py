@@ -113,10 +113,15 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
 
 
 @njit(cache=True, parallel=True)
-def bank_parallel(meas: np.ndarray, dt: float, order: int, kp: KernelParams, Wm: np.ndarray,
-                  Wc: np.ndarray, scale: float, adapt: np.ndarray, x: np.ndarray,
-                  P: np.ndarray, Q: np.ndarray, R: np.ndarray, repairs: np.ndarray) -> int:
-    """:func:`bank_range` over chunks of aircraft in parallel threads (same results)."""
+def bank_parallel(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
+                  Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
+                  x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                  repairs: np.ndarray) -> int:
+    """:func:`bank_range` over chunks of aircraft in parallel threads (same results).
+
+    ``kp_record``: the airframe as :func:`uasfault_env.params.kernel_record`.
+    """
+    kp = kp_record[0]
     num = meas.shape[0]
     chunks = (num + _CHUNK - 1) // _CHUNK
     total = 0

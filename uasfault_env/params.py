@@ -208,3 +208,14 @@ class KernelParams(NamedTuple):
     prop_diameter: float
     shaft_inertia: float
     map_min_kpa: float
+
+
+def kernel_record(kp: KernelParams) -> np.ndarray:
+    """``kp`` as a one-element structured array, for compiled entry points called every step.
+
+    numba unboxes a tuple argument field by field (about 3 us per call for these 51
+    fields), an array in about 0.1 us. An entry point takes the array and passes
+    ``record[0]`` on: a numba record, whose fields read as the tuple's (``kp.mass``).
+    """
+    dtype = np.dtype([(name, np.float64) for name in KernelParams._fields])
+    return np.array([tuple(kp)], dtype=dtype)

@@ -40,7 +40,7 @@ from uasfault_env.dynamics import (
     wind_in_body,
 )
 from uasfault_env.faults import TABLE_WIDTH, Fault, compile_faults
-from uasfault_env.params import AerosondeParams, KernelParams
+from uasfault_env.params import AerosondeParams, kernel_record
 from uasfault_env.randomness import NormalStream
 from uasfault_env.sensors import NOISE_WIDTH, SensorParams
 from uasfault_env.wind import (
@@ -64,9 +64,10 @@ def _advance(x: np.ndarray, pos: np.ndarray, cmd: np.ndarray, t: np.ndarray,
              hi: np.ndarray, table: np.ndarray, fstate: np.ndarray, kinds: np.ndarray,
              fault_buf: np.ndarray, fault_cursor: np.ndarray, turb: np.ndarray,
              gust: np.ndarray, turbulence_on: bool, sigma_w: float, wind_buf: np.ndarray,
-             wind_cursor: np.ndarray, wind_ned: np.ndarray, kp: KernelParams,
+             wind_cursor: np.ndarray, wind_ned: np.ndarray, kp_record: np.ndarray,
              std: np.ndarray, sensor_buf: np.ndarray,
              sensor_cursor: np.ndarray, meas: np.ndarray, air: np.ndarray) -> None:
+    kp = kp_record[0]  # see params.kernel_record
     n = x.shape[0]
     m = table.shape[1]
     fault_noise = np.empty((n, m))
@@ -122,7 +123,7 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, cmd: np.ndarray
                     fstate: np.ndarray, kinds: np.ndarray, fault_buf: np.ndarray,
                     fault_cursor: np.ndarray, turb: np.ndarray, gust: np.ndarray,
                     turbulence_on: bool, sigma_w: float, wind_buf: np.ndarray,
-                    wind_cursor: np.ndarray, wind_ned: np.ndarray, kp: KernelParams,
+                    wind_cursor: np.ndarray, wind_ned: np.ndarray, kp_record: np.ndarray,
                     std: np.ndarray, sensor_buf: np.ndarray, sensor_cursor: np.ndarray,
                     meas: np.ndarray, air: np.ndarray) -> None:
     """:func:`_advance` over contiguous chunks of aircraft in parallel threads.
@@ -137,7 +138,7 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, cmd: np.ndarray
                  lo, hi,
                  table[a:b], fstate[a:b], kinds[a:b], fault_buf[a:b], fault_cursor[a:b],
                  turb[a:b], gust[a:b], turbulence_on, sigma_w, wind_buf[a:b],
-                 wind_cursor[a:b], wind_ned[a:b], kp, std, sensor_buf[a:b],
+                 wind_cursor[a:b], wind_ned[a:b], kp_record, std, sensor_buf[a:b],
                  sensor_cursor[a:b], meas[a:b], air[a:b])
 
 
@@ -167,6 +168,7 @@ class Simulator:
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.kernel_params = airframe.kernel()
+        self._kernel_record = kernel_record(self.kernel_params)
         self.tau, self.rate, self.lo, self.hi = actuators.arrays()
         self.std = sensors.std()
         self.turbulence = DrydenTurbulence(wind, self.dt)
@@ -255,7 +257,7 @@ class Simulator:
                 self.fault_noise.buffer, self.fault_noise.cursor, self.turb, self.gust,
                 self.turbulence.enabled, self._sigma_w,
                 self.wind_noise.buffer, self.wind_noise.cursor, self.wind_ned,
-                self.kernel_params, self.std, self.sensor_noise.buffer,
+                self._kernel_record, self.std, self.sensor_noise.buffer,
                 self.sensor_noise.cursor, self.meas_sub, self.air)
         if self.num >= PARALLEL_THRESHOLD:
             _advance_chunks(get_num_threads(), *args)
