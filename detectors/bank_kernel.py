@@ -119,15 +119,15 @@ def bank_parallel(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray
                   repairs: np.ndarray) -> int:
     """:func:`bank_range` over chunks of aircraft in parallel threads (same results).
 
-    ``kp_record``: the airframe as :func:`uasfault_env.params.kernel_record`.
+    ``kp_record``: the airframe as :func:`uasfault_env.params.kernel_record` (read inside
+    the loop: numba 0.68 cannot hand a record variable to a parallel loop's body).
     """
-    kp = kp_record[0]
     num = meas.shape[0]
     chunks = (num + _CHUNK - 1) // _CHUNK
     total = 0
     for c in prange(chunks):
         lo = c * _CHUNK
         hi = min(num, lo + _CHUNK)
-        total += bank_range(lo, hi, meas, dt, order, kp, Wm, Wc, scale, adapt, x, P, Q, R,
-                            repairs)
+        total += bank_range(lo, hi, meas, dt, order, kp_record[0], Wm, Wc, scale, adapt, x, P,
+                            Q, R, repairs)
     return total

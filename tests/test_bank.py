@@ -26,6 +26,7 @@ import pytest
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents import PIDAutopilot
 from detectors import BankParams, UKFBank
+from detectors.bank import PARALLEL_MIN_AIRCRAFT
 from uasfault_env.sensors import SensorParams
 
 DEG = math.pi / 180.0
@@ -196,6 +197,26 @@ def test_reset_starts_at_the_measurement_with_sensor_spread(lock_flight: dict[st
         np.testing.assert_allclose(bank.covariances[b], expected, rtol=1e-15, atol=0)
     np.testing.assert_array_equal(bank.delta_hat[0], surfaces)
     np.testing.assert_allclose(bank.delta_std[0], BankParams().initial_surface_std, rtol=1e-15)
+
+
+def test_parallel_bank_equals_single_aircraft_banks(lock_flight: dict[str, Any]):
+    """N = PARALLEL_MIN_AIRCRAFT runs the threaded kernel (with 2+ numba threads): each
+    aircraft's filters equal a one-aircraft bank's fed the same samples, bit for bit."""
+    meas, cmd, std = lock_flight["meas"], lock_flight["cmd"], lock_flight["sensor_std"]
+    n = PARALLEL_MIN_AIRCRAFT
+    offsets = np.arange(n) * 20  # n different stretches of flight
+    many = UKFBank(n, DT, std)
+    singles = [UKFBank(1, DT, std) for _ in range(n)]
+    for i in range(n):
+        many.reset(i, meas[offsets[i]], cmd[offsets[i]])
+        singles[i].reset(0, meas[offsets[i]], cmd[offsets[i]])
+    for k in range(1, 101):
+        many.step(meas[offsets + k])
+        for i, bank in enumerate(singles):
+            bank.step(meas[offsets[i] + k][np.newaxis])
+    for i, bank in enumerate(singles):
+        np.testing.assert_array_equal(many.states[2 * i:2 * i + 2], bank.states)
+        np.testing.assert_array_equal(many.covariances[2 * i:2 * i + 2], bank.covariances)
 
 
 @pytest.mark.parametrize(("engine", "steps"), [("batched", 300), ("filterpy", 60)])
