@@ -117,6 +117,16 @@ def _bank_serial(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
                       x, P, Q, R, repairs)
 
 
+@numba.njit(cache=True)
+def _surface_readout(x: np.ndarray, P: np.ndarray, hat: np.ndarray, std: np.ndarray) -> None:
+    """Each aircraft's two surface estimates and standard deviations (rad) from its filters
+    (one compiled call: four numpy slice assignments cost 2 us for one aircraft)."""
+    for i in range(hat.shape[0]):
+        for j in range(2):
+            hat[i, j] = x[2 * i + j, DELTA]
+            std[i, j] = math.sqrt(P[2 * i + j, DELTA, DELTA])
+
+
 class UKFBank:
     """Two UKFs per aircraft estimating the effective aileron and elevator.
 
@@ -283,10 +293,7 @@ class UKFBank:
             f.Q[DELTA, DELTA] = self._q[b, DELTA, DELTA]
 
     def _read_out(self) -> None:
-        self._delta_hat[:, 0] = self._x[0::2, DELTA]
-        self._delta_hat[:, 1] = self._x[1::2, DELTA]
-        self._delta_std[:, 0] = np.sqrt(self._P[0::2, DELTA, DELTA])
-        self._delta_std[:, 1] = np.sqrt(self._P[1::2, DELTA, DELTA])
+        _surface_readout(self._x, self._P, self._delta_hat, self._delta_std)
 
     # --- read-outs ---------------------------------------------------------------------
     @property
