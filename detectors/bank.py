@@ -38,7 +38,8 @@ INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
 #: Column of thrust and altitude in a sensor sample (``MEASUREMENT_NAMES`` then altitude).
 THRUST, ALTITUDE = 11, 12
 _DEG = math.pi / 180.0
-_LATERAL = [1, 3, 5, 6]  # v, p, r, phi
+#: Rigid-body states taken from UKF1 (v, p, r, phi); the others from UKF2 (see x_hat).
+_FROM_UKF1 = np.array([False, True, False, True, False, True, True, False])
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,14 @@ def _surface_readout(x: np.ndarray, P: np.ndarray, hat: np.ndarray, std: np.ndar
         for j in range(2):
             hat[i, j] = x[2 * i + j, DELTA]
             std[i, j] = math.sqrt(P[2 * i + j, DELTA, DELTA])
+
+
+@numba.njit(cache=True)
+def _state_estimate(x: np.ndarray, from_ukf1: np.ndarray, out: np.ndarray) -> None:
+    """Each aircraft's 8 rigid-body states, entry j from UKF1 where ``from_ukf1[j]``."""
+    for i in range(out.shape[0]):
+        for j in range(8):
+            out[i, j] = x[2 * i if from_ukf1[j] else 2 * i + 1, j]
 
 
 class UKFBank:
@@ -305,8 +314,8 @@ class UKFBank:
         elevator. (Each filter treats the other surface as a known input, so its own
         estimate of the states that surface drives is over-confident.)
         """
-        out = self._x[1::2, :8].copy()
-        out[:, _LATERAL] = self._x[0::2, _LATERAL]
+        out = np.empty((self.num, 8))
+        _state_estimate(self._x, _FROM_UKF1, out)
         return out
 
     @property
