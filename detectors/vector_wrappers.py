@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from detectors.bank import BankParams, UKFBank
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
-from detectors.wrappers import DETECTOR_OBSERVATION, check_wrapper_args
+from detectors.wrappers import DETECTOR_OBSERVATION, check_wrapper_args, detector_observations
 from uasfault_env.actuators import CHANNELS
 from uasfault_env.vector_env import UASFaultVectorEnv, with_masks
 
@@ -132,14 +132,11 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         """The env's observations (N, 15 + A) with the detector's entries appended."""
         n = self._n_inner
         out = np.empty((self.num_envs, n + len(DETECTOR_OBSERVATION)), dtype=np.float32)
-        out[:, :n] = observations
+        d = self.decision
+        detector_observations(observations, self.bank.delta_hat, self.bank.delta_std, d.z,
+                              d.flag, out)
         if self.replace_measurements:
             out[:, :8] = self.bank.x_hat
-        d = self.decision
-        out[:, n:n + 2] = self.bank.delta_hat
-        out[:, n + 2:n + 4] = self.bank.delta_std
-        out[:, n + 4:n + 6] = d.z
-        out[:, n + 6:n + 8] = d.flag
         return out
 
     # --- helpers ----------------------------------------------------------------------

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import RecordConstructorArgs
+from numba import njit
 
 from detectors.bank import ENGINES, BankParams, UKFBank
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
@@ -17,6 +18,22 @@ from uasfault_env.env import UASFaultEnv
 DETECTOR_OBSERVATION = ("aileron_hat", "elevator_hat", "aileron_std", "elevator_std",
                         "aileron_residual", "elevator_residual", "aileron_fault",
                         "elevator_fault")
+
+
+@njit(cache=True)
+def detector_observations(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, z: np.ndarray,
+                          flag: np.ndarray, out: np.ndarray) -> None:
+    """Fill ``out`` (N, n + 8): each env's observation row (N, n), then the detector's
+    entries in the order of :data:`DETECTOR_OBSERVATION` (one compiled call)."""
+    n = obs.shape[1]
+    for i in range(obs.shape[0]):
+        for j in range(n):
+            out[i, j] = obs[i, j]
+        for k in range(2):
+            out[i, n + k] = hat[i, k]
+            out[i, n + 2 + k] = std[i, k]
+            out[i, n + 4 + k] = z[i, k]
+            out[i, n + 6 + k] = flag[i, k]
 
 
 def check_wrapper_args(engine: str, replace_measurements: object) -> None:
@@ -77,7 +94,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         assert isinstance(inner, spaces.Box)
         n = inner.shape[0] + len(DETECTOR_OBSERVATION)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
-        self._obs = np.zeros(n, dtype=np.float32)
+        self._size = n
         self._sim = sim
 
     def reset(self, *, seed: int | None = None,
@@ -103,16 +120,12 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         return self.observation(obs), reward, terminated, truncated, info
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
-        out = self._obs.copy()
-        n = observation.shape[0]
-        out[:n] = observation
+        out = np.empty(self._size, dtype=np.float32)
+        d = self.decision
+        detector_observations(observation[np.newaxis], self.bank.delta_hat,
+                              self.bank.delta_std, d.z, d.flag, out[np.newaxis])
         if self.replace_measurements:
             out[:8] = self.bank.x_hat[0]
-        d = self.decision
-        out[n:n + 2] = self.bank.delta_hat[0]
-        out[n + 2:n + 4] = self.bank.delta_std[0]
-        out[n + 4:n + 6] = d.z[0]
-        out[n + 6:n + 8] = d.flag[0]
         return out
 
     def _detector_info(self) -> dict[str, Any]:
