@@ -1,0 +1,32 @@
+"""The README's usage example runs as printed (from the repository root)."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _usage_block() -> str:
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Use", 1)[1]
+    match = re.search(r"```python\n(.*?)```", section, flags=re.S)
+    assert match, "README's Use section has no python block"
+    return match.group(1)
+
+
+def test_readme_usage_example_runs(monkeypatch: pytest.MonkeyPatch,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("stable_baselines3")
+    monkeypatch.chdir(ROOT)
+    namespace: dict[str, object] = {}
+    exec(compile(_usage_block(), "README.md", "exec"), namespace)
+    printed = capsys.readouterr().out
+    assert "lock_in_place" in printed  # the paper preset's faults, then the detector's view
+    assert "aileron" in printed
+    assert namespace["terminated"] is False
+    assert os.path.isdir("agents/policies/ppo_residual_ftpid")
