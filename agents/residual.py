@@ -68,7 +68,11 @@ def make_base(base: str) -> PIDAutopilot:
 
 def detector_row(info: dict[str, Any], i: int) -> dict[str, Any]:
     """Environment ``i``'s view of a vector ``info``: ``{"detector": ...}`` as the single
-    wrapper :class:`detectors.wrappers.UKFBankObservation` gives it (empty without one)."""
+    wrapper :class:`detectors.wrappers.UKFBankObservation` gives it (empty without one).
+
+    :func:`uasfault_env.env.info_row` does this for any vector info but also converts the
+    ``_key`` masks and every scalar (31 vs 8 us here); this runs per env per training step.
+    """
     det = info.get("detector")
     if not isinstance(det, dict):
         return {}
@@ -186,7 +190,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
                  residual_scale: float = RESIDUAL_SCALE, base: str = "pid") -> None:
         scale = check_residual_scale(residual_scale)
-        make_base(base)  # validates the name
+        pilots = [make_base(base) for _ in range(env.num_envs)]  # also validates the name
         inner = env.unwrapped
         if not isinstance(inner, UASFaultVectorEnv):
             raise ValueError(f"ResidualPIDVectorAction needs a UASFault-v0 vector environment "
@@ -198,7 +202,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         n = env.num_envs
         self.residual_scale = scale
         self.base = base
-        self.pilots = [make_base(base) for _ in range(n)]
+        self.pilots = pilots
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
         self._ended = np.zeros(n, dtype=np.bool_)

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from detectors.bank_kernel import bank_parallel, bank_range, surface_variance
+from detectors.bank_kernel import bank_parallel, bank_serial, surface_variance
 from detectors.process_model import DELTA, DIM_X, DIM_Z, measure, propagate
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import AerosondeParams, KernelParams, kernel_record
@@ -107,15 +107,6 @@ def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
                          f"standard deviations (SensorParams.std()), got shape {given.shape}")
     std = np.maximum(given[:DIM_Z], floor * paper)
     return np.diag(std**2)
-
-
-@numba.njit(cache=True)
-def _bank_serial(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
-                 wm: np.ndarray, wc: np.ndarray, scale: float, adapt: np.ndarray,
-                 x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                 repairs: np.ndarray) -> int:
-    return bank_range(0, meas.shape[0], meas, dt, order, kp_record[0], wm, wc, scale, adapt,
-                      x, P, Q, R, repairs)
 
 
 @numba.njit(cache=True)
@@ -273,7 +264,7 @@ class UKFBank:
             raise ValueError(f"measurement must have shape ({self.num}, 13) (N sensor "
                              f"samples), got {meas.shape}")
         if self.engine == "batched":
-            kernel = bank_parallel if self._parallel else _bank_serial
+            kernel = bank_parallel if self._parallel else bank_serial
             kernel(meas, self.dt, self._order, self._kernel_record, self._wm, self._wc,
                    self._scale, self._adapt, self._x, self._P, self._q, self._r,
                    self._repairs)

@@ -112,6 +112,17 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
     return total
 
 
+@njit(cache=True)
+def bank_serial(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
+                Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
+                x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                repairs: np.ndarray) -> int:
+    """:func:`bank_range` over all aircraft, in this thread; ``kp_record``: the airframe as
+    :func:`uasfault_env.params.kernel_record`."""
+    return bank_range(0, meas.shape[0], meas, dt, order, kp_record[0], Wm, Wc, scale, adapt,
+                      x, P, Q, R, repairs)
+
+
 @njit(cache=True, parallel=True)
 def bank_parallel(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
                   Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,

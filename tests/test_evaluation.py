@@ -170,6 +170,13 @@ def test_factory_errors() -> None:
         evaluate("pid", [], workers=0)
 
 
+def _evaluate_script(cwd: Path, *args: str,
+                     timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate.py"), *args],
+                          capture_output=True, text=True, cwd=cwd, timeout=timeout,
+                          check=False)
+
+
 def test_script_runs_and_writes_json(tmp_path: Path) -> None:
     suite = tmp_path / "suite.json"
     suite.write_text(json.dumps([
@@ -180,10 +187,8 @@ def test_script_runs_and_writes_json(tmp_path: Path) -> None:
     ]))
     out = tmp_path / "results.json"
     plot = tmp_path / "plot.png"
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--controller", "pid",
-         "--suite", str(suite), "--limit", "2", "--json", str(out), "--plot", str(plot)],
-        capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False)
+    proc = _evaluate_script(tmp_path, "--controller", "pid", "--suite", str(suite), "--limit",
+                            "2", "--json", str(out), "--plot", str(plot))
     assert proc.returncode == 0, proc.stderr
     assert "| pid | 2 |" in proc.stdout
     data = json.loads(out.read_text())
@@ -192,27 +197,21 @@ def test_script_runs_and_writes_json(tmp_path: Path) -> None:
     assert plot.stat().st_size > 0
     # A second run merges the first one's results instead of flying the PID again.
     both = tmp_path / "both.json"
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--controller", "ftpid",
-         "--suite", str(suite), "--limit", "2", "--merge", str(out), "--json", str(both)],
-        capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False)
+    proc = _evaluate_script(tmp_path, "--controller", "ftpid", "--suite", str(suite),
+                            "--limit", "2", "--merge", str(out), "--json", str(both))
     assert proc.returncode == 0, proc.stderr
     assert "| pid | 2 |" in proc.stdout and "| ftpid | 2 |" in proc.stdout
     assert "Tracking on the 2 scenarios every controller survives" in proc.stdout
     merged = json.loads(both.read_text())
     assert merged["results"][:2] == data["results"]
     assert merged["common"]["scenarios"] == 2
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--controller", "ftpid",
-         "--suite", str(suite), "--merge", str(out)],
-        capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False)
+    proc = _evaluate_script(tmp_path, "--controller", "ftpid", "--suite", str(suite),
+                            "--merge", str(out))
     assert proc.returncode == 2 and "flew other scenarios" in proc.stderr
 
 
 def test_script_reports_unavailable_controller(tmp_path: Path) -> None:
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--controller",
-         "sb3:/nonexistent.zip", "--suite", "nominal", "--limit", "1"],
-        capture_output=True, text=True, cwd=tmp_path, timeout=60, check=False)
+    proc = _evaluate_script(tmp_path, "--controller", "sb3:/nonexistent.zip", "--suite",
+                            "nominal", "--limit", "1", timeout=60)
     assert proc.returncode == 2
     assert "sb3" in proc.stderr and "Traceback" not in proc.stderr

@@ -62,14 +62,24 @@ def body_rates(u: float, v: float, w: float, p: float, q: float, r: float, phi: 
         rho: air density (kg/m^3). aileron, elevator: effective deflections (rad).
         thrust: along body x at the hub (N). kp: airframe constants.
     """
+    return _body_rates_trig(u, v, w, p, q, r, math.cos(phi), math.sin(phi), math.cos(theta),
+                            math.sin(theta), ur, vr, wr, rho, aileron, elevator, thrust, kp)
+
+
+@njit(cache=True)
+def _body_rates_trig(u: float, v: float, w: float, p: float, q: float, r: float, cf: float,
+                     sf: float, ct: float, st: float, ur: float, vr: float, wr: float,
+                     rho: float, aileron: float, elevator: float, thrust: float,
+                     kp: KernelParams,
+                     ) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """:func:`body_rates` given the cosines and sines of roll and pitch (callers that need
+    them too compute them once)."""
     fx, fy, fz, mx, my, mz, dfx, dfz, dl, dm, dn = aero_forces(
         ur, vr, wr, p, q, r, 0.0, aileron, elevator, rho, kp)
     fx += thrust
     my += kp.hub_z * thrust
     mz -= kp.hub_y * thrust
 
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
     inv_m = 1.0 / kp.mass
     # Accelerations at alpha_dot = 0; u' and w' are affine in alpha_dot with slopes dfx/m,
     # dfz/m, so alpha_dot = (ur w' - wr u') / (ur^2 + wr^2) is solved in closed form.
@@ -105,11 +115,11 @@ def rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
     u, v, w = x[U], x[V], x[W]
     phi, theta, psi = x[PHI], x[THETA], x[PSI]
     p, q, r = x[P], x[Q], x[R]
-    (out[U], out[V], out[W], out[P], out[Q], out[R], out[PHI], out[THETA],
-     alpha_dot) = body_rates(u, v, w, p, q, r, phi, theta, ur, vr, wr, rho, aileron,
-                             elevator, thrust, kp)
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
+    (out[U], out[V], out[W], out[P], out[Q], out[R], out[PHI], out[THETA],
+     alpha_dot) = _body_rates_trig(u, v, w, p, q, r, cf, sf, ct, st, ur, vr, wr, rho, aileron,
+                                   elevator, thrust, kp)
     out[PSI] = (q * sf + r * cf) / ct
     # Position: NED velocity = R_bn^T (u, v, w).
     cp, sp = math.cos(psi), math.sin(psi)
