@@ -1,25 +1,23 @@
 """One compiled call per bank step: inputs, predict, update and adaptive noise of all filters.
 
-The bank's ``"batched"`` engine. It composes the UKF engine's own kernels
-(:mod:`detectors.ukf`: sigma points with Cholesky repair, unscented transform, update) with
-the process and measurement models of :mod:`detectors.process_model`, so no Python runs
-between the stages and the per-step cost is that of the arithmetic. Filters ``2i`` and
-``2i + 1`` belong to aircraft ``i``; chunks of aircraft can run in parallel threads.
+The bank's ``"batched"`` engine. It composes the UKF engine's lane-wise kernels
+(:mod:`detectors.ukf_lanes`: sigma points with Cholesky repair, unscented transform,
+update; the filters of several aircraft side by side in SIMD lanes) with the process and
+measurement models of :mod:`detectors.process_model`, so no Python runs between the stages
+and the per-step cost is that of the arithmetic. Filters ``2i`` and ``2i + 1`` belong to
+aircraft ``i``; chunks of aircraft can run in parallel threads.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit, prange
 
-from detectors.process_model import AIR_CHANNELS, DELTA, propagate
-from detectors.ukf import (
-    REPAIR_ABS_FLOOR,
-    REPAIR_REL_FLOOR,
-    _draw_range,
-    _predict_range,
-    _update_state_head_range,
-)
+from detectors import ukf_lanes as lanes
+from detectors.process_model import AIR_CHANNELS, DELTA, step_rigid_body
+from detectors.ukf import REPAIR_ABS_FLOOR, REPAIR_REL_FLOOR
 from uasfault_env.aerodynamics import air_data
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import KernelParams
@@ -27,7 +25,12 @@ from uasfault_env.params import KernelParams
 #: Columns of a sensor sample (``MEASUREMENT_NAMES`` then altitude) used as inputs.
 _THRUST, _ALTITUDE = 11, 12
 #: Aircraft per parallel work item.
-_CHUNK = 16
+_CHUNK = 64
+#: Aircraft whose filters share SIMD lanes, and the lane-count tuples of a group and of
+#: one aircraft (see :mod:`detectors.ukf_lanes`).
+_GROUP = 8
+_GROUP_WIDTH = (0,) * (2 * _GROUP)
+_PAIR_WIDTH = (0, 0)
 
 
 @njit(cache=True)
@@ -39,6 +42,94 @@ def surface_variance(nis: float, adapt: np.ndarray) -> float:
     """
     w = min(max((nis - adapt[2]) / (adapt[3] - adapt[2]), 0.0), 1.0)
     return (1.0 - w) * adapt[0] + w * adapt[1]
+
+
+@njit(cache=True)
+def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
+    """Lane buffers for up to ``B`` filters (filter index last): states, covariances,
+    factors, sigma points and the update's scratch."""
+    return (np.empty((n, B)), np.empty((n, B)), np.empty((m, B)), np.empty((m, B)),
+            np.empty((m, B)), np.empty((n, n, B)), np.empty((n, n, B)), np.empty((n, n, B)),
+            np.zeros((n, n, B)), np.empty((m, m, B)), np.empty((ns, n, B)),
+            np.empty((ns, n, B)), np.empty((ns, AIR_CHANNELS, B)), np.empty((n, ns, B)),
+            (np.empty((AIR_CHANNELS, ns, B)), np.empty((n, ns, B)), np.empty((m, n, B)),
+             np.zeros((m, m, B)), np.empty((m, B))),
+            np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), np.empty(B))
+
+
+@njit(cache=True)
+def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, order: int,
+                kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray, scale: float,
+                adapt: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray,
+                R0: np.ndarray, repairs: np.ndarray, buffers: tuple[Any, ...]) -> int:
+    """One sample for the ``len(width)`` filters from aircraft ``g_lo`` on, in lanes."""
+    (xl, x_prior, zp, z, y, Pl, P_prior, Ql, Lx, S, sig, sig_f, sig_air, d, scratch, reps,
+     failed, s) = buffers
+    nl = len(width)
+    n, ns, m = xl.shape[0], sig.shape[0], zp.shape[0]
+    a = 2 * g_lo
+    for lane in range(nl):
+        reps[lane] = 0
+        for j in range(n):
+            xl[j, lane] = x[a + lane, j]
+            for k in range(n):
+                Pl[j, k, lane] = P[a + lane, j, k]
+                Ql[j, k, lane] = Q[a + lane, j, k]
+    total = lanes.draw(xl, Pl, scale, Lx, sig, width, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR,
+                       failed, s)
+    for f in range(0, nl, 2):
+        i = g_lo + f // 2
+        thrust = meas[i, _THRUST]
+        rho = isa(meas[i, _ALTITUDE])[2]
+        # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
+        ail, ele = xl[DELTA, f], xl[DELTA, f + 1]
+        for lane in (f, f + 1):
+            for k in range(ns):
+                own = sig[k, DELTA, lane]
+                (sig_f[k, 0, lane], sig_f[k, 1, lane], sig_f[k, 2, lane], sig_f[k, 3, lane],
+                 sig_f[k, 4, lane], sig_f[k, 5, lane], sig_f[k, 6, lane],
+                 sig_f[k, 7, lane]) = step_rigid_body(
+                    sig[k, 0, lane], sig[k, 1, lane], sig[k, 2, lane], sig[k, 3, lane],
+                    sig[k, 4, lane], sig[k, 5, lane], sig[k, 6, lane], sig[k, 7, lane],
+                    own if lane == f else ail, ele if lane == f else own, thrust, rho, dt,
+                    order, kp)
+                sig_f[k, DELTA, lane] = own
+        for j in range(m):
+            z[j, f] = meas[i, j]
+            z[j, f + 1] = meas[i, j]
+    lanes.predict(sig_f, Wm, Wc, Ql, x_prior, P_prior, d, width)
+    total += lanes.factor_or_repair(P_prior, scale, Lx, width, reps, REPAIR_REL_FLOOR,
+                                    REPAIR_ABS_FLOOR, failed, s)
+    lanes.write_sigmas(x_prior, Lx, sig, width)
+    # The measurement's first 8 channels are the state itself (eq. 47), whose statistics
+    # the update takes from P; only the air data are computed per sigma point. Sigma points
+    # along the covariance factor's columns 4-9 share the mean's u, v, w (the factor is
+    # lower triangular), hence its air data.
+    for lane in range(nl):
+        u0, v0, w0 = sig[0, 0, lane], sig[0, 1, lane], sig[0, 2, lane]
+        va, alpha, beta = air_data(u0, v0, w0)
+        for k in range(ns):
+            if sig[k, 0, lane] != u0 or sig[k, 1, lane] != v0 or sig[k, 2, lane] != w0:
+                va_k, alpha_k, beta_k = air_data(sig[k, 0, lane], sig[k, 1, lane],
+                                                 sig[k, 2, lane])
+            else:
+                va_k, alpha_k, beta_k = va, alpha, beta
+            sig_air[k, 0, lane], sig_air[k, 1, lane], sig_air[k, 2, lane] = (va_k, alpha_k,
+                                                                               beta_k)
+    total += lanes.update_state_head(x_prior, P_prior, sig, sig_air, z, R0, Wm, Wc, xl, Pl, zp,
+                                     S, y, width, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR,
+                                     scratch, failed, s)
+    for lane in range(nl):
+        # Innovation-adaptive random walk of the surface state (see UKFBank.step).
+        key = 3 if lane % 2 == 0 else 4  # roll rate for UKF1, pitch rate for UKF2
+        Q[a + lane, DELTA, DELTA] = surface_variance(y[key, lane] ** 2 / S[key, key, lane],
+                                                     adapt)
+        repairs[a + lane] += reps[lane]
+        for j in range(n):
+            x[a + lane, j] = xl[j, lane]
+            for k in range(n):
+                P[a + lane, j, k] = Pl[j, k, lane]
+    return total
 
 
 @njit(cache=True)
@@ -55,60 +146,21 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
         x, P, Q: (2N, 9), (2N, 9, 9), (2N, 9, 9) filter states, covariances, process noise
             (updated in place). R: (1, 11, 11) measurement noise. repairs: (2N,) counts.
 
-    The sigma points and the other per-step quantities live only in this call (sized for
-    the chunk), so the memory kept per aircraft is its states, covariances and noise.
+    The aircraft go in groups of :data:`_GROUP` (the rest one by one), whose filters are
+    copied into SIMD lanes (:mod:`detectors.ukf_lanes`) and back. The sigma points and the
+    other per-step quantities live only in this call (one set of buffers for all groups),
+    so the memory kept per aircraft is its states, covariances and noise.
     """
-    a, b = 2 * lo, 2 * hi
-    nb = b - a
-    n = x.shape[1]
-    ns = Wm.shape[0]
-    m = R.shape[1]
-    xs, Ps, Qs, reps = x[a:b], P[a:b], Q[a:b], repairs[a:b]
-    sig = np.empty((nb, ns, n))
-    sig_f = np.empty((nb, ns, n))
-    sig_air = np.empty((nb, ns, AIR_CHANNELS))
-    x_prior, P_prior = np.empty((nb, n)), np.empty((nb, n, n))
-    zp, S, y, z = np.empty((nb, m)), np.empty((nb, m, m)), np.empty((nb, m)), np.empty((nb, m))
-    # The update's optional outputs (gain, posterior copies, distance, likelihood) are not
-    # asked for: empty placeholders.
-    x_post, P_post, K = np.empty((0, n)), np.empty((0, n, n)), np.empty((0, n, m))
-    maha, loglik = np.empty(0), np.empty(0)
-    total = _draw_range(0, nb, xs, Ps, scale, sig, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
-    for i in range(lo, hi):
-        f = 2 * (i - lo)
-        thrust = meas[i, _THRUST]
-        rho = isa(meas[i, _ALTITUDE])[2]
-        # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
-        ail = xs[f, DELTA]
-        ele = xs[f + 1, DELTA]
-        for k in range(ns):
-            propagate(sig[f, k], True, ele, thrust, rho, dt, order, kp, sig_f[f, k])
-            propagate(sig[f + 1, k], False, ail, thrust, rho, dt, order, kp, sig_f[f + 1, k])
-        for j in range(m):
-            z[f, j] = meas[i, j]
-            z[f + 1, j] = meas[i, j]
-    total += _predict_range(0, nb, sig_f, Wm, Wc, Qs, scale, xs, Ps, x_prior, P_prior, sig,
-                            reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
-    # The measurement's first 8 channels are the state itself (eq. 47), whose statistics
-    # the update takes from P; only the air data are computed per sigma point. Sigma points
-    # along the covariance factor's columns 4-9 share the mean's u, v, w (the factor is
-    # lower triangular), hence its air data.
-    for f in range(nb):
-        va, alpha, beta = air_data(sig[f, 0, 0], sig[f, 0, 1], sig[f, 0, 2])
-        for k in range(ns):
-            if (sig[f, k, 0] != sig[f, 0, 0] or sig[f, k, 1] != sig[f, 0, 1]
-                    or sig[f, k, 2] != sig[f, 0, 2]):
-                sig_air[f, k, 0], sig_air[f, k, 1], sig_air[f, k, 2] = air_data(
-                    sig[f, k, 0], sig[f, k, 1], sig[f, k, 2])
-            else:
-                sig_air[f, k, 0], sig_air[f, k, 1], sig_air[f, k, 2] = va, alpha, beta
-    total += _update_state_head_range(0, nb, x_prior, P_prior, sig, sig_air, z, R, Wm, Wc, xs,
-                                      Ps, x_post, P_post, zp, S, K, y, maha, loglik, reps,
-                                      REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR, False)
-    # Innovation-adaptive random walk of the surface state (see UKFBank.step).
-    for f in range(nb):
-        key = 3 if f % 2 == 0 else 4  # roll rate for UKF1, pitch rate for UKF2
-        Qs[f, DELTA, DELTA] = surface_variance(y[f, key] ** 2 / S[f, key, key], adapt)
+    buffers = _buffers(x.shape[1], Wm.shape[0], R.shape[1], 2 * _GROUP)
+    total = 0
+    g_lo = lo
+    while g_lo + _GROUP <= hi:
+        total += _group_step(g_lo, _GROUP_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt,
+                             x, P, Q, R[0], repairs, buffers)
+        g_lo += _GROUP
+    for i in range(g_lo, hi):
+        total += _group_step(i, _PAIR_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt, x, P,
+                             Q, R[0], repairs, buffers)
     return total
 
 

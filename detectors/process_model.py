@@ -59,46 +59,52 @@ def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float,
         other: the other effective surface (rad), the other filter's estimate.
         thrust: measured thrust (N). rho: air density (kg/m^3). dt: step (s).
         order: 1 Euler (the paper's eq. 27), 2 Heun (explicit trapezoid), 4 classical RK4.
+    """
+    ail, ele = (xa[8], other) if own_is_aileron else (other, xa[8])
+    (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]) = step_rigid_body(
+        xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7], ail, ele, thrust, rho, dt,
+        order, kp)
+    out[8] = xa[8]
+
+
+@njit(cache=True)
+def step_rigid_body(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
+                    x6: float, x7: float, ail: float, ele: float, thrust: float, rho: float,
+                    dt: float, order: int, kp: KernelParams,
+                    ) -> tuple[float, float, float, float, float, float, float, float]:
+    """:func:`propagate`'s core on scalars: ``u v w p q r phi theta`` one step ``dt`` (s)
+    later, with effective aileron ``ail`` and elevator ``ele`` (rad) held.
 
     Scalar arithmetic throughout (no scratch arrays), so a stage stays in registers.
     """
-    ail, ele = (xa[8], other) if own_is_aileron else (other, xa[8])
-    x0, x1, x2, x3, x4, x5, x6, x7 = xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7]
     a0, a1, a2, a3, a4, a5, a6, a7 = _rate(x0, x1, x2, x3, x4, x5, x6, x7, ail, ele,
                                            thrust, rho, kp)
     if order == 1:
-        out[0], out[1], out[2], out[3] = x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3
-        out[4], out[5], out[6], out[7] = x4 + dt * a4, x5 + dt * a5, x6 + dt * a6, x7 + dt * a7
-    elif order == 2:
+        return (x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3, x4 + dt * a4,
+                x5 + dt * a5, x6 + dt * a6, x7 + dt * a7)
+    if order == 2:
         b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
             x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3, x4 + dt * a4,
             x5 + dt * a5, x6 + dt * a6, x7 + dt * a7, ail, ele, thrust, rho, kp)
         h = 0.5 * dt
-        out[0], out[1], out[2], out[3] = (x0 + h * (a0 + b0), x1 + h * (a1 + b1),
-                                          x2 + h * (a2 + b2), x3 + h * (a3 + b3))
-        out[4], out[5], out[6], out[7] = (x4 + h * (a4 + b4), x5 + h * (a5 + b5),
-                                          x6 + h * (a6 + b6), x7 + h * (a7 + b7))
-    else:
-        h = 0.5 * dt
-        b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
-            x0 + h * a0, x1 + h * a1, x2 + h * a2, x3 + h * a3, x4 + h * a4, x5 + h * a5,
-            x6 + h * a6, x7 + h * a7, ail, ele, thrust, rho, kp)
-        c0, c1, c2, c3, c4, c5, c6, c7 = _rate(
-            x0 + h * b0, x1 + h * b1, x2 + h * b2, x3 + h * b3, x4 + h * b4, x5 + h * b5,
-            x6 + h * b6, x7 + h * b7, ail, ele, thrust, rho, kp)
-        d0, d1, d2, d3, d4, d5, d6, d7 = _rate(
-            x0 + dt * c0, x1 + dt * c1, x2 + dt * c2, x3 + dt * c3, x4 + dt * c4,
-            x5 + dt * c5, x6 + dt * c6, x7 + dt * c7, ail, ele, thrust, rho, kp)
-        s = dt / 6.0
-        out[0] = x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
-        out[1] = x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-        out[2] = x2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-        out[3] = x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
-        out[4] = x4 + s * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
-        out[5] = x5 + s * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-        out[6] = x6 + s * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
-        out[7] = x7 + s * (a7 + 2.0 * b7 + 2.0 * c7 + d7)
-    out[8] = xa[8]
+        return (x0 + h * (a0 + b0), x1 + h * (a1 + b1), x2 + h * (a2 + b2),
+                x3 + h * (a3 + b3), x4 + h * (a4 + b4), x5 + h * (a5 + b5),
+                x6 + h * (a6 + b6), x7 + h * (a7 + b7))
+    h = 0.5 * dt
+    b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
+        x0 + h * a0, x1 + h * a1, x2 + h * a2, x3 + h * a3, x4 + h * a4, x5 + h * a5,
+        x6 + h * a6, x7 + h * a7, ail, ele, thrust, rho, kp)
+    c0, c1, c2, c3, c4, c5, c6, c7 = _rate(
+        x0 + h * b0, x1 + h * b1, x2 + h * b2, x3 + h * b3, x4 + h * b4, x5 + h * b5,
+        x6 + h * b6, x7 + h * b7, ail, ele, thrust, rho, kp)
+    d0, d1, d2, d3, d4, d5, d6, d7 = _rate(
+        x0 + dt * c0, x1 + dt * c1, x2 + dt * c2, x3 + dt * c3, x4 + dt * c4,
+        x5 + dt * c5, x6 + dt * c6, x7 + dt * c7, ail, ele, thrust, rho, kp)
+    s = dt / 6.0
+    return (x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            x2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + d2), x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+            x4 + s * (a4 + 2.0 * b4 + 2.0 * c4 + d4), x5 + s * (a5 + 2.0 * b5 + 2.0 * c5 + d5),
+            x6 + s * (a6 + 2.0 * b6 + 2.0 * c6 + d6), x7 + s * (a7 + 2.0 * b7 + 2.0 * c7 + d7))
 
 
 @njit(cache=True)

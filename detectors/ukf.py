@@ -324,17 +324,16 @@ def _predict_parallel(sig_f, Wm, Wc, Q, scale, x, P, xp, Pp, so, rep, rel, ab):
 def _gain_and_posterior(
     b: int, x_in: Any, P_in: Any, pxzT: Any, z: Any, x: Any, P: Any, x_post: Any,
     P_post: Any, zp: Any, S: Any, K: Any, y: Any, maha: Any, loglik: Any, L: Any, W: Any,
-    V: Any, u: Any, rep: Any, rel: float, ab: float, outputs: bool,
+    V: Any, u: Any, rep: Any, rel: float, ab: float,
 ) -> int:
     """Filter ``b``'s update from its innovation statistics ``zp[b]``, ``S[b]`` and the
     transposed cross-covariance ``pxzT`` (m, n): gain, posterior, distance, likelihood.
 
     With ``S = L L^T``, ``W = L^-1 Pxz^T`` and ``u = L^-1 y``: the posterior mean is
     ``x + W^T u`` (``= x + K y``) and the covariance ``P - W^T W`` (``= P - K S K^T``),
-    symmetric by construction; the gain ``K^T = L^-T W`` is formed only when asked for.
-    ``L`` (m, m), ``W`` and ``V`` (m, n) and ``u`` (m,) are scratch. With
-    ``outputs=False`` only ``x``, ``P`` and ``y`` are written (not ``K``, ``x_post``,
-    ``P_post``, ``maha``, ``loglik``). Returns the number of repairs of ``S[b]`` (0 or 1).
+    symmetric by construction; the gain is ``K^T = L^-T W``.
+    ``L`` (m, m), ``W`` and ``V`` (m, n) and ``u`` (m,) are scratch. Returns the number of
+    repairs of ``S[b]`` (0 or 1).
     """
     m, n = pxzT.shape
     r = _factor_or_repair(S[b], 1.0, L, rel, ab)
@@ -366,8 +365,6 @@ def _gain_and_posterior(
                 t -= W[c, a] * W[c, e]
             P[b, a, e] = t
             P[b, e, a] = t
-    if not outputs:
-        return r
     # K^T = L^-T W by backward substitution
     for c in range(m - 1, -1, -1):
         for a in range(n):
@@ -448,85 +445,7 @@ def _update_range(
                     t += dz[c, i] * dx[a, i]
                 pxzT[c, a] = t
         total += _gain_and_posterior(b, x_in, P_in, pxzT, z, x, P, x_post, P_post, zp, S, K,
-                                     y, maha, loglik, L, W, V, u, rep, rel, ab, True)
-    return total
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
-def _update_state_head_range(
-    lo: int, hi: int, x_in: Any, P_in: Any, sig: Any, sig_tail: Any, z: Any, R: Any,
-    Wm: Any, Wc: Any, x: Any, P: Any, x_post: Any, P_post: Any, zp: Any, S: Any, K: Any,
-    y: Any, maha: Any, loglik: Any, rep: Any, rel: float, ab: float, outputs: bool,
-) -> int:
-    """:func:`_update_range` for a measurement whose first ``k = m - t`` channels are the
-    first ``k`` states themselves, ``h(x) = [x[:k], g(x)]``, given only the ``t`` computed
-    channels ``sig_tail`` (batch, S, t) of the sigma points ``sig`` (drawn from
-    ``x_in, P_in``).
-
-    Those channels' statistics are known in closed form: their predicted mean is
-    ``x_in[:k]``, their covariance ``P_in[:k, :k]`` and their cross-covariance
-    ``P_in[:, :k]`` (the unscented transform of a linear function is exact), so the
-    sigma-point sums run over the ``t`` other channels only. Equal to :func:`_update_range`
-    on the full measurement in exact arithmetic. ``outputs``: see
-    :func:`_gain_and_posterior`.
-    """
-    ns, n = sig.shape[1], sig.shape[2]
-    t_ = sig_tail.shape[2]
-    m = R.shape[1]
-    k_ = m - t_
-    dz = np.empty((t_, ns))
-    dx = np.empty((n, ns))  # Wc-weighted state deviations, transposed
-    L = np.zeros((m, m))
-    pxzT = np.empty((m, n))
-    W = np.empty((m, n))
-    V = np.empty((m, n))
-    u = np.empty(m)
-    shared_r = R.shape[0] == 1
-    total = 0
-    for b in range(lo, hi):
-        Rb = R[0 if shared_r else b]
-        for c in range(k_):
-            zp[b, c] = x_in[b, c]
-        for c in range(t_):
-            mean = 0.0
-            for i in range(ns):
-                mean += Wm[i] * sig_tail[b, i, c]
-            zp[b, k_ + c] = mean
-            for i in range(ns):
-                dz[c, i] = sig_tail[b, i, c] - mean
-        for i in range(ns):
-            w = Wc[i]
-            for a in range(n):
-                dx[a, i] = w * (sig[b, i, a] - x_in[b, a])
-        # Cross-covariance: the state channels' columns are P's, the others summed.
-        for c in range(k_):
-            for a in range(n):
-                pxzT[c, a] = P_in[b, a, c]
-        for c in range(t_):
-            for a in range(n):
-                acc = 0.0
-                for i in range(ns):
-                    acc += dz[c, i] * dx[a, i]
-                pxzT[k_ + c, a] = acc
-        # Innovation covariance: [[P_kk, Pxz_kt], [Pxz_kt^T, sum]] + R (symmetrised).
-        for c in range(k_):
-            for e in range(c, k_):
-                S[b, c, e] = P_in[b, c, e]
-            for e in range(t_):
-                S[b, c, k_ + e] = pxzT[k_ + e, c]
-        for c in range(t_):
-            for e in range(c, t_):
-                acc = 0.0
-                for i in range(ns):
-                    acc += dz[c, i] * Wc[i] * dz[e, i]
-                S[b, k_ + c, k_ + e] = acc
-        for c in range(m):
-            for e in range(c, m):
-                v = S[b, c, e] + 0.5 * (Rb[c, e] + Rb[e, c])
-                S[b, c, e] = v
-                S[b, e, c] = v
-        total += _gain_and_posterior(b, x_in, P_in, pxzT, z, x, P, x_post, P_post, zp, S, K,
-                                     y, maha, loglik, L, W, V, u, rep, rel, ab, outputs)
+                                     y, maha, loglik, L, W, V, u, rep, rel, ab)
     return total
 
 
