@@ -18,7 +18,7 @@ from numba import njit, prange
 from detectors import ukf_lanes as lanes
 from detectors.process_model import AIR_CHANNELS, DELTA, step_rigid_body
 from detectors.ukf import REPAIR_ABS_FLOOR, REPAIR_REL_FLOOR
-from uasfault_env.aerodynamics import air_data
+from uasfault_env.aerodynamics import air_data, air_terms
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import KernelParams
 
@@ -47,14 +47,28 @@ def surface_variance(nis: float, adapt: np.ndarray) -> float:
 @njit(cache=True)
 def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
     """Lane buffers for up to ``B`` filters (filter index last): states, covariances,
-    factors, sigma points and the update's scratch."""
-    return (np.empty((n, B)), np.empty((n, B)), np.empty((m, B)), np.empty((m, B)),
-            np.empty((m, B)), np.empty((n, n, B)), np.empty((n, n, B)), np.empty((n, n, B)),
-            np.zeros((n, n, B)), np.empty((m, m, B)), np.empty((ns, n, B)),
-            np.empty((ns, n, B)), np.empty((ns, AIR_CHANNELS, B)), np.empty((n, ns, B)),
-            (np.empty((AIR_CHANNELS, ns, B)), np.empty((n, ns, B)), np.empty((m, n, B)),
-             np.zeros((m, m, B)), np.empty((m, B))),
-            np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), np.empty(B))
+    factors, sigma points and the update's scratch, as views of one allocation (not
+    initialised: every kernel writes what it reads, the factors' upper triangles are never
+    read)."""
+    t = AIR_CHANNELS
+    sizes = (n, n, m, m, m, n * n, n * n, n * n, n * n, m * m, ns * n, ns * n, ns * t, n * ns,
+             t * ns, n * ns, m * n, m * m, m, 1)
+    flat = np.empty(B * sum(sizes))
+    views = []
+    at = 0
+    for size in sizes:
+        views.append(flat[at:at + size * B])
+        at += size * B
+    return (views[0].reshape((n, B)), views[1].reshape((n, B)), views[2].reshape((m, B)),
+            views[3].reshape((m, B)), views[4].reshape((m, B)), views[5].reshape((n, n, B)),
+            views[6].reshape((n, n, B)), views[7].reshape((n, n, B)),
+            views[8].reshape((n, n, B)), views[9].reshape((m, m, B)),
+            views[10].reshape((ns, n, B)), views[11].reshape((ns, n, B)),
+            views[12].reshape((ns, t, B)), views[13].reshape((n, ns, B)),
+            (views[14].reshape((t, ns, B)), views[15].reshape((n, ns, B)),
+             views[16].reshape((m, n, B)), views[17].reshape((m, m, B)),
+             views[18].reshape((m, B))),
+            np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), views[19])
 
 
 @njit(cache=True)
@@ -84,15 +98,20 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
         ail, ele = xl[DELTA, f], xl[DELTA, f + 1]
         for lane in (f, f + 1):
+            # Sigma points along the factor's columns 4-9 share the mean's u, v, w (the
+            # factor is lower triangular), hence the air terms of their first stage.
+            u0, v0, w0 = sig[0, 0, lane], sig[0, 1, lane], sig[0, 2, lane]
+            air0 = air_terms(u0, v0, w0, rho, kp)
             for k in range(ns):
                 own = sig[k, DELTA, lane]
+                u, v, w = sig[k, 0, lane], sig[k, 1, lane], sig[k, 2, lane]
+                air = air0 if u == u0 and v == v0 and w == w0 else air_terms(u, v, w, rho, kp)
                 (sig_f[k, 0, lane], sig_f[k, 1, lane], sig_f[k, 2, lane], sig_f[k, 3, lane],
                  sig_f[k, 4, lane], sig_f[k, 5, lane], sig_f[k, 6, lane],
                  sig_f[k, 7, lane]) = step_rigid_body(
-                    sig[k, 0, lane], sig[k, 1, lane], sig[k, 2, lane], sig[k, 3, lane],
-                    sig[k, 4, lane], sig[k, 5, lane], sig[k, 6, lane], sig[k, 7, lane],
-                    own if lane == f else ail, ele if lane == f else own, thrust, rho, dt,
-                    order, kp)
+                    u, v, w, sig[k, 3, lane], sig[k, 4, lane], sig[k, 5, lane],
+                    sig[k, 6, lane], sig[k, 7, lane], air, own if lane == f else ail,
+                    ele if lane == f else own, thrust, rho, dt, order, kp)
                 sig_f[k, DELTA, lane] = own
         for j in range(m):
             z[j, f] = meas[i, j]
@@ -151,7 +170,7 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
     other per-step quantities live only in this call (one set of buffers for all groups),
     so the memory kept per aircraft is its states, covariances and noise.
     """
-    buffers = _buffers(x.shape[1], Wm.shape[0], R.shape[1], 2 * _GROUP)
+    buffers = _buffers(x.shape[1], Wm.shape[0], R.shape[1], 2 * min(_GROUP, hi - lo))
     total = 0
     g_lo = lo
     while g_lo + _GROUP <= hi:

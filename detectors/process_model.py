@@ -20,11 +20,13 @@ lists as filter inputs: airspeed, angle of attack and sideslip, computed from th
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-from uasfault_env.aerodynamics import air_data
-from uasfault_env.dynamics import body_rates
+from uasfault_env.aerodynamics import air_data, air_terms
+from uasfault_env.dynamics import body_rates_in
 from uasfault_env.params import KernelParams
 
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "delta")
@@ -37,15 +39,18 @@ DELTA = 8
 #: the last :data:`AIR_CHANNELS` are the air data of ``u, v, w``.
 STATE_CHANNELS = 8
 AIR_CHANNELS = DIM_Z - STATE_CHANNELS
+#: :func:`uasfault_env.aerodynamics.air_terms`'s tuple.
+AirTerms = tuple[float, float, float, float, float, float, float, float, float]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rate(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, x6: float,
-          x7: float, aileron: float, elevator: float, thrust: float, rho: float,
+          x7: float, air: AirTerms, aileron: float, elevator: float, thrust: float,
           kp: KernelParams) -> tuple[float, float, float, float, float, float, float, float]:
-    """Time derivative of the 8 rigid-body states ``u v w p q r phi theta`` in still air."""
-    d = body_rates(x0, x1, x2, x3, x4, x5, x6, x7, x0, x1, x2, rho, aileron, elevator,
-                   thrust, kp)
+    """Time derivative of the 8 rigid-body states ``u v w p q r phi theta`` in still air,
+    ``air`` being the air terms of ``u, v, w``."""
+    d = body_rates_in(x0, x1, x2, x3, x4, x5, math.cos(x6), math.sin(x6), math.cos(x7),
+                      math.sin(x7), x0, x2, air, aileron, elevator, thrust, kp)
     return d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]
 
 
@@ -62,44 +67,50 @@ def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float,
     """
     ail, ele = (xa[8], other) if own_is_aileron else (other, xa[8])
     (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]) = step_rigid_body(
-        xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7], ail, ele, thrust, rho, dt,
-        order, kp)
+        xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7],
+        air_terms(xa[0], xa[1], xa[2], rho, kp), ail, ele, thrust, rho, dt, order, kp)
     out[8] = xa[8]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_rigid_body(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-                    x6: float, x7: float, ail: float, ele: float, thrust: float, rho: float,
-                    dt: float, order: int, kp: KernelParams,
+                    x6: float, x7: float, air: AirTerms, ail: float, ele: float,
+                    thrust: float, rho: float, dt: float, order: int, kp: KernelParams,
                     ) -> tuple[float, float, float, float, float, float, float, float]:
     """:func:`propagate`'s core on scalars: ``u v w p q r phi theta`` one step ``dt`` (s)
-    later, with effective aileron ``ail`` and elevator ``ele`` (rad) held.
+    later, with effective aileron ``ail`` and elevator ``ele`` (rad) held; ``air`` is the
+    start's air terms (:func:`uasfault_env.aerodynamics.air_terms` of ``x0, x1, x2`` at
+    ``rho``), which states sharing the velocity share.
 
     Scalar arithmetic throughout (no scratch arrays), so a stage stays in registers.
     """
-    a0, a1, a2, a3, a4, a5, a6, a7 = _rate(x0, x1, x2, x3, x4, x5, x6, x7, ail, ele,
-                                           thrust, rho, kp)
+    a0, a1, a2, a3, a4, a5, a6, a7 = _rate(x0, x1, x2, x3, x4, x5, x6, x7, air, ail, ele,
+                                           thrust, kp)
     if order == 1:
         return (x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3, x4 + dt * a4,
                 x5 + dt * a5, x6 + dt * a6, x7 + dt * a7)
     if order == 2:
+        y0, y1, y2 = x0 + dt * a0, x1 + dt * a1, x2 + dt * a2
         b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
-            x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3, x4 + dt * a4,
-            x5 + dt * a5, x6 + dt * a6, x7 + dt * a7, ail, ele, thrust, rho, kp)
+            y0, y1, y2, x3 + dt * a3, x4 + dt * a4, x5 + dt * a5, x6 + dt * a6, x7 + dt * a7,
+            air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
         h = 0.5 * dt
         return (x0 + h * (a0 + b0), x1 + h * (a1 + b1), x2 + h * (a2 + b2),
                 x3 + h * (a3 + b3), x4 + h * (a4 + b4), x5 + h * (a5 + b5),
                 x6 + h * (a6 + b6), x7 + h * (a7 + b7))
     h = 0.5 * dt
+    y0, y1, y2 = x0 + h * a0, x1 + h * a1, x2 + h * a2
     b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
-        x0 + h * a0, x1 + h * a1, x2 + h * a2, x3 + h * a3, x4 + h * a4, x5 + h * a5,
-        x6 + h * a6, x7 + h * a7, ail, ele, thrust, rho, kp)
+        y0, y1, y2, x3 + h * a3, x4 + h * a4, x5 + h * a5, x6 + h * a6, x7 + h * a7,
+        air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
+    y0, y1, y2 = x0 + h * b0, x1 + h * b1, x2 + h * b2
     c0, c1, c2, c3, c4, c5, c6, c7 = _rate(
-        x0 + h * b0, x1 + h * b1, x2 + h * b2, x3 + h * b3, x4 + h * b4, x5 + h * b5,
-        x6 + h * b6, x7 + h * b7, ail, ele, thrust, rho, kp)
+        y0, y1, y2, x3 + h * b3, x4 + h * b4, x5 + h * b5, x6 + h * b6, x7 + h * b7,
+        air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
+    y0, y1, y2 = x0 + dt * c0, x1 + dt * c1, x2 + dt * c2
     d0, d1, d2, d3, d4, d5, d6, d7 = _rate(
-        x0 + dt * c0, x1 + dt * c1, x2 + dt * c2, x3 + dt * c3, x4 + dt * c4,
-        x5 + dt * c5, x6 + dt * c6, x7 + dt * c7, ail, ele, thrust, rho, kp)
+        y0, y1, y2, x3 + dt * c3, x4 + dt * c4, x5 + dt * c5, x6 + dt * c6, x7 + dt * c7,
+        air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
     s = dt / 6.0
     return (x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
             x2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + d2), x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3),

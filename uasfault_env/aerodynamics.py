@@ -3,7 +3,8 @@
 The paper's eqs. (12)-(18), completed from AeroSim: alpha-dot terms in lift and pitch,
 induced drag, control drag, a full wind-to-body rotation (alpha and beta), and the transfer
 of the aerodynamic moments from the aerodynamic centre to the CG. Both the plant
-(:mod:`uasfault_env.dynamics`) and the detector's process model call :func:`aero_forces`.
+(:mod:`uasfault_env.dynamics`) and the detector's process model call :func:`aero_forces`
+(or its two halves, :func:`air_terms` and :func:`aero_forces_in`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,35 @@ def air_data(ur: float, vr: float, wr: float) -> tuple[float, float, float]:
     alpha = math.atan2(wr, ur)
     beta = math.asin(min(max(vr / max(va, MIN_AIRSPEED), -1.0), 1.0))
     return va, alpha, beta
+
+
+@njit(cache=True, inline="always")
+def air_terms(ur: float, vr: float, wr: float, rho: float, kp: KernelParams,
+              ) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """The quantities of :func:`aero_forces` that depend on the air alone: airspeed (m/s,
+    floored at :data:`MIN_AIRSPEED`), angle of attack and sideslip (rad), their cosines and
+    sines (``ca, sa, cb, sb``), dynamic pressure times wing area (N), and ``c / 2Va``,
+    ``b / 2Va`` (s). Computed once, they serve every state that shares the air velocity.
+
+    Args:
+        ur, vr, wr: air-relative body velocity (m/s). rho: air density (kg/m^3).
+        kp: airframe constants.
+    """
+    va, alpha, beta = air_data(ur, vr, wr)
+    va = max(va, MIN_AIRSPEED)
+    # cos/sin of alpha and beta from the velocity components (cheaper than trig calls).
+    # Reciprocals once, then products: a division costs several multiplications.
+    vxz = math.sqrt(ur * ur + wr * wr)
+    if vxz > 1e-9:
+        inv_vxz = 1.0 / vxz
+        ca, sa = ur * inv_vxz, wr * inv_vxz
+    else:
+        ca, sa = 1.0, 0.0
+    sb = min(max(vr / va, -1.0), 1.0)  # sin(beta)
+    cb = math.sqrt(1.0 - sb * sb)
+    qbar_s = 0.5 * rho * va * va * kp.S
+    half_inv_va = 0.5 / va
+    return alpha, beta, ca, sa, cb, sb, qbar_s, kp.c * half_inv_va, kp.b * half_inv_va
 
 
 @njit(cache=True)
@@ -49,23 +79,17 @@ def aero_forces(
         (exact: lift and pitch moment are affine in alpha-dot; induced drag is evaluated
         on the lift coefficient without its alpha-dot term, a documented simplification).
     """
-    va, alpha, beta = air_data(ur, vr, wr)
-    va = max(va, MIN_AIRSPEED)
-    # cos/sin of alpha and beta from the velocity components (cheaper than trig calls).
-    # Reciprocals once, then products: a division costs several multiplications.
-    vxz = math.sqrt(ur * ur + wr * wr)
-    if vxz > 1e-9:
-        inv_vxz = 1.0 / vxz
-        ca, sa = ur * inv_vxz, wr * inv_vxz
-    else:
-        ca, sa = 1.0, 0.0
-    sb = min(max(vr / va, -1.0), 1.0)  # sin(beta)
-    cb = math.sqrt(1.0 - sb * sb)
-    qbar_s = 0.5 * rho * va * va * kp.S
-    half_inv_va = 0.5 / va
-    c2v = kp.c * half_inv_va
-    b2v = kp.b * half_inv_va
+    return aero_forces_in(air_terms(ur, vr, wr, rho, kp), p, q, r, alpha_dot, aileron,
+                          elevator, kp)
 
+
+@njit(cache=True, inline="always")
+def aero_forces_in(
+    air: tuple[float, float, float, float, float, float, float, float, float], p: float,
+    q: float, r: float, alpha_dot: float, aileron: float, elevator: float, kp: KernelParams,
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:
+    """:func:`aero_forces` in the air described by ``air`` (:func:`air_terms`)."""
+    alpha, beta, ca, sa, cb, sb, qbar_s, c2v, b2v = air
     cl_static = kp.cl0 + kp.cl_alpha * alpha + kp.cl_q * c2v * q + kp.cl_de * elevator
     cl = cl_static + kp.cl_alpha_dot * c2v * alpha_dot
     cd = (kp.cd_min + kp.k_induced * (cl_static - kp.cl_mind) ** 2

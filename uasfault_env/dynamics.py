@@ -9,7 +9,7 @@ State order (12 rigid-body states, SI units, angles in rad)::
 
 The plant adds ``12 omega``, the propeller shaft speed (rad/s). Equations: the paper's
 eqs. (1)-(8) (flat Earth, body axes) plus yaw and position kinematics; forces and moments
-from :func:`uasfault_env.aerodynamics.aero_forces`. The alpha-dot terms make the equations
+from :func:`uasfault_env.aerodynamics.aero_forces_in`. The alpha-dot terms make the equations
 implicit in the vertical acceleration; lift and pitch moment are affine in alpha-dot, so
 the kernel solves that linear equation exactly instead of lagging alpha-dot by a step.
 Wind acceleration is neglected in alpha-dot.
@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from uasfault_env.aerodynamics import aero_forces, air_data
+from uasfault_env.aerodynamics import aero_forces_in, air_data, air_terms
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import AerosondeParams, KernelParams
 from uasfault_env.propulsion import engine_power, propeller, shaft_acceleration
@@ -62,20 +62,22 @@ def body_rates(u: float, v: float, w: float, p: float, q: float, r: float, phi: 
         rho: air density (kg/m^3). aileron, elevator: effective deflections (rad).
         thrust: along body x at the hub (N). kp: airframe constants.
     """
-    return _body_rates_trig(u, v, w, p, q, r, math.cos(phi), math.sin(phi), math.cos(theta),
-                            math.sin(theta), ur, vr, wr, rho, aileron, elevator, thrust, kp)
+    return body_rates_in(u, v, w, p, q, r, math.cos(phi), math.sin(phi), math.cos(theta),
+                         math.sin(theta), ur, wr, air_terms(ur, vr, wr, rho, kp), aileron,
+                         elevator, thrust, kp)
 
 
-@njit(cache=True)
-def _body_rates_trig(u: float, v: float, w: float, p: float, q: float, r: float, cf: float,
-                     sf: float, ct: float, st: float, ur: float, vr: float, wr: float,
-                     rho: float, aileron: float, elevator: float, thrust: float,
-                     kp: KernelParams,
-                     ) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """:func:`body_rates` given the cosines and sines of roll and pitch (callers that need
-    them too compute them once)."""
-    fx, fy, fz, mx, my, mz, dfx, dfz, dl, dm, dn = aero_forces(
-        ur, vr, wr, p, q, r, 0.0, aileron, elevator, rho, kp)
+@njit(cache=True, inline="always")
+def body_rates_in(u: float, v: float, w: float, p: float, q: float, r: float, cf: float,
+                  sf: float, ct: float, st: float, ur: float, wr: float,
+                  air: tuple[float, float, float, float, float, float, float, float, float],
+                  aileron: float, elevator: float, thrust: float, kp: KernelParams,
+                  ) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """:func:`body_rates` given the cosines and sines of roll and pitch and the air
+    (:func:`uasfault_env.aerodynamics.air_terms` of ``ur, vr, wr``): callers that share
+    them across states compute them once."""
+    fx, fy, fz, mx, my, mz, dfx, dfz, dl, dm, dn = aero_forces_in(
+        air, p, q, r, 0.0, aileron, elevator, kp)
     fx += thrust
     my += kp.hub_z * thrust
     mz -= kp.hub_y * thrust
@@ -118,8 +120,8 @@ def rigid_body_air(x: np.ndarray, ur: float, vr: float, wr: float, rho: float,
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     (out[U], out[V], out[W], out[P], out[Q], out[R], out[PHI], out[THETA],
-     alpha_dot) = _body_rates_trig(u, v, w, p, q, r, cf, sf, ct, st, ur, vr, wr, rho, aileron,
-                                   elevator, thrust, kp)
+     alpha_dot) = body_rates_in(u, v, w, p, q, r, cf, sf, ct, st, ur, wr,
+                                air_terms(ur, vr, wr, rho, kp), aileron, elevator, thrust, kp)
     out[PSI] = (q * sf + r * cf) / ct
     # Position: NED velocity = R_bn^T (u, v, w).
     cp, sp = math.cos(psi), math.sin(psi)

@@ -44,6 +44,10 @@ MAX_EPISODE_STEPS = 10_000
 _KIND_LIST = ("none", *FAULT_KINDS)
 _KIND_NAMES = np.array(_KIND_LIST, dtype=object)
 _CMD_NAMES = tuple(f"{name}_cmd" for name in CHANNELS)
+#: Key order of ``info["true_state"]`` and ``info["actuators"]`` (see ``_pack_row``).
+_TRUE_STATE_KEYS = (*STATE_NAMES, "airspeed", "alpha", "beta")
+_ACTUATOR_KEYS = (*CHANNELS, *_CMD_NAMES, "aileron", "elevator", "aileron_cmd",
+                  "elevator_cmd")
 _REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
 
 FaultSpec = str | Sequence[Fault]
@@ -65,18 +69,51 @@ def action_matrix(mode: str, actuators: ActuatorParams) -> tuple[np.ndarray, np.
 
 
 @njit(cache=True)
-def _command(action: np.ndarray, m: np.ndarray, offset: np.ndarray, cmd: np.ndarray) -> None:
-    """``cmd[i] = m @ action[i] + offset`` for every row, summed in a fixed order.
-
-    A fixed loop (not BLAS) makes row i's command independent of how many rows there are.
-    """
-    n, a = action.shape
+def _apply(actions: np.ndarray, action: np.ndarray, prev_action: np.ndarray, m: np.ndarray,
+           offset: np.ndarray, cmd: np.ndarray) -> bool:
+    """Unless some entry of ``actions`` (N, A) is NaN or inf (then return False and change
+    nothing): keep ``action`` in ``prev_action``, set ``action`` to ``actions`` clipped to
+    [-1, 1] and ``cmd[i] = m @ action[i] + offset``, summed in a fixed order (not BLAS, so
+    that row i's command does not depend on how many rows there are)."""
+    n, a = actions.shape
     for i in range(n):
+        for j in range(a):
+            if not math.isfinite(actions[i, j]):
+                return False
+    for i in range(n):
+        for j in range(a):
+            prev_action[i, j] = action[i, j]
+            action[i, j] = min(max(actions[i, j], -1.0), 1.0)
         for c in range(m.shape[0]):
             acc = 0.0
             for j in range(a):
                 acc += m[c, j] * action[i, j]
             cmd[i, c] = acc + offset[c]
+    return True
+
+
+@njit(cache=True)
+def _pack_row(i: int, t: np.ndarray, x: np.ndarray, air: np.ndarray, pos: np.ndarray,
+              cmd: np.ndarray, terms: np.ndarray, refs: np.ndarray, out: np.ndarray) -> None:
+    """Row ``i``'s info numbers into ``out`` (:data:`_ROW_WIDTH`), in :meth:`row_info`'s
+    order: time, 12 states, air data, 5 positions, 5 commands, effective aileron, elevator
+    and their commands, reward terms, references."""
+    out[0] = t[i]
+    for j in range(12):
+        out[1 + j] = x[i, j]
+    for j in range(3):
+        out[13 + j] = air[i, j]
+    for j in range(5):
+        out[16 + j] = pos[i, j]
+        out[21 + j] = cmd[i, j]
+    out[26] = 0.5 * (pos[i, 0] - pos[i, 1])
+    out[27] = 0.5 * (pos[i, 2] + pos[i, 3])
+    out[28] = 0.5 * (cmd[i, 0] - cmd[i, 1])
+    out[29] = 0.5 * (cmd[i, 2] + cmd[i, 3])
+    for j in range(terms.shape[1]):
+        out[30 + j] = terms[i, j]
+    for j in range(3):
+        out[30 + terms.shape[1] + j] = refs[i, j]
 
 
 # --- fault specifications ---------------------------------------------------------------
@@ -113,12 +150,13 @@ def resolve_faults(spec: FaultSpec, sampler: FaultSampler, duration: float,
 
 
 def check_actions(actions: object, shape: tuple[int, ...], mode: str) -> np.ndarray:
-    """``actions`` as float64 of exactly ``shape``, or ``ValueError`` (wrong shape, NaN, inf)."""
+    """``actions`` as float64 of exactly ``shape``, or ``ValueError`` (wrong shape).
+
+    (NaN and inf are refused by :meth:`FlightBatch.apply`.)
+    """
     a = np.asarray(actions, dtype=np.float64)
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape} ({mode} mode), got {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"action must be finite, got {a}")
     return a
 
 
@@ -198,6 +236,7 @@ class FlightBatch:
         self.terms = np.zeros((num, len(REWARD_TERMS)))
         self.reason = np.zeros(num, dtype=np.int64)
         self.obs = np.zeros((num, 15 + self.n_actions), dtype=np.float32)
+        self._row = np.zeros(30 + len(REWARD_TERMS) + len(REFERENCE_NAMES))  # row_info's
 
     def reset_aircraft(self, index: int, spec: FaultSpec,
                        rng: np.random.Generator) -> tuple[Fault, ...]:
@@ -218,10 +257,14 @@ class FlightBatch:
         return scheduled
 
     def apply(self, actions: np.ndarray) -> None:
-        """Set the (N, A) normalised actions (clipped to [-1, 1]) and the commands."""
-        self.prev_action[:] = self.action
-        np.clip(actions, -1.0, 1.0, out=self.action)
-        _command(self.action, self.map, self.offset, self.sim.cmd)
+        """Set the (N, A) normalised actions (clipped to [-1, 1]) and the commands.
+
+        Raises:
+            ValueError: if an action is NaN or inf (nothing is changed then).
+        """
+        if not _apply(actions, self.action, self.prev_action, self.map, self.offset,
+                      self.sim.cmd):
+            raise ValueError(f"action must be finite, got {actions}")
 
     def advance(self) -> None:
         """Step every aircraft, then evaluate the task and observe."""
@@ -280,28 +323,20 @@ class FlightBatch:
         environment calls this every step.
         """
         sim = self.sim
-        x = sim.x[index, :12].tolist()
-        air = sim.air[index, :3].tolist()
-        true_state = dict(zip(STATE_NAMES, x, strict=True))
-        true_state["airspeed"], true_state["alpha"], true_state["beta"] = air
-        pos = sim.pos[index].tolist()
-        cmd = sim.cmd[index].tolist()
-        actuators = dict(zip(CHANNELS, pos, strict=True))
-        actuators.update(zip(_CMD_NAMES, cmd, strict=True))
-        actuators["aileron"] = 0.5 * (pos[0] - pos[1])
-        actuators["elevator"] = 0.5 * (pos[2] + pos[3])
-        actuators["aileron_cmd"] = 0.5 * (cmd[0] - cmd[1])
-        actuators["elevator_cmd"] = 0.5 * (cmd[2] + cmd[3])
+        _pack_row(index, sim.t, sim.x, sim.air, sim.pos, sim.cmd, self.terms, self.refs,
+                  self._row)
+        v = self._row.tolist()
+        n_terms = len(REWARD_TERMS)
         kinds = sim.kinds[index].tolist()
         return {
-            "time": float(sim.t[index]),
-            "true_state": true_state,
+            "time": v[0],
+            "true_state": dict(zip(_TRUE_STATE_KEYS, v[1:16], strict=True)),
             "measurement": sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
             "measurement_substeps": sim.meas_sub[index].copy(),
-            "actuators": actuators,
+            "actuators": dict(zip(_ACTUATOR_KEYS, v[16:30], strict=True)),
             "faults": {s: _KIND_LIST[k] for s, k in zip(PHYSICAL_SURFACES, kinds, strict=True)},
-            "reward_terms": dict(zip(REWARD_TERMS, self.terms[index].tolist(), strict=True)),
-            "references": dict(zip(REFERENCE_NAMES, self.refs[index].tolist(), strict=True)),
+            "reward_terms": dict(zip(REWARD_TERMS, v[30:30 + n_terms], strict=True)),
+            "references": dict(zip(REFERENCE_NAMES, v[30 + n_terms:], strict=True)),
             "termination": TERMINATION_REASONS[int(self.reason[index])],
         }
 
