@@ -64,10 +64,12 @@ class NormalStream:
         gen = self._generators[index]
         if gen is None:
             raise RuntimeError("NormalStream: environment was never seeded (reset first)")
-        # Keep the unread tail so that the stream does not depend on where blocks end.
-        start = int(self.cursor[index])
-        tail = self.buffer[index, start:, :self.width].copy()
-        fresh = gen.standard_normal((self.block - tail.shape[0], self.width))
-        self.buffer[index, :tail.shape[0], :self.width] = tail
-        self.buffer[index, tail.shape[0]:, :self.width] = fresh
+        # Keep the unread tail so that the stream does not depend on where blocks end;
+        # the fresh rows are drawn in place (the same numbers as a new array would get).
+        rows = self.buffer[index, :, :self.width]  # (block, width); width 0 draws nothing
+        keep = self.block - int(self.cursor[index])
+        if keep:
+            rows[:keep] = rows[self.block - keep:].copy()
+        if self.width:
+            gen.standard_normal(out=rows[keep:])
         self.cursor[index] = 0
