@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from detectors import ukf_lanes as lanes
-from detectors.process_model import AIR_CHANNELS, DELTA, step_rigid_body
+from detectors.process_model import AIR_CHANNELS, DELTA, step_rigid_body, trig, turned
 from detectors.ukf import REPAIR_ABS_FLOOR, REPAIR_REL_FLOOR
 from uasfault_env.aerodynamics import air_data, air_terms
 from uasfault_env.atmosphere import isa
@@ -100,18 +100,23 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
         for lane in (f, f + 1):
             # Sigma points along the factor's columns 4-9 share the mean's u, v, w (the
             # factor is lower triangular), hence the air terms of their first stage.
+            # Every sigma point's roll and pitch trig is the mean's turned (turned).
             u0, v0, w0 = sig[0, 0, lane], sig[0, 1, lane], sig[0, 2, lane]
             air0 = air_terms(u0, v0, w0, rho, kp)
+            phi0, theta0 = sig[0, 6, lane], sig[0, 7, lane]
+            trig0 = trig(phi0, theta0)
             for k in range(ns):
                 own = sig[k, DELTA, lane]
                 u, v, w = sig[k, 0, lane], sig[k, 1, lane], sig[k, 2, lane]
                 air = air0 if u == u0 and v == v0 and w == w0 else air_terms(u, v, w, rho, kp)
+                phi, theta = sig[k, 6, lane], sig[k, 7, lane]
                 (sig_f[k, 0, lane], sig_f[k, 1, lane], sig_f[k, 2, lane], sig_f[k, 3, lane],
                  sig_f[k, 4, lane], sig_f[k, 5, lane], sig_f[k, 6, lane],
                  sig_f[k, 7, lane]) = step_rigid_body(
-                    u, v, w, sig[k, 3, lane], sig[k, 4, lane], sig[k, 5, lane],
-                    sig[k, 6, lane], sig[k, 7, lane], air, own if lane == f else ail,
-                    ele if lane == f else own, thrust, rho, dt, order, kp)
+                    u, v, w, sig[k, 3, lane], sig[k, 4, lane], sig[k, 5, lane], phi, theta,
+                    turned(trig0, phi - phi0, theta - theta0), air,
+                    own if lane == f else ail, ele if lane == f else own, thrust, rho, dt,
+                    order, kp)
                 sig_f[k, DELTA, lane] = own
         for j in range(m):
             z[j, f] = meas[i, j]

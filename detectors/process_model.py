@@ -43,14 +43,53 @@ AIR_CHANNELS = DIM_Z - STATE_CHANNELS
 AirTerms = tuple[float, float, float, float, float, float, float, float, float]
 
 
+#: Cosines and sines of roll and pitch: ``cos phi, sin phi, cos theta, sin theta``.
+Trig = tuple[float, float, float, float]
+#: Largest angle step (rad) turned by the Taylor polynomials of :func:`turned` (their
+#: truncation error is below 1e-16 relative there); larger steps call the library.
+SMALL_ANGLE = 0.05
+# Taylor coefficients 1/k! of cosine and sine.
+_C2, _C4, _C6, _C8 = 1.0 / 2.0, 1.0 / 24.0, 1.0 / 720.0, 1.0 / 40320.0
+_S3, _S5, _S7 = 1.0 / 6.0, 1.0 / 120.0, 1.0 / 5040.0
+
+
 @njit(cache=True, inline="always")
-def _rate(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, x6: float,
-          x7: float, air: AirTerms, aileron: float, elevator: float, thrust: float,
+def trig(phi: float, theta: float) -> Trig:
+    """:data:`Trig` of roll ``phi`` and pitch ``theta`` (rad)."""
+    return math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+
+
+@njit(cache=True, inline="always")
+def _turn(c: float, s: float, step: float) -> tuple[float, float]:
+    """Cosine and sine of ``x + step`` from those of ``x`` (angle addition)."""
+    if abs(step) <= SMALL_ANGLE:
+        q = step * step
+        cs = 1.0 - q * (_C2 - q * (_C4 - q * (_C6 - q * _C8)))
+        ss = step * (1.0 - q * (_S3 - q * (_S5 - q * _S7)))
+    else:
+        cs, ss = math.cos(step), math.sin(step)
+    return c * cs - s * ss, s * cs + c * ss
+
+
+@njit(cache=True, inline="always")
+def turned(t: Trig, d_phi: float, d_theta: float) -> Trig:
+    """:data:`Trig` of roll and pitch ``d_phi``, ``d_theta`` (rad) beyond those of ``t``:
+    states near each other (a sigma point and its mean, an integrator's stage and its
+    start) share their sines and cosines this way, at a few multiplications each, to the
+    library's accuracy within a rounding or two."""
+    cf, sf = _turn(t[0], t[1], d_phi)
+    ct, st = _turn(t[2], t[3], d_theta)
+    return cf, sf, ct, st
+
+
+@njit(cache=True, inline="always")
+def _rate(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, t: Trig,
+          air: AirTerms, aileron: float, elevator: float, thrust: float,
           kp: KernelParams) -> tuple[float, float, float, float, float, float, float, float]:
     """Time derivative of the 8 rigid-body states ``u v w p q r phi theta`` in still air,
-    ``air`` being the air terms of ``u, v, w``."""
-    d = body_rates_in(x0, x1, x2, x3, x4, x5, math.cos(x6), math.sin(x6), math.cos(x7),
-                      math.sin(x7), x0, x2, air, aileron, elevator, thrust, kp)
+    ``t`` being the trig of ``phi, theta`` and ``air`` the air terms of ``u, v, w``."""
+    d = body_rates_in(x0, x1, x2, x3, x4, x5, t[0], t[1], t[2], t[3], x0, x2, air, aileron,
+                      elevator, thrust, kp)
     return d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]
 
 
@@ -67,33 +106,34 @@ def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float,
     """
     ail, ele = (xa[8], other) if own_is_aileron else (other, xa[8])
     (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]) = step_rigid_body(
-        xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7],
+        xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7], trig(xa[6], xa[7]),
         air_terms(xa[0], xa[1], xa[2], rho, kp), ail, ele, thrust, rho, dt, order, kp)
     out[8] = xa[8]
 
 
 @njit(cache=True, inline="always")
 def step_rigid_body(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-                    x6: float, x7: float, air: AirTerms, ail: float, ele: float,
+                    x6: float, x7: float, t: Trig, air: AirTerms, ail: float, ele: float,
                     thrust: float, rho: float, dt: float, order: int, kp: KernelParams,
                     ) -> tuple[float, float, float, float, float, float, float, float]:
     """:func:`propagate`'s core on scalars: ``u v w p q r phi theta`` one step ``dt`` (s)
-    later, with effective aileron ``ail`` and elevator ``ele`` (rad) held; ``air`` is the
-    start's air terms (:func:`uasfault_env.aerodynamics.air_terms` of ``x0, x1, x2`` at
-    ``rho``), which states sharing the velocity share.
+    later, with effective aileron ``ail`` and elevator ``ele`` (rad) held. ``t`` and
+    ``air`` describe the start: :func:`trig` of ``x6, x7`` and
+    :func:`uasfault_env.aerodynamics.air_terms` of ``x0, x1, x2`` at ``rho`` (states near
+    each other share them, see :func:`turned`); later stages turn ``t``.
 
     Scalar arithmetic throughout (no scratch arrays), so a stage stays in registers.
     """
-    a0, a1, a2, a3, a4, a5, a6, a7 = _rate(x0, x1, x2, x3, x4, x5, x6, x7, air, ail, ele,
-                                           thrust, kp)
+    a0, a1, a2, a3, a4, a5, a6, a7 = _rate(x0, x1, x2, x3, x4, x5, t, air, ail, ele, thrust,
+                                           kp)
     if order == 1:
         return (x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3, x4 + dt * a4,
                 x5 + dt * a5, x6 + dt * a6, x7 + dt * a7)
     if order == 2:
         y0, y1, y2 = x0 + dt * a0, x1 + dt * a1, x2 + dt * a2
         b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
-            y0, y1, y2, x3 + dt * a3, x4 + dt * a4, x5 + dt * a5, x6 + dt * a6, x7 + dt * a7,
-            air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
+            y0, y1, y2, x3 + dt * a3, x4 + dt * a4, x5 + dt * a5,
+            turned(t, dt * a6, dt * a7), air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
         h = 0.5 * dt
         return (x0 + h * (a0 + b0), x1 + h * (a1 + b1), x2 + h * (a2 + b2),
                 x3 + h * (a3 + b3), x4 + h * (a4 + b4), x5 + h * (a5 + b5),
@@ -101,15 +141,15 @@ def step_rigid_body(x0: float, x1: float, x2: float, x3: float, x4: float, x5: f
     h = 0.5 * dt
     y0, y1, y2 = x0 + h * a0, x1 + h * a1, x2 + h * a2
     b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
-        y0, y1, y2, x3 + h * a3, x4 + h * a4, x5 + h * a5, x6 + h * a6, x7 + h * a7,
+        y0, y1, y2, x3 + h * a3, x4 + h * a4, x5 + h * a5, turned(t, h * a6, h * a7),
         air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
     y0, y1, y2 = x0 + h * b0, x1 + h * b1, x2 + h * b2
     c0, c1, c2, c3, c4, c5, c6, c7 = _rate(
-        y0, y1, y2, x3 + h * b3, x4 + h * b4, x5 + h * b5, x6 + h * b6, x7 + h * b7,
+        y0, y1, y2, x3 + h * b3, x4 + h * b4, x5 + h * b5, turned(t, h * b6, h * b7),
         air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
     y0, y1, y2 = x0 + dt * c0, x1 + dt * c1, x2 + dt * c2
     d0, d1, d2, d3, d4, d5, d6, d7 = _rate(
-        y0, y1, y2, x3 + dt * c3, x4 + dt * c4, x5 + dt * c5, x6 + dt * c6, x7 + dt * c7,
+        y0, y1, y2, x3 + dt * c3, x4 + dt * c4, x5 + dt * c5, turned(t, dt * c6, dt * c7),
         air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
     s = dt / 6.0
     return (x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
