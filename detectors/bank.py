@@ -39,7 +39,7 @@ INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
 THRUST, ALTITUDE = 11, 12
 _DEG = math.pi / 180.0
 #: Rigid-body states taken from UKF1 (v, p, r, phi); the others from UKF2 (see x_hat).
-_FROM_UKF1 = np.array([False, True, False, True, False, True, True, False])
+FROM_UKF1 = np.array([False, True, False, True, False, True, True, False])
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ def _surface_readout(x: np.ndarray, P: np.ndarray, hat: np.ndarray, std: np.ndar
 
 
 @numba.njit(cache=True)
-def _state_estimate(x: np.ndarray, from_ukf1: np.ndarray, out: np.ndarray) -> None:
+def state_estimate(x: np.ndarray, from_ukf1: np.ndarray, out: np.ndarray) -> None:
     """Each aircraft's 8 rigid-body states, entry j from UKF1 where ``from_ukf1[j]``."""
     for i in range(out.shape[0]):
         for j in range(8):
@@ -267,10 +267,10 @@ class UKFBank:
             kernel = bank_parallel if self._parallel else bank_serial
             kernel(meas, self.dt, self._order, self._kernel_record, self._wm, self._wc,
                    self._scale, self._adapt, self._x, self._P, self._q, self._r,
-                   self._repairs)
+                   self._repairs, self._delta_hat, self._delta_std)
         else:
             self._step_filterpy(meas)
-        self._read_out()
+            self._read_out()
 
     def _step_filterpy(self, meas: np.ndarray) -> None:
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
@@ -306,7 +306,7 @@ class UKFBank:
         estimate of the states that surface drives is over-confident.)
         """
         out = np.empty((self.num, 8))
-        _state_estimate(self._x, _FROM_UKF1, out)
+        state_estimate(self._x, FROM_UKF1, out)
         return out
 
     @property

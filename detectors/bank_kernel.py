@@ -10,6 +10,7 @@ aircraft ``i``; chunks of aircraft can run in parallel threads.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -75,7 +76,8 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
 def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, order: int,
                 kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray, scale: float,
                 adapt: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray,
-                R0: np.ndarray, repairs: np.ndarray, buffers: tuple[Any, ...]) -> int:
+                R0: np.ndarray, repairs: np.ndarray, hat: np.ndarray, std: np.ndarray,
+                buffers: tuple[Any, ...]) -> int:
     """One sample for the ``len(width)`` filters from aircraft ``g_lo`` on, in lanes."""
     (xl, x_prior, zp, z, y, Pl, P_prior, Ql, Lx, S, sig, sig_f, sig_air, d, scratch, reps,
      failed, s) = buffers
@@ -149,6 +151,8 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
         Q[a + lane, DELTA, DELTA] = surface_variance(y[key, lane] ** 2 / S[key, key, lane],
                                                      adapt)
         repairs[a + lane] += reps[lane]
+        hat[g_lo + lane // 2, lane % 2] = xl[DELTA, lane]
+        std[g_lo + lane // 2, lane % 2] = math.sqrt(Pl[DELTA, DELTA, lane])
         for j in range(n):
             x[a + lane, j] = xl[j, lane]
             for k in range(n):
@@ -160,7 +164,7 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
 def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: KernelParams,
                Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
                x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-               repairs: np.ndarray) -> int:
+               repairs: np.ndarray, hat: np.ndarray, std: np.ndarray) -> int:
     """Advance the filters of aircraft ``lo..hi-1`` by one sample; returns repairs made.
 
     Args:
@@ -169,6 +173,8 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
         adapt: (4,) ``q_min^2, q_max^2, nis_low, nis_high`` of the adaptive surface noise.
         x, P, Q: (2N, 9), (2N, 9, 9), (2N, 9, 9) filter states, covariances, process noise
             (updated in place). R: (1, 11, 11) measurement noise. repairs: (2N,) counts.
+        hat, std: (N, 2) outputs, each aircraft's effective aileron and elevator estimates
+            and their standard deviations (rad).
 
     The aircraft go in groups of :data:`_GROUP` (the rest one by one), whose filters are
     copied into SIMD lanes (:mod:`detectors.ukf_lanes`) and back. The sigma points and the
@@ -180,11 +186,11 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
     g_lo = lo
     while g_lo + _GROUP <= hi:
         total += _group_step(g_lo, _GROUP_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt,
-                             x, P, Q, R[0], repairs, buffers)
+                             x, P, Q, R[0], repairs, hat, std, buffers)
         g_lo += _GROUP
     for i in range(g_lo, hi):
         total += _group_step(i, _PAIR_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt, x, P,
-                             Q, R[0], repairs, buffers)
+                             Q, R[0], repairs, hat, std, buffers)
     return total
 
 
@@ -192,18 +198,18 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
 def bank_serial(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
                 Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
                 x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                repairs: np.ndarray) -> int:
+                repairs: np.ndarray, hat: np.ndarray, std: np.ndarray) -> int:
     """:func:`bank_range` over all aircraft, in this thread; ``kp_record``: the airframe as
     :func:`uasfault_env.params.kernel_record`."""
     return bank_range(0, meas.shape[0], meas, dt, order, kp_record[0], Wm, Wc, scale, adapt,
-                      x, P, Q, R, repairs)
+                      x, P, Q, R, repairs, hat, std)
 
 
 @njit(cache=True, parallel=True)
 def bank_parallel(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
                   Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
                   x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                  repairs: np.ndarray) -> int:
+                  repairs: np.ndarray, hat: np.ndarray, std: np.ndarray) -> int:
     """:func:`bank_range` over chunks of aircraft in parallel threads (same results).
 
     ``kp_record``: the airframe as :func:`uasfault_env.params.kernel_record` (read inside
@@ -216,5 +222,5 @@ def bank_parallel(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray
         lo = c * _CHUNK
         hi = min(num, lo + _CHUNK)
         total += bank_range(lo, hi, meas, dt, order, kp_record[0], Wm, Wc, scale, adapt, x, P,
-                            Q, R, repairs)
+                            Q, R, repairs, hat, std)
     return total

@@ -10,7 +10,7 @@ from gymnasium import spaces
 from gymnasium.utils import RecordConstructorArgs
 from numba import njit
 
-from detectors.bank import ENGINES, BankParams, UKFBank
+from detectors.bank import ENGINES, FROM_UKF1, BankParams, UKFBank, state_estimate
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
 from uasfault_env.env import UASFaultEnv
 
@@ -34,6 +34,22 @@ def detector_observations(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, z: 
             out[i, n + 2 + k] = std[i, k]
             out[i, n + 4 + k] = z[i, k]
             out[i, n + 6 + k] = flag[i, k]
+
+
+@njit(cache=True)
+def _detector_row(hat: np.ndarray, std: np.ndarray, z: np.ndarray, flag: np.ndarray,
+                  detect: np.ndarray, onset: np.ndarray, conf: np.ndarray, ref: np.ndarray,
+                  kind: np.ndarray, out: np.ndarray, states: np.ndarray,
+                  x_hat: np.ndarray) -> None:
+    """Aircraft 0's (aileron, elevator) pairs of the nine (N, 2) arrays into ``out`` (18,),
+    in argument order, and its state estimate (:attr:`UKFBank.x_hat`) from the filters'
+    ``states`` into ``x_hat`` (1, 8) (one compiled call and one ``tolist`` build the
+    info)."""
+    state_estimate(states[:2], FROM_UKF1, x_hat)
+    for j in range(2):
+        out[j], out[2 + j], out[4 + j], out[6 + j] = hat[0, j], std[0, j], z[0, j], flag[0, j]
+        out[8 + j], out[10 + j], out[12 + j] = detect[0, j], onset[0, j], conf[0, j]
+        out[14 + j], out[16 + j] = ref[0, j], kind[0, j]
 
 
 def check_wrapper_args(engine: str, replace_measurements: object) -> None:
@@ -96,6 +112,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
         self._size = n
         self._sim = sim
+        self._row = np.zeros(18)  # the info's numbers (see _detector_row)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -130,22 +147,24 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
 
     def _detector_info(self) -> dict[str, Any]:
         d = self.decision
-        hat, std = self.bank.delta_hat[0].tolist(), self.bank.delta_std[0].tolist()
-        flags = d.flag[0].tolist()
-        detect, onset = d.detection_time[0].tolist(), d.onset_time[0].tolist()
-        z, conf, ref = d.z[0].tolist(), d.confidence[0].tolist(), d.reference[0].tolist()
-        kinds = d.kind[0].tolist()
+        x_hat = np.empty((1, 8))
+        _detector_row(self.bank.delta_hat, self.bank.delta_std, d.z, d.flag, d.detection_time,
+                      d.onset_time, d.confidence, d.reference, d.kind, self._row,
+                      self.bank.states, x_hat)
+        v = self._row.tolist()
+        fa, fe = v[6] != 0.0, v[7] != 0.0
         return {
-            "delta_hat": {"aileron": hat[0], "elevator": hat[1]},
-            "delta_std": {"aileron": std[0], "elevator": std[1]},
-            "x_hat": self.bank.x_hat[0],
-            "residual": {"aileron": z[0], "elevator": z[1]},
-            "fault": {"aileron": flags[0], "elevator": flags[1]},
-            "fault_kind": {"aileron": KIND_NAMES[kinds[0]], "elevator": KIND_NAMES[kinds[1]]},
-            "kind_confidence": {"aileron": conf[0], "elevator": conf[1]},
-            "detection_time": {"aileron": detect[0] if flags[0] else None,
-                               "elevator": detect[1] if flags[1] else None},
-            "onset_time": {"aileron": onset[0] if flags[0] else None,
-                           "elevator": onset[1] if flags[1] else None},
-            "healthy": {"aileron": ref[0], "elevator": ref[1]},
+            "delta_hat": {"aileron": v[0], "elevator": v[1]},
+            "delta_std": {"aileron": v[2], "elevator": v[3]},
+            "x_hat": x_hat[0],
+            "residual": {"aileron": v[4], "elevator": v[5]},
+            "fault": {"aileron": fa, "elevator": fe},
+            "fault_kind": {"aileron": KIND_NAMES[int(v[16])],
+                           "elevator": KIND_NAMES[int(v[17])]},
+            "kind_confidence": {"aileron": v[12], "elevator": v[13]},
+            "detection_time": {"aileron": v[8] if fa else None,
+                               "elevator": v[9] if fe else None},
+            "onset_time": {"aileron": v[10] if fa else None,
+                           "elevator": v[11] if fe else None},
+            "healthy": {"aileron": v[14], "elevator": v[15]},
         }

@@ -234,6 +234,7 @@ class FlightBatch:
         self.action = np.zeros((num, self.n_actions))
         self.prev_action = np.zeros((num, self.n_actions))
         self.terms = np.zeros((num, len(REWARD_TERMS)))
+        self.reward = np.zeros(num)
         self.reason = np.zeros(num, dtype=np.int64)
         self.obs = np.zeros((num, 15 + self.n_actions), dtype=np.float32)
         self._row = np.zeros(30 + len(REWARD_TERMS) + len(REFERENCE_NAMES))  # row_info's
@@ -253,6 +254,7 @@ class FlightBatch:
         self.action[index] = self.trim_action
         self.prev_action[index] = self.trim_action
         self.terms[index] = 0.0
+        self.reward[index] = 0.0
         self.reason[index] = 0
         return scheduled
 
@@ -271,7 +273,7 @@ class FlightBatch:
         sim = self.sim
         sim.step()
         evaluate(sim.x, sim.air, self.refs, self.action, self.prev_action, self._weights,
-                 self._envelope, self.terms, self.reason)
+                 self._envelope, self.terms, self.reward, self.reason)
         self.observe()
 
     def observe(self) -> None:
@@ -280,8 +282,7 @@ class FlightBatch:
 
     def rewards(self) -> np.ndarray:
         """(N,) rewards: the sum of each row's terms."""
-        out: np.ndarray = self.terms.sum(axis=1)
-        return out
+        return self.reward.copy()
 
     def info(self) -> dict[str, Any]:
         """Every aircraft's info as arrays (row i = aircraft i), fresh copies.
@@ -508,7 +509,7 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         info = self._info()
         if self.render_mode == "human":
             self.render()
-        return (fl.obs[0].copy(), float(fl.terms[0].sum()), bool(fl.reason[0]), False, info)
+        return (fl.obs[0].copy(), float(fl.reward[0]), bool(fl.reason[0]), False, info)
 
     def _info(self) -> dict[str, Any]:
         self._last_info = self.flight.row_info(0)

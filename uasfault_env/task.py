@@ -91,14 +91,15 @@ class TaskParams:
 @njit(cache=True)
 def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarray,
              prev_action: np.ndarray, weights: np.ndarray, envelope: np.ndarray,
-             terms: np.ndarray, reason: np.ndarray) -> None:
-    """Reward terms (N, 5) and termination reason codes (N,) (0 = flying on).
+             terms: np.ndarray, reward: np.ndarray, reason: np.ndarray) -> None:
+    """Reward terms (N, 5), rewards (N,) and termination reason codes (N,) (0 = flying on).
 
     Args:
         x: (N, 13) plant states. air: (N, 4) airspeed, alpha, beta, thrust.
         refs: (N, 3) references. action, prev_action: (N, A) normalised actions.
         weights: from :meth:`TaskParams.weights`. envelope: from :meth:`TaskParams.envelope`.
-        terms: (N, 5) output, ordered as :data:`REWARD_TERMS`.
+        terms: (N, 5) output, ordered as :data:`REWARD_TERMS`. reward: (N,) output, the
+            terms summed in that order.
         reason: (N,) int64 output, index into :data:`TERMINATION_REASONS`.
     """
     n, a = action.shape
@@ -120,6 +121,10 @@ def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarra
         terms[i, 2] = -weights[2] * min(e_h * e_h, 1.0)
         terms[i, 3] = -weights[3] * min(e_phi * e_phi, 1.0)
         terms[i, 4] = -weights[4] * effort / a
+        total = 0.0
+        for j in range(terms.shape[1]):
+            total += terms[i, j]
+        reward[i] = total
         code = 0
         if not finite:
             code = 7
