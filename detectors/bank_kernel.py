@@ -26,11 +26,14 @@ from uasfault_env.params import KernelParams
 #: Columns of a sensor sample (``MEASUREMENT_NAMES`` then altitude) used as inputs.
 _THRUST, _ALTITUDE = 11, 12
 #: Aircraft per parallel work item.
-_CHUNK = 64
-#: Aircraft whose filters share SIMD lanes, and the lane-count tuples of a group and of
-#: one aircraft (see :mod:`detectors.ukf_lanes`).
-_GROUP = 8
-_GROUP_WIDTH = (0,) * (2 * _GROUP)
+_CHUNK = 128
+#: Aircraft whose filters share SIMD lanes: large groups, then small ones, then one by one,
+#: and their lane-count tuples (see :mod:`detectors.ukf_lanes`). The lane loops of the
+#: large groups compile to vector loops, those of the small ones are unrolled (faster for
+#: 16 lanes than a vector loop, slower for 64: measured, scripts/benchmark.py).
+_LARGE, _SMALL = 32, 8
+_LARGE_WIDTH = (0,) * (2 * _LARGE)
+_SMALL_WIDTH = (0,) * (2 * _SMALL)
 _PAIR_WIDTH = (0, 0)
 
 
@@ -86,9 +89,11 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
     a = 2 * g_lo
     for lane in range(nl):
         reps[lane] = 0
-        for j in range(n):
+    for j in range(n):  # lanes innermost: the lane buffers are written in order
+        for lane in range(nl):
             xl[j, lane] = x[a + lane, j]
-            for k in range(n):
+        for k in range(n):
+            for lane in range(nl):
                 Pl[j, k, lane] = P[a + lane, j, k]
                 Ql[j, k, lane] = Q[a + lane, j, k]
     total = lanes.draw(xl, Pl, scale, Lx, sig, width, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR,
@@ -176,18 +181,23 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
         hat, std: (N, 2) outputs, each aircraft's effective aileron and elevator estimates
             and their standard deviations (rad).
 
-    The aircraft go in groups of :data:`_GROUP` (the rest one by one), whose filters are
-    copied into SIMD lanes (:mod:`detectors.ukf_lanes`) and back. The sigma points and the
-    other per-step quantities live only in this call (one set of buffers for all groups),
-    so the memory kept per aircraft is its states, covariances and noise.
+    The aircraft go in groups of :data:`_LARGE`, then :data:`_SMALL`, then one by one; a
+    group's filters are copied into SIMD lanes (:mod:`detectors.ukf_lanes`) and back. The
+    sigma points and the other per-step quantities live only in this call (one set of
+    buffers for all groups), so the memory kept per aircraft is its states, covariances
+    and noise.
     """
-    buffers = _buffers(x.shape[1], Wm.shape[0], R.shape[1], 2 * min(_GROUP, hi - lo))
+    buffers = _buffers(x.shape[1], Wm.shape[0], R.shape[1], 2 * min(_LARGE, hi - lo))
     total = 0
     g_lo = lo
-    while g_lo + _GROUP <= hi:
-        total += _group_step(g_lo, _GROUP_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt,
+    while g_lo + _LARGE <= hi:
+        total += _group_step(g_lo, _LARGE_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt,
                              x, P, Q, R[0], repairs, hat, std, buffers)
-        g_lo += _GROUP
+        g_lo += _LARGE
+    while g_lo + _SMALL <= hi:
+        total += _group_step(g_lo, _SMALL_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt,
+                             x, P, Q, R[0], repairs, hat, std, buffers)
+        g_lo += _SMALL
     for i in range(g_lo, hi):
         total += _group_step(i, _PAIR_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt, x, P,
                              Q, R[0], repairs, hat, std, buffers)

@@ -25,7 +25,7 @@ import pytest
 
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents import PIDAutopilot
-from detectors import BankParams, UKFBank
+from detectors import BankParams, UKFBank, bank_kernel
 from detectors.bank import PARALLEL_MIN_AIRCRAFT
 from uasfault_env.sensors import SensorParams
 
@@ -200,10 +200,12 @@ def test_reset_starts_at_the_measurement_with_sensor_spread(lock_flight: dict[st
 
 
 def test_parallel_bank_equals_single_aircraft_banks(lock_flight: dict[str, Any]):
-    """N = PARALLEL_MIN_AIRCRAFT runs the threaded kernel (with 2+ numba threads): each
-    aircraft's filters equal a one-aircraft bank's fed the same samples, bit for bit."""
+    """N >= PARALLEL_MIN_AIRCRAFT runs the threaded kernel (with 2+ numba threads), here
+    with aircraft in large and small SIMD groups and alone: each aircraft's filters equal
+    a one-aircraft bank's fed the same samples, bit for bit."""
     meas, cmd, std = lock_flight["meas"], lock_flight["cmd"], lock_flight["sensor_std"]
-    n = PARALLEL_MIN_AIRCRAFT
+    n = max(PARALLEL_MIN_AIRCRAFT, 2 * bank_kernel._LARGE) + bank_kernel._SMALL + 3
+    assert n <= bank_kernel._CHUNK  # one work item: every group width in one range
     offsets = np.arange(n) * 20  # n different stretches of flight
     many = UKFBank(n, DT, std)
     singles = [UKFBank(1, DT, std) for _ in range(n)]
