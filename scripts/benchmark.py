@@ -6,7 +6,8 @@ Measured in one run, so that ratios are free of machine drift:
 
 1. ``env_step``: one ``UASFault-v0`` step through ``gym.make`` (all wrappers), no detector;
 2. ``env_bank_batched`` and ``env_bank_filterpy``: the same with ``UKFBankObservation``,
-   with the compiled bank and with filterpy's ``UnscentedKalmanFilter`` objects;
+   with the compiled bank and with filterpy's ``UnscentedKalmanFilter`` objects, timed in
+   alternation (their ratio is the median of the per-repeat ratios);
 3. ``vector_bank_N``: ``gym.make_vec`` + ``UKFBankVectorObservation`` for N = 1, 16, 256,
    1024, 4096: env-steps/s and microseconds per env-step;
 4. ratios: batched bank over filterpy bank per env-step (single and N = 1024), cost per
@@ -70,14 +71,17 @@ def _median_rate(run: Callable[[], None], items: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def bench_single(steps: int, repeats: int, engine: str | None) -> float:
-    """Env steps/s of one env, bare (engine None) or with the bank."""
+def _single_env(engine: str | None) -> tuple[gym.Env[np.ndarray, np.ndarray], np.ndarray]:
+    """One env, bare (engine None) or with the bank, reset; and a trim action."""
     env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults="paper-floating")
     if engine is not None:
         env = UKFBankObservation(env, engine=engine)
     obs, _ = env.reset(seed=0)
-    action = obs[15:18].copy()
+    return env, obs[15:18].copy()
 
+
+def _stepper(env: gym.Env[np.ndarray, np.ndarray], action: np.ndarray,
+             steps: int) -> Callable[[], None]:
     def run() -> None:
         for _ in range(steps):
             _, _, terminated, truncated, _ = env.step(action)
@@ -85,7 +89,30 @@ def bench_single(steps: int, repeats: int, engine: str | None) -> float:
                 env.reset()
 
     run()  # warm-up (compilation)
-    return _median_rate(run, steps, repeats)
+    return run
+
+
+def bench_single(steps: int, repeats: int, engine: str | None) -> float:
+    """Env steps/s of one env, bare (engine None) or with the bank."""
+    env, action = _single_env(engine)
+    return _median_rate(_stepper(env, action, steps), steps, repeats)
+
+
+def bench_single_engines(steps: int, filterpy_steps: int,
+                         repeats: int) -> tuple[float, float, float]:
+    """Env + bank steps/s with the batched and the filterpy engines, timed alternately, and
+    the median of the per-repeat ratios (so that a slow spell of the machine falls on both
+    engines of a repeat rather than on one engine's figure)."""
+    runs = [_stepper(*_single_env(engine), n)
+            for engine, n in (("batched", steps), ("filterpy", filterpy_steps))]
+    rates: list[list[float]] = [[], []]
+    for _ in range(repeats):
+        for k, (run, n) in enumerate(zip(runs, (steps, filterpy_steps), strict=True)):
+            start = time.perf_counter()
+            run()
+            rates[k].append(n / (time.perf_counter() - start))
+    ratio = statistics.median(b / f for b, f in zip(*rates, strict=True))
+    return statistics.median(rates[0]), statistics.median(rates[1]), ratio
 
 
 def bench_vector(num: int, steps: int, repeats: int) -> float:
@@ -172,15 +199,15 @@ def main() -> None:
     scale = 0.2 if args.quick else 1.0
     f: dict[str, float] = {}
     f["env_step"] = bench_single(int(5000 * scale), repeats, None)
-    f["env_bank_batched"] = bench_single(int(2000 * scale), repeats, "batched")
-    f["env_bank_filterpy"] = bench_single(int(200 * scale), repeats, "filterpy")
+    (f["env_bank_batched"], f["env_bank_filterpy"],
+     f["ratio_single_batched_over_filterpy"]) = bench_single_engines(
+        int(2000 * scale), int(300 * scale), repeats)
     for num in VECTOR_SIZES:
         steps = max(3, int(scale * 20_000 / num)) if num > 1 else int(2000 * scale)
         f[f"vector_bank_{num}"] = bench_vector(num, min(steps, 2000), repeats)
         f[f"us_per_env_step_{num}"] = 1e6 / f[f"vector_bank_{num}"]
     f["simulator_1024"], f["simulator_kernel_1024"] = bench_simulator(
         1024, max(10, int(50 * scale)), repeats)
-    f["ratio_single_batched_over_filterpy"] = f["env_bank_batched"] / f["env_bank_filterpy"]
     f["ratio_1024_batched_over_filterpy"] = f["vector_bank_1024"] / f["env_bank_filterpy"]
     f["ratio_cost_4096_over_256"] = f["us_per_env_step_4096"] / f["us_per_env_step_256"]
     f["memory_bytes_per_env"] = memory_per_env(4096)
