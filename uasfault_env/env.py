@@ -95,9 +95,9 @@ def _apply(actions: np.ndarray, action: np.ndarray, prev_action: np.ndarray, m: 
 @njit(cache=True)
 def _pack_row(i: int, t: np.ndarray, x: np.ndarray, air: np.ndarray, pos: np.ndarray,
               cmd: np.ndarray, terms: np.ndarray, refs: np.ndarray, out: np.ndarray) -> None:
-    """Row ``i``'s info numbers into ``out`` (:data:`_ROW_WIDTH`), in :meth:`row_info`'s
-    order: time, 12 states, air data, 5 positions, 5 commands, effective aileron, elevator
-    and their commands, reward terms, references."""
+    """Row ``i``'s info numbers into ``out`` (33 + reward terms), in
+    :meth:`FlightBatch.row_info`'s order: time, 12 states, air data, 5 positions, 5
+    commands, effective aileron, elevator and their commands, reward terms, references."""
     out[0] = t[i]
     for j in range(12):
         out[1 + j] = x[i, j]
