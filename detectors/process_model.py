@@ -8,7 +8,7 @@ where ``delta`` is the filter's own actuator (effective aileron for UKF1, effect
 for UKF2), modelled as constant over a sample (eq. 56; its changes enter through the
 process noise). The other actuator is an input: the other filter's latest estimate
 (paper Fig. 1). The state derivative comes from the environment's rigid-body kernel
-(:func:`uasfault_env.dynamics.body_rates`, on the package's one copy of the
+(:func:`uasfault_env.dynamics.body_rates_in`, on the package's one copy of the
 aerodynamics) in still air, with the measured thrust and the air density at the measured
 altitude, discretised at the filter's ``dt`` by Euler's method (the paper's eq. 27) or,
 optionally, by a higher-order explicit method (see ``BankParams.integrator``).

@@ -4,14 +4,14 @@ The kernels of :mod:`detectors.ukf` take one filter at a time: its 9 x 9 Cholesk
 factor, unscented transform and update are short dependent chains of scalar operations.
 Here the filters of a group are laid out *lane-wise*, the filter index last (a state
 vector is ``(n, B)``, a covariance ``(n, n, B)``, sigma points ``(S, n, B)``), and each
-step's every operation runs as a loop over the lanes, which the compiler turns into
-vector instructions: the same arithmetic, in the same order for every filter, several
-filters per instruction. The lanes in use are ``0..nl-1``, ``nl = len(width)`` for a tuple
-``width`` passed to every kernel: a tuple's length is known when the kernel compiles, so
-the lane loops compile to straight vector code even for two lanes (a loop count known only
-at run time costs more than the arithmetic of a short loop). Per filter, the results are
-those of the one-filter kernels up to rounding; they do not depend on how many filters
-share a group.
+step's every operation runs as a loop over the lanes: the same arithmetic, in the same
+order for every filter. The lanes in use are ``0..nl-1``, ``nl = len(width)`` for a tuple
+``width`` passed to every kernel, so the lane count is known when the kernel compiles:
+long lane loops (64 lanes) become vector loops, several filters per instruction; short
+ones (16 or 2) are unrolled, which spares the cost of a loop whose count is known only at
+run time (the compiler cannot vectorise them: it cannot prove that the arrays do not
+overlap). Per filter, the results are those of the one-filter kernels up to rounding; they
+do not depend on how many filters share a group.
 
 A covariance whose factorisation fails in some lane is repaired for that lane alone by the
 one-filter path (:func:`detectors.ukf._factor_or_repair`) and counted.
