@@ -107,8 +107,8 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
         ail, ele = xl[DELTA, f], xl[DELTA, f + 1]
         for lane in (f, f + 1):
             # Sigma points along the factor's columns 4-9 share the mean's u, v, w (the
-            # factor is lower triangular), hence the air terms of their first stage.
-            # Every sigma point's roll and pitch trig is the mean's turned (turned).
+            # factor is lower triangular), hence the air terms of their first stage; every
+            # sigma point's roll and pitch trig is the mean's, turned by the difference.
             u0, v0, w0 = sig[0, 0, lane], sig[0, 1, lane], sig[0, 2, lane]
             air0 = air_terms(u0, v0, w0, rho, kp)
             phi0, theta0 = sig[0, 6, lane], sig[0, 7, lane]

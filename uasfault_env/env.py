@@ -44,7 +44,8 @@ MAX_EPISODE_STEPS = 10_000
 _KIND_LIST = ("none", *FAULT_KINDS)
 _KIND_NAMES = np.array(_KIND_LIST, dtype=object)
 _CMD_NAMES = tuple(f"{name}_cmd" for name in CHANNELS)
-#: Key order of ``info["true_state"]`` and ``info["actuators"]`` (see ``_pack_row``).
+#: Key order of ``info["true_state"]`` and ``info["actuators"]`` (``FlightBatch.info``,
+#: ``_pack_row``).
 _TRUE_STATE_KEYS = (*STATE_NAMES, "airspeed", "alpha", "beta")
 _ACTUATOR_KEYS = (*CHANNELS, *_CMD_NAMES, "aileron", "elevator", "aileron_cmd",
                   "elevator_cmd")
@@ -293,16 +294,12 @@ class FlightBatch:
         sim = self.sim
         x = sim.x[:, :12].T.copy()
         air = sim.air[:, :3].T.copy()
-        true_state: dict[str, Any] = dict(zip(STATE_NAMES, x, strict=True))
-        true_state.update(zip(("airspeed", "alpha", "beta"), air, strict=True))
+        true_state = dict(zip(_TRUE_STATE_KEYS, [*x, *air], strict=True))
         pos = sim.pos.T.copy()
         cmd = sim.cmd.T.copy()
-        actuators: dict[str, Any] = dict(zip(CHANNELS, pos, strict=True))
-        actuators.update(zip(_CMD_NAMES, cmd, strict=True))
-        actuators["aileron"] = 0.5 * (pos[0] - pos[1])
-        actuators["elevator"] = 0.5 * (pos[2] + pos[3])
-        actuators["aileron_cmd"] = 0.5 * (cmd[0] - cmd[1])
-        actuators["elevator_cmd"] = 0.5 * (cmd[2] + cmd[3])
+        actuators = dict(zip(_ACTUATOR_KEYS, [*pos, *cmd, 0.5 * (pos[0] - pos[1]),
+                                              0.5 * (pos[2] + pos[3]), 0.5 * (cmd[0] - cmd[1]),
+                                              0.5 * (cmd[2] + cmd[3])], strict=True))
         kinds = _KIND_NAMES[sim.kinds.T]
         return {
             "time": sim.t.copy(),
