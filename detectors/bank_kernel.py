@@ -17,7 +17,20 @@ import numpy as np
 from numba import njit, prange
 
 from detectors import ukf_lanes as lanes
-from detectors.process_model import AIR_CHANNELS, DELTA, step_rigid_body, trig, turned
+from detectors.process_model import (
+    AIR_CHANNELS,
+    DELTA,
+    NS,
+    POINT_FIELDS,
+    POINTS,
+    PT_AIL,
+    PT_ELE,
+    PT_OUT,
+    PT_THRUST,
+    PT_X,
+    propagate_points,
+    trig,
+)
 from detectors.ukf import REPAIR_ABS_FLOOR, REPAIR_REL_FLOOR
 from uasfault_env.aerodynamics import air_data, air_terms
 from uasfault_env.atmosphere import isa
@@ -36,6 +49,9 @@ _LARGE, _SMALL = 32, 8
 _LARGE_WIDTH = (0,) * (2 * _LARGE)
 _SMALL_WIDTH = (0,) * (2 * _SMALL)
 _PAIR_WIDTH = (0, 0)
+assert NS * len(_LARGE_WIDTH) <= POINTS, "a large group's sigma points fill a point buffer"
+#: Rows of the per-filter inputs of the process model (see :func:`_propagate_sigmas`).
+_NEAR_ROWS = 15
 
 
 @njit(cache=True)
@@ -57,7 +73,7 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
     read)."""
     t = AIR_CHANNELS
     sizes = (n, n, m, m, m, n * n, n * n, n * n, n * n, m * m, ns * n, ns * n, ns * t, n * ns,
-             t * ns, n * ns, m * n, m * m, m, 1)
+             t * ns, n * ns, m * n, m * m, m, 1, _NEAR_ROWS)
     flat = np.empty(B * sum(sizes))
     views = []
     at = 0
@@ -73,7 +89,58 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
             (views[14].reshape((t, ns, B)), views[15].reshape((n, ns, B)),
              views[16].reshape((m, n, B)), views[17].reshape((m, m, B)),
              views[18].reshape((m, B))),
-            np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), views[19])
+            np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), views[19],
+            views[20].reshape((_NEAR_ROWS, B)), np.empty(POINT_FIELDS * POINTS))
+
+
+@njit(cache=True)
+def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float,
+                      order: int, kp: KernelParams, xl: np.ndarray, sig: np.ndarray,
+                      sig_f: np.ndarray, near: np.ndarray, pts: np.ndarray) -> None:
+    """The process model of the group's sigma points ``sig`` into ``sig_f`` (both (S, n,
+    B)), all at once by :func:`detectors.process_model.propagate_points`.
+
+    Each filter's mean (sigma point 0) is the nearby state whose trig and air terms (from
+    the library) the others' are turned from; its other surface is the other filter's
+    latest estimate (paper Fig. 1). ``near`` (15, B) and ``pts`` are scratch.
+    """
+    nl = len(width)
+    n = POINTS
+    for f in range(0, nl, 2):
+        thrust = meas[g_lo + f // 2, _THRUST]
+        rho = isa(meas[g_lo + f // 2, _ALTITUDE])[2]
+        for lane in (f, f + 1):
+            u0, v0, w0 = sig[0, 0, lane], sig[0, 1, lane], sig[0, 2, lane]
+            air0 = air_terms(u0, v0, w0, rho, kp)
+            phi0, theta0 = sig[0, 6, lane], sig[0, 7, lane]
+            cf0, sf0, ct0, st0 = trig(phi0, theta0)
+            (near[0, lane], near[1, lane], near[2, lane], near[3, lane], near[4, lane],
+             near[5, lane], near[6, lane], near[7, lane], near[8, lane], near[9, lane],
+             near[10, lane], near[11, lane], near[12, lane], near[13, lane],
+             near[14, lane]) = (xl[DELTA, 2 * f + 1 - lane], thrust, rho, u0, w0, air0[0],
+                                air0[1], air0[4], air0[5], phi0, theta0, cf0, sf0, ct0, st0)
+    # Lanes innermost: these copies compile to vector loops.
+    for k in range(NS):
+        b = k * nl
+        for j in range(DELTA):
+            for lane in range(nl):
+                pts[(PT_X + j) * n + b + lane] = sig[k, j, lane]
+        for lane in range(nl):
+            own, other = sig[k, DELTA, lane], near[0, lane]
+            first = lane % 2 == 0  # UKF1: its own surface is the aileron
+            pts[PT_AIL * n + b + lane] = own if first else other
+            pts[PT_ELE * n + b + lane] = other if first else own
+        for r in range(PT_OUT - PT_THRUST):  # thrust, rho and the nearby state
+            for lane in range(nl):
+                pts[(PT_THRUST + r) * n + b + lane] = near[1 + r, lane]
+    propagate_points(pts, NS * nl, dt, order, kp)
+    for k in range(NS):
+        b = k * nl
+        for j in range(DELTA):
+            for lane in range(nl):
+                sig_f[k, j, lane] = pts[(PT_OUT + j) * n + b + lane]
+        for lane in range(nl):
+            sig_f[k, DELTA, lane] = sig[k, DELTA, lane]
 
 
 @njit(cache=True)
@@ -84,7 +151,7 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
                 buffers: tuple[Any, ...]) -> int:
     """One sample for the ``len(width)`` filters from aircraft ``g_lo`` on, in lanes."""
     (xl, x_prior, zp, z, y, Pl, P_prior, Ql, Lx, S, sig, sig_f, sig_air, d, scratch, reps,
-     failed, s) = buffers
+     failed, s, near, pts) = buffers
     nl = len(width)
     n, ns, m = xl.shape[0], sig.shape[0], zp.shape[0]
     a = 2 * g_lo
@@ -101,34 +168,10 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
                        failed, s)
     for f in range(0, nl, 2):
         i = g_lo + f // 2
-        thrust = meas[i, _THRUST]
-        rho = isa(meas[i, _ALTITUDE])[2]
-        # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
-        ail, ele = xl[DELTA, f], xl[DELTA, f + 1]
-        for lane in (f, f + 1):
-            # Sigma points along the factor's columns 4-9 share the mean's u, v, w (the
-            # factor is lower triangular), hence the air terms of their first stage; every
-            # sigma point's roll and pitch trig is the mean's, turned by the difference.
-            u0, v0, w0 = sig[0, 0, lane], sig[0, 1, lane], sig[0, 2, lane]
-            air0 = air_terms(u0, v0, w0, rho, kp)
-            phi0, theta0 = sig[0, 6, lane], sig[0, 7, lane]
-            trig0 = trig(phi0, theta0)
-            for k in range(ns):
-                own = sig[k, DELTA, lane]
-                u, v, w = sig[k, 0, lane], sig[k, 1, lane], sig[k, 2, lane]
-                air = air0 if u == u0 and v == v0 and w == w0 else air_terms(u, v, w, rho, kp)
-                phi, theta = sig[k, 6, lane], sig[k, 7, lane]
-                (sig_f[k, 0, lane], sig_f[k, 1, lane], sig_f[k, 2, lane], sig_f[k, 3, lane],
-                 sig_f[k, 4, lane], sig_f[k, 5, lane], sig_f[k, 6, lane],
-                 sig_f[k, 7, lane]) = step_rigid_body(
-                    u, v, w, sig[k, 3, lane], sig[k, 4, lane], sig[k, 5, lane], phi, theta,
-                    turned(trig0, phi - phi0, theta - theta0), air,
-                    own if lane == f else ail, ele if lane == f else own, thrust, rho, dt,
-                    order, kp)
-                sig_f[k, DELTA, lane] = own
         for j in range(m):
             z[j, f] = meas[i, j]
             z[j, f + 1] = meas[i, j]
+    _propagate_sigmas(g_lo, width, meas, dt, order, kp, xl, sig, sig_f, near, pts)
     lanes.predict(sig_f, Wm, Wc, Ql, x_prior, P_prior, d, width)
     total += lanes.factor_or_repair(P_prior, scale, Lx, width, reps, REPAIR_REL_FLOOR,
                                     REPAIR_ABS_FLOOR, failed, s)

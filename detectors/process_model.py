@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from uasfault_env.aerodynamics import air_data, air_terms
+from uasfault_env.aerodynamics import air_data, air_shape, air_terms
 from uasfault_env.dynamics import body_rates_in
 from uasfault_env.params import KernelParams
 
@@ -43,14 +43,20 @@ AIR_CHANNELS = DIM_Z - STATE_CHANNELS
 AirTerms = tuple[float, float, float, float, float, float, float, float, float]
 
 
+#: Sigma points of one filter (Merwe's ``2n + 1``).
+NS = 2 * DIM_X + 1
 #: Cosines and sines of roll and pitch: ``cos phi, sin phi, cos theta, sin theta``.
 Trig = tuple[float, float, float, float]
-#: Largest angle step (rad) turned by the Taylor polynomials of :func:`turned` (their
-#: truncation error is below 1e-16 relative there); larger steps call the library.
+#: States after one step: ``u v w p q r phi theta``.
+Rigid = tuple[float, float, float, float, float, float, float, float]
+#: Largest angle step (rad) taken by the series of :func:`turned` and
+#: :func:`air_terms_near` (their truncation error is below 1e-16 relative there).
 SMALL_ANGLE = 0.05
-# Taylor coefficients 1/k! of cosine and sine.
+# Taylor coefficients of cosine and sine (1/k!), arctangent and arcsine.
 _C2, _C4, _C6, _C8 = 1.0 / 2.0, 1.0 / 24.0, 1.0 / 720.0, 1.0 / 40320.0
 _S3, _S5, _S7 = 1.0 / 6.0, 1.0 / 120.0, 1.0 / 5040.0
+_T3, _T5, _T7, _T9, _T11 = 1.0 / 3.0, 1.0 / 5.0, 1.0 / 7.0, 1.0 / 9.0, 1.0 / 11.0
+_A3, _A5, _A7, _A9, _A11 = 1.0 / 6.0, 3.0 / 40.0, 5.0 / 112.0, 35.0 / 1152.0, 63.0 / 2816.0
 
 
 @njit(cache=True, inline="always")
@@ -60,37 +66,74 @@ def trig(phi: float, theta: float) -> Trig:
 
 
 @njit(cache=True, inline="always")
-def _turn(c: float, s: float, step: float) -> tuple[float, float]:
-    """Cosine and sine of ``x + step`` from those of ``x`` (angle addition)."""
-    if abs(step) <= SMALL_ANGLE:
+def _turn(c: float, s: float, step: float, near: bool) -> tuple[float, float, bool]:
+    """Cosine and sine of ``x + step`` from those of ``x`` (angle addition), and whether
+    ``|step| <= SMALL_ANGLE``. Small steps take the series; larger ones the library,
+    unless ``near`` (then the series regardless: no branch, for vector loops)."""
+    small = abs(step) <= SMALL_ANGLE
+    if small or near:
         q = step * step
         cs = 1.0 - q * (_C2 - q * (_C4 - q * (_C6 - q * _C8)))
         ss = step * (1.0 - q * (_S3 - q * (_S5 - q * _S7)))
     else:
         cs, ss = math.cos(step), math.sin(step)
-    return c * cs - s * ss, s * cs + c * ss
+    return c * cs - s * ss, s * cs + c * ss, small
 
 
 @njit(cache=True, inline="always")
-def turned(t: Trig, d_phi: float, d_theta: float) -> Trig:
+def turned(t: Trig, d_phi: float, d_theta: float, near: bool) -> tuple[Trig, bool]:
     """:data:`Trig` of roll and pitch ``d_phi``, ``d_theta`` (rad) beyond those of ``t``:
     states near each other (a sigma point and its mean, an integrator's stage and its
     start) share their sines and cosines this way, at a few multiplications each, to the
-    library's accuracy within a rounding or two."""
-    cf, sf = _turn(t[0], t[1], d_phi)
-    ct, st = _turn(t[2], t[3], d_theta)
-    return cf, sf, ct, st
+    library's accuracy within a rounding or two. The flag is False only when ``near``
+    forced the series on a step beyond :data:`SMALL_ANGLE` (see :func:`_turn`)."""
+    cf, sf, small_phi = _turn(t[0], t[1], d_phi, near)
+    ct, st, small_theta = _turn(t[2], t[3], d_theta, near)
+    return (cf, sf, ct, st), (small_phi and small_theta) or not near
+
+
+@njit(cache=True, inline="always")
+def air_terms_near(ur: float, vr: float, wr: float, u0: float, w0: float, alpha0: float,
+                   beta0: float, cb0: float, sb0: float, rho: float, kp: KernelParams,
+                   ) -> tuple[AirTerms, bool]:
+    """:func:`uasfault_env.aerodynamics.air_terms` of ``ur, vr, wr`` (m/s) from a nearby
+    air velocity's ``u0, w0`` (m/s), angles ``alpha0, beta0`` and ``cos, sin beta0``:
+    alpha and beta as those plus the arctangent and arcsine series of their increments,
+    so no library call and no branch. The flag says whether the increments were within
+    :data:`SMALL_ANGLE` and ``u0 > 0`` (else the result is not to be used)."""
+    va = math.sqrt(ur * ur + vr * vr + wr * wr)
+    ca, sa, cb, sb, qbar_s, c2v, b2v = air_shape(ur, vr, wr, va, rho, kp)
+    # tan(alpha - alpha0) and sin(beta - beta0) by the angle-difference formulas.
+    den = u0 * ur + w0 * wr
+    z = (u0 * (wr - w0) - w0 * (ur - u0)) / den
+    s = sb * cb0 - cb * sb0
+    ok = (u0 > 0.0) & (den > 0.0) & (abs(z) <= SMALL_ANGLE) & (abs(s) <= SMALL_ANGLE)
+    q = z * z
+    alpha = alpha0 + z * (1.0 - q * (_T3 - q * (_T5 - q * (_T7 - q * (_T9 - q * _T11)))))
+    q = s * s
+    beta = beta0 + s * (1.0 + q * (_A3 + q * (_A5 + q * (_A7 + q * (_A9 + q * _A11)))))
+    return (alpha, beta, ca, sa, cb, sb, qbar_s, c2v, b2v), ok
 
 
 @njit(cache=True, inline="always")
 def _rate(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, t: Trig,
           air: AirTerms, aileron: float, elevator: float, thrust: float,
-          kp: KernelParams) -> tuple[float, float, float, float, float, float, float, float]:
+          kp: KernelParams) -> Rigid:
     """Time derivative of the 8 rigid-body states ``u v w p q r phi theta`` in still air,
     ``t`` being the trig of ``phi, theta`` and ``air`` the air terms of ``u, v, w``."""
     d = body_rates_in(x0, x1, x2, x3, x4, x5, t[0], t[1], t[2], t[3], x0, x2, air, aileron,
                       elevator, thrust, kp)
     return d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]
+
+
+@njit(cache=True, inline="always")
+def _stage_air(y0: float, y1: float, y2: float, x0: float, x2: float, air: AirTerms,
+               rho: float, kp: KernelParams, near: bool) -> tuple[AirTerms, bool]:
+    """Air terms of an integrator stage's ``y0, y1, y2`` (m/s): from the start's ``x0, x2,
+    air`` by :func:`air_terms_near` if ``near``, else by the library."""
+    if near:
+        return air_terms_near(y0, y1, y2, x0, x2, air[0], air[1], air[4], air[5], rho, kp)
+    return air_terms(y0, y1, y2, rho, kp), True
 
 
 @njit(cache=True)
@@ -105,57 +148,175 @@ def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float,
         order: 1 Euler (the paper's eq. 27), 2 Heun (explicit trapezoid), 4 classical RK4.
     """
     ail, ele = (xa[8], other) if own_is_aileron else (other, xa[8])
-    (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]) = step_rigid_body(
-        xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7], trig(xa[6], xa[7]),
-        air_terms(xa[0], xa[1], xa[2], rho, kp), ail, ele, thrust, rho, dt, order, kp)
+    (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]) = step_exact(
+        xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7], ail, ele, thrust, rho, dt,
+        order, kp)
     out[8] = xa[8]
 
 
-@njit(cache=True, inline="always")
-def step_rigid_body(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-                    x6: float, x7: float, t: Trig, air: AirTerms, ail: float, ele: float,
-                    thrust: float, rho: float, dt: float, order: int, kp: KernelParams,
-                    ) -> tuple[float, float, float, float, float, float, float, float]:
-    """:func:`propagate`'s core on scalars: ``u v w p q r phi theta`` one step ``dt`` (s)
-    later, with effective aileron ``ail`` and elevator ``ele`` (rad) held. ``t`` and
-    ``air`` describe the start: :func:`trig` of ``x6, x7`` and
-    :func:`uasfault_env.aerodynamics.air_terms` of ``x0, x1, x2`` at ``rho`` (states near
-    each other share them, see :func:`turned`); later stages turn ``t``.
-
-    Scalar arithmetic throughout (no scratch arrays), so a stage stays in registers.
-    """
-    a0, a1, a2, a3, a4, a5, a6, a7 = _rate(x0, x1, x2, x3, x4, x5, t, air, ail, ele, thrust,
-                                           kp)
+@njit(cache=True)
+def step_exact(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, x6: float,
+               x7: float, ail: float, ele: float, thrust: float, rho: float, dt: float,
+               order: int, kp: KernelParams) -> Rigid:
+    """``u v w p q r phi theta`` one step ``dt`` (s) later by the integrator of ``order``
+    (1, 2 or 4), with effective aileron ``ail`` and elevator ``ele`` (rad) held: the
+    start's trig and air terms from the library, later stages' by :func:`turned` and the
+    library (see :func:`euler_step`)."""
+    x, t, air = (x0, x1, x2, x3, x4, x5, x6, x7), trig(x6, x7), air_terms(x0, x1, x2, rho, kp)
     if order == 1:
-        return (x0 + dt * a0, x1 + dt * a1, x2 + dt * a2, x3 + dt * a3, x4 + dt * a4,
-                x5 + dt * a5, x6 + dt * a6, x7 + dt * a7)
+        return euler_step(x, t, air, ail, ele, thrust, dt, kp)
     if order == 2:
-        y0, y1, y2 = x0 + dt * a0, x1 + dt * a1, x2 + dt * a2
-        b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
-            y0, y1, y2, x3 + dt * a3, x4 + dt * a4, x5 + dt * a5,
-            turned(t, dt * a6, dt * a7), air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
-        h = 0.5 * dt
-        return (x0 + h * (a0 + b0), x1 + h * (a1 + b1), x2 + h * (a2 + b2),
-                x3 + h * (a3 + b3), x4 + h * (a4 + b4), x5 + h * (a5 + b5),
-                x6 + h * (a6 + b6), x7 + h * (a7 + b7))
+        return heun_step(x, t, air, ail, ele, thrust, rho, dt, kp, False)[0]
+    return rk4_step(x, t, air, ail, ele, thrust, rho, dt, kp, False)[0]
+
+
+# The integrators on scalars (no scratch arrays, so a stage stays in registers). ``t`` and
+# ``air`` describe the start: :func:`trig` of ``x6, x7`` and
+# :func:`uasfault_env.aerodynamics.air_terms` of ``x0, x1, x2`` at ``rho``. Later stages
+# turn ``t`` (:func:`turned`) and take their air terms from the library, or, if ``near``,
+# from the start's by :func:`air_terms_near`; the flag returned says whether the series
+# held (always True unless ``near``). One function per method, so that a caller compiles
+# only the methods it calls.
+
+@njit(cache=True, inline="always")
+def euler_step(x: Rigid, t: Trig, air: AirTerms, ail: float, ele: float, thrust: float,
+               dt: float, kp: KernelParams) -> Rigid:
+    """Euler's method (the paper's eq. 27): ``x`` (``u .. theta``) one step ``dt`` (s)
+    later."""
+    a = _rate(x[0], x[1], x[2], x[3], x[4], x[5], t, air, ail, ele, thrust, kp)
+    return (x[0] + dt * a[0], x[1] + dt * a[1], x[2] + dt * a[2], x[3] + dt * a[3],
+            x[4] + dt * a[4], x[5] + dt * a[5], x[6] + dt * a[6], x[7] + dt * a[7])
+
+
+@njit(cache=True, inline="always")
+def _stage(x: Rigid, t: Trig, air: AirTerms, k: Rigid, c: float, ail: float, ele: float,
+           thrust: float, rho: float, kp: KernelParams, near: bool) -> tuple[Rigid, bool]:
+    """Rates at a later stage ``x + c k`` of an integrator started at ``x`` (whose trig and
+    air terms are ``t``, ``air``), and whether its series held."""
+    y0, y1, y2 = x[0] + c * k[0], x[1] + c * k[1], x[2] + c * k[2]
+    ty, ok_t = turned(t, c * k[6], c * k[7], near)
+    airy, ok_a = _stage_air(y0, y1, y2, x[0], x[2], air, rho, kp, near)
+    return _rate(y0, y1, y2, x[3] + c * k[3], x[4] + c * k[4], x[5] + c * k[5], ty, airy, ail,
+                 ele, thrust, kp), ok_t & ok_a
+
+
+@njit(cache=True, inline="always")
+def heun_step(x: Rigid, t: Trig, air: AirTerms, ail: float, ele: float, thrust: float,
+              rho: float, dt: float, kp: KernelParams, near: bool) -> tuple[Rigid, bool]:
+    """Heun's method (explicit trapezoid), as :func:`euler_step`."""
+    x0, x1, x2, x3, x4, x5, x6, x7 = x
+    a = _rate(x0, x1, x2, x3, x4, x5, t, air, ail, ele, thrust, kp)
+    b, ok = _stage(x, t, air, a, dt, ail, ele, thrust, rho, kp, near)
     h = 0.5 * dt
-    y0, y1, y2 = x0 + h * a0, x1 + h * a1, x2 + h * a2
-    b0, b1, b2, b3, b4, b5, b6, b7 = _rate(
-        y0, y1, y2, x3 + h * a3, x4 + h * a4, x5 + h * a5, turned(t, h * a6, h * a7),
-        air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
-    y0, y1, y2 = x0 + h * b0, x1 + h * b1, x2 + h * b2
-    c0, c1, c2, c3, c4, c5, c6, c7 = _rate(
-        y0, y1, y2, x3 + h * b3, x4 + h * b4, x5 + h * b5, turned(t, h * b6, h * b7),
-        air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
-    y0, y1, y2 = x0 + dt * c0, x1 + dt * c1, x2 + dt * c2
-    d0, d1, d2, d3, d4, d5, d6, d7 = _rate(
-        y0, y1, y2, x3 + dt * c3, x4 + dt * c4, x5 + dt * c5, turned(t, dt * c6, dt * c7),
-        air_terms(y0, y1, y2, rho, kp), ail, ele, thrust, kp)
+    return (x0 + h * (a[0] + b[0]), x1 + h * (a[1] + b[1]), x2 + h * (a[2] + b[2]),
+            x3 + h * (a[3] + b[3]), x4 + h * (a[4] + b[4]), x5 + h * (a[5] + b[5]),
+            x6 + h * (a[6] + b[6]), x7 + h * (a[7] + b[7])), ok
+
+
+@njit(cache=True, inline="always")
+def rk4_step(x: Rigid, t: Trig, air: AirTerms, ail: float, ele: float, thrust: float,
+             rho: float, dt: float, kp: KernelParams, near: bool) -> tuple[Rigid, bool]:
+    """The classical fourth-order Runge-Kutta method, as :func:`euler_step`."""
+    x0, x1, x2, x3, x4, x5, x6, x7 = x
+    h = 0.5 * dt
+    a = _rate(x0, x1, x2, x3, x4, x5, t, air, ail, ele, thrust, kp)
+    b, ok_b = _stage(x, t, air, a, h, ail, ele, thrust, rho, kp, near)
+    c, ok_c = _stage(x, t, air, b, h, ail, ele, thrust, rho, kp, near)
+    d, ok_d = _stage(x, t, air, c, dt, ail, ele, thrust, rho, kp, near)
     s = dt / 6.0
-    return (x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
-            x2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + d2), x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
-            x4 + s * (a4 + 2.0 * b4 + 2.0 * c4 + d4), x5 + s * (a5 + 2.0 * b5 + 2.0 * c5 + d5),
-            x6 + s * (a6 + 2.0 * b6 + 2.0 * c6 + d6), x7 + s * (a7 + 2.0 * b7 + 2.0 * c7 + d7))
+    y = (x0 + s * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
+         x1 + s * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1]),
+         x2 + s * (a[2] + 2.0 * b[2] + 2.0 * c[2] + d[2]),
+         x3 + s * (a[3] + 2.0 * b[3] + 2.0 * c[3] + d[3]),
+         x4 + s * (a[4] + 2.0 * b[4] + 2.0 * c[4] + d[4]),
+         x5 + s * (a[5] + 2.0 * b[5] + 2.0 * c[5] + d[5]),
+         x6 + s * (a[6] + 2.0 * b[6] + 2.0 * c[6] + d[6]),
+         x7 + s * (a[7] + 2.0 * b[7] + 2.0 * c[7] + d[7]))
+    return y, ok_b & ok_c & ok_d
+
+
+#: Points a point buffer holds (:func:`propagate_points`): the sigma points of 64 filters.
+POINTS = NS * 64
+# Fields of a point buffer, each a row of POINTS values (the first ``npt`` in use):
+#: the state ``u .. theta`` (8 rows), effective aileron and elevator (rad), thrust (N), air
+#: density (kg/m^3);
+PT_X, PT_AIL, PT_ELE, PT_THRUST, PT_RHO = 0, 8, 9, 10, 11
+#: a nearby state's (the point's filter mean's) ``u, w`` (m/s), alpha, beta (rad),
+#: ``cos, sin beta``, then its phi, theta (rad) and :data:`Trig`;
+PT_NEAR_AIR, PT_NEAR_TRIG = 12, 18
+#: the results: the state one step later (8 rows) and whether the series held (1 or 0).
+PT_OUT, PT_HELD = 24, 32
+POINT_FIELDS = 33
+
+
+@njit(cache=True, inline="always")
+def _near_start(pts: np.ndarray, p: int, kp: KernelParams,
+                ) -> tuple[Rigid, Trig, AirTerms, float, float, float, float, bool]:
+    """Point ``p``'s state, its trig and air terms by the series from its nearby state's
+    (:func:`turned`, :func:`air_terms_near`), its inputs (aileron, elevator, thrust, air
+    density), and whether the series held."""
+    n = POINTS
+    x = (pts[p], pts[n + p], pts[2 * n + p], pts[3 * n + p], pts[4 * n + p], pts[5 * n + p],
+         pts[6 * n + p], pts[7 * n + p])
+    g = PT_NEAR_AIR * n + p
+    air, ok_air = air_terms_near(x[0], x[1], x[2], pts[g], pts[g + n], pts[g + 2 * n],
+                                 pts[g + 3 * n], pts[g + 4 * n], pts[g + 5 * n],
+                                 pts[PT_RHO * n + p], kp)
+    g = PT_NEAR_TRIG * n + p
+    t, ok_trig = turned((pts[g + 2 * n], pts[g + 3 * n], pts[g + 4 * n], pts[g + 5 * n]),
+                        x[6] - pts[g], x[7] - pts[g + n], True)
+    return (x, t, air, pts[PT_AIL * n + p], pts[PT_ELE * n + p], pts[PT_THRUST * n + p],
+            pts[PT_RHO * n + p], ok_air & ok_trig)
+
+
+@njit(cache=True, inline="always")
+def _store(pts: np.ndarray, p: int, y: Rigid, held: bool) -> None:
+    """Point ``p``'s result ``y`` and whether its series held."""
+    n = POINTS
+    g = PT_OUT * n + p
+    (pts[g], pts[g + n], pts[g + 2 * n], pts[g + 3 * n], pts[g + 4 * n], pts[g + 5 * n],
+     pts[g + 6 * n], pts[g + 7 * n]) = y
+    pts[PT_HELD * n + p] = 1.0 if held else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def propagate_points(pts: np.ndarray, npt: int, dt: float, order: int,
+                     kp: KernelParams) -> int:
+    """:func:`step_exact` of the first ``npt`` points (at most :data:`POINTS`) of the point
+    buffer ``pts`` (``POINT_FIELDS * POINTS``,): row ``f`` of the ``PT_*`` fields is
+    ``pts[f * POINTS:(f + 1) * POINTS]``.
+
+    Each point's roll and pitch trig and air terms come from its nearby state's by the
+    series (:func:`turned`, :func:`air_terms_near`): branch-free arithmetic whose loop over
+    the points compiles to vector instructions (the rows' offsets are constants, so the
+    compiler sees that they do not overlap). Points where a series did not hold are redone
+    by :func:`step_exact`; returns how many.
+    """
+    if order == 1:
+        for p in range(npt):
+            x, t, air, ail, ele, thrust, _, held = _near_start(pts, p, kp)
+            _store(pts, p, euler_step(x, t, air, ail, ele, thrust, dt, kp), held)
+    elif order == 2:
+        for p in range(npt):
+            x, t, air, ail, ele, thrust, rho, held = _near_start(pts, p, kp)
+            y, ok = heun_step(x, t, air, ail, ele, thrust, rho, dt, kp, True)
+            _store(pts, p, y, held & ok)
+    else:
+        for p in range(npt):
+            x, t, air, ail, ele, thrust, rho, held = _near_start(pts, p, kp)
+            y, ok = rk4_step(x, t, air, ail, ele, thrust, rho, dt, kp, True)
+            _store(pts, p, y, held & ok)
+    n = POINTS
+    redone = 0
+    for p in range(npt):
+        if pts[PT_HELD * n + p] == 0.0:
+            redone += 1
+            _store(pts, p, step_exact(
+                pts[p], pts[n + p], pts[2 * n + p], pts[3 * n + p], pts[4 * n + p],
+                pts[5 * n + p], pts[6 * n + p], pts[7 * n + p], pts[PT_AIL * n + p],
+                pts[PT_ELE * n + p], pts[PT_THRUST * n + p], pts[PT_RHO * n + p], dt, order,
+                kp), False)
+    return redone
 
 
 @njit(cache=True)

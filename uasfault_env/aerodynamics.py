@@ -31,17 +31,29 @@ def air_data(ur: float, vr: float, wr: float) -> tuple[float, float, float]:
 @njit(cache=True, inline="always")
 def air_terms(ur: float, vr: float, wr: float, rho: float, kp: KernelParams,
               ) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """The quantities of :func:`aero_forces` that depend on the air alone: airspeed (m/s,
-    floored at :data:`MIN_AIRSPEED`), angle of attack and sideslip (rad), their cosines and
-    sines (``ca, sa, cb, sb``), dynamic pressure times wing area (N), and ``c / 2Va``,
-    ``b / 2Va`` (s). Computed once, they serve every state that shares the air velocity.
+    """The quantities of :func:`aero_forces` that depend on the air alone: angle of attack
+    and sideslip (rad), then :func:`air_shape`'s cosines and sines, dynamic pressure and
+    rate scales. Computed once, they serve every state that shares the air velocity.
 
     Args:
         ur, vr, wr: air-relative body velocity (m/s). rho: air density (kg/m^3).
         kp: airframe constants.
     """
     va, alpha, beta = air_data(ur, vr, wr)
-    va = max(va, MIN_AIRSPEED)
+    ca, sa, cb, sb, qbar_s, c2v, b2v = air_shape(ur, vr, wr, va, rho, kp)
+    return alpha, beta, ca, sa, cb, sb, qbar_s, c2v, b2v
+
+
+@njit(cache=True, inline="always")
+def air_shape(ur: float, vr: float, wr: float, va: float, rho: float, kp: KernelParams,
+              ) -> tuple[float, float, float, float, float, float, float]:
+    """:func:`air_terms` but the angles themselves, from the airspeed ``va`` (m/s) of the
+    air-relative body velocity ``ur, vr, wr`` (m/s): ``cos alpha, sin alpha, cos beta,
+    sin beta``, dynamic pressure times wing area (N), and ``c / 2Va``, ``b / 2Va`` (s),
+    with ``va`` floored at :data:`MIN_AIRSPEED`. No library calls but square roots."""
+    # Conditional expressions rather than max/min/**: the same values, and they compile
+    # inline within loops (vector loops: detectors.process_model.propagate_points).
+    va = MIN_AIRSPEED if MIN_AIRSPEED > va else va
     # cos/sin of alpha and beta from the velocity components (cheaper than trig calls).
     # Reciprocals once, then products: a division costs several multiplications.
     vxz = math.sqrt(ur * ur + wr * wr)
@@ -50,11 +62,13 @@ def air_terms(ur: float, vr: float, wr: float, rho: float, kp: KernelParams,
         ca, sa = ur * inv_vxz, wr * inv_vxz
     else:
         ca, sa = 1.0, 0.0
-    sb = min(max(vr / va, -1.0), 1.0)  # sin(beta)
-    cb = math.sqrt(1.0 - sb * sb)
+    sb = vr / va  # sin(beta), clipped to [-1, 1] as min(max(., -1), 1)
+    sb = -1.0 if -1.0 > sb else sb
+    sb = 1.0 if 1.0 < sb else sb
+    cb = math.sqrt(abs(1.0 - sb * sb))  # abs: never negative, but the compiler cannot tell
     qbar_s = 0.5 * rho * va * va * kp.S
     half_inv_va = 0.5 / va
-    return alpha, beta, ca, sa, cb, sb, qbar_s, kp.c * half_inv_va, kp.b * half_inv_va
+    return ca, sa, cb, sb, qbar_s, kp.c * half_inv_va, kp.b * half_inv_va
 
 
 @njit(cache=True)
@@ -92,7 +106,8 @@ def aero_forces_in(
     alpha, beta, ca, sa, cb, sb, qbar_s, c2v, b2v = air
     cl_static = kp.cl0 + kp.cl_alpha * alpha + kp.cl_q * c2v * q + kp.cl_de * elevator
     cl = cl_static + kp.cl_alpha_dot * c2v * alpha_dot
-    cd = (kp.cd_min + kp.k_induced * (cl_static - kp.cl_mind) ** 2
+    excess = cl_static - kp.cl_mind
+    cd = (kp.cd_min + kp.k_induced * (excess * excess)
           + kp.cd_de * abs(elevator) + kp.cd_da * abs(aileron))
     cy = kp.cy_beta * beta + kp.cy_p * b2v * p + kp.cy_r * b2v * r + kp.cy_da * aileron
     c_roll = kp.cl_beta * beta + kp.cl_p * b2v * p + kp.cl_r * b2v * r + kp.cl_da * aileron
