@@ -25,7 +25,14 @@ import numba
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from detectors.bank_kernel import bank_parallel, bank_serial, surface_variance
+from detectors.bank_kernel import (
+    bank_parallel,
+    bank_serial,
+    pack_constants,
+    store_size,
+    store_views,
+    surface_variance,
+)
 from detectors.process_model import DELTA, DIM_X, DIM_Z, measure, propagate
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import AerosondeParams, KernelParams, kernel_record
@@ -168,24 +175,28 @@ class UKFBank:
         # Each filter's key channel: roll rate p for UKF1, pitch rate q for UKF2.
         self._key = np.tile(np.array([3, 4]), num)
         self._rows = np.arange(2 * num)
-        q = np.tile(self.params.process_noise(), (2 * num, 1, 1))
-        self._q = q
         r = measurement_noise(sensor_std, self.params.noise_floor)
         self._r_std = np.sqrt(np.diag(r))
         nb = 2 * num
         points = MerweScaledSigmaPoints(DIM_X, alpha=self.params.alpha, beta=self.params.beta,
                                         kappa=self.params.kappa)
-        self._wm = np.ascontiguousarray(points.Wm, dtype=np.float64)
-        self._wc = np.ascontiguousarray(points.Wc, dtype=np.float64)
         # (lambda + n), with the same arithmetic as filterpy's sigma_points.
         lambda_ = points.alpha**2 * (DIM_X + points.kappa) - DIM_X
-        self._scale = float(lambda_ + DIM_X)
+        scale = float(lambda_ + DIM_X)
         self._adapt = np.array([self.params.q_surface_min**2, self.params.q_surface_max**2,
                                 self.params.adapt_low, self.params.adapt_high])
         self._r = r[np.newaxis].copy()
+        self._consts = pack_constants(self.dt, scale, self._adapt, points.Wm, points.Wc)
+        # Filters and read-outs in one buffer, the compiled step's one argument for them.
+        self._store = np.zeros(store_size(num))
+        (self._x, self._P, self._q, self._delta_hat,
+         self._delta_std) = store_views(self._store, num)
+        self._P[:] = np.eye(DIM_X)
+        self._q[:] = self.params.process_noise()
         self._filters: list[UnscentedKalmanFilter] = []
         if engine == "filterpy":
-            self._filters = [self._filterpy_filter(q[b], r, bool(self._own_is_aileron[b]))
+            self._filters = [self._filterpy_filter(self._q[b], r,
+                                                   bool(self._own_is_aileron[b]))
                              for b in range(nb)]
             # Per-filter inputs and read-outs of the reference engine.
             self._y = np.zeros((nb, DIM_Z))
@@ -194,12 +205,8 @@ class UKFBank:
             self._thrust = np.zeros(nb)
             self._rho = np.zeros(nb)
             self._z = np.zeros((nb, DIM_Z))
-        self._x = np.zeros((nb, DIM_X))
-        self._P = np.tile(np.eye(DIM_X), (nb, 1, 1))
         self._repairs = np.zeros(nb, dtype=np.int64)
         self._parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
-        self._delta_hat = np.zeros((num, 2))
-        self._delta_std = np.zeros((num, 2))
 
     # --- models ------------------------------------------------------------------------
     def _filterpy_filter(self, q: np.ndarray, r: np.ndarray,
@@ -265,9 +272,8 @@ class UKFBank:
                              f"samples), got {meas.shape}")
         if self.engine == "batched":
             kernel = bank_parallel if self._parallel else bank_serial
-            kernel(meas, self.dt, self._order, self._kernel_record, self._wm, self._wc,
-                   self._scale, self._adapt, self._x, self._P, self._q, self._r,
-                   self._repairs, self._delta_hat, self._delta_std)
+            kernel(meas, self._order, self._kernel_record, self._consts, self._r, self._store,
+                   self._repairs)
         else:
             self._step_filterpy(meas)
             self._read_out()

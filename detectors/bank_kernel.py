@@ -20,6 +20,7 @@ from detectors import ukf_lanes as lanes
 from detectors.process_model import (
     AIR_CHANNELS,
     DELTA,
+    DIM_X,
     NS,
     POINT_FIELDS,
     POINTS,
@@ -209,6 +210,37 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
     return total
 
 
+def store_size(num: int) -> int:
+    """Length of the buffer of :func:`store_views` for ``num`` aircraft."""
+    return 2 * num * (DIM_X + 2 * DIM_X * DIM_X) + 4 * num
+
+
+@njit(cache=True)
+def store_views(store: np.ndarray, num: int) -> tuple[Any, Any, Any, Any, Any]:
+    """The bank's per-aircraft arrays as views of one buffer (``store_size(num)``,): the
+    filters' states x (2N, 9), covariances P and process noise Q (2N, 9, 9), then the
+    read-outs hat and std (N, 2). One buffer is one argument of the compiled step (each
+    argument costs its share of a call)."""
+    nb = 2 * num
+    a, b, c = nb * DIM_X, nb * DIM_X * (1 + DIM_X), nb * DIM_X * (1 + 2 * DIM_X)
+    return (store[:a].reshape((nb, DIM_X)), store[a:b].reshape((nb, DIM_X, DIM_X)),
+            store[b:c].reshape((nb, DIM_X, DIM_X)), store[c:c + 2 * num].reshape((num, 2)),
+            store[c + 2 * num:c + 4 * num].reshape((num, 2)))
+
+
+def pack_constants(dt: float, scale: float, adapt: np.ndarray, Wm: np.ndarray,
+                   Wc: np.ndarray) -> np.ndarray:
+    """The step's constants in one array, as :func:`_constants` reads them."""
+    return np.concatenate(([dt, scale], adapt, Wm, Wc))
+
+
+@njit(cache=True)
+def _constants(consts: np.ndarray) -> tuple[float, float, Any, Any, Any]:
+    """``dt, scale, adapt, Wm, Wc`` from :func:`pack_constants`'s array."""
+    ns = (consts.shape[0] - 6) // 2
+    return consts[0], consts[1], consts[2:6], consts[6:6 + ns], consts[6 + ns:]
+
+
 @njit(cache=True)
 def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: KernelParams,
                Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
@@ -249,27 +281,31 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
 
 
 @njit(cache=True)
-def bank_serial(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
-                Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
-                x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                repairs: np.ndarray, hat: np.ndarray, std: np.ndarray) -> int:
-    """:func:`bank_range` over all aircraft, in this thread; ``kp_record``: the airframe as
-    :func:`uasfault_env.params.kernel_record`."""
-    return bank_range(0, meas.shape[0], meas, dt, order, kp_record[0], Wm, Wc, scale, adapt,
-                      x, P, Q, R, repairs, hat, std)
+def bank_serial(meas: np.ndarray, order: int, kp_record: np.ndarray, consts: np.ndarray,
+                R: np.ndarray, store: np.ndarray, repairs: np.ndarray) -> int:
+    """:func:`bank_range` over all aircraft, in this thread.
+
+    ``kp_record``: the airframe as :func:`uasfault_env.params.kernel_record`; ``consts``:
+    :func:`pack_constants`; ``store``: the filters and read-outs (:func:`store_views`).
+    """
+    dt, scale, adapt, Wm, Wc = _constants(consts)
+    num = meas.shape[0]
+    x, P, Q, hat, std = store_views(store, num)
+    return bank_range(0, num, meas, dt, order, kp_record[0], Wm, Wc, scale, adapt, x, P, Q,
+                      R, repairs, hat, std)
 
 
 @njit(cache=True, parallel=True)
-def bank_parallel(meas: np.ndarray, dt: float, order: int, kp_record: np.ndarray,
-                  Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
-                  x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                  repairs: np.ndarray, hat: np.ndarray, std: np.ndarray) -> int:
-    """:func:`bank_range` over chunks of aircraft in parallel threads (same results).
+def bank_parallel(meas: np.ndarray, order: int, kp_record: np.ndarray, consts: np.ndarray,
+                  R: np.ndarray, store: np.ndarray, repairs: np.ndarray) -> int:
+    """:func:`bank_serial` over chunks of aircraft in parallel threads (same results).
 
-    ``kp_record``: the airframe as :func:`uasfault_env.params.kernel_record` (read inside
-    the loop: numba 0.68 cannot hand a record variable to a parallel loop's body).
+    (``kp_record`` is read inside the loop: numba 0.68 cannot hand a record variable to a
+    parallel loop's body.)
     """
+    dt, scale, adapt, Wm, Wc = _constants(consts)
     num = meas.shape[0]
+    x, P, Q, hat, std = store_views(store, num)
     chunks = (num + _CHUNK - 1) // _CHUNK
     total = 0
     for c in prange(chunks):

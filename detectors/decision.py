@@ -259,6 +259,8 @@ class FaultDecision:
         confidence: (N, 2) kind confidence in [0, 1]. z: (N, 2) normalised residuals.
         detection_time, onset_time: (N, 2) s of the latest detection and its onset
             estimate (NaN before the first). reference: (N, 2) healthy deflections (rad).
+        state: (N, 2, 10) the packed float state these are views of (columns ``G_POS`` ..
+            ``REFERENCE``), for compiled read-outs.
         threshold: the CUSUM threshold h.
     """
 
@@ -280,29 +282,29 @@ class FaultDecision:
         self._servo[:, 5:] = np.concatenate(act.arrays())
         w = max(5, round(p.window / self.dt))
         self._steps = np.zeros(num, dtype=np.int64)
-        self._state = np.zeros((num, 2, _WIDTH))
-        self._state[:, :, DETECT] = np.nan
-        self._state[:, :, ONSET] = np.nan
+        self.state = np.zeros((num, 2, _WIDTH))
+        self.state[:, :, DETECT] = np.nan
+        self.state[:, :, ONSET] = np.nan
         self.flag = np.zeros((num, 2), dtype=np.bool_)
         self.kind = np.zeros((num, 2), dtype=np.int64)
         self._hist = np.zeros((num, 2, 2, w), dtype=np.float32)  # float32: memory
         self._hist_count = np.zeros((num, 2), dtype=np.int64)
-        self.z = self._state[:, :, Z]
-        self.confidence = self._state[:, :, CONFIDENCE]
-        self.detection_time = self._state[:, :, DETECT]
-        self.onset_time = self._state[:, :, ONSET]
-        self.reference = self._state[:, :, REFERENCE]
+        self.z = self.state[:, :, Z]
+        self.confidence = self.state[:, :, CONFIDENCE]
+        self.detection_time = self.state[:, :, DETECT]
+        self.onset_time = self.state[:, :, ONSET]
+        self.reference = self.state[:, :, REFERENCE]
 
     def reset(self, index: int, positions: np.ndarray) -> None:
         """Clear aircraft ``index``'s state; its servo replica starts at ``positions`` (5,)."""
         pos = np.asarray(positions, dtype=np.float64)
         self._servo[index, :5] = pos
         self._steps[index] = 0
-        self._state[index] = 0.0
-        self._state[index, :, DETECT] = np.nan
-        self._state[index, :, ONSET] = np.nan
-        self._state[index, 0, REFERENCE] = 0.5 * (pos[0] - pos[1])
-        self._state[index, 1, REFERENCE] = 0.5 * (pos[2] + pos[3])
+        self.state[index] = 0.0
+        self.state[index, :, DETECT] = np.nan
+        self.state[index, :, ONSET] = np.nan
+        self.state[index, 0, REFERENCE] = 0.5 * (pos[0] - pos[1])
+        self.state[index, 1, REFERENCE] = 0.5 * (pos[2] + pos[3])
         self.flag[index] = False
         self.kind[index] = 0
         self._hist_count[index] = 0
@@ -310,7 +312,7 @@ class FaultDecision:
     def step(self, commands: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:
         """One sample: commands (N, 5) applied over the step, estimates after it."""
         decide(self._steps, self.dt, commands, delta_hat, delta_std, self._servo, self._const,
-               self._state, self.flag, self.kind, self._hist, self._hist_count)
+               self.state, self.flag, self.kind, self._hist, self._hist_count)
 
     def kind_names(self, index: int) -> tuple[str, str]:
         """Kind names of aircraft ``index``'s aileron and elevator."""

@@ -11,7 +11,16 @@ from gymnasium.utils import RecordConstructorArgs
 from numba import njit
 
 from detectors.bank import ENGINES, FROM_UKF1, BankParams, UKFBank, state_estimate
-from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
+from detectors.decision import (
+    CONFIDENCE,
+    DETECT,
+    KIND_NAMES,
+    ONSET,
+    REFERENCE,
+    DecisionParams,
+    FaultDecision,
+    Z,
+)
 from uasfault_env.env import UASFaultEnv
 
 #: Entries appended to the observation, in order.
@@ -37,19 +46,30 @@ def detector_observations(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, z: 
 
 
 @njit(cache=True)
-def _detector_row(hat: np.ndarray, std: np.ndarray, z: np.ndarray, flag: np.ndarray,
-                  detect: np.ndarray, onset: np.ndarray, conf: np.ndarray, ref: np.ndarray,
-                  kind: np.ndarray, out: np.ndarray, states: np.ndarray,
-                  x_hat: np.ndarray) -> None:
-    """Aircraft 0's (aileron, elevator) pairs of the nine (N, 2) arrays into ``out`` (18,),
-    in argument order, and its state estimate (:attr:`UKFBank.x_hat`) from the filters'
-    ``states`` into ``x_hat`` (1, 8) (one compiled call and one ``tolist`` build the
-    info)."""
+def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: np.ndarray,
+                    flag: np.ndarray, kind: np.ndarray, states: np.ndarray, replace: bool,
+                    out: np.ndarray, row: np.ndarray, x_hat: np.ndarray) -> None:
+    """Aircraft 0's outputs in one compiled call: its observation ``obs`` (n,) with the
+    detector's entries into ``out`` (n + 8,) (the state estimate in place of the first 8
+    if ``replace``), its state estimate (:attr:`UKFBank.x_hat`) from the filters'
+    ``states`` into ``x_hat`` (1, 8), and its info numbers into ``row`` (18,): the
+    (aileron, elevator) pairs of the estimates ``hat``, ``std``, the residual, flag,
+    detection and onset times, confidence and reference (columns of the decision's packed
+    state ``decided``, :attr:`FaultDecision.state`) and kind, in that order."""
     state_estimate(states[:2], FROM_UKF1, x_hat)
+    n = obs.shape[0]
+    for j in range(n):
+        out[j] = obs[j]
+    if replace:
+        for j in range(8):
+            out[j] = x_hat[0, j]
     for j in range(2):
-        out[j], out[2 + j], out[4 + j], out[6 + j] = hat[0, j], std[0, j], z[0, j], flag[0, j]
-        out[8 + j], out[10 + j], out[12 + j] = detect[0, j], onset[0, j], conf[0, j]
-        out[14 + j], out[16 + j] = ref[0, j], kind[0, j]
+        d = decided[0, j]
+        out[n + j], out[n + 2 + j], out[n + 4 + j], out[n + 6 + j] = (hat[0, j], std[0, j],
+                                                                      d[Z], flag[0, j])
+        row[j], row[2 + j], row[4 + j], row[6 + j] = hat[0, j], std[0, j], d[Z], flag[0, j]
+        row[8 + j], row[10 + j], row[12 + j] = d[DETECT], d[ONSET], d[CONFIDENCE]
+        row[14 + j], row[16 + j] = d[REFERENCE], kind[0, j]
 
 
 def check_wrapper_args(engine: str, replace_measurements: object) -> None:
@@ -112,7 +132,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
         self._size = n
         self._sim = sim
-        self._row = np.zeros(18)  # the info's numbers (see _detector_row)
+        self._row = np.zeros(18)  # the info's numbers (see _single_outputs)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -121,8 +141,8 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         self.bank.reset(0, info["measurement_substeps"][-1],
                         np.array([act["aileron_cmd"], act["elevator_cmd"]]))
         self.decision.reset(0, self._sim.cmd[0])
-        info["detector"] = self._detector_info()
-        return self.observation(obs), info
+        out, info["detector"] = self._outputs(obs)
+        return out, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
                                                   dict[str, Any]]:
@@ -133,27 +153,23 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         for k in range(sim.substeps):
             self.bank.step(sim.meas_sub[:, k])
             self.decision.step(sim.cmd, self.bank.delta_hat, self.bank.delta_std)
-        info["detector"] = self._detector_info()
-        return self.observation(obs), reward, terminated, truncated, info
+        out, info["detector"] = self._outputs(obs)
+        return out, reward, terminated, truncated, info
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
-        out = np.empty(self._size, dtype=np.float32)
-        d = self.decision
-        detector_observations(observation[np.newaxis], self.bank.delta_hat,
-                              self.bank.delta_std, d.z, d.flag, out[np.newaxis])
-        if self.replace_measurements:
-            out[:8] = self.bank.x_hat[0]
-        return out
+        return self._outputs(observation)[0]
 
-    def _detector_info(self) -> dict[str, Any]:
-        d = self.decision
+    def _outputs(self, observation: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """The observation with the detector's entries, and ``info["detector"]``."""
+        out = np.empty(self._size, dtype=np.float32)
         x_hat = np.empty((1, 8))
-        _detector_row(self.bank.delta_hat, self.bank.delta_std, d.z, d.flag, d.detection_time,
-                      d.onset_time, d.confidence, d.reference, d.kind, self._row,
-                      self.bank.states, x_hat)
+        d = self.decision
+        _single_outputs(observation, self.bank.delta_hat, self.bank.delta_std, d.state, d.flag,
+                        d.kind, self.bank.states, self.replace_measurements, out, self._row,
+                        x_hat)
         v = self._row.tolist()
         fa, fe = v[6] != 0.0, v[7] != 0.0
-        return {
+        return out, {
             "delta_hat": {"aileron": v[0], "elevator": v[1]},
             "delta_std": {"aileron": v[2], "elevator": v[3]},
             "x_hat": x_hat[0],

@@ -210,12 +210,17 @@ class KernelParams(NamedTuple):
     map_min_kpa: float
 
 
+#: The dtype of every :func:`kernel_record`: one object, because numba's dispatch
+#: recognises a structured dtype quickly only if it is the very object it saw before
+#: (an equal copy costs about 2 us per call).
+KERNEL_DTYPE = np.dtype([(name, np.float64) for name in KernelParams._fields])
+
+
 def kernel_record(kp: KernelParams) -> np.ndarray:
     """``kp`` as a one-element structured array, for compiled entry points called every step.
 
     numba unboxes a tuple argument field by field (about 3 us per call for these 51
-    fields), an array in about 0.1 us. An entry point takes the array and passes
+    fields), an array in about 0.2 us. An entry point takes the array and passes
     ``record[0]`` on: a numba record, whose fields read as the tuple's (``kp.mass``).
     """
-    dtype = np.dtype([(name, np.float64) for name in KernelParams._fields])
-    return np.array([tuple(kp)], dtype=dtype)
+    return np.array([tuple(kp)], dtype=KERNEL_DTYPE)
