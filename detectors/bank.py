@@ -206,7 +206,10 @@ class UKFBank:
             self._rho = np.zeros(nb)
             self._z = np.zeros((nb, DIM_Z))
         self._repairs = np.zeros(nb, dtype=np.int64)
-        self._parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
+        parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
+        self._kernel = None if engine == "filterpy" else (bank_parallel if parallel
+                                                          else bank_serial)
+        self._sample_shape = (num, 13)
 
     # --- models ------------------------------------------------------------------------
     def _filterpy_filter(self, q: np.ndarray, r: np.ndarray,
@@ -267,13 +270,12 @@ class UKFBank:
         smooths when the surface is steady and follows it when it moves.
         """
         meas = np.asarray(measurement, dtype=np.float64)
-        if meas.shape != (self.num, 13):
+        if meas.shape != self._sample_shape:
             raise ValueError(f"measurement must have shape ({self.num}, 13) (N sensor "
                              f"samples), got {meas.shape}")
-        if self.engine == "batched":
-            kernel = bank_parallel if self._parallel else bank_serial
-            kernel(meas, self._order, self._kernel_record, self._consts, self._r, self._store,
-                   self._repairs)
+        if self._kernel is not None:
+            self._kernel(meas, self._order, self._kernel_record, self._consts, self._r,
+                         self._store, self._repairs)
         else:
             self._step_filterpy(meas)
             self._read_out()

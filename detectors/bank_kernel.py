@@ -66,32 +66,49 @@ def surface_variance(nis: float, adapt: np.ndarray) -> float:
     return (1.0 - w) * adapt[0] + w * adapt[1]
 
 
+@njit(cache=True, inline="always")
+def _carve(flat: np.ndarray, at: int, shape: tuple[int, ...]) -> tuple[Any, int]:
+    """The view of ``flat`` from ``at`` with ``shape``, and the offset after it."""
+    size = 1
+    for extent in shape:
+        size *= extent
+    return flat[at:at + size].reshape(shape), at + size
+
+
 @njit(cache=True)
 def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
     """Lane buffers for up to ``B`` filters (filter index last): states, covariances,
     factors, sigma points and the update's scratch, as views of one allocation (not
     initialised: every kernel writes what it reads, the factors' upper triangles are never
-    read)."""
+    read). Straight-line code: a list of views costs a microsecond, a bank step's share
+    for one aircraft."""
     t = AIR_CHANNELS
-    sizes = (n, n, m, m, m, n * n, n * n, n * n, n * n, m * m, ns * n, ns * n, ns * t, n * ns,
-             t * ns, n * ns, m * n, m * m, m, 1, _NEAR_ROWS)
-    flat = np.empty(B * sum(sizes))
-    views = []
-    at = 0
-    for size in sizes:
-        views.append(flat[at:at + size * B])
-        at += size * B
-    return (views[0].reshape((n, B)), views[1].reshape((n, B)), views[2].reshape((m, B)),
-            views[3].reshape((m, B)), views[4].reshape((m, B)), views[5].reshape((n, n, B)),
-            views[6].reshape((n, n, B)), views[7].reshape((n, n, B)),
-            views[8].reshape((n, n, B)), views[9].reshape((m, m, B)),
-            views[10].reshape((ns, n, B)), views[11].reshape((ns, n, B)),
-            views[12].reshape((ns, t, B)), views[13].reshape((n, ns, B)),
-            (views[14].reshape((t, ns, B)), views[15].reshape((n, ns, B)),
-             views[16].reshape((m, n, B)), views[17].reshape((m, m, B)),
-             views[18].reshape((m, B))),
-            np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), views[19],
-            views[20].reshape((_NEAR_ROWS, B)), np.empty(POINT_FIELDS * POINTS))
+    flat = np.empty(B * (2 * n + 4 * n * n + 3 * m + 2 * m * m + m * n + ns * (4 * n + 2 * t)
+                         + m + 1 + _NEAR_ROWS))
+    xl, at = _carve(flat, 0, (n, B))
+    x_prior, at = _carve(flat, at, (n, B))
+    zp, at = _carve(flat, at, (m, B))
+    z, at = _carve(flat, at, (m, B))
+    y, at = _carve(flat, at, (m, B))
+    Pl, at = _carve(flat, at, (n, n, B))
+    P_prior, at = _carve(flat, at, (n, n, B))
+    Ql, at = _carve(flat, at, (n, n, B))
+    Lx, at = _carve(flat, at, (n, n, B))
+    S, at = _carve(flat, at, (m, m, B))
+    sig, at = _carve(flat, at, (ns, n, B))
+    sig_f, at = _carve(flat, at, (ns, n, B))
+    sig_air, at = _carve(flat, at, (ns, t, B))
+    d, at = _carve(flat, at, (n, ns, B))
+    dz, at = _carve(flat, at, (t, ns, B))
+    dx, at = _carve(flat, at, (n, ns, B))
+    pxzT, at = _carve(flat, at, (m, n, B))
+    L, at = _carve(flat, at, (m, m, B))
+    u, at = _carve(flat, at, (m, B))
+    s, at = _carve(flat, at, (B,))
+    near, at = _carve(flat, at, (_NEAR_ROWS, B))
+    return (xl, x_prior, zp, z, y, Pl, P_prior, Ql, Lx, S, sig, sig_f, sig_air, d,
+            (dz, dx, pxzT, L, u), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), s,
+            near, np.empty(POINT_FIELDS * POINTS))
 
 
 @njit(cache=True)
