@@ -9,7 +9,8 @@ Measured in one run, so that ratios are free of machine drift:
    with the compiled bank and with filterpy's ``UnscentedKalmanFilter`` objects, timed in
    alternation (their ratio is the median of the per-repeat ratios);
 3. ``vector_bank_N``: ``gym.make_vec`` + ``UKFBankVectorObservation`` for N = 1, 16, 256,
-   1024, 4096: env-steps/s and microseconds per env-step;
+   1024, 4096: env-steps/s and microseconds per env-step, each repeat whole blocks of
+   the noise streams (their refills included in proportion);
 4. ratios: batched bank over filterpy bank per env-step (single and N = 1024), cost per
    env-step at N = 4096 over N = 256;
 5. ``simulator_1024``: whole simulator steps for N = 1024 (aircraft-steps/s), and
@@ -44,6 +45,7 @@ from detectors import UKFBankObservation, UKFBankVectorObservation
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import preset
 from uasfault_env.params import AerosondeParams
+from uasfault_env.randomness import BLOCK
 from uasfault_env.sensors import SensorParams
 from uasfault_env.simulator import Simulator
 from uasfault_env.wind import WindParams
@@ -203,7 +205,10 @@ def main() -> None:
      f["ratio_single_batched_over_filterpy"]) = bench_single_engines(
         int(2000 * scale), int(300 * scale), repeats)
     for num in VECTOR_SIZES:
-        steps = max(3, int(scale * 20_000 / num)) if num > 1 else int(2000 * scale)
+        # Whole blocks of the noise streams per repeat: every environment draws its next
+        # block on the same step, so a shorter repeat would include that step or not.
+        blocks = max(1, round(scale * 20_000 / num / BLOCK)) if num > 1 else 1
+        steps = BLOCK * blocks if num > 1 else int(2000 * scale)
         f[f"vector_bank_{num}"] = bench_vector(num, min(steps, 2000), repeats)
         f[f"us_per_env_step_{num}"] = 1e6 / f[f"vector_bank_{num}"]
     f["simulator_1024"], f["simulator_kernel_1024"] = bench_simulator(
