@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numba
 import numpy as np
@@ -279,6 +280,14 @@ class UKFBank:
         else:
             self._step_filterpy(meas)
             self._read_out()
+
+    def kernel_state(self) -> tuple[Any, ...]:
+        """The arguments of :func:`detectors.bank_kernel.bank_serial` after the samples, for
+        compiled callers that step the bank among other work (the batched engine only;
+        the arrays are the bank's own, updated in place)."""
+        if self._kernel is None:
+            raise ValueError("kernel_state needs the batched engine")
+        return self._order, self._kernel_record, self._consts, self._r, self._store, self._repairs
 
     def _step_filterpy(self, meas: np.ndarray) -> None:
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).

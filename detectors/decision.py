@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -313,6 +314,13 @@ class FaultDecision:
         """One sample: commands (N, 5) applied over the step, estimates after it."""
         decide(self._steps, self.dt, commands, delta_hat, delta_std, self._servo, self._const,
                self.state, self.flag, self.kind, self._hist, self._hist_count)
+
+    def kernel_state(self) -> tuple[Any, ...]:
+        """The arguments of :func:`decide` but the commands and estimates (in the order
+        ``steps, dt, servo, const, state, flag, kind, hist, hist_count``), for compiled
+        callers that run the decision among other work (the arrays are updated in place)."""
+        return (self._steps, self.dt, self._servo, self._const, self.state, self.flag,
+                self.kind, self._hist, self._hist_count)
 
     def kind_names(self, index: int) -> tuple[str, str]:
         """Kind names of aircraft ``index``'s aileron and elevator."""

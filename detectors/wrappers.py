@@ -11,6 +11,7 @@ from gymnasium.utils import RecordConstructorArgs
 from numba import njit
 
 from detectors.bank import ENGINES, FROM_UKF1, BankParams, UKFBank, state_estimate
+from detectors.bank_kernel import bank_serial, store_views
 from detectors.decision import (
     CONFIDENCE,
     DETECT,
@@ -20,6 +21,7 @@ from detectors.decision import (
     DecisionParams,
     FaultDecision,
     Z,
+    decide,
 )
 from uasfault_env.env import UASFaultEnv
 
@@ -70,6 +72,26 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
         row[j], row[2 + j], row[4 + j], row[6 + j] = hat[0, j], std[0, j], d[Z], flag[0, j]
         row[8 + j], row[10 + j], row[12 + j] = d[DETECT], d[ONSET], d[CONFIDENCE]
         row[14 + j], row[16 + j] = d[REFERENCE], kind[0, j]
+
+
+@njit(cache=True)
+def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, replace: bool,
+                 out: np.ndarray, row: np.ndarray, x_hat: np.ndarray, order: int,
+                 kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray, store: np.ndarray,
+                 repairs: np.ndarray, steps: np.ndarray, dt: float, servo: np.ndarray,
+                 const: np.ndarray, decided: np.ndarray, flag: np.ndarray, kind: np.ndarray,
+                 hist: np.ndarray, hist_count: np.ndarray) -> None:
+    """One env step of a single aircraft's detector in one compiled call: the bank and the
+    decision logic over each sensor sample of ``samples`` (sub-steps, 13), with the
+    ``commands`` (1, 5) applied over the step, then :func:`_single_outputs`. The arguments
+    after ``x_hat`` are :meth:`UKFBank.kernel_state` and :meth:`FaultDecision.kernel_state`.
+    """
+    states, _, _, hat, std = store_views(store, 1)
+    for k in range(samples.shape[0]):
+        bank_serial(samples[k:k + 1], order, kp_record, consts, R, store, repairs)
+        decide(steps, dt, commands, hat, std, servo, const, decided, flag, kind, hist,
+               hist_count)
+    _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
 
 
 def check_wrapper_args(engine: str, replace_measurements: object) -> None:
@@ -133,6 +155,9 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         self._size = n
         self._sim = sim
         self._row = np.zeros(18)  # the info's numbers (see _single_outputs)
+        # The compiled step's state arguments (batched engine: bank and decision in one call).
+        self._kernel_state = (self.bank.kernel_state() + self.decision.kernel_state()
+                              if engine == "batched" else None)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -150,26 +175,38 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         # The simulator's own arrays (the same numbers as info["actuators"] and
         # info["measurement_substeps"]) spare a dict lookup per channel and sub-step.
         sim = self._sim
-        for k in range(sim.substeps):
-            self.bank.step(sim.meas_sub[:, k])
-            self.decision.step(sim.cmd, self.bank.delta_hat, self.bank.delta_std)
-        out, info["detector"] = self._outputs(obs)
+        if self._kernel_state is None:
+            for k in range(sim.substeps):
+                self.bank.step(sim.meas_sub[:, k])
+                self.decision.step(sim.cmd, self.bank.delta_hat, self.bank.delta_std)
+            out, info["detector"] = self._outputs(obs)
+        else:
+            out = np.empty(self._size, dtype=np.float32)
+            x_hat = np.empty((1, 8))
+            _single_step(sim.meas_sub[0], sim.cmd, obs, self.replace_measurements, out,
+                         self._row, x_hat, *self._kernel_state)
+            info["detector"] = self._info(x_hat)
         return out, reward, terminated, truncated, info
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
         return self._outputs(observation)[0]
 
     def _outputs(self, observation: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
-        """The observation with the detector's entries, and ``info["detector"]``."""
+        """The observation with the detector's entries, and ``info["detector"]`` (after
+        the bank and decision have stepped)."""
         out = np.empty(self._size, dtype=np.float32)
         x_hat = np.empty((1, 8))
         d = self.decision
         _single_outputs(observation, self.bank.delta_hat, self.bank.delta_std, d.state, d.flag,
                         d.kind, self.bank.states, self.replace_measurements, out, self._row,
                         x_hat)
+        return out, self._info(x_hat)
+
+    def _info(self, x_hat: np.ndarray) -> dict[str, Any]:
+        """``info["detector"]`` from the numbers :func:`_single_outputs` packed."""
         v = self._row.tolist()
         fa, fe = v[6] != 0.0, v[7] != 0.0
-        return out, {
+        return {
             "delta_hat": {"aileron": v[0], "elevator": v[1]},
             "delta_std": {"aileron": v[2], "elevator": v[3]},
             "x_hat": x_hat[0],
