@@ -83,8 +83,8 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
     read). Straight-line code: a list of views costs a microsecond, a bank step's share
     for one aircraft."""
     t = AIR_CHANNELS
-    flat = np.empty(B * (2 * n + 4 * n * n + 3 * m + 2 * m * m + m * n + ns * (4 * n + 2 * t)
-                         + m + 1 + _NEAR_ROWS))
+    flat = np.empty(B * (2 * n + 4 * n * n + 3 * m + 2 * m * m + m * n + ns * (3 * n + 2 * t)
+                         + t * n + m + 1 + _NEAR_ROWS))
     xl, at = _carve(flat, 0, (n, B))
     x_prior, at = _carve(flat, at, (n, B))
     zp, at = _carve(flat, at, (m, B))
@@ -100,14 +100,14 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
     sig_air, at = _carve(flat, at, (ns, t, B))
     d, at = _carve(flat, at, (n, ns, B))
     dz, at = _carve(flat, at, (t, ns, B))
-    dx, at = _carve(flat, at, (n, ns, B))
+    dd, at = _carve(flat, at, (t, n, B))
     pxzT, at = _carve(flat, at, (m, n, B))
     L, at = _carve(flat, at, (m, m, B))
     u, at = _carve(flat, at, (m, B))
     s, at = _carve(flat, at, (B,))
     near, at = _carve(flat, at, (_NEAR_ROWS, B))
     return (xl, x_prior, zp, z, y, Pl, P_prior, Ql, Lx, S, sig, sig_f, sig_air, d,
-            (dz, dx, pxzT, L, u), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), s,
+            (dz, dd, pxzT, L, u), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), s,
             near, np.empty(POINT_FIELDS * POINTS))
 
 
@@ -209,7 +209,7 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
                 va_k, alpha_k, beta_k = va, alpha, beta
             sig_air[k, 0, lane], sig_air[k, 1, lane], sig_air[k, 2, lane] = (va_k, alpha_k,
                                                                                beta_k)
-    total += lanes.update_state_head(x_prior, P_prior, sig, sig_air, z, R0, Wm, Wc, xl, Pl, zp,
+    total += lanes.update_state_head(x_prior, P_prior, Lx, sig_air, z, R0, Wm, Wc, xl, Pl, zp,
                                      S, y, width, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR,
                                      scratch, failed, s)
     for lane in range(nl):

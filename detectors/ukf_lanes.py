@@ -174,26 +174,29 @@ def predict(sig_f: Any, Wm: Any, Wc: Any, Q: Any, x: Any, P: Any, d: Any, width:
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
-def update_state_head(x_in: Any, P_in: Any, sig: Any, sig_tail: Any, z: Any, R: Any,
+def update_state_head(x_in: Any, P_in: Any, L_in: Any, sig_tail: Any, z: Any, R: Any,
                       Wm: Any, Wc: Any, x: Any, P: Any, zp: Any, S: Any, y: Any, width: Any,
                       repairs: Any, rel: float, ab: float, scratch: Any,
                       failed: Any, s: Any) -> int:
     """Update of lanes ``0..len(width)-1`` for a measurement whose first ``k = m - t`` channels are
     the first ``k`` states themselves (``h(x) = [x[:k], g(x)]``), given the ``t`` computed
-    channels ``sig_tail`` (S, t, B) of the sigma points ``sig`` (S, n, B) drawn from
-    ``(x_in, P_in)``.
+    channels ``sig_tail`` (S, t, B) of the sigma points drawn from ``(x_in, P_in)`` by
+    :func:`write_sigmas` with the factor ``L_in`` (n, n, B) (Merwe's weights: ``Wc`` equal
+    for all points but the mean).
 
     The state channels' mean, covariance and cross-covariance are ``x_in[:k]``,
     ``P_in[:k, :k]`` and ``P_in[:, :k]`` (exact for a linear function), so sigma-point
-    sums run over the ``t`` other channels only. With ``S = L L^T``, ``W = L^-1 Pxz^T``,
-    ``u = L^-1 y``: the posterior is ``x_in + W^T u``, ``P_in - W^T W``. Writes ``x``,
-    ``P`` (n, B), (n, n, B), ``zp``, ``y`` (m, B) and ``S`` (m, m, B); ``R`` (m, m) is
-    shared. ``scratch`` is a tuple ``(dz (t, S, B), dx (n, S, B), pxzT (m, n, B),
-    L (m, m, B), u (m, B))``. Returns the repairs of S made.
+    sums run over the ``t`` other channels only; their cross-covariance with the state is
+    ``Wc[1] sum_j (dz[+j] - dz[-j]) L_in[:, j]`` (the points are ``x_in +- L_in[:, j]``).
+    With ``S = L L^T``, ``W = L^-1 Pxz^T``, ``u = L^-1 y``: the posterior is
+    ``x_in + W^T u``, ``P_in - W^T W``. Writes ``x``, ``P`` (n, B), (n, n, B), ``zp``,
+    ``y`` (m, B) and ``S`` (m, m, B); ``R`` (m, m) is shared. ``scratch`` is a tuple
+    ``(dz (t, S, B), dd (t, n, B), pxzT (m, n, B), L (m, m, B), u (m, B))``. Returns the
+    repairs of S made.
     """
     nl = len(width)
-    dz, dx, pxzT, L, u = scratch
-    ns, n = sig.shape[0], sig.shape[1]
+    dz, dd, pxzT, L, u = scratch
+    ns, n = sig_tail.shape[0], L_in.shape[0]
     t_ = sig_tail.shape[1]
     m = R.shape[0]
     k_ = m - t_
@@ -210,23 +213,24 @@ def update_state_head(x_in: Any, P_in: Any, sig: Any, sig_tail: Any, z: Any, R: 
         for i in range(ns):
             for lane in range(nl):
                 dz[c, i, lane] = sig_tail[i, c, lane] - zp[k_ + c, lane]
-    for i in range(ns):
-        w = Wc[i]
-        for a in range(n):
-            for lane in range(nl):
-                dx[a, i, lane] = w * (sig[i, a, lane] - x_in[a, lane])
-    # Cross-covariance: the state channels' columns are P's, the others summed.
+    # Cross-covariance: the state channels' columns are P's; the others pair the
+    # computed channels' differences across each +-L_in[:, j] pair with L_in's lower
+    # triangle.
     for c in range(k_):
         for a in range(n):
             for lane in range(nl):
                 pxzT[c, a, lane] = P_in[a, c, lane]
+    w = Wc[1]
     for c in range(t_):
+        for j in range(n):
+            for lane in range(nl):
+                dd[c, j, lane] = w * (dz[c, j + 1, lane] - dz[c, n + j + 1, lane])
         for a in range(n):
             for lane in range(nl):
                 pxzT[k_ + c, a, lane] = 0.0
-            for i in range(ns):
+            for j in range(a + 1):
                 for lane in range(nl):
-                    pxzT[k_ + c, a, lane] += dz[c, i, lane] * dx[a, i, lane]
+                    pxzT[k_ + c, a, lane] += dd[c, j, lane] * L_in[a, j, lane]
     # Innovation covariance: [[P_kk, Pxz_kt], [Pxz_kt^T, sum]] + R, lower triangle.
     for c in range(k_):
         for e in range(c + 1):

@@ -85,10 +85,14 @@ def test_update_equals_the_textbook_ukf_update():
     z = [rng.standard_normal(M) for _ in range(num)]
     x, P = np.empty((N, num)), np.empty((N, N, num))
     zp, y, S = np.empty((M, num)), np.empty((M, num)), np.empty((M, M, num))
-    scratch = (np.empty((TAIL, 2 * N + 1, num)), np.empty((N, 2 * N + 1, num)),
+    scratch = (np.empty((TAIL, 2 * N + 1, num)), np.empty((TAIL, N, num)),
                np.empty((M, N, num)), np.zeros((M, M, num)), np.empty((M, num)))
+    # filterpy's points are x +- the rows of the upper factor of (n + lambda) P: the
+    # columns of the lower factor.
+    scale = points.alpha**2 * (N + points.kappa)
+    factors = [np.linalg.cholesky(scale * P) for P in Ps]
     made = lanes.update_state_head(
-        _lanes(xs), _lanes(Ps), _lanes(sig), _lanes([_tail(s) for s in sig]), _lanes(z), R,
+        _lanes(xs), _lanes(Ps), _lanes(factors), _lanes([_tail(s) for s in sig]), _lanes(z), R,
         points.Wm, points.Wc, x, P, zp, S, y, (0,) * num, np.zeros(num, dtype=np.int64),
         REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR, scratch, np.zeros(num, dtype=np.bool_),
         np.empty(num))
