@@ -43,7 +43,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import get_num_threads, njit, prange
 
 from uasfault_env.actuators import ActuatorParams, servo_step
 from uasfault_env.faults import FAULT_KINDS
@@ -163,9 +163,85 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     return 0, 0.0
 
 
+#: From this many aircraft on, the decision runs in parallel threads.
+PARALLEL_MIN_AIRCRAFT = 64
 # Columns of the packed per-actuator float state (N, 2, _WIDTH).
 G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE = range(10)
 _WIDTH = 10
+
+
+@njit(cache=True)
+def servo_gains(tau: np.ndarray, dt: float) -> np.ndarray:
+    """The first-order lag's gain per sample of ``dt`` (s) for time constants ``tau`` (s):
+    ``1 - exp(-dt / tau)``, 1 for no lag (as the plant's servos)."""
+    out = np.empty_like(tau)
+    for c in range(tau.shape[0]):
+        out[c] = 1.0 - math.exp(-dt / tau[c]) if tau[c] > 0.0 else 1.0
+    return out
+
+
+@njit(cache=True, inline="always")
+def _decide_one(i: int, steps: np.ndarray, dt: float, commands: np.ndarray,
+                delta_hat: np.ndarray, delta_std: np.ndarray, servo: np.ndarray,
+                const: np.ndarray, state: np.ndarray, flag: np.ndarray, kind: np.ndarray,
+                hist: np.ndarray, hist_count: np.ndarray) -> None:
+    """:func:`decide` for aircraft ``i``."""
+    model_std, drift, threshold = const[0], const[1], const[2]
+    clear_time, still_std, limit_fraction = const[3], const[4], const[5]
+    clear_level = const[8]
+    w = hist.shape[3]
+    # Healthy servo replica: the same first-order lag and limits as the plant's.
+    for c in range(5):
+        gain, rate, lo, hi = servo[i, 5 + c], servo[i, 10 + c], servo[i, 15 + c], \
+            servo[i, 20 + c]
+        servo[i, c] = servo_step(servo[i, c], min(max(commands[i, c], lo), hi), gain,
+                                 rate * dt, lo, hi)
+    state[i, 0, REFERENCE] = 0.5 * (servo[i, 0] - servo[i, 1])
+    state[i, 1, REFERENCE] = 0.5 * (servo[i, 2] + servo[i, 3])
+    steps[i] += 1
+    ti = steps[i] * dt
+    for j in range(2):
+        st = state[i, j]
+        ref = st[REFERENCE]
+        sigma = math.sqrt(delta_std[i, j] ** 2 + model_std**2)
+        z = (delta_hat[i, j] - ref) / sigma
+        st[Z] = z
+        st[G_POS] = max(0.0, st[G_POS] + z - drift)
+        st[G_NEG] = max(0.0, st[G_NEG] - z - drift)
+        if st[G_POS] == 0.0:
+            st[ZERO_POS] = ti
+        if st[G_NEG] == 0.0:
+            st[ZERO_NEG] = ti
+        k = hist_count[i, j] % w
+        hist[i, j, 0, k] = delta_hat[i, j]
+        hist[i, j, 1, k] = ref
+        hist_count[i, j] += 1
+        if not flag[i, j]:
+            if st[G_POS] > threshold or st[G_NEG] > threshold:
+                flag[i, j] = True
+                st[CALM] = 0.0
+                st[DETECT] = ti
+                st[ONSET] = st[ZERO_POS] if st[G_POS] > threshold else st[ZERO_NEG]
+                hist_count[i, j] = 0
+        else:
+            st[CALM] = st[CALM] + dt if abs(z) < clear_level else 0.0
+            if st[CALM] >= clear_time:
+                flag[i, j] = False
+                st[G_POS] = 0.0
+                st[G_NEG] = 0.0
+        if flag[i, j]:
+            still = max(still_std, 2.0 * delta_std[i, j])
+            code, conf = _classify(hist[i, j, 0], hist[i, j, 1], hist_count[i, j],
+                                   const[6 + j], still, limit_fraction)
+            if code == 0 and hist_count[i, j] >= 5:
+                if kind[i, j] == 0:  # uninformative from the start: most common kind
+                    kind[i, j], st[CONFIDENCE] = 1, 0.3
+            else:
+                kind[i, j] = code
+                st[CONFIDENCE] = conf
+        else:
+            kind[i, j] = 0
+            st[CONFIDENCE] = 0.0
 
 
 @njit(cache=True)
@@ -179,72 +255,28 @@ def decide(steps: np.ndarray, dt: float, commands: np.ndarray, delta_hat: np.nda
         steps: (N,) samples since reset (incremented; time = steps * dt).
         commands: (N, 5) actuator commands applied over the step.
         delta_hat, delta_std: (N, 2) estimates and their standard deviations (rad).
-        servo: (N, 5 + 4 * 5) healthy servo positions, then tau, rate, lo, hi (5 each).
+        servo: (N, 5 + 4 * 5) healthy servo positions, then lag gains per sample
+            (:func:`servo_gains`), rate limits (rad/s), lo, hi (5 each).
         const: model_std, drift, threshold, clear_time, still_std, limit_fraction,
             aileron limit, elevator limit, clear_level.
         state: (N, 2, 10) packed float state (columns G_POS .. REFERENCE).
         flag: (N, 2) bool. kind: (N, 2) int64. hist: (N, 2, 2, W) estimate and reference
             histories (ring buffers). hist_count: (N, 2) int64 samples in them.
     """
-    model_std, drift, threshold = const[0], const[1], const[2]
-    clear_time, still_std, limit_fraction = const[3], const[4], const[5]
-    clear_level = const[8]
-    n = delta_hat.shape[0]
-    w = hist.shape[3]
-    for i in range(n):
-        # Healthy servo replica: the same first-order lag and limits as the plant's.
-        for c in range(5):
-            tau, rate, lo, hi = servo[i, 5 + c], servo[i, 10 + c], servo[i, 15 + c], \
-                servo[i, 20 + c]
-            gain = 1.0 - math.exp(-dt / tau) if tau > 0.0 else 1.0
-            servo[i, c] = servo_step(servo[i, c], min(max(commands[i, c], lo), hi), gain,
-                                     rate * dt, lo, hi)
-        state[i, 0, REFERENCE] = 0.5 * (servo[i, 0] - servo[i, 1])
-        state[i, 1, REFERENCE] = 0.5 * (servo[i, 2] + servo[i, 3])
-        steps[i] += 1
-        ti = steps[i] * dt
-        for j in range(2):
-            st = state[i, j]
-            ref = st[REFERENCE]
-            sigma = math.sqrt(delta_std[i, j] ** 2 + model_std**2)
-            z = (delta_hat[i, j] - ref) / sigma
-            st[Z] = z
-            st[G_POS] = max(0.0, st[G_POS] + z - drift)
-            st[G_NEG] = max(0.0, st[G_NEG] - z - drift)
-            if st[G_POS] == 0.0:
-                st[ZERO_POS] = ti
-            if st[G_NEG] == 0.0:
-                st[ZERO_NEG] = ti
-            k = hist_count[i, j] % w
-            hist[i, j, 0, k] = delta_hat[i, j]
-            hist[i, j, 1, k] = ref
-            hist_count[i, j] += 1
-            if not flag[i, j]:
-                if st[G_POS] > threshold or st[G_NEG] > threshold:
-                    flag[i, j] = True
-                    st[CALM] = 0.0
-                    st[DETECT] = ti
-                    st[ONSET] = st[ZERO_POS] if st[G_POS] > threshold else st[ZERO_NEG]
-                    hist_count[i, j] = 0
-            else:
-                st[CALM] = st[CALM] + dt if abs(z) < clear_level else 0.0
-                if st[CALM] >= clear_time:
-                    flag[i, j] = False
-                    st[G_POS] = 0.0
-                    st[G_NEG] = 0.0
-            if flag[i, j]:
-                still = max(still_std, 2.0 * delta_std[i, j])
-                code, conf = _classify(hist[i, j, 0], hist[i, j, 1], hist_count[i, j],
-                                       const[6 + j], still, limit_fraction)
-                if code == 0 and hist_count[i, j] >= 5:
-                    if kind[i, j] == 0:  # uninformative from the start: most common kind
-                        kind[i, j], st[CONFIDENCE] = 1, 0.3
-                else:
-                    kind[i, j] = code
-                    st[CONFIDENCE] = conf
-            else:
-                kind[i, j] = 0
-                st[CONFIDENCE] = 0.0
+    for i in range(delta_hat.shape[0]):
+        _decide_one(i, steps, dt, commands, delta_hat, delta_std, servo, const, state, flag,
+                    kind, hist, hist_count)
+
+
+@njit(cache=True, parallel=True)
+def decide_parallel(steps: np.ndarray, dt: float, commands: np.ndarray,
+                    delta_hat: np.ndarray, delta_std: np.ndarray, servo: np.ndarray,
+                    const: np.ndarray, state: np.ndarray, flag: np.ndarray, kind: np.ndarray,
+                    hist: np.ndarray, hist_count: np.ndarray) -> None:
+    """:func:`decide` with the aircraft in parallel threads (same results)."""
+    for i in prange(delta_hat.shape[0]):
+        _decide_one(i, steps, dt, commands, delta_hat, delta_std, servo, const, state, flag,
+                    kind, hist, hist_count)
 
 
 class FaultDecision:
@@ -280,7 +312,10 @@ class FaultDecision:
                                 p.still_std, p.limit_fraction, act.aileron_limit,
                                 act.elevator_limit, p.clear_level])
         self._servo = np.zeros((num, 25))
-        self._servo[:, 5:] = np.concatenate(act.arrays())
+        tau, rate, lo, hi = act.arrays()
+        self._servo[:, 5:] = np.concatenate((servo_gains(tau, self.dt), rate, lo, hi))
+        self._decide = (decide_parallel if num >= PARALLEL_MIN_AIRCRAFT
+                        and get_num_threads() > 1 else decide)
         w = max(5, round(p.window / self.dt))
         self._steps = np.zeros(num, dtype=np.int64)
         self.state = np.zeros((num, 2, _WIDTH))
@@ -312,8 +347,9 @@ class FaultDecision:
 
     def step(self, commands: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:
         """One sample: commands (N, 5) applied over the step, estimates after it."""
-        decide(self._steps, self.dt, commands, delta_hat, delta_std, self._servo, self._const,
-               self.state, self.flag, self.kind, self._hist, self._hist_count)
+        self._decide(self._steps, self.dt, commands, delta_hat, delta_std, self._servo,
+                     self._const, self.state, self.flag, self.kind, self._hist,
+                     self._hist_count)
 
     def kernel_state(self) -> tuple[Any, ...]:
         """The arguments of :func:`decide` but the commands and estimates (in the order
