@@ -193,10 +193,10 @@ class UKFBank:
         (self._x, self._P, self._q, self._delta_hat,
          self._delta_std) = store_views(self._store, num)
         self._P[:] = np.eye(DIM_X)
-        self._q[:] = self.params.process_noise()
+        self._q[:] = np.diag(self.params.process_noise())  # Q's diagonal
         self._filters: list[UnscentedKalmanFilter] = []
         if engine == "filterpy":
-            self._filters = [self._filterpy_filter(self._q[b], r,
+            self._filters = [self._filterpy_filter(np.diag(self._q[b]), r,
                                                    bool(self._own_is_aileron[b]))
                              for b in range(nb)]
             # Per-filter inputs and read-outs of the reference engine.
@@ -250,12 +250,12 @@ class UKFBank:
         x0[0, DELTA], x0[1, DELTA] = surfaces[0], surfaces[1]
         p0 = np.diag(np.r_[self._r_std[:8] ** 2, self.params.initial_surface_std**2])
         rows = [2 * index, 2 * index + 1]
-        self._q[rows, DELTA, DELTA] = self.params.q_surface_min**2
+        self._q[rows, DELTA] = self.params.q_surface_min**2
         if self.engine == "filterpy":
             for k, b in enumerate(rows):
                 self._filters[b].x = x0[k].copy()
                 self._filters[b].P = p0.copy()
-                self._filters[b].Q = self._q[b].copy()
+                self._filters[b].Q = np.diag(self._q[b])
         self._x[rows] = x0
         self._P[rows] = p0
         self._read_out()
@@ -306,8 +306,8 @@ class UKFBank:
             self._s_key[b] = f.S[self._key[b], self._key[b]]
         nis = self._y[self._rows, self._key] ** 2 / self._s_key
         for b, f in enumerate(self._filters):
-            self._q[b, DELTA, DELTA] = surface_variance(float(nis[b]), self._adapt)
-            f.Q[DELTA, DELTA] = self._q[b, DELTA, DELTA]
+            self._q[b, DELTA] = surface_variance(float(nis[b]), self._adapt)
+            f.Q[DELTA, DELTA] = self._q[b, DELTA]
 
     def _read_out(self) -> None:
         _surface_readout(self._x, self._P, self._delta_hat, self._delta_std)

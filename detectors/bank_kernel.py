@@ -83,7 +83,7 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
     read). Straight-line code: a list of views costs a microsecond, a bank step's share
     for one aircraft."""
     t = AIR_CHANNELS
-    flat = np.empty(B * (2 * n + 4 * n * n + 3 * m + 2 * m * m + m * n + ns * (3 * n + 2 * t)
+    flat = np.empty(B * (3 * n + 3 * n * n + 3 * m + 2 * m * m + m * n + ns * (3 * n + 2 * t)
                          + t * n + m + 1 + _NEAR_ROWS))
     xl, at = _carve(flat, 0, (n, B))
     x_prior, at = _carve(flat, at, (n, B))
@@ -92,7 +92,7 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
     y, at = _carve(flat, at, (m, B))
     Pl, at = _carve(flat, at, (n, n, B))
     P_prior, at = _carve(flat, at, (n, n, B))
-    Ql, at = _carve(flat, at, (n, n, B))
+    Ql, at = _carve(flat, at, (n, B))
     Lx, at = _carve(flat, at, (n, n, B))
     S, at = _carve(flat, at, (m, m, B))
     sig, at = _carve(flat, at, (ns, n, B))
@@ -178,10 +178,10 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
     for j in range(n):  # lanes innermost: the lane buffers are written in order
         for lane in range(nl):
             xl[j, lane] = x[a + lane, j]
+            Ql[j, lane] = Q[a + lane, j]
         for k in range(n):
             for lane in range(nl):
                 Pl[j, k, lane] = P[a + lane, j, k]
-                Ql[j, k, lane] = Q[a + lane, j, k]
     total = lanes.draw(xl, Pl, scale, Lx, sig, width, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR,
                        failed, s)
     for f in range(0, nl, 2):
@@ -215,8 +215,7 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
     for lane in range(nl):
         # Innovation-adaptive random walk of the surface state (see UKFBank.step).
         key = 3 if lane % 2 == 0 else 4  # roll rate for UKF1, pitch rate for UKF2
-        Q[a + lane, DELTA, DELTA] = surface_variance(y[key, lane] ** 2 / S[key, key, lane],
-                                                     adapt)
+        Q[a + lane, DELTA] = surface_variance(y[key, lane] ** 2 / S[key, key, lane], adapt)
         repairs[a + lane] += reps[lane]
         hat[g_lo + lane // 2, lane % 2] = xl[DELTA, lane]
         std[g_lo + lane // 2, lane % 2] = math.sqrt(Pl[DELTA, DELTA, lane])
@@ -229,19 +228,19 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
 
 def store_size(num: int) -> int:
     """Length of the buffer of :func:`store_views` for ``num`` aircraft."""
-    return 2 * num * (DIM_X + 2 * DIM_X * DIM_X) + 4 * num
+    return 2 * num * (2 * DIM_X + DIM_X * DIM_X) + 4 * num
 
 
 @njit(cache=True)
 def store_views(store: np.ndarray, num: int) -> tuple[Any, Any, Any, Any, Any]:
     """The bank's per-aircraft arrays as views of one buffer (``store_size(num)``,): the
-    filters' states x (2N, 9), covariances P and process noise Q (2N, 9, 9), then the
-    read-outs hat and std (N, 2). One buffer is one argument of the compiled step (each
-    argument costs its share of a call)."""
+    filters' states x (2N, 9), covariances P (2N, 9, 9) and process noise Q (2N, 9: the
+    diagonal; the bank's Q is diagonal), then the read-outs hat and std (N, 2). One buffer
+    is one argument of the compiled step (each argument costs its share of a call)."""
     nb = 2 * num
-    a, b, c = nb * DIM_X, nb * DIM_X * (1 + DIM_X), nb * DIM_X * (1 + 2 * DIM_X)
+    a, b, c = nb * DIM_X, nb * DIM_X * (1 + DIM_X), nb * DIM_X * (2 + DIM_X)
     return (store[:a].reshape((nb, DIM_X)), store[a:b].reshape((nb, DIM_X, DIM_X)),
-            store[b:c].reshape((nb, DIM_X, DIM_X)), store[c:c + 2 * num].reshape((num, 2)),
+            store[b:c].reshape((nb, DIM_X)), store[c:c + 2 * num].reshape((num, 2)),
             store[c + 2 * num:c + 4 * num].reshape((num, 2)))
 
 
@@ -269,8 +268,9 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: Ke
         meas: (N, 13) sensor samples. dt: step (s). order: integrator order (1, 2 or 4).
         kp: airframe constants. Wm, Wc: sigma weights. scale: ``n + lambda``.
         adapt: (4,) ``q_min^2, q_max^2, nis_low, nis_high`` of the adaptive surface noise.
-        x, P, Q: (2N, 9), (2N, 9, 9), (2N, 9, 9) filter states, covariances, process noise
-            (updated in place). R: (1, 11, 11) measurement noise. repairs: (2N,) counts.
+        x, P, Q: (2N, 9), (2N, 9, 9), (2N, 9) filter states, covariances, process noise
+            (its diagonal) (updated in place). R: (1, 11, 11) measurement noise.
+            repairs: (2N,) counts.
         hat, std: (N, 2) outputs, each aircraft's effective aileron and elevator estimates
             and their standard deviations (rad).
 

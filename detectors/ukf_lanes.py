@@ -142,8 +142,8 @@ def draw(x: Any, P: Any, scale: float, L: Any, out: Any, width: Any, repairs: An
 
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
 def predict(sig_f: Any, Wm: Any, Wc: Any, Q: Any, x: Any, P: Any, d: Any, width: Any) -> None:
-    """Unscented transform of the propagated sigma points ``sig_f`` (S, n, B) plus the
-    process noise ``Q`` (n, n, B, symmetrised) into the prior ``x`` (n, B), ``P``
+    """Unscented transform of the propagated sigma points ``sig_f`` (S, n, B) plus a
+    diagonal process noise ``Q`` (n, B: its diagonal) into the prior ``x`` (n, B), ``P``
     (n, n, B); ``d`` (n, S, B) is scratch."""
     nl = len(width)
     ns, n = sig_f.shape[0], sig_f.shape[1]
@@ -167,10 +167,12 @@ def predict(sig_f: Any, Wm: Any, Wc: Any, Q: Any, x: Any, P: Any, d: Any, width:
                 w = Wc[i]
                 for lane in range(nl):
                     P[a, b, lane] += d[a, i, lane] * w * d[b, i, lane]
-            for lane in range(nl):
-                v = P[a, b, lane] + 0.5 * (Q[a, b, lane] + Q[b, a, lane])
-                P[a, b, lane] = v
-                P[b, a, lane] = v
+            if a == b:
+                for lane in range(nl):
+                    P[a, a, lane] += Q[a, lane]
+            else:
+                for lane in range(nl):
+                    P[b, a, lane] = P[a, b, lane]
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)

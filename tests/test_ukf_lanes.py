@@ -58,7 +58,7 @@ def test_predict_equals_filterpy_unscented_transform():
     sig = [rng.standard_normal((2 * N + 1, N)) for _ in range(num)]
     Q = [np.diag(rng.uniform(0.1, 1.0, N)) for _ in range(num)]
     x, P = np.empty((N, num)), np.empty((N, N, num))
-    lanes.predict(_lanes(sig), points.Wm, points.Wc, _lanes(Q), x, P,
+    lanes.predict(_lanes(sig), points.Wm, points.Wc, _lanes([np.diag(q) for q in Q]), x, P,
                   np.empty((N, 2 * N + 1, num)), (0,) * num)
     for k in range(num):
         mean, cov = unscented_transform(sig[k], points.Wm, points.Wc, Q[k])
