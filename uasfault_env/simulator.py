@@ -190,6 +190,15 @@ class Simulator:
         self.fault_noise = NormalStream(num, FAULT_CAPACITY)
         self.wind_noise = NormalStream(num, self.turbulence.noise_dim)
         self.sensor_noise = NormalStream(num, NOISE_WIDTH)
+        # The step kernel's arguments, built once (the arrays are updated in place, never
+        # rebound): 29 attribute reads a step cost a microsecond for one aircraft.
+        self._kernel_args = (
+            self.x, self.pos, self.cmd, self.t, self.steps, self.dt, self.substeps, self.tau,
+            self.rate, self.lo, self.hi, self.table, self.fstate, self.kinds,
+            self.fault_noise.buffer, self.fault_noise.cursor, self.turb, self.gust,
+            self.turbulence.enabled, self._sigma_w, self.wind_noise.buffer,
+            self.wind_noise.cursor, self.wind_ned, self._kernel_record, self.std,
+            self.sensor_noise.buffer, self.sensor_noise.cursor, self.meas_sub, self.air)
 
     def reset_aircraft(self, index: int, state: np.ndarray, surfaces: np.ndarray,
                        faults: Sequence[Fault], rng: np.random.Generator) -> None:
@@ -252,14 +261,7 @@ class Simulator:
         (drawing new blocks from the generators when needed). Benchmarks call it alone to
         time the kernel apart from the random-number generation.
         """
-        args = (self.x, self.pos, self.cmd, self.t, self.steps, self.dt, self.substeps,
-                self.tau, self.rate, self.lo, self.hi, self.table, self.fstate, self.kinds,
-                self.fault_noise.buffer, self.fault_noise.cursor, self.turb, self.gust,
-                self.turbulence.enabled, self._sigma_w,
-                self.wind_noise.buffer, self.wind_noise.cursor, self.wind_ned,
-                self._kernel_record, self.std, self.sensor_noise.buffer,
-                self.sensor_noise.cursor, self.meas_sub, self.air)
         if self.num >= PARALLEL_THRESHOLD:
-            _advance_chunks(get_num_threads(), *args)
+            _advance_chunks(get_num_threads(), *self._kernel_args)
         else:
-            _advance(*args)
+            _advance(*self._kernel_args)
