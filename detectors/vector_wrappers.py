@@ -131,6 +131,9 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
     def observations(self, observations: np.ndarray) -> np.ndarray:
         """The env's observations (N, 15 + A) with the detector's entries appended."""
         n = self._n_inner
+        if np.shape(observations) != (self.num_envs, n):
+            raise ValueError(f"observations must have shape ({self.num_envs}, {n}) (the "
+                             f"inner env's), got {np.shape(observations)}")
         out = np.empty((self.num_envs, n + len(DETECTOR_OBSERVATION)), dtype=np.float32)
         d = self.decision
         detector_observations(observations, self.bank.delta_hat, self.bank.delta_std, d.z,

@@ -189,6 +189,10 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         return out, reward, terminated, truncated, info
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
+        n = self._size - len(DETECTOR_OBSERVATION)
+        if np.shape(observation) != (n,):
+            raise ValueError(f"observation must have shape ({n},) (the inner env's), got "
+                             f"{np.shape(observation)}")
         return self._outputs(observation)[0]
 
     def _outputs(self, observation: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:

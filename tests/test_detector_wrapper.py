@@ -297,3 +297,11 @@ def test_decision_params_reach_the_decision_logic():
     params = DecisionParams(false_alarm_rate=1.0)
     env = make(decision_params=params)
     assert env.decision.threshold == pytest.approx(params.threshold())
+
+
+def test_observation_of_a_wrong_shape_raises():
+    """The compiled read-out writes by index: a wrong shape must stop before it."""
+    env = UKFBankObservation(gym.make("UASFault-v0"))
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match="observation must have shape"):
+        env.observation(obs)  # the wrapper's own (longer) observation, not the env's

@@ -237,3 +237,11 @@ def test_records_constructor_arguments() -> None:
     envs = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=2),
                                     replace_measurements=True)
     assert envs._saved_kwargs["replace_measurements"] is True  # RecordConstructorArgs
+
+
+def test_observations_of_a_wrong_shape_raise() -> None:
+    """The compiled read-out writes by index: a wrong shape must stop before it."""
+    env = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=3))
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match="observations must have shape"):
+        env.observations(obs)  # the wrapper's own (longer) observations, not the env's
