@@ -44,8 +44,8 @@ _CHUNK = 128
 #: Aircraft whose filters share SIMD lanes: large groups, then small ones, then one by one,
 #: and their lane-count tuples (see :mod:`detectors.ukf_lanes`). The lane loops of a large
 #: group compile to vector loops, those of a small group or one aircraft are unrolled.
-#: Measured on a 1024-aircraft bank step, one thread: groups of 32 cost 5.8-6.3 us per
-#: aircraft, of 8 7.1-7.7 us, one by one 9 us.
+#: Measured on a 1024-aircraft bank step, one thread: groups of 32 cost 3.4 us per
+#: aircraft, of 8 4.7 us, one by one 7.0 us.
 _LARGE, _SMALL = 32, 8
 _LARGE_WIDTH = (0,) * (2 * _LARGE)
 _SMALL_WIDTH = (0,) * (2 * _SMALL)
