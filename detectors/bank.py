@@ -210,7 +210,6 @@ class UKFBank:
         parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
         self._kernel = None if engine == "filterpy" else (bank_parallel if parallel
                                                           else bank_serial)
-        self._sample_shape = (num, 13)
 
     # --- models ------------------------------------------------------------------------
     def _filterpy_filter(self, q: np.ndarray, r: np.ndarray,
@@ -271,7 +270,7 @@ class UKFBank:
         smooths when the surface is steady and follows it when it moves.
         """
         meas = np.asarray(measurement, dtype=np.float64)
-        if meas.shape != self._sample_shape:
+        if meas.shape != (self.num, 13):
             raise ValueError(f"measurement must have shape ({self.num}, 13) (N sensor "
                              f"samples), got {meas.shape}")
         if self._kernel is not None:

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 from numba import get_num_threads, njit, prange
 
-from uasfault_env.actuators import ActuatorParams, servo_step
+from uasfault_env.actuators import ActuatorParams, servo_gains, servo_step
 from uasfault_env.faults import FAULT_KINDS
 
 KIND_NAMES = ("none", *FAULT_KINDS)
@@ -170,16 +170,6 @@ G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE 
 _WIDTH = 10
 
 
-@njit(cache=True)
-def servo_gains(tau: np.ndarray, dt: float) -> np.ndarray:
-    """The first-order lag's gain per sample of ``dt`` (s) for time constants ``tau`` (s):
-    ``1 - exp(-dt / tau)``, 1 for no lag (as the plant's servos)."""
-    out = np.empty_like(tau)
-    for c in range(tau.shape[0]):
-        out[c] = 1.0 - math.exp(-dt / tau[c]) if tau[c] > 0.0 else 1.0
-    return out
-
-
 @njit(cache=True, inline="always")
 def _decide_one(i: int, steps: np.ndarray, dt: float, commands: np.ndarray,
                 delta_hat: np.ndarray, delta_std: np.ndarray, servo: np.ndarray,
@@ -256,7 +246,7 @@ def decide(steps: np.ndarray, dt: float, commands: np.ndarray, delta_hat: np.nda
         commands: (N, 5) actuator commands applied over the step.
         delta_hat, delta_std: (N, 2) estimates and their standard deviations (rad).
         servo: (N, 5 + 4 * 5) healthy servo positions, then lag gains per sample
-            (:func:`servo_gains`), rate limits (rad/s), lo, hi (5 each).
+            (:func:`uasfault_env.actuators.servo_gains`), rate limits (rad/s), lo, hi (5 each).
         const: model_std, drift, threshold, clear_time, still_std, limit_fraction,
             aileron limit, elevator limit, clear_level.
         state: (N, 2, 10) packed float state (columns G_POS .. REFERENCE).

@@ -59,16 +59,13 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
     detection and onset times, confidence and reference (columns of the decision's packed
     state ``decided``, :attr:`FaultDecision.state`) and kind, in that order."""
     state_estimate(states[:2], FROM_UKF1, x_hat)
-    n = obs.shape[0]
-    for j in range(n):
-        out[j] = obs[j]
+    detector_observations(obs.reshape((1, obs.shape[0])), hat, std, decided[:, :, Z], flag,
+                          out.reshape((1, out.shape[0])))
     if replace:
         for j in range(8):
             out[j] = x_hat[0, j]
     for j in range(2):
         d = decided[0, j]
-        out[n + j], out[n + 2 + j], out[n + 4 + j], out[n + 6 + j] = (hat[0, j], std[0, j],
-                                                                      d[Z], flag[0, j])
         row[j], row[2 + j], row[4 + j], row[6 + j] = hat[0, j], std[0, j], d[Z], flag[0, j]
         row[8 + j], row[10 + j], row[12 + j] = d[DETECT], d[ONSET], d[CONFIDENCE]
         row[14 + j], row[16 + j] = d[REFERENCE], kind[0, j]

@@ -234,6 +234,16 @@ def servo_step(p: float, target: float, alpha: float, max_step: float, lo: float
 
 
 @njit(cache=True)
+def servo_gains(tau: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    """The servos' first-order lag gain per step of ``dt`` (s) for time constants ``tau``
+    (s): ``1 - exp(-dt / tau)``, 1 for no lag."""
+    out = np.empty_like(tau)
+    for c in range(tau.shape[0]):
+        out[c] = 1.0 - math.exp(-dt / tau[c]) if tau[c] > 0.0 else 1.0
+    return out
+
+
+@njit(cache=True)
 def actuator_step(
     pos: NDArray[np.float64],
     cmd: NDArray[np.float64],
@@ -270,10 +280,9 @@ def actuator_step(
     """
     n_aircraft = pos.shape[0]
     m = table.shape[1]
-    alpha = np.empty(N_CHANNELS)
+    alpha = servo_gains(tau, dt)
     max_step = np.empty(N_CHANNELS)
     for c in range(N_CHANNELS):
-        alpha[c] = 1.0 - math.exp(-dt / tau[c]) if tau[c] > 0.0 else 1.0
         max_step[c] = rate[c] * dt
 
     for n in range(n_aircraft):

@@ -113,7 +113,7 @@ def _pack_row(i: int, t: np.ndarray, x: np.ndarray, air: np.ndarray, pos: np.nda
     out[29] = 0.5 * (cmd[i, 2] + cmd[i, 3])
     for j in range(terms.shape[1]):
         out[30 + j] = terms[i, j]
-    for j in range(3):
+    for j in range(refs.shape[1]):
         out[30 + terms.shape[1] + j] = refs[i, j]
 
 
@@ -239,8 +239,6 @@ class FlightBatch:
         self.reason = np.zeros(num, dtype=np.int64)
         self.obs = np.zeros((num, 15 + self.n_actions), dtype=np.float32)
         self._row = np.zeros(30 + len(REWARD_TERMS) + len(REFERENCE_NAMES))  # row_info's
-        # row_info's faults dict for the last kind codes seen (they change at onsets only).
-        self._faults_of: tuple[list[int], dict[str, str]] = ([], {})
 
     def reset_aircraft(self, index: int, spec: FaultSpec,
                        rng: np.random.Generator) -> tuple[Fault, ...]:
@@ -328,16 +326,13 @@ class FlightBatch:
         v = self._row.tolist()
         n_terms = len(REWARD_TERMS)
         kinds = sim.kinds[index].tolist()
-        if kinds != self._faults_of[0]:
-            self._faults_of = (kinds, {s: _KIND_LIST[k]
-                                       for s, k in zip(PHYSICAL_SURFACES, kinds, strict=True)})
         return {
             "time": v[0],
             "true_state": dict(zip(_TRUE_STATE_KEYS, v[1:16], strict=True)),
             "measurement": sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
             "measurement_substeps": sim.meas_sub[index].copy(),
             "actuators": dict(zip(_ACTUATOR_KEYS, v[16:30], strict=True)),
-            "faults": self._faults_of[1].copy(),
+            "faults": {s: _KIND_LIST[k] for s, k in zip(PHYSICAL_SURFACES, kinds, strict=True)},
             "reward_terms": dict(zip(REWARD_TERMS, v[30:30 + n_terms], strict=True)),
             "references": dict(zip(REFERENCE_NAMES, v[30 + n_terms:], strict=True)),
             "termination": TERMINATION_REASONS[int(self.reason[index])],
