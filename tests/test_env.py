@@ -865,7 +865,8 @@ def test_trim_hold_flies_level_for_100_s() -> None:
 
 
 def test_single_env_info_equals_the_batched_info_row() -> None:
-    """The single env's fast per-row info carries exactly the batched info's row."""
+    """The single env's fast per-row info carries exactly the batched info's row, with the
+    same keys in the same order."""
     from uasfault_env.env import info_row
 
     env = UASFaultEnv(faults="paper-floating", wind="moderate")
@@ -876,7 +877,7 @@ def test_single_env_info_equals_the_batched_info_row() -> None:
 
     def same(a: object, b: object) -> bool:
         if isinstance(a, dict) and isinstance(b, dict):
-            return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+            return list(a) == list(b) and all(same(a[k], b[k]) for k in a)
         if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
             return np.array_equal(np.asarray(a), np.asarray(b))
         return type(a) is type(b) and a == b

@@ -318,23 +318,38 @@ class FlightBatch:
         """Aircraft ``index``'s info as one environment's (Python scalars, fresh arrays).
 
         The same content as ``info_row(self.info(), index)``, built directly: the single
-        environment calls this every step.
+        environment calls this every step. The keys are written out (a dict display builds
+        in a third of the time of ``dict(zip(...))``); a test holds them to
+        :meth:`info`'s.
         """
         sim = self.sim
         _pack_row(index, sim.t, sim.x, sim.air, sim.pos, sim.cmd, self.terms, self.refs,
                   self._row)
-        v = self._row.tolist()
-        n_terms = len(REWARD_TERMS)
-        kinds = sim.kinds[index].tolist()
+        (t, north, east, down, u, v, w, phi, theta, psi, p, q, r, airspeed, alpha, beta,
+         al, ar, el, er, thr, al_cmd, ar_cmd, el_cmd, er_cmd, thr_cmd, ail, ele, ail_cmd,
+         ele_cmd, alive, e_airspeed, e_altitude, e_roll, effort, ref_airspeed, ref_altitude,
+         ref_roll) = self._row.tolist()
+        kal, kar, kel, ker = sim.kinds[index].tolist()
+        kind = _KIND_LIST
         return {
-            "time": v[0],
-            "true_state": dict(zip(_TRUE_STATE_KEYS, v[1:16], strict=True)),
+            "time": t,
+            "true_state": {"north": north, "east": east, "down": down, "u": u, "v": v,
+                           "w": w, "phi": phi, "theta": theta, "psi": psi, "p": p, "q": q,
+                           "r": r, "airspeed": airspeed, "alpha": alpha, "beta": beta},
             "measurement": sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
             "measurement_substeps": sim.meas_sub[index].copy(),
-            "actuators": dict(zip(_ACTUATOR_KEYS, v[16:30], strict=True)),
-            "faults": {s: _KIND_LIST[k] for s, k in zip(PHYSICAL_SURFACES, kinds, strict=True)},
-            "reward_terms": dict(zip(REWARD_TERMS, v[30:30 + n_terms], strict=True)),
-            "references": dict(zip(REFERENCE_NAMES, v[30 + n_terms:], strict=True)),
+            "actuators": {"aileron_left": al, "aileron_right": ar, "elevator_left": el,
+                          "elevator_right": er, "throttle": thr, "aileron_left_cmd": al_cmd,
+                          "aileron_right_cmd": ar_cmd, "elevator_left_cmd": el_cmd,
+                          "elevator_right_cmd": er_cmd, "throttle_cmd": thr_cmd,
+                          "aileron": ail, "elevator": ele, "aileron_cmd": ail_cmd,
+                          "elevator_cmd": ele_cmd},
+            "faults": {"aileron_left": kind[kal], "aileron_right": kind[kar],
+                       "elevator_left": kind[kel], "elevator_right": kind[ker]},
+            "reward_terms": {"alive": alive, "airspeed": e_airspeed, "altitude": e_altitude,
+                             "roll": e_roll, "effort": effort},
+            "references": {"airspeed": ref_airspeed, "altitude": ref_altitude,
+                           "roll": ref_roll},
             "termination": TERMINATION_REASONS[int(self.reason[index])],
         }
 
