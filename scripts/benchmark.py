@@ -11,8 +11,9 @@ Measured in one run, so that ratios are free of machine drift:
 3. ``vector_bank_N``: ``gym.make_vec`` + ``UKFBankVectorObservation`` for N = 1, 16, 256,
    1024, 4096: env-steps/s and microseconds per env-step, each repeat whole blocks of
    the noise streams (their refills included in proportion);
-4. ratios: batched bank over filterpy bank per env-step (single and N = 1024), cost per
-   env-step at N = 4096 over N = 256;
+4. ratios: batched bank over filterpy bank per env-step (single and N = 1024; each the
+   median of per-repeat ratios, the filterpy bank timed after each repeat of the other),
+   cost per env-step at N = 4096 over N = 256;
 5. ``simulator_1024``: whole simulator steps for N = 1024 (aircraft-steps/s), and
    ``simulator_kernel_1024``: its compiled kernel alone (without the generators' drawing
    of the normals);
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import statistics
@@ -63,14 +65,16 @@ TARGETS: list[tuple[str, float, bool]] = [
 ]
 
 
+def _timed_rate(run: Callable[[], None], items: int) -> float:
+    """``items / seconds`` of one call of ``run``."""
+    start = time.perf_counter()
+    run()
+    return items / (time.perf_counter() - start)
+
+
 def _median_rate(run: Callable[[], None], items: int, repeats: int) -> float:
     """Median of ``items / seconds`` over ``repeats`` timed calls of ``run``."""
-    rates = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        rates.append(items / (time.perf_counter() - start))
-    return statistics.median(rates)
+    return statistics.median(_timed_rate(run, items) for _ in range(repeats))
 
 
 def _single_env(engine: str | None) -> tuple[gym.Env[np.ndarray, np.ndarray], np.ndarray]:
@@ -100,25 +104,26 @@ def bench_single(steps: int, repeats: int, engine: str | None) -> float:
     return _median_rate(_stepper(env, action, steps), steps, repeats)
 
 
-def bench_single_engines(steps: int, filterpy_steps: int,
+def bench_single_engines(steps: int, filterpy: tuple[Callable[[], None], int],
                          repeats: int) -> tuple[float, float, float]:
-    """Env + bank steps/s with the batched and the filterpy engines, timed alternately, and
-    the median of the per-repeat ratios (so that a slow spell of the machine falls on both
-    engines of a repeat rather than on one engine's figure)."""
-    runs = [_stepper(*_single_env(engine), n)
-            for engine, n in (("batched", steps), ("filterpy", filterpy_steps))]
+    """Env + bank steps/s with the batched and the ``filterpy`` run (and its step count),
+    timed alternately, and the median of the per-repeat ratios (so that a slow spell of
+    the machine falls on both engines of a repeat rather than on one engine's figure)."""
+    runs = [(_stepper(*_single_env("batched"), steps), steps), filterpy]
     rates: list[list[float]] = [[], []]
     for _ in range(repeats):
-        for k, (run, n) in enumerate(zip(runs, (steps, filterpy_steps), strict=True)):
-            start = time.perf_counter()
-            run()
-            rates[k].append(n / (time.perf_counter() - start))
+        for k, (run, n) in enumerate(runs):
+            rates[k].append(_timed_rate(run, n))
     ratio = statistics.median(b / f for b, f in zip(*rates, strict=True))
     return statistics.median(rates[0]), statistics.median(rates[1]), ratio
 
 
-def bench_vector(num: int, steps: int, repeats: int) -> float:
-    """Env-steps/s of the vector env with the bank."""
+def bench_vector(num: int, steps: int, repeats: int,
+                 reference: tuple[Callable[[], None], int] | None = None,
+                 ) -> tuple[float, float]:
+    """Env-steps/s of the vector env with the bank; with a ``reference`` run (and its step
+    count) timed after each repeat, also the median of the per-repeat ratios of the two
+    rates (else NaN)."""
     env = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=num,
                                                 faults="paper-floating"))
     obs, _ = env.reset(seed=0)
@@ -129,9 +134,13 @@ def bench_vector(num: int, steps: int, repeats: int) -> float:
             env.step(action)
 
     run()
-    rate = _median_rate(run, steps * num, repeats)
+    rates, ratios = [], []
+    for _ in range(repeats):
+        rates.append(_timed_rate(run, steps * num))
+        if reference is not None:
+            ratios.append(rates[-1] / _timed_rate(*reference))
     env.close()
-    return rate
+    return statistics.median(rates), statistics.median(ratios) if ratios else math.nan
 
 
 def bench_simulator(num: int, steps: int, repeats: int) -> tuple[float, float]:
@@ -197,23 +206,27 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer steps and repeats")
     parser.add_argument("--json", type=Path, default=Path("results/benchmark.json"))
     args = parser.parse_args()
-    repeats = 3 if args.quick else 5
+    repeats = 3 if args.quick else 7
     scale = 0.2 if args.quick else 1.0
     f: dict[str, float] = {}
     f["env_step"] = bench_single(int(5000 * scale), repeats, None)
+    filterpy_steps = int(300 * scale)
+    filterpy = (_stepper(*_single_env("filterpy"), filterpy_steps), filterpy_steps)
     (f["env_bank_batched"], f["env_bank_filterpy"],
      f["ratio_single_batched_over_filterpy"]) = bench_single_engines(
-        int(2000 * scale), int(300 * scale), repeats)
+        int(2000 * scale), filterpy, repeats)
     for num in VECTOR_SIZES:
         # Whole blocks of the noise streams per repeat: every environment draws its next
         # block on the same step, so a shorter repeat would include that step or not.
         blocks = max(1, round(scale * 20_000 / num / BLOCK)) if num > 1 else 1
         steps = BLOCK * blocks if num > 1 else int(2000 * scale)
-        f[f"vector_bank_{num}"] = bench_vector(num, min(steps, 2000), repeats)
+        f[f"vector_bank_{num}"], ratio = bench_vector(num, min(steps, 2000), repeats,
+                                                      filterpy if num == 1024 else None)
         f[f"us_per_env_step_{num}"] = 1e6 / f[f"vector_bank_{num}"]
+        if num == 1024:
+            f["ratio_1024_batched_over_filterpy"] = ratio
     f["simulator_1024"], f["simulator_kernel_1024"] = bench_simulator(
         1024, max(10, int(50 * scale)), repeats)
-    f["ratio_1024_batched_over_filterpy"] = f["vector_bank_1024"] / f["env_bank_filterpy"]
     f["ratio_cost_4096_over_256"] = f["us_per_env_step_4096"] / f["us_per_env_step_256"]
     f["memory_bytes_per_env"] = memory_per_env(4096)
 

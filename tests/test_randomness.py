@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uasfault_env.randomness import NormalStream
+from uasfault_env.randomness import PARALLEL_BLOCKS, NormalStream, pcg64_words
 
 
 @pytest.mark.parametrize("block", [1, 3, 32])
@@ -41,3 +41,55 @@ def test_a_stream_of_width_zero_draws_nothing():
     stream.reserve(5)
     assert stream.take(0).shape == (0,)
     assert gen.standard_normal() == np.random.default_rng(1).standard_normal()
+
+
+@pytest.mark.parametrize("num", [3, PARALLEL_BLOCKS + 5])  # serial and parallel drawing
+def test_compiled_draws_are_numpys_bit_for_bit(num: int):
+    """The compiled PCG64 + ziggurat gives NumPy's own normals (over a million of them,
+    so the ziggurat's rare tail and wedge branches are taken many times), for generators
+    seeded as the environments seed theirs (spawned children)."""
+    width, block, blocks = 1000, 50, 3
+    stream = NormalStream(num, width, block)
+    children = np.random.default_rng(2026).spawn(num)
+    for i, child in enumerate(children):
+        stream.seed(i, child)
+    got = []
+    for _ in range(blocks):
+        stream.reserve(block)
+        got.append(stream.buffer[:, :, :width].copy())
+        stream.cursor[:] = block  # consumed
+    want_children = np.random.default_rng(2026).spawn(num)
+    for i in (0, num // 2, num - 1):
+        want = want_children[i].standard_normal((blocks * block, width))
+        np.testing.assert_array_equal(np.concatenate([g[i] for g in got]), want)
+
+
+def test_a_stream_takes_its_generator_over_at_its_first_refill():
+    """Draws made from the generator between seed and the first refill (the initial
+    turbulence state) come before the stream's."""
+    stream = NormalStream(1, 4)
+    gen = np.random.default_rng(11)
+    stream.seed(0, gen)
+    first = gen.standard_normal(3)
+    rows = np.array([stream.take(0) for _ in range(5)])
+    want = np.random.default_rng(11).standard_normal(3 + 20)
+    np.testing.assert_array_equal(first, want[:3])
+    np.testing.assert_array_equal(rows.ravel(), want[3:])
+
+
+def test_a_generator_on_another_bit_generator_is_drawn_by_numpy():
+    stream = NormalStream(1, 3, block=4)
+    stream.seed(0, np.random.Generator(np.random.MT19937(5)))
+    rows = np.array([stream.take(0) for _ in range(10)])
+    want = np.random.Generator(np.random.MT19937(5)).standard_normal((10, 3))
+    np.testing.assert_array_equal(rows, want)
+
+
+def test_pcg64_words_are_the_generators_state():
+    gen = np.random.default_rng(3)
+    words = pcg64_words(gen)
+    assert words is not None
+    s = gen.bit_generator.state["state"]
+    assert (int(words[0]) << 64) | int(words[1]) == s["state"]
+    assert (int(words[2]) << 64) | int(words[3]) == s["inc"]
+    assert pcg64_words(np.random.Generator(np.random.MT19937(1))) is None
