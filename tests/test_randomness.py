@@ -93,3 +93,9 @@ def test_pcg64_words_are_the_generators_state():
     assert (int(words[0]) << 64) | int(words[1]) == s["state"]
     assert (int(words[2]) << 64) | int(words[3]) == s["inc"]
     assert pcg64_words(np.random.Generator(np.random.MT19937(1))) is None
+
+
+def test_an_unseeded_stream_says_so():
+    for width in (0, 3):
+        with pytest.raises(RuntimeError, match="never seeded"):
+            NormalStream(1, width).take(0)

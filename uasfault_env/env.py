@@ -45,7 +45,7 @@ _KIND_LIST = ("none", *FAULT_KINDS)
 _KIND_NAMES = np.array(_KIND_LIST, dtype=object)
 _CMD_NAMES = tuple(f"{name}_cmd" for name in CHANNELS)
 #: Key order of ``info["true_state"]`` and ``info["actuators"]`` (``FlightBatch.info``,
-#: ``_pack_row``).
+#: ``_pack_row``; ``FlightBatch.row_info`` writes the same keys out).
 _TRUE_STATE_KEYS = (*STATE_NAMES, "airspeed", "alpha", "beta")
 _ACTUATOR_KEYS = (*CHANNELS, *_CMD_NAMES, "aileron", "elevator", "aileron_cmd",
                   "elevator_cmd")

@@ -193,9 +193,6 @@ class NormalStream:
     def _refill(self, rows: np.ndarray) -> None:
         """Refill the blocks of environments ``rows`` (keeping their unread tails, so the
         stream does not depend on where blocks end)."""
-        if self.width == 0:
-            self.cursor[rows] = 0
-            return
         for i in rows[~self._native[rows]].tolist():
             gen = self._generators[i]
             if gen is None:
