@@ -207,21 +207,25 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=Path("results/benchmark.json"))
     args = parser.parse_args()
     repeats = 3 if args.quick else 7
+    # The two ratios to filterpy: three times the repeats, each a third as long for the
+    # filterpy bank, so that their medians outlast a slow spell of a few seconds.
+    paired = 3 * repeats
     scale = 0.2 if args.quick else 1.0
     f: dict[str, float] = {}
     f["env_step"] = bench_single(int(5000 * scale), repeats, None)
-    filterpy_steps = int(300 * scale)
+    filterpy_steps = int(100 * scale)
     filterpy = (_stepper(*_single_env("filterpy"), filterpy_steps), filterpy_steps)
     (f["env_bank_batched"], f["env_bank_filterpy"],
      f["ratio_single_batched_over_filterpy"]) = bench_single_engines(
-        int(2000 * scale), filterpy, repeats)
+        int(1000 * scale), filterpy, paired)
     for num in VECTOR_SIZES:
         # Whole blocks of the noise streams per repeat: every environment draws its next
         # block on the same step, so a shorter repeat would include that step or not.
         blocks = max(1, round(scale * 20_000 / num / BLOCK)) if num > 1 else 1
         steps = BLOCK * blocks if num > 1 else int(2000 * scale)
-        f[f"vector_bank_{num}"], ratio = bench_vector(num, min(steps, 2000), repeats,
-                                                      filterpy if num == 1024 else None)
+        f[f"vector_bank_{num}"], ratio = bench_vector(
+            num, min(steps, 2000), paired if num == 1024 else repeats,
+            filterpy if num == 1024 else None)
         f[f"us_per_env_step_{num}"] = 1e6 / f[f"vector_bank_{num}"]
         if num == 1024:
             f["ratio_1024_batched_over_filterpy"] = ratio
@@ -232,7 +236,8 @@ def main() -> None:
 
     info = machine()
     print("machine: " + ", ".join(f"{k} {v}" for k, v in info.items()))
-    print(f"| figure | median of {repeats} | target | verdict |")
+    print(f"| figure | median of {repeats} ({paired} for env_bank_*, vector_bank_1024 and "
+          "their ratios) | target | verdict |")
     print("| --- | --- | --- | --- |")
     targets = {name: (value, higher) for name, value, higher in TARGETS}
     for name, value in f.items():
