@@ -217,7 +217,7 @@ def main() -> None:
     filterpy = (_stepper(*_single_env("filterpy"), filterpy_steps), filterpy_steps)
     (f["env_bank_batched"], f["env_bank_filterpy"],
      f["ratio_single_batched_over_filterpy"]) = bench_single_engines(
-        int(1000 * scale), filterpy, paired)
+        int(2000 * scale), filterpy, paired)
     for num in VECTOR_SIZES:
         # Whole blocks of the noise streams per repeat: every environment draws its next
         # block on the same step, so a shorter repeat would include that step or not.
