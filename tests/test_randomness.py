@@ -45,9 +45,9 @@ def test_a_stream_of_width_zero_draws_nothing():
 
 @pytest.mark.parametrize("num", [3, PARALLEL_BLOCKS + 5])  # serial and parallel drawing
 def test_compiled_draws_are_numpys_bit_for_bit(num: int):
-    """The compiled PCG64 + ziggurat gives NumPy's own normals (over a million of them,
-    so the ziggurat's rare tail and wedge branches are taken many times), for generators
-    seeded as the environments seed theirs (spawned children)."""
+    """The compiled PCG64 + ziggurat gives NumPy's own normals (150,000 on each stream
+    checked, so the ziggurat's rare tail and wedge branches are taken many times), for
+    generators seeded as the environments seed theirs (spawned children)."""
     width, block, blocks = 1000, 50, 3
     stream = NormalStream(num, width, block)
     children = np.random.default_rng(2026).spawn(num)
