@@ -10,9 +10,10 @@ bit.
 The blocks are drawn by a compiled copy of NumPy's own algorithm (:func:`pcg64_next`,
 :func:`standard_normal`): the PCG64 bit generator and the 256-step ziggurat of
 ``Generator.standard_normal``, with NumPy's tables (as numba's port of them holds them).
-The numbers are NumPy's, bit for bit (a test draws millions against NumPy), at half the
-cost per number, and the blocks of many environments are drawn in parallel threads.
-Generators on another bit generator than PCG64 are drawn by NumPy itself.
+The numbers are NumPy's, bit for bit (a test checks 150,000 draws per stream against
+NumPy's), at half the cost per number, and the blocks of many environments are drawn in
+parallel threads. Generators on another bit generator than PCG64 are drawn by NumPy
+itself.
 """
 
 from __future__ import annotations
