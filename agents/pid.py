@@ -379,3 +379,103 @@ class PIDAutopilot:
         self._throttle_trim = self._i_airspeed = thr
         self._pitch_trim = float(obs[_IDX["theta"]])
         self._started = True
+
+
+class BatchPIDAutopilot:
+    """:class:`PIDAutopilot` with the ``"default"`` loop structure (roll; altitude and
+    airspeed) for N environments at once: row i of :meth:`act` is, bit for bit, what a
+    :class:`PIDAutopilot` would return for observation row i (the same arithmetic in the
+    same order, on arrays). For campaigns on the vector environment.
+
+    Args:
+        num: number of environments N.
+        gains: as :class:`PIDAutopilot`; ``lateral`` must be ``"roll"`` and
+            ``longitudinal`` ``"altitude"``.
+        action_mode, aileron_limit, elevator_limit: as :class:`PIDAutopilot`.
+    """
+
+    def __init__(self, num: int, gains: PIDGains | None = None, action_mode: str = "effective",
+                 aileron_limit: float = _ACTUATORS.aileron_limit,
+                 elevator_limit: float = _ACTUATORS.elevator_limit) -> None:
+        one = PIDAutopilot(gains, action_mode, aileron_limit, elevator_limit)  # validates
+        if one.gains.lateral != "roll" or one.gains.longitudinal != "altitude":
+            raise ValueError("BatchPIDAutopilot flies the default loops only: gains.lateral "
+                             "must be 'roll' and gains.longitudinal 'altitude', got "
+                             f"{one.gains.lateral!r}, {one.gains.longitudinal!r}")
+        if not (isinstance(num, int) and num >= 1):
+            raise ValueError(f"num must be an integer >= 1, got {num!r}")
+        self.num = num
+        self.gains = one.gains
+        self.action_mode = action_mode
+        self.n_actions = one.n_actions
+        self.aileron_limit = aileron_limit
+        self.elevator_limit = elevator_limit
+        self._started = np.zeros(num, dtype=np.bool_)
+        self._i_roll = np.zeros(num)
+        self._i_altitude = np.zeros(num)
+        self._i_airspeed = np.zeros(num)
+        self._pitch_trim = np.zeros(num)
+        self._elevator_trim = np.zeros(num)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Clear the loops of the environments in ``mask`` ((N,) bool; all when None); they
+        take over again from their next observation."""
+        rows = slice(None) if mask is None else np.asarray(mask, dtype=np.bool_)
+        self._started[rows] = False
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        """The next normalised actions (N, A) for the observations (N, D) (D as
+        :class:`PIDAutopilot` accepts)."""
+        obs = np.asarray(observations, dtype=np.float64)
+        n = _ACTION + self.n_actions
+        if obs.ndim != 2 or obs.shape[0] != self.num or obs.shape[1] not in (
+                n, n + DETECTOR_ENTRIES):
+            raise ValueError(f"observations must have shape ({self.num}, {n}) or "
+                             f"({self.num}, {n + DETECTOR_ENTRIES}), got {obs.shape}")
+        new = ~self._started
+        if new.any():
+            self._start(obs, new)
+        g = self.gains
+        col = {name: obs[:, i] for name, i in _IDX.items()}
+        # Altitude -> pitch command (PI about the take-over pitch), limited.
+        e_alt = -col["altitude_error"]
+        raw = self._pitch_trim + self._i_altitude + g.kp_altitude * e_alt
+        lim = g.max_pitch_command
+        theta_cmd = np.minimum(np.maximum(raw, self._pitch_trim - lim), self._pitch_trim + lim)
+        self._i_altitude += np.where(theta_cmd == raw, g.ki_altitude * e_alt * g.dt, 0.0)
+        # Pitch -> elevator (PD).
+        raw = (self._elevator_trim - g.kp_pitch * (theta_cmd - col["theta"])
+               + g.kd_pitch * col["q"])
+        elevator = np.minimum(np.maximum(raw, -self.elevator_limit), self.elevator_limit)
+        # Airspeed -> throttle (PI).
+        e_va = -col["airspeed_error"]
+        raw = self._i_airspeed + g.kp_airspeed * e_va
+        throttle = np.minimum(np.maximum(raw, 0.0), 1.0)
+        ok = (throttle == raw) | ((throttle > raw) == (e_va > 0))
+        self._i_airspeed += np.where(ok, g.ki_airspeed * e_va * g.dt, 0.0)
+        # Roll -> aileron (PI + rate damping).
+        roll_cmd = col["phi"] - col["roll_error"]
+        e_roll = roll_cmd - col["phi"]
+        raw = self._i_roll + g.kp_roll * e_roll - g.kd_roll * col["p"]
+        aileron = np.minimum(np.maximum(raw, -self.aileron_limit), self.aileron_limit)
+        ok = (aileron == raw) | ((aileron > raw) == (e_roll > 0))
+        self._i_roll += np.where(ok, g.ki_roll * e_roll * g.dt, 0.0)
+        a = aileron / self.aileron_limit
+        e = elevator / self.elevator_limit
+        t = 2.0 * throttle - 1.0
+        cols = [a, e, t] if self.action_mode == "effective" else [a, -a, e, e, t]
+        return np.clip(np.stack(cols, axis=1).astype(np.float32), -1.0, 1.0)
+
+    def _start(self, obs: np.ndarray, rows: np.ndarray) -> None:
+        """Take over rows at the environment's trim (as :meth:`PIDAutopilot._start`)."""
+        a = obs[rows, _ACTION:_ACTION + self.n_actions]
+        if self.action_mode == "effective":
+            ail, ele, thr = a[:, 0], a[:, 1], a[:, 2]
+        else:
+            ail, ele, thr = 0.5 * (a[:, 0] - a[:, 1]), 0.5 * (a[:, 2] + a[:, 3]), a[:, 4]
+        self._i_roll[rows] = ail * self.aileron_limit
+        self._elevator_trim[rows] = ele * self.elevator_limit
+        self._i_airspeed[rows] = 0.5 * (thr + 1.0)
+        self._pitch_trim[rows] = obs[rows, _IDX["theta"]]
+        self._i_altitude[rows] = 0.0
+        self._started[rows] = True

@@ -2,8 +2,9 @@
 
 UKF1 estimates the effective aileron as a ninth state and takes UKF2's elevator estimate as
 if it were the command; UKF2 estimates the effective elevator and takes UKF1's aileron
-estimate. Both run on the measurements ``u v w p q r phi theta`` plus airspeed, angle of
-attack and sideslip, with the measured thrust and altitude as inputs.
+estimate. Both estimate the air-relative velocity, rates and attitude from the
+measurements ``p q r phi theta`` and the air data (airspeed, angle of attack, sideslip),
+with the measured thrust and altitude as inputs (:mod:`detectors.process_model`).
 
 Two engines run the same bank:
 
@@ -27,14 +28,23 @@ import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from detectors.bank_kernel import (
+    PRE_STEP,
     bank_parallel,
     bank_serial,
+    gust_variances,
     pack_constants,
     store_size,
     store_views,
     surface_variance,
 )
-from detectors.process_model import DELTA, DIM_X, DIM_Z, measure, propagate
+from detectors.process_model import (
+    DELTA,
+    DIM_X,
+    DIM_Z,
+    SAMPLE_FIRST,
+    measure,
+    propagate,
+)
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import AerosondeParams, KernelParams, kernel_record
 
@@ -46,6 +56,8 @@ INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
 #: Column of thrust and altitude in a sensor sample (``MEASUREMENT_NAMES`` then altitude).
 THRUST, ALTITUDE = 11, 12
 _DEG = math.pi / 180.0
+#: Columns of the air data in a sensor sample.
+AIRSPEED, ALPHA, BETA = 8, 9, 10
 #: Rigid-body states taken from UKF1 (v, p, r, phi); the others from UKF2 (see x_hat).
 FROM_UKF1 = np.array([False, True, False, True, False, True, True, False])
 
@@ -63,13 +75,21 @@ class BankParams:
     alpha: float = 1.0  #: Merwe sigma spread (1: no negative mean weight)
     beta: float = 2.0  #: Merwe prior-distribution parameter (2: Gaussian)
     kappa: float = 0.0  #: Merwe secondary scaling
-    q_velocity: float = 0.005  #: m/s per step, u v w
+    #: m/s per step, floor of the air velocity's random walk (u v w), which follows the
+    #: gusts (see :meth:`UKFBank.step`) ...
+    q_velocity: float = 0.005
+    #: ... with this time constant (s) of its estimate of the gusts' power.
+    gust_time: float = 1.0
     q_rate: float = 0.0005  #: rad/s per step, p q r
     q_angle: float = 1e-4  #: rad per step, phi theta
-    #: rad per step, random walk of the surface states while the surface is steady ...
-    q_surface_min: float = 0.1 * _DEG
-    #: ... and while it moves: see :meth:`UKFBank.step` (innovation-adaptive process noise).
+    #: rad per step, random walk of the surface states beyond the healthy servo's motion
+    #: while the surface follows it ...
+    q_surface_min: float = 0.05 * _DEG
+    #: ... and while it moves: see :meth:`UKFBank.step` (innovation-adaptive process noise);
     q_surface_max: float = 1.0 * _DEG
+    #: rad per step, the floor instead of ``q_surface_min`` while the decision logic
+    #: suspects the surface (it may not follow its commands).
+    q_surface_suspect: float = 0.3 * _DEG
     #: Squared normalised innovation of the surface's key rate (p for the aileron, q for
     #: the elevator) at which adaptation starts, and at which it is complete.
     adapt_low: float = 4.0
@@ -94,27 +114,39 @@ class BankParams:
                 raise ValueError(f"BankParams.{f.name} must be > 0, got {value!r}")
         if not self.q_surface_min <= self.q_surface_max:
             raise ValueError("BankParams.q_surface_min must be <= q_surface_max")
+        if not self.q_surface_suspect <= self.q_surface_max:
+            raise ValueError("BankParams.q_surface_suspect must be <= q_surface_max")
         if not self.adapt_low < self.adapt_high:
             raise ValueError("BankParams.adapt_low must be < adapt_high")
 
     def process_noise(self) -> np.ndarray:
-        """Q (9, 9) of a filter whose surface is steady."""
+        """Q (9, 9) of a filter in still air whose surface is steady."""
         std = np.array([self.q_velocity] * 3 + [self.q_rate] * 3 + [self.q_angle] * 2
                        + [self.q_surface_min])
         return np.diag(std**2)
 
 
 def measurement_noise(sensor_std: np.ndarray, floor: float) -> np.ndarray:
-    """R (11, 11) from the sensors' standard deviations (``SensorParams.std()``)."""
+    """R (8, 8) from the sensors' standard deviations (``SensorParams.std()``: the filters'
+    channels are its entries ``SAMPLE_FIRST`` to ``SAMPLE_FIRST + DIM_Z``)."""
     from uasfault_env.sensors import SensorParams
 
-    paper = SensorParams().std()[:DIM_Z]
+    channels = slice(SAMPLE_FIRST, SAMPLE_FIRST + DIM_Z)
+    paper = SensorParams().std()[channels]
     given = np.asarray(sensor_std, dtype=np.float64)
-    if given.ndim != 1 or given.shape[0] < DIM_Z or not np.all(np.isfinite(given)):
-        raise ValueError(f"sensor_std must be a finite 1-D array of at least {DIM_Z} "
-                         f"standard deviations (SensorParams.std()), got shape {given.shape}")
-    std = np.maximum(given[:DIM_Z], floor * paper)
+    if (given.ndim != 1 or given.shape[0] < SAMPLE_FIRST + DIM_Z
+            or not np.all(np.isfinite(given))):
+        raise ValueError(f"sensor_std must be a finite 1-D array of at least "
+                         f"{SAMPLE_FIRST + DIM_Z} standard deviations (SensorParams.std()), "
+                         f"got shape {given.shape}")
+    std = np.maximum(given[channels], floor * paper)
     return np.diag(std**2)
+
+
+def air_velocity(airspeed: float, alpha: float, beta: float) -> np.ndarray:
+    """Body-axis air velocity (3,) (m/s) of an airspeed (m/s), alpha and sideslip (rad)."""
+    return airspeed * np.array([math.cos(alpha) * math.cos(beta), math.sin(beta),
+                                math.sin(alpha) * math.cos(beta)])
 
 
 @numba.njit(cache=True)
@@ -142,7 +174,9 @@ class UKFBank:
         num: number of aircraft N.
         dt: filter step (s): the simulation step.
         sensor_std: the sensors' standard deviations (13,), ``SensorParams.std()``.
-        airframe: the airframe the process model flies (default Aerosonde).
+        airframe: the airframe the process model flies (default: the nominal Aerosonde;
+            a detector knows its aircraft only as well as its model, not as the episode's
+            realised plant).
         params: tuning; :class:`BankParams` defaults when None.
         engine: ``"batched"`` or ``"filterpy"``.
 
@@ -150,8 +184,8 @@ class UKFBank:
     them to keep them.
 
     Attributes:
-        x_hat: (N, 8) state estimates ``u v w p q r phi theta`` (lateral from UKF1,
-            longitudinal from UKF2).
+        x_hat: (N, 8) state estimates ``u v w p q r phi theta`` (``u v w`` relative to the
+            air; lateral from UKF1, longitudinal from UKF2).
         delta_hat: (N, 2) effective aileron and elevator estimates (rad).
         delta_std: (N, 2) their standard deviations (rad).
     """
@@ -174,7 +208,7 @@ class UKFBank:
         self._order = INTEGRATORS[self.params.integrator]
         self._own_is_aileron = np.tile(np.array([True, False]), num)
         # Each filter's key channel: roll rate p for UKF1, pitch rate q for UKF2.
-        self._key = np.tile(np.array([3, 4]), num)
+        self._key = np.tile(np.array([0, 1]), num)
         self._rows = np.arange(2 * num)
         r = measurement_noise(sensor_std, self.params.noise_floor)
         self._r_std = np.sqrt(np.diag(r))
@@ -185,42 +219,41 @@ class UKFBank:
         lambda_ = points.alpha**2 * (DIM_X + points.kappa) - DIM_X
         scale = float(lambda_ + DIM_X)
         self._adapt = np.array([self.params.q_surface_min**2, self.params.q_surface_max**2,
-                                self.params.adapt_low, self.params.adapt_high])
+                                self.params.adapt_low, self.params.adapt_high,
+                                self.params.q_surface_suspect**2])
+        self._gust = np.array([min(1.0, self.dt / self.params.gust_time),
+                               self.params.q_velocity**2])
         self._r = r[np.newaxis].copy()
-        self._consts = pack_constants(self.dt, scale, self._adapt, points.Wm, points.Wc)
+        self._consts = pack_constants(self.dt, scale, self._adapt, self._gust, points.Wm,
+                                      points.Wc)
         # Filters and read-outs in one buffer, the compiled step's one argument for them.
         self._store = np.zeros(store_size(num))
-        (self._x, self._P, self._q, self._delta_hat,
+        (self._x, self._P, self._q, self._power, self._delta_hat,
          self._delta_std) = store_views(self._store, num)
         self._P[:] = np.eye(DIM_X)
         self._q[:] = np.diag(self.params.process_noise())  # Q's diagonal
+        self._power[:] = self.params.q_velocity**2
+        self._pre = np.zeros(DIM_X, dtype=np.bool_)
+        self._pre[list(PRE_STEP)] = True
         self._filters: list[UnscentedKalmanFilter] = []
         if engine == "filterpy":
-            self._filters = [self._filterpy_filter(np.diag(self._q[b]), r,
-                                                   bool(self._own_is_aileron[b]))
+            self._filters = [self._filterpy_filter(r, bool(self._own_is_aileron[b]))
                              for b in range(nb)]
-            # Per-filter inputs and read-outs of the reference engine.
-            self._y = np.zeros((nb, DIM_Z))
-            self._s_key = np.ones(nb)
-            self._other = np.zeros(nb)
-            self._thrust = np.zeros(nb)
-            self._rho = np.zeros(nb)
-            self._z = np.zeros((nb, DIM_Z))
         self._repairs = np.zeros(nb, dtype=np.int64)
+        self._no_inputs = np.zeros((num, 4))
         parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
         self._kernel = None if engine == "filterpy" else (bank_parallel if parallel
                                                           else bank_serial)
 
     # --- models ------------------------------------------------------------------------
-    def _filterpy_filter(self, q: np.ndarray, r: np.ndarray,
-                         own_is_aileron: bool) -> UnscentedKalmanFilter:
+    def _filterpy_filter(self, r: np.ndarray, own_is_aileron: bool) -> UnscentedKalmanFilter:
         kp = self.kernel_params
         order = self._order
-        def fx(x: np.ndarray, dt: float, other: float, thrust: float,
+        def fx(x: np.ndarray, dt: float, increment: float, other: float, thrust: float,
                rho: float) -> np.ndarray:
             out = np.empty(DIM_X)
-            propagate(np.ascontiguousarray(x), own_is_aileron, other, thrust, rho, dt, order,
-                      kp, out)
+            propagate(np.ascontiguousarray(x), own_is_aileron, increment, other, thrust, rho,
+                      dt, order, kp, out)
             return out
 
         def hx(x: np.ndarray) -> np.ndarray:
@@ -231,7 +264,6 @@ class UKFBank:
         points = MerweScaledSigmaPoints(DIM_X, alpha=self.params.alpha,
                                         beta=self.params.beta, kappa=self.params.kappa)
         f = UnscentedKalmanFilter(DIM_X, DIM_Z, self.dt, hx, fx, points)
-        f.Q = q.copy()
         f.R = r.copy()
         return f
 
@@ -239,74 +271,105 @@ class UKFBank:
     def reset(self, index: int, measurement: np.ndarray, surfaces: np.ndarray) -> None:
         """Start aircraft ``index``'s two filters from a sensor sample (13,).
 
-        The rigid-body states start at the measurement with the sensor noise as spread;
-        the surfaces start at ``surfaces`` (effective aileron, elevator; rad), e.g. the
-        commanded trim, with ``initial_surface_std``.
+        The air velocity starts at the measured air data's, rates and attitude at their
+        measurements, each with its sensor noise as spread; the surfaces start at
+        ``surfaces`` (effective aileron, elevator; rad), e.g. the commanded trim, with
+        ``initial_surface_std``.
         """
         meas = np.asarray(measurement, dtype=np.float64)
         x0 = np.empty((2, DIM_X))
-        x0[:, :8] = meas[:8]
+        x0[:, :3] = air_velocity(meas[AIRSPEED], meas[ALPHA], meas[BETA])
+        x0[:, 3:8] = meas[3:8]
         x0[0, DELTA], x0[1, DELTA] = surfaces[0], surfaces[1]
-        p0 = np.diag(np.r_[self._r_std[:8] ** 2, self.params.initial_surface_std**2])
+        sa, sb, sc = self._r_std[-3:]  # airspeed, alpha, beta
+        va = max(abs(meas[AIRSPEED]), 1.0)
+        p0 = np.diag(np.r_[sa**2, (va * sc) ** 2, (va * sb) ** 2, self._r_std[:5] ** 2,
+                           self.params.initial_surface_std**2])
         rows = [2 * index, 2 * index + 1]
-        self._q[rows, DELTA] = self.params.q_surface_min**2
+        self._q[rows] = np.diag(self.params.process_noise())
+        self._power[rows] = self.params.q_velocity**2
         if self.engine == "filterpy":
             for k, b in enumerate(rows):
                 self._filters[b].x = x0[k].copy()
                 self._filters[b].P = p0.copy()
-                self._filters[b].Q = np.diag(self._q[b])
         self._x[rows] = x0
         self._P[rows] = p0
         self._read_out()
 
-    def step(self, measurement: np.ndarray) -> None:
+    def step(self, measurement: np.ndarray, inputs: np.ndarray | None = None) -> None:
         """One predict/update of every filter with the sensor samples (N, 13).
 
-        Innovation-adaptive process noise (our extension; the paper uses a fixed Q): a
-        surface is steady most of the time and then moves fast (a fault's onset, a
-        hard-over at the servo's rate limit). After each update, the squared normalised
-        innovation of the filter's key rate sets the surface's random-walk variance for
-        the next step between ``q_surface_min``^2 and ``q_surface_max``^2, so the filter
-        smooths when the surface is steady and follows it when it moves.
+        ``inputs`` (N, 4), from :meth:`detectors.decision.FaultDecision.healthy`: columns
+        0-1, how far the effective aileron and elevator are expected to move over the step
+        (rad; the healthy servos' motion under the commands): the filters' surfaces move by
+        them, plus their random walk; columns 2-3, whether each surface is suspect (1.0:
+        it may not follow its commands, and its random walk's floor is
+        ``q_surface_suspect``). None (zeros) is the paper's model: surfaces constant over a
+        sample (eq. 56) and trusted.
+
+        Two random walks act at the start of a step, before the sigma points are drawn
+        (the simulator moves servos and gusts, then flies the step), and adapt to their
+        innovations (our extension; the paper uses a fixed Q):
+
+        * the surface: steady beyond its healthy motion most of the time, then moving fast
+          (a fault's onset, a hard-over at the servo's rate limit). The squared normalised
+          innovation of the filter's key rate (p for UKF1, q for UKF2) sets its variance
+          for the next step between ``q_surface_min``^2 and ``q_surface_max``^2;
+        * the air velocity, by the gusts' change over a sample: per axis (u from the
+          airspeed, v from the sideslip, w from the angle of attack, in m/s), the running
+          mean, over ``gust_time``, of the innovation's power beyond the filter's predicted
+          spread, floored at ``q_velocity``^2. In still air it falls to the floor; in
+          turbulence it follows the gusts' intensity, which the filter is not told.
         """
         meas = np.asarray(measurement, dtype=np.float64)
         if meas.shape != (self.num, 13):
             raise ValueError(f"measurement must have shape ({self.num}, 13) (N sensor "
                              f"samples), got {meas.shape}")
+        if inputs is None:
+            inc = self._no_inputs
+        else:
+            inc = np.asarray(inputs, dtype=np.float64)
+            if inc.shape != (self.num, 4):
+                raise ValueError(f"inputs must have shape ({self.num}, 4) (aileron and "
+                                 f"elevator increments and suspect flags per aircraft), got "
+                                 f"{inc.shape}")
         if self._kernel is not None:
-            self._kernel(meas, self._order, self._kernel_record, self._consts, self._r,
+            self._kernel(meas, inc, self._order, self._kernel_record, self._consts, self._r,
                          self._store, self._repairs)
         else:
-            self._step_filterpy(meas)
+            self._step_filterpy(meas, inc)
             self._read_out()
 
     def kernel_state(self) -> tuple[Any, ...]:
-        """The arguments of :func:`detectors.bank_kernel.bank_serial` after the samples, for
-        compiled callers that step the bank among other work (the batched engine only;
-        the arrays are the bank's own, updated in place)."""
+        """The arguments of :func:`detectors.bank_kernel.bank_serial` after the samples and
+        inputs, for compiled callers that step the bank among other work (the batched
+        engine only; the arrays are the bank's own, updated in place)."""
         if self._kernel is None:
             raise ValueError("kernel_state needs the batched engine")
         return self._order, self._kernel_record, self._consts, self._r, self._store, self._repairs
 
-    def _step_filterpy(self, meas: np.ndarray) -> None:
-        # Each filter's other surface: the other filter's latest estimate (paper Fig. 1).
-        self._other[0::2] = self._x[1::2, DELTA]
-        self._other[1::2] = self._x[0::2, DELTA]
-        self._thrust[0::2] = self._thrust[1::2] = meas[:, THRUST]
-        rho = np.array([isa(h)[2] for h in meas[:, ALTITUDE]])
-        self._rho[0::2] = self._rho[1::2] = rho
-        self._z[0::2] = self._z[1::2] = meas[:, :DIM_Z]
+    def _step_filterpy(self, meas: np.ndarray, inc: np.ndarray) -> None:
+        rho = [isa(h)[2] for h in meas[:, ALTITUDE]]
+        z = meas[:, SAMPLE_FIRST:SAMPLE_FIRST + DIM_Z]
+        # Each filter's other surface: the other filter's latest estimate (paper Fig. 1),
+        # moved by its healthy increment.
+        other = [self._x[b ^ 1, DELTA] + inc[b // 2, 1 - b % 2] for b in range(2 * self.num)]
         for b, f in enumerate(self._filters):
-            f.predict(other=self._other[b], thrust=self._thrust[b], rho=self._rho[b])
-            f.update(self._z[b])
+            i = b // 2
+            q = self._q[b]
+            f.P = f.P + np.diag(np.where(self._pre, q, 0.0))
+            f.Q = np.diag(np.where(self._pre, 0.0, q))
+            f.predict(increment=inc[i, b % 2], other=other[b], thrust=meas[i, THRUST],
+                      rho=rho[i])
+            f.update(z[i])
             self._x[b] = f.x
             self._P[b] = f.P
-            self._y[b] = f.y
-            self._s_key[b] = f.S[self._key[b], self._key[b]]
-        nis = self._y[self._rows, self._key] ** 2 / self._s_key
-        for b, f in enumerate(self._filters):
-            self._q[b, DELTA] = surface_variance(float(nis[b]), self._adapt)
-            f.Q[DELTA, DELTA] = self._q[b, DELTA]
+            key = self._key[b]
+            q[DELTA] = surface_variance(float(f.y[key] ** 2 / f.S[key, key]), self._adapt,
+                                        inc[i, 2 + b % 2] != 0.0)
+            gust_variances(f.y[:, np.newaxis], np.ascontiguousarray(f.S[:, :, np.newaxis]),
+                           float(z[i, DIM_Z - 3]), 0, q, self._power[b], self._gust[0],
+                           self._gust[1])
 
     def _read_out(self) -> None:
         _surface_readout(self._x, self._P, self._delta_hat, self._delta_std)
@@ -316,6 +379,7 @@ class UKFBank:
     def x_hat(self) -> np.ndarray:
         """(N, 8) rigid-body state estimates ``u v w p q r phi theta``.
 
+        ``u v w`` is the velocity relative to the air (the ground velocity in still air).
         Lateral states (v, p, r, phi) come from UKF1, which estimates the aileron that
         drives them; longitudinal states (u, w, q, theta) from UKF2, which estimates the
         elevator. (Each filter treats the other surface as a known input, so its own

@@ -21,6 +21,8 @@ from detectors.process_model import (
     AIR_CHANNELS,
     DELTA,
     DIM_X,
+    DIM_Z,
+    FIRST_MEASURED,
     NS,
     POINT_FIELDS,
     POINTS,
@@ -29,6 +31,7 @@ from detectors.process_model import (
     PT_OUT,
     PT_THRUST,
     PT_X,
+    SAMPLE_FIRST,
     propagate_points,
     trig,
 )
@@ -53,17 +56,56 @@ _PAIR_WIDTH = (0, 0)
 assert NS * len(_LARGE_WIDTH) <= POINTS, "a large group's sigma points fill a point buffer"
 #: Rows of the per-filter inputs of the process model (see :func:`_propagate_sigmas`).
 _NEAR_ROWS = 15
+#: States whose random walk acts at the start of a step, before the sigma points are
+#: drawn (the air velocity, which a gust moves, and the surface, which the servo moves,
+#: change before the simulator flies the step); the others' noise is added after the
+#: unscented transform, as filterpy adds Q.
+PRE_STEP = (0, 1, 2, DELTA)
+#: Air-data channels of the measurement (airspeed, alpha, beta) and the air-velocity axis
+#: (u, w, v) each pins down: their innovations set that axis's gust noise.
+_AIRSPEED, _ALPHA, _BETA = DIM_Z - 3, DIM_Z - 2, DIM_Z - 1
 
 
 @njit(cache=True)
-def surface_variance(nis: float, adapt: np.ndarray) -> float:
+def surface_variance(nis: float, adapt: np.ndarray, suspect: bool) -> float:
     """Surface random-walk variance (rad^2) after a squared normalised innovation ``nis``.
 
-    ``adapt`` is ``q_min^2, q_max^2, nis_low, nis_high``: the variance rises linearly from
-    ``q_min^2`` at ``nis_low`` to ``q_max^2`` at ``nis_high`` (see ``UKFBank.step``).
+    ``adapt`` is ``q_min^2, q_max^2, nis_low, nis_high, q_suspect^2``: the variance rises
+    linearly from its floor at ``nis_low`` to ``q_max^2`` at ``nis_high``; the floor is
+    ``q_min^2``, or ``q_suspect^2`` for a ``suspect`` surface (see ``UKFBank.step``).
     """
     w = min(max((nis - adapt[2]) / (adapt[3] - adapt[2]), 0.0), 1.0)
-    return (1.0 - w) * adapt[0] + w * adapt[1]
+    return (1.0 - w) * (adapt[4] if suspect else adapt[0]) + w * adapt[1]
+
+
+@njit(cache=True)
+def _gust_axis(innovation: float, variance: float, to_ms: float, q: float, power: float,
+               gain: float) -> float:
+    """One axis of :func:`gust_variances`: the new running power."""
+    excess = to_ms * (innovation * innovation - variance) + q
+    return power + gain * (excess - power)
+
+
+@njit(cache=True)
+def gust_variances(y: np.ndarray, S: np.ndarray, airspeed: float, lane: int, q: np.ndarray,
+                   power: np.ndarray, gain: float, floor: float) -> None:
+    """Update one filter's air-velocity random-walk variances ``q[0:3]`` (m^2/s^2 per step:
+    u, v, w) from its air-data innovations (see ``UKFBank.step``).
+
+    ``y`` (m, B) and ``S`` (m, m, B) are the lanes' innovations and their covariances,
+    ``airspeed`` the measured airspeed (m/s); ``power`` (3,) is the filter's running
+    estimate of the gust increment's power per axis (updated in place, ``gain`` per
+    sample); ``floor`` (m^2/s^2) bounds the variances below. Each axis's innovation in m/s
+    (airspeed for u; sideslip and alpha times the airspeed for v and w) has the power of
+    its prediction's spread less the axis's current variance, plus the gust's.
+    """
+    k = airspeed * airspeed
+    power[0] = _gust_axis(y[_AIRSPEED, lane], S[_AIRSPEED, _AIRSPEED, lane], 1.0, q[0],
+                          power[0], gain)
+    power[1] = _gust_axis(y[_BETA, lane], S[_BETA, _BETA, lane], k, q[1], power[1], gain)
+    power[2] = _gust_axis(y[_ALPHA, lane], S[_ALPHA, _ALPHA, lane], k, q[2], power[2], gain)
+    for axis in range(3):
+        q[axis] = max(power[axis], floor)
 
 
 @njit(cache=True, inline="always")
@@ -112,31 +154,37 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
 
 
 @njit(cache=True)
-def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float,
-                      order: int, kp: KernelParams, xl: np.ndarray, sig: np.ndarray,
-                      sig_f: np.ndarray, near: np.ndarray, pts: np.ndarray) -> None:
+def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.ndarray,
+                      dt: float, order: int, kp: KernelParams, xl: np.ndarray,
+                      sig: np.ndarray, sig_f: np.ndarray, near: np.ndarray,
+                      pts: np.ndarray) -> None:
     """The process model of the group's sigma points ``sig`` into ``sig_f`` (both (S, n,
     B)), all at once by :func:`detectors.process_model.propagate_points`.
 
     Each filter's mean (sigma point 0) is the nearby state whose trig and air terms (from
     the library) the others' are turned from; its other surface is the other filter's
-    latest estimate (paper Fig. 1). ``near`` (15, B) and ``pts`` are scratch.
+    latest estimate (paper Fig. 1). Both surfaces move by their increments (``inputs``
+    (N, 4), columns 0-1: aileron, elevator) at the start of the step (see
+    :func:`detectors.process_model.propagate`). ``near`` (15, B) and ``pts`` are scratch.
     """
     nl = len(width)
     n = POINTS
     for f in range(0, nl, 2):
-        thrust = meas[g_lo + f // 2, _THRUST]
-        rho = isa(meas[g_lo + f // 2, _ALTITUDE])[2]
+        i = g_lo + f // 2
+        thrust = meas[i, _THRUST]
+        rho = isa(meas[i, _ALTITUDE])[2]
         for lane in (f, f + 1):
             u0, v0, w0 = sig[0, 0, lane], sig[0, 1, lane], sig[0, 2, lane]
             air0 = air_terms(u0, v0, w0, rho, kp)
             phi0, theta0 = sig[0, 6, lane], sig[0, 7, lane]
             cf0, sf0, ct0, st0 = trig(phi0, theta0)
+            other = 2 * f + 1 - lane
             (near[0, lane], near[1, lane], near[2, lane], near[3, lane], near[4, lane],
              near[5, lane], near[6, lane], near[7, lane], near[8, lane], near[9, lane],
              near[10, lane], near[11, lane], near[12, lane], near[13, lane],
-             near[14, lane]) = (xl[DELTA, 2 * f + 1 - lane], thrust, rho, u0, w0, air0[0],
-                                air0[1], air0[4], air0[5], phi0, theta0, cf0, sf0, ct0, st0)
+             near[14, lane]) = (xl[DELTA, other] + inputs[i, other - f], thrust, rho, u0, w0,
+                                air0[0], air0[1], air0[4], air0[5], phi0, theta0, cf0, sf0,
+                                ct0, st0)
     # Lanes innermost: these copies compile to vector loops.
     for k in range(NS):
         b = k * nl
@@ -144,7 +192,8 @@ def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: f
             for lane in range(nl):
                 pts[(PT_X + j) * n + b + lane] = sig[k, j, lane]
         for lane in range(nl):
-            own, other = sig[k, DELTA, lane], near[0, lane]
+            own = sig[k, DELTA, lane] + inputs[g_lo + lane // 2, lane % 2]
+            other = near[0, lane]
             first = lane % 2 == 0  # UKF1: its own surface is the aileron
             pts[PT_AIL * n + b + lane] = own if first else other
             pts[PT_ELE * n + b + lane] = other if first else own
@@ -158,14 +207,15 @@ def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: f
             for lane in range(nl):
                 sig_f[k, j, lane] = pts[(PT_OUT + j) * n + b + lane]
         for lane in range(nl):
-            sig_f[k, DELTA, lane] = sig[k, DELTA, lane]
+            sig_f[k, DELTA, lane] = sig[k, DELTA, lane] + inputs[g_lo + lane // 2, lane % 2]
 
 
 @njit(cache=True)
-def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, order: int,
-                kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray, scale: float,
-                adapt: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray,
-                R0: np.ndarray, repairs: np.ndarray, hat: np.ndarray, std: np.ndarray,
+def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.ndarray,
+                dt: float, order: int, kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray,
+                scale: float, adapt: np.ndarray, gust: np.ndarray, x: np.ndarray,
+                P: np.ndarray, Q: np.ndarray, power: np.ndarray, R0: np.ndarray,
+                repairs: np.ndarray, hat: np.ndarray, std: np.ndarray,
                 buffers: tuple[Any, ...]) -> int:
     """One sample for the ``len(width)`` filters from aircraft ``g_lo`` on, in lanes."""
     (xl, x_prior, zp, z, y, Pl, P_prior, Ql, Lx, S, sig, sig_f, sig_air, d, scratch, reps,
@@ -182,19 +232,24 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
         for k in range(n):
             for lane in range(nl):
                 Pl[j, k, lane] = P[a + lane, j, k]
+    # The random walks that act at the start of the step (PRE_STEP), before the draw.
+    for j in PRE_STEP:
+        for lane in range(nl):
+            Pl[j, j, lane] += Ql[j, lane]
+            Ql[j, lane] = 0.0
     total = lanes.draw(xl, Pl, scale, Lx, sig, width, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR,
                        failed, s)
     for f in range(0, nl, 2):
         i = g_lo + f // 2
         for j in range(m):
-            z[j, f] = meas[i, j]
-            z[j, f + 1] = meas[i, j]
-    _propagate_sigmas(g_lo, width, meas, dt, order, kp, xl, sig, sig_f, near, pts)
+            z[j, f] = meas[i, SAMPLE_FIRST + j]
+            z[j, f + 1] = meas[i, SAMPLE_FIRST + j]
+    _propagate_sigmas(g_lo, width, meas, inputs, dt, order, kp, xl, sig, sig_f, near, pts)
     lanes.predict(sig_f, Wm, Wc, Ql, x_prior, P_prior, d, width)
     total += lanes.factor_or_repair(P_prior, scale, Lx, width, reps, REPAIR_REL_FLOOR,
                                     REPAIR_ABS_FLOOR, failed, s)
     lanes.write_sigmas(x_prior, Lx, sig, width)
-    # The measurement's first 8 channels are the state itself (eq. 47), whose statistics
+    # The measurement's first channels are states themselves (eq. 47), whose statistics
     # the update takes from P; only the air data are computed per sigma point. Sigma points
     # along the covariance factor's columns 4-9 share the mean's u, v, w (the factor is
     # lower triangular), hence its air data.
@@ -210,124 +265,141 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, dt: float, 
             sig_air[k, 0, lane], sig_air[k, 1, lane], sig_air[k, 2, lane] = (va_k, alpha_k,
                                                                                beta_k)
     total += lanes.update_state_head(x_prior, P_prior, Lx, sig_air, z, R0, Wm, Wc, xl, Pl, zp,
-                                     S, y, width, reps, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR,
-                                     scratch, failed, s)
+                                     S, y, width, FIRST_MEASURED, reps, REPAIR_REL_FLOOR,
+                                     REPAIR_ABS_FLOOR, scratch, failed, s)
     for lane in range(nl):
-        # Innovation-adaptive random walk of the surface state (see UKFBank.step).
-        key = 3 if lane % 2 == 0 else 4  # roll rate for UKF1, pitch rate for UKF2
-        Q[a + lane, DELTA] = surface_variance(y[key, lane] ** 2 / S[key, key, lane], adapt)
-        repairs[a + lane] += reps[lane]
+        b = a + lane
+        # Innovation-adaptive random walks (see UKFBank.step): the surface's from its key
+        # rate (roll rate, channel 0, for UKF1; pitch rate, channel 1, for UKF2), the air
+        # velocity's from the air data.
+        key = lane % 2
+        suspect = inputs[g_lo + lane // 2, 2 + lane % 2] != 0.0
+        Q[b, DELTA] = surface_variance(y[key, lane] ** 2 / S[key, key, lane], adapt, suspect)
+        gust_variances(y, S, z[_AIRSPEED, lane], lane, Q[b], power[b], gust[0], gust[1])
+        repairs[b] += reps[lane]
         hat[g_lo + lane // 2, lane % 2] = xl[DELTA, lane]
         std[g_lo + lane // 2, lane % 2] = math.sqrt(Pl[DELTA, DELTA, lane])
         for j in range(n):
-            x[a + lane, j] = xl[j, lane]
+            x[b, j] = xl[j, lane]
             for k in range(n):
-                P[a + lane, j, k] = Pl[j, k, lane]
+                P[b, j, k] = Pl[j, k, lane]
     return total
 
 
 def store_size(num: int) -> int:
     """Length of the buffer of :func:`store_views` for ``num`` aircraft."""
-    return 2 * num * (2 * DIM_X + DIM_X * DIM_X) + 4 * num
+    return 2 * num * (2 * DIM_X + DIM_X * DIM_X + 3) + 4 * num
 
 
 @njit(cache=True)
-def store_views(store: np.ndarray, num: int) -> tuple[Any, Any, Any, Any, Any]:
+def store_views(store: np.ndarray, num: int) -> tuple[Any, Any, Any, Any, Any, Any]:
     """The bank's per-aircraft arrays as views of one buffer (``store_size(num)``,): the
-    filters' states x (2N, 9), covariances P (2N, 9, 9) and process noise Q (2N, 9: the
-    diagonal; the bank's Q is diagonal), then the read-outs hat and std (N, 2). One buffer
-    is one argument of the compiled step (each argument costs its share of a call)."""
+    filters' states x (2N, 9), covariances P (2N, 9, 9), process noise Q (2N, 9: the
+    diagonal; the bank's Q is diagonal) and gust power (2N, 3: the running estimate of the
+    gust increments' power per air-velocity axis, m^2/s^2), then the read-outs hat and
+    std (N, 2). One buffer is one argument of the compiled step (each argument costs its
+    share of a call)."""
     nb = 2 * num
     a, b, c = nb * DIM_X, nb * DIM_X * (1 + DIM_X), nb * DIM_X * (2 + DIM_X)
+    e = c + 3 * nb
     return (store[:a].reshape((nb, DIM_X)), store[a:b].reshape((nb, DIM_X, DIM_X)),
-            store[b:c].reshape((nb, DIM_X)), store[c:c + 2 * num].reshape((num, 2)),
-            store[c + 2 * num:c + 4 * num].reshape((num, 2)))
+            store[b:c].reshape((nb, DIM_X)), store[c:e].reshape((nb, 3)),
+            store[e:e + 2 * num].reshape((num, 2)),
+            store[e + 2 * num:e + 4 * num].reshape((num, 2)))
 
 
-def pack_constants(dt: float, scale: float, adapt: np.ndarray, Wm: np.ndarray,
-                   Wc: np.ndarray) -> np.ndarray:
+def pack_constants(dt: float, scale: float, adapt: np.ndarray, gust: np.ndarray,
+                   Wm: np.ndarray, Wc: np.ndarray) -> np.ndarray:
     """The step's constants in one array, as :func:`_constants` reads them."""
-    return np.concatenate(([dt, scale], adapt, Wm, Wc))
+    return np.concatenate(([dt, scale], adapt, gust, Wm, Wc))
 
 
 @njit(cache=True)
-def _constants(consts: np.ndarray) -> tuple[float, float, Any, Any, Any]:
-    """``dt, scale, adapt, Wm, Wc`` from :func:`pack_constants`'s array."""
-    ns = (consts.shape[0] - 6) // 2
-    return consts[0], consts[1], consts[2:6], consts[6:6 + ns], consts[6 + ns:]
+def _constants(consts: np.ndarray) -> tuple[float, float, Any, Any, Any, Any]:
+    """``dt, scale, adapt, gust, Wm, Wc`` from :func:`pack_constants`'s array."""
+    ns = (consts.shape[0] - 9) // 2
+    return (consts[0], consts[1], consts[2:7], consts[7:9], consts[9:9 + ns],
+            consts[9 + ns:])
 
 
 @njit(cache=True)
-def bank_range(lo: int, hi: int, meas: np.ndarray, dt: float, order: int, kp: KernelParams,
-               Wm: np.ndarray, Wc: np.ndarray, scale: float, adapt: np.ndarray,
-               x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-               repairs: np.ndarray, hat: np.ndarray, std: np.ndarray) -> int:
+def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, dt: float, order: int,
+               kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray, scale: float,
+               adapt: np.ndarray, gust: np.ndarray, x: np.ndarray, P: np.ndarray,
+               Q: np.ndarray, power: np.ndarray, R: np.ndarray, repairs: np.ndarray,
+               hat: np.ndarray, std: np.ndarray) -> int:
     """Advance the filters of aircraft ``lo..hi-1`` by one sample; returns repairs made.
 
     Args:
-        meas: (N, 13) sensor samples. dt: step (s). order: integrator order (1, 2 or 4).
-        kp: airframe constants. Wm, Wc: sigma weights. scale: ``n + lambda``.
-        adapt: (4,) ``q_min^2, q_max^2, nis_low, nis_high`` of the adaptive surface noise.
-        x, P, Q: (2N, 9), (2N, 9, 9), (2N, 9) filter states, covariances, process noise
-            (its diagonal) (updated in place). R: (1, 11, 11) measurement noise.
-            repairs: (2N,) counts.
+        meas: (N, 13) sensor samples. inputs: (N, 4) the surfaces' increments over the step
+            (rad: effective aileron, elevator), then whether each is suspect (1.0: its
+            random walk's floor is the suspect one). dt: step (s). order: integrator
+            order (1, 2 or 4). kp: airframe constants. Wm, Wc: sigma weights. scale:
+            ``n + lambda``.
+        adapt: (5,) ``q_min^2, q_max^2, nis_low, nis_high, q_suspect^2`` of the adaptive
+            surface noise.
+        gust: (2,) gain per sample and floor (m^2/s^2) of the adaptive air-velocity noise.
+        x, P, Q, power: (2N, 9), (2N, 9, 9), (2N, 9), (2N, 3) filter states, covariances,
+            process noise (its diagonal) and gust power (updated in place). R: (1, 8, 8)
+            measurement noise. repairs: (2N,) counts.
         hat, std: (N, 2) outputs, each aircraft's effective aileron and elevator estimates
             and their standard deviations (rad).
 
     The aircraft go in groups of :data:`_LARGE`, then :data:`_SMALL`, then one by one; a
     group's filters are copied into SIMD lanes (:mod:`detectors.ukf_lanes`) and back. The
     sigma points and the other per-step quantities live only in this call (one set of
-    buffers for all groups), so the memory kept per aircraft is its states, covariances
-    and noise.
+    buffers for all groups), so the memory kept per aircraft is its filters' state.
     """
     buffers = _buffers(x.shape[1], Wm.shape[0], R.shape[1], 2 * min(_LARGE, hi - lo))
     total = 0
     g_lo = lo
     while g_lo + _LARGE <= hi:
-        total += _group_step(g_lo, _LARGE_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt,
-                             x, P, Q, R[0], repairs, hat, std, buffers)
+        total += _group_step(g_lo, _LARGE_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale,
+                             adapt, gust, x, P, Q, power, R[0], repairs, hat, std, buffers)
         g_lo += _LARGE
     while g_lo + _SMALL <= hi:
-        total += _group_step(g_lo, _SMALL_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt,
-                             x, P, Q, R[0], repairs, hat, std, buffers)
+        total += _group_step(g_lo, _SMALL_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale,
+                             adapt, gust, x, P, Q, power, R[0], repairs, hat, std, buffers)
         g_lo += _SMALL
     for i in range(g_lo, hi):
-        total += _group_step(i, _PAIR_WIDTH, meas, dt, order, kp, Wm, Wc, scale, adapt, x, P,
-                             Q, R[0], repairs, hat, std, buffers)
+        total += _group_step(i, _PAIR_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale, adapt,
+                             gust, x, P, Q, power, R[0], repairs, hat, std, buffers)
     return total
 
 
 @njit(cache=True)
-def bank_serial(meas: np.ndarray, order: int, kp_record: np.ndarray, consts: np.ndarray,
-                R: np.ndarray, store: np.ndarray, repairs: np.ndarray) -> int:
+def bank_serial(meas: np.ndarray, inputs: np.ndarray, order: int, kp_record: np.ndarray,
+                consts: np.ndarray, R: np.ndarray, store: np.ndarray,
+                repairs: np.ndarray) -> int:
     """:func:`bank_range` over all aircraft, in this thread.
 
     ``kp_record``: the airframe as :func:`uasfault_env.params.kernel_record`; ``consts``:
     :func:`pack_constants`; ``store``: the filters and read-outs (:func:`store_views`).
     """
-    dt, scale, adapt, Wm, Wc = _constants(consts)
+    dt, scale, adapt, gust, Wm, Wc = _constants(consts)
     num = meas.shape[0]
-    x, P, Q, hat, std = store_views(store, num)
-    return bank_range(0, num, meas, dt, order, kp_record[0], Wm, Wc, scale, adapt, x, P, Q,
-                      R, repairs, hat, std)
+    x, P, Q, power, hat, std = store_views(store, num)
+    return bank_range(0, num, meas, inputs, dt, order, kp_record[0], Wm, Wc, scale, adapt, gust,
+                      x, P, Q, power, R, repairs, hat, std)
 
 
 @njit(cache=True, parallel=True)
-def bank_parallel(meas: np.ndarray, order: int, kp_record: np.ndarray, consts: np.ndarray,
-                  R: np.ndarray, store: np.ndarray, repairs: np.ndarray) -> int:
+def bank_parallel(meas: np.ndarray, inputs: np.ndarray, order: int, kp_record: np.ndarray,
+                  consts: np.ndarray, R: np.ndarray, store: np.ndarray,
+                  repairs: np.ndarray) -> int:
     """:func:`bank_serial` over chunks of aircraft in parallel threads (same results).
 
     (``kp_record`` is read inside the loop: numba 0.68 cannot hand a record variable to a
     parallel loop's body.)
     """
-    dt, scale, adapt, Wm, Wc = _constants(consts)
+    dt, scale, adapt, gust, Wm, Wc = _constants(consts)
     num = meas.shape[0]
-    x, P, Q, hat, std = store_views(store, num)
+    x, P, Q, power, hat, std = store_views(store, num)
     chunks = (num + _CHUNK - 1) // _CHUNK
     total = 0
     for c in prange(chunks):
         lo = c * _CHUNK
         hi = min(num, lo + _CHUNK)
-        total += bank_range(lo, hi, meas, dt, order, kp_record[0], Wm, Wc, scale, adapt, x, P,
-                            Q, R, repairs, hat, std)
+        total += bank_range(lo, hi, meas, inputs, dt, order, kp_record[0], Wm, Wc, scale, adapt,
+                            gust, x, P, Q, power, R, repairs, hat, std)
     return total

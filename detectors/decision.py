@@ -2,37 +2,50 @@
 
 The paper leaves fault isolation to future work ("a fault isolation method ... when
 occurrence probability exceeds a certain value for a sufficient period of time"). This
-module is our design of it, per effective actuator (aileron, elevator):
+module is our design of it, per effective actuator (aileron, elevator), made to hold in
+turbulence and with a detector model that is only nominal:
 
-1. **Healthy reference.** A replica of the nominal servos (the first-order lag, rate and
-   travel limits of :class:`uasfault_env.actuators.ActuatorParams`, without faults) is
-   driven by the commands; its effective deflection ``delta_h`` is where a healthy surface
-   would be.
-2. **Residual.** ``z = (delta_hat - delta_h) / sqrt(sigma_hat^2 + sigma_m^2)``: the UKF
-   estimate against the healthy reference, normalised by the estimate's predicted standard
-   deviation and a model-error floor ``sigma_m``.
-3. **Sequential test.** A two-sided CUSUM ``g+ = max(0, g+ + z - nu)``,
-   ``g- = max(0, g- - z - nu)`` raises the flag when ``max(g+, g-) > h``. The threshold
-   ``h`` is set from a stated false-alarm rate (per flight hour) with Siegmund's
-   approximation of the in-control average run length,
-   ``ARL0(h) = (exp(2 nu b) - 2 nu b - 1) / (2 nu^2)``, ``b = h + 1.166``, counting one
-   independent sample per ``correlation_time`` (the filter's residual is not white).
-   The onset estimate is the last time the alarming statistic was zero (the CUSUM
-   change-point estimate). The flag clears after ``clear_time`` of
-   ``|z| < clear_level``. The bank's residual is smoother than white noise (its spread in
-   nominal flight is about 0.1-0.3 of a standard deviation), so the real false-alarm rate
-   lies well below the stated one.
-4. **Kind.** While flagged, the last ``window`` seconds (at most) of ``delta_hat`` since
-   the flag against ``delta_h`` are fitted as ``delta_hat = a delta_h + b`` and
+1. **Healthy reference.** A replica of the detector's nominal servos (the first-order lag,
+   rate and travel limits of :class:`uasfault_env.actuators.ActuatorParams`, without
+   faults) is driven by the commands; its effective deflection ``delta_h`` is where a
+   healthy surface would be, and its increments over each step move the bank's surfaces
+   (:meth:`detectors.bank.UKFBank.step`), unless the surface is suspect (step 4's
+   statistics not yet quiet again): then the bank tracks it as the paper does, without
+   its commands.
+2. **Calibration.** A nominal model is never the aircraft: a control power, a pitching
+   moment or a CG a few per cent off shifts the estimate from the healthy surface by up
+   to degrees, depending on the flight condition. The residual ``delta_hat - delta_h`` is
+   regressed, by recursive least squares with forgetting (``calibration_time``), on
+   ``1``, ``delta_h``, the measured angle of attack and ``(V0 / V)^2 - 1`` (the terms by
+   which errors in the moment coefficients, the control power, the CG and the thrust
+   moment enter); the fit's prediction is subtracted. It learns freely for ``warmup``
+   seconds after a reset (no flag is raised then), and afterwards only from samples that
+   look healthy: ``|z| < gate``, with both CUSUM statistics (below) at 0 for
+   ``clear_time``, so a fault is not learnt while it lasts.
+3. **Normalisation.** ``z = c / s``: the calibrated residual ``c`` over its running spread
+   (mean square since the reset, then over ``spread_time``; same gate; floor
+   ``spread_floor``), combined with
+   ``control_uncertainty`` times the healthy surface's departure from its running mean
+   (a control power the calibration has not yet seen at that deflection).
+4. **Sequential test.** A two-sided CUSUM ``g+ = max(0, g+ + z - nu)``,
+   ``g- = max(0, g- - z - nu)`` with ``nu = max(drift, min_fault / (2 s))`` (tuned to
+   deviations of at least ``min_fault``, or ``2 drift`` spreads) raises the flag when
+   ``max(g+, g-) > threshold``; it clears once both have been 0 for ``clear_time`` (they
+   saturate at ``cusum_limit``, so that this comes soon after a fault ends). The
+   statistics do not depend on the threshold, so one run gives the whole ROC
+   (:mod:`detectors.campaign`), on which the default threshold is calibrated. The onset
+   estimate is the last time the alarming statistic was zero (the CUSUM change-point
+   estimate).
+5. **Kind.** While flagged, the last ``window`` seconds (at most) of the calibrated
+   estimate since the flag against ``delta_h`` are fitted as ``a delta_h + b`` and
    classified: hard-over (at a travel limit, far from the healthy surface), then, when
-   the reference moves,
-   lock-in-place (slope near 0), bias (slope near 1, offset), loss of effectiveness
-   (slope below 1) or floating (motion the fit does not explain); when the reference is
-   still, floating if the estimate moves, else no new verdict: the kind found while the
-   reference moved is kept (a lock, a bias and a loss of effectiveness cannot be told
-   apart while the command is still), or lock-in-place with confidence 0.3 if none was.
-   "Moving" is judged against the estimate's own noise. The kind is "none" for the first
-   five samples after a flag is raised (too little history). The confidence is a margin
+   the reference moves, lock-in-place (slope near 0), bias (slope near 1, offset), loss of
+   effectiveness (slope below 1) or floating (motion the fit does not explain); when the
+   reference is still, floating if the estimate moves, else no new verdict: the kind
+   found while the reference moved is kept (a lock, a bias and a loss of effectiveness
+   cannot be told apart while the command is still), or lock-in-place with confidence
+   0.3 if none was. "Moving" is judged against the estimate's own noise. The kind is
+   "none" for the first five samples after a flag is raised. The confidence is a margin
    score in [0, 1].
 """
 
@@ -50,18 +63,36 @@ from uasfault_env.faults import FAULT_KINDS
 
 KIND_NAMES = ("none", *FAULT_KINDS)
 _DEG = math.pi / 180.0
+#: Columns of the air data in a sensor sample (the env's ``MEASUREMENT_NAMES``).
+_AIRSPEED, _ALPHA = 8, 9
 
 
 @dataclass(frozen=True)
 class DecisionParams:
-    """Decision-logic settings (our design; units in the comments)."""
+    """Decision-logic settings (our design; units in the comments).
 
-    drift: float = 1.0  #: CUSUM reference value nu, in residual standard deviations
-    false_alarm_rate: float = 0.01  #: per flight hour and actuator, stated target
-    correlation_time: float = 0.1  #: s, residual decorrelation time used for the threshold
-    model_std: float = 0.35 * _DEG  #: rad, model-error floor sigma_m in the normalisation
-    clear_time: float = 0.5  #: s of |z| < clear_level before a flag clears
-    clear_level: float = 2.0  #: residual level (standard deviations) that counts as healthy
+    The threshold is calibrated on the fault-detection campaign's fault-free flights in
+    moderate turbulence with 10 % plant uncertainty (``scripts/fdi_benchmark.py``).
+    """
+
+    threshold: float = 20.0  #: CUSUM threshold h, in residual spreads
+    #: the statistics saturate here (residual spreads), so that a flag clears soon after a
+    #: fault ends; thresholds above it never alarm
+    cusum_limit: float = 200.0
+    drift: float = 1.0  #: CUSUM reference value nu at least, in residual spreads
+    min_fault: float = 1.5 * _DEG  #: rad, deviation the test is tuned to at least
+    warmup: float = 10.0  #: s after a reset of calibration before any flag
+    calibration_time: float = 60.0  #: s, forgetting time of the calibration
+    #: airspeed (m/s) and angle of attack (rad) about which the calibration regresses
+    calibration_airspeed: float = 27.5
+    calibration_alpha: float = 0.055
+    spread_time: float = 5.0  #: s, averaging time of the residual's spread
+    spread_floor: float = 0.05 * _DEG  #: rad, floor on the residual's spread
+    #: relative control-power error allowed before the calibration has seen a deflection
+    control_uncertainty: float = 0.15
+    trim_time: float = 20.0  #: s, averaging time of the healthy surface's running mean
+    gate: float = 5.0  #: |z| below which a sample teaches the calibration and the spread
+    clear_time: float = 0.5  #: s of both statistics at 0 before a flag clears
     window: float = 2.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
     limit_fraction: float = 0.9  #: of the travel limit, counts as at the limit
@@ -77,24 +108,26 @@ class DecisionParams:
             raise ValueError(f"DecisionParams.limit_fraction must be in (0, 1], "
                              f"got {self.limit_fraction!r}")
 
-    def threshold(self) -> float:
-        """CUSUM threshold h meeting ``false_alarm_rate`` (Siegmund's approximation)."""
-        # Two one-sided tests per actuator: each needs twice the run length.
-        samples_per_alarm = 2.0 * 3600.0 / (self.false_alarm_rate * self.correlation_time)
-        nu = self.drift
+    def constants(self, actuators: ActuatorParams) -> np.ndarray:
+        """The kernel's constants (:data:`CONSTANTS` order)."""
+        return np.array([self.threshold, self.cusum_limit, self.drift, self.min_fault,
+                         self.warmup,
+                         self.calibration_time, self.calibration_airspeed,
+                         self.calibration_alpha, self.spread_time, self.spread_floor,
+                         self.control_uncertainty, self.trim_time, self.gate,
+                         self.clear_time, self.still_std, self.limit_fraction,
+                         actuators.aileron_limit, actuators.elevator_limit])
 
-        def arl(h: float) -> float:
-            b = h + 1.166
-            return (math.exp(2 * nu * b) - 2 * nu * b - 1) / (2 * nu * nu)
 
-        lo, hi = 0.0, 1.0
-        while arl(hi) < samples_per_alarm:
-            hi *= 2.0
-        for _ in range(100):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if arl(mid) < samples_per_alarm else (lo, mid)
-        return hi
-
+#: Order of the kernel's constants (:meth:`DecisionParams.constants`).
+CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup",
+             "calibration_time",
+             "calibration_airspeed", "calibration_alpha", "spread_time", "spread_floor",
+             "control_uncertainty", "trim_time", "gate", "clear_time", "still_std",
+             "limit_fraction", "aileron_limit", "elevator_limit")
+(_THRESHOLD, _LIMIT, _DRIFT, _MIN_FAULT, _WARMUP, _CAL_TIME, _CAL_VA, _CAL_ALPHA,
+ _SPREAD_TIME, _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _STILL,
+ _LIMIT_FRACTION, _AIL_LIMIT) = range(17)
 
 @njit(cache=True)
 def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: float,
@@ -165,64 +198,143 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
 
 #: From this many aircraft on, the decision runs in parallel threads.
 PARALLEL_MIN_AIRCRAFT = 64
-# Columns of the packed per-actuator float state (N, 2, _WIDTH).
-G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE = range(10)
-_WIDTH = 10
+#: Regressors of the calibration: 1, delta_h, alpha - alpha0, (V0 / V)^2 - 1.
+N_REGRESSORS = 4
+# Columns of the packed per-actuator float state (N, 2, WIDTH): the CUSUM statistics, the
+# times they were last zero, how long both have been zero, detection and
+# onset times, the normalised residual, the kind confidence, the healthy surface, its
+# running mean, the residual's mean square, the calibration's offset, then the
+# calibration's coefficients and covariance.
+(G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE, TRIM,
+ SPREAD2, OFFSET) = range(13)
+THETA = 13
+COVARIANCE = THETA + N_REGRESSORS
+WIDTH = COVARIANCE + N_REGRESSORS * N_REGRESSORS
+#: Initial calibration covariance (diagonal) and the bound on its trace (against wind-up
+#: while a regressor does not move).
+_COV0, _COV_MAX = 100.0, 1000.0
+
+
+@njit(cache=True)
+def healthy_step(dt: float, commands: np.ndarray, servo: np.ndarray, state: np.ndarray,
+                 const: np.ndarray, inputs: np.ndarray) -> None:
+    """Advance N healthy servo replicas over one step of ``dt`` (s) with the commands (N, 5)
+    applied over it; write each aircraft's effective aileron and elevator into ``state``'s
+    ``REFERENCE`` column and the bank's surface inputs (N, 4) into ``inputs``: the
+    increments (rad), 0 for a suspect surface, then whether each is suspect (1.0).
+
+    A surface is suspect while its CUSUM statistics have not been 0 for ``clear_time``: it
+    may not follow its commands, so the bank's filter tracks it without them.
+    ``servo`` (N, 5 + 4 * 5): positions, then lag gains per step
+    (:func:`uasfault_env.actuators.servo_gains`), rate limits (rad/s), lo, hi (5 each).
+    """
+    for i in range(commands.shape[0]):
+        for c in range(5):
+            gain, rate, lo, hi = servo[i, 5 + c], servo[i, 10 + c], servo[i, 15 + c], \
+                servo[i, 20 + c]
+            servo[i, c] = servo_step(servo[i, c], min(max(commands[i, c], lo), hi), gain,
+                                     rate * dt, lo, hi)
+        aileron = 0.5 * (servo[i, 0] - servo[i, 1])
+        elevator = 0.5 * (servo[i, 2] + servo[i, 3])
+        for j, value in ((0, aileron), (1, elevator)):
+            st = state[i, j]
+            suspect = st[CALM] < const[_CLEAR_TIME]
+            inputs[i, j] = 0.0 if suspect else value - st[REFERENCE]
+            inputs[i, 2 + j] = 1.0 if suspect else 0.0
+            st[REFERENCE] = value
+
+
+@njit(cache=True)
+def _learn(st: np.ndarray, phi: np.ndarray, residual: float, forget: float) -> None:
+    """One recursive-least-squares step of the calibration in ``st`` (coefficients at
+    ``THETA``, covariance at ``COVARIANCE``) towards ``residual`` at regressors ``phi``."""
+    n = N_REGRESSORS
+    px = np.empty(n)
+    for a in range(n):
+        acc = 0.0
+        for b in range(n):
+            acc += st[COVARIANCE + a * n + b] * phi[b]
+        px[a] = acc
+    den = forget
+    pred = 0.0
+    for a in range(n):
+        den += phi[a] * px[a]
+        pred += st[THETA + a] * phi[a]
+    err = residual - pred
+    trace = 0.0
+    for a in range(n):
+        st[THETA + a] += px[a] / den * err
+        for b in range(n):
+            k = COVARIANCE + a * n + b
+            st[k] = (st[k] - px[a] * px[b] / den) / forget
+        trace += st[COVARIANCE + a * n + a]
+    if trace > _COV_MAX:
+        for k in range(COVARIANCE, WIDTH):
+            st[k] *= _COV_MAX / trace
 
 
 @njit(cache=True, inline="always")
-def _decide_one(i: int, steps: np.ndarray, dt: float, commands: np.ndarray,
-                delta_hat: np.ndarray, delta_std: np.ndarray, servo: np.ndarray,
-                const: np.ndarray, state: np.ndarray, flag: np.ndarray, kind: np.ndarray,
-                hist: np.ndarray, hist_count: np.ndarray) -> None:
+def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
+                delta_std: np.ndarray, samples: np.ndarray, const: np.ndarray,
+                state: np.ndarray, flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
+                hist_count: np.ndarray) -> None:
     """:func:`decide` for aircraft ``i``."""
-    model_std, drift, threshold = const[0], const[1], const[2]
-    clear_time, still_std, limit_fraction = const[3], const[4], const[5]
-    clear_level = const[8]
     w = hist.shape[3]
-    # Healthy servo replica: the same first-order lag and limits as the plant's.
-    for c in range(5):
-        gain, rate, lo, hi = servo[i, 5 + c], servo[i, 10 + c], servo[i, 15 + c], \
-            servo[i, 20 + c]
-        servo[i, c] = servo_step(servo[i, c], min(max(commands[i, c], lo), hi), gain,
-                                 rate * dt, lo, hi)
-    state[i, 0, REFERENCE] = 0.5 * (servo[i, 0] - servo[i, 1])
-    state[i, 1, REFERENCE] = 0.5 * (servo[i, 2] + servo[i, 3])
     steps[i] += 1
     ti = steps[i] * dt
+    armed = ti >= const[_WARMUP]
+    forget = 1.0 - min(dt / const[_CAL_TIME], 1.0)
+    # The running means start as plain means of the samples since the reset.
+    spread_gain = max(dt / const[_SPREAD_TIME], 1.0 / steps[i])
+    phi = np.empty(N_REGRESSORS)
+    va = max(samples[i, _AIRSPEED], 1.0)
     for j in range(2):
         st = state[i, j]
         ref = st[REFERENCE]
-        sigma = math.sqrt(delta_std[i, j] ** 2 + model_std**2)
-        z = (delta_hat[i, j] - ref) / sigma
+        st[TRIM] += min(dt / const[_TRIM_TIME], 1.0) * (ref - st[TRIM])
+        phi[0], phi[1] = 1.0, ref
+        phi[2] = samples[i, _ALPHA] - const[_CAL_ALPHA]
+        phi[3] = (const[_CAL_VA] / va) ** 2 - 1.0
+        offset = 0.0
+        for a in range(N_REGRESSORS):
+            offset += st[THETA + a] * phi[a]
+        st[OFFSET] = offset
+        residual = delta_hat[i, j] - ref
+        c = residual - offset
+        dev = const[_CONTROL] * (ref - st[TRIM])
+        s = math.sqrt(max(st[SPREAD2], const[_SPREAD_FLOOR] ** 2) + dev * dev)
+        z = c / s
         st[Z] = z
-        st[G_POS] = max(0.0, st[G_POS] + z - drift)
-        st[G_NEG] = max(0.0, st[G_NEG] - z - drift)
+        quiet = st[CALM] >= const[_CLEAR_TIME]
+        if not armed or (quiet and abs(z) < const[_GATE]):
+            _learn(st, phi, residual, forget)
+            st[SPREAD2] += spread_gain * (c * c - st[SPREAD2])
+        if armed:
+            nu = max(const[_DRIFT], 0.5 * const[_MIN_FAULT] / s)
+            st[G_POS] = min(max(0.0, st[G_POS] + z - nu), const[_LIMIT])
+            st[G_NEG] = min(max(0.0, st[G_NEG] - z - nu), const[_LIMIT])
         if st[G_POS] == 0.0:
             st[ZERO_POS] = ti
         if st[G_NEG] == 0.0:
             st[ZERO_NEG] = ti
+        st[CALM] = st[CALM] + dt if st[G_POS] == 0.0 and st[G_NEG] == 0.0 else 0.0
         k = hist_count[i, j] % w
-        hist[i, j, 0, k] = delta_hat[i, j]
+        hist[i, j, 0, k] = delta_hat[i, j] - offset
         hist[i, j, 1, k] = ref
         hist_count[i, j] += 1
+        threshold = const[_THRESHOLD]
         if not flag[i, j]:
             if st[G_POS] > threshold or st[G_NEG] > threshold:
                 flag[i, j] = True
-                st[CALM] = 0.0
                 st[DETECT] = ti
                 st[ONSET] = st[ZERO_POS] if st[G_POS] > threshold else st[ZERO_NEG]
                 hist_count[i, j] = 0
-        else:
-            st[CALM] = st[CALM] + dt if abs(z) < clear_level else 0.0
-            if st[CALM] >= clear_time:
-                flag[i, j] = False
-                st[G_POS] = 0.0
-                st[G_NEG] = 0.0
+        elif st[CALM] >= const[_CLEAR_TIME]:
+            flag[i, j] = False
         if flag[i, j]:
-            still = max(still_std, 2.0 * delta_std[i, j])
+            still = max(const[_STILL], 2.0 * delta_std[i, j])
             code, conf = _classify(hist[i, j, 0], hist[i, j, 1], hist_count[i, j],
-                                   const[6 + j], still, limit_fraction)
+                                   const[_AIL_LIMIT + j], still, const[_LIMIT_FRACTION])
             if code == 0 and hist_count[i, j] >= 5:
                 if kind[i, j] == 0:  # uninformative from the start: most common kind
                     kind[i, j], st[CONFIDENCE] = 1, 0.3
@@ -235,46 +347,49 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, commands: np.ndarray,
 
 
 @njit(cache=True)
-def decide(steps: np.ndarray, dt: float, commands: np.ndarray, delta_hat: np.ndarray,
-           delta_std: np.ndarray, servo: np.ndarray, const: np.ndarray, state: np.ndarray,
-           flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
-           hist_count: np.ndarray) -> None:
-    """Advance the healthy servos and the decision state of N aircraft by one sample.
+def decide(steps: np.ndarray, dt: float, delta_hat: np.ndarray, delta_std: np.ndarray,
+           samples: np.ndarray, const: np.ndarray, state: np.ndarray, flag: np.ndarray,
+           kind: np.ndarray, hist: np.ndarray, hist_count: np.ndarray) -> None:
+    """Advance the decision state of N aircraft by one sample, after :func:`healthy_step`
+    and the bank.
 
     Args:
         steps: (N,) samples since reset (incremented; time = steps * dt).
-        commands: (N, 5) actuator commands applied over the step.
         delta_hat, delta_std: (N, 2) estimates and their standard deviations (rad).
-        servo: (N, 5 + 4 * 5) healthy servo positions, then lag gains per sample
-            (:func:`uasfault_env.actuators.servo_gains`), rate limits (rad/s), lo, hi (5 each).
-        const: model_std, drift, threshold, clear_time, still_std, limit_fraction,
-            aileron limit, elevator limit, clear_level.
-        state: (N, 2, 10) packed float state (columns G_POS .. REFERENCE).
-        flag: (N, 2) bool. kind: (N, 2) int64. hist: (N, 2, 2, W) estimate and reference
-            histories (ring buffers). hist_count: (N, 2) int64 samples in them.
+        samples: (N, 13) the sensor samples (the air data are regressors).
+        const: :meth:`DecisionParams.constants`.
+        state: (N, 2, WIDTH) packed float state (columns ``G_POS`` ..).
+        flag: (N, 2) bool. kind: (N, 2) int64. hist: (N, 2, 2, W) calibrated estimate and
+            reference histories (ring buffers). hist_count: (N, 2) int64 samples in them.
     """
     for i in range(delta_hat.shape[0]):
-        _decide_one(i, steps, dt, commands, delta_hat, delta_std, servo, const, state, flag,
-                    kind, hist, hist_count)
+        _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind,
+                    hist, hist_count)
 
 
 @njit(cache=True, parallel=True)
-def decide_parallel(steps: np.ndarray, dt: float, commands: np.ndarray,
-                    delta_hat: np.ndarray, delta_std: np.ndarray, servo: np.ndarray,
-                    const: np.ndarray, state: np.ndarray, flag: np.ndarray, kind: np.ndarray,
-                    hist: np.ndarray, hist_count: np.ndarray) -> None:
+def decide_parallel(steps: np.ndarray, dt: float, delta_hat: np.ndarray,
+                    delta_std: np.ndarray, samples: np.ndarray, const: np.ndarray,
+                    state: np.ndarray, flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
+                    hist_count: np.ndarray) -> None:
     """:func:`decide` with the aircraft in parallel threads (same results)."""
     for i in prange(delta_hat.shape[0]):
-        _decide_one(i, steps, dt, commands, delta_hat, delta_std, servo, const, state, flag,
-                    kind, hist, hist_count)
+        _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind,
+                    hist, hist_count)
 
 
 class FaultDecision:
     """Per-actuator flags, detection/onset times and kinds for N aircraft.
 
+    Each sample: :meth:`healthy` with the commands applied over the step (its increments
+    go to :meth:`detectors.bank.UKFBank.step`), then :meth:`step` with the bank's
+    estimates.
+
     Args:
         num: number of aircraft. dt: sample interval (s).
-        actuators: the nominal actuator model (limits and servo dynamics) of the replica.
+        actuators: the detector's nominal actuator model (limits and servo dynamics) of
+            the replica (default: :class:`ActuatorParams`, never the episode's realised
+            servos).
         params: :class:`DecisionParams`.
 
     Attributes (row i = aircraft i, column 0 aileron, 1 elevator):
@@ -282,9 +397,11 @@ class FaultDecision:
         confidence: (N, 2) kind confidence in [0, 1]. z: (N, 2) normalised residuals.
         detection_time, onset_time: (N, 2) s of the latest detection and its onset
             estimate (NaN before the first). reference: (N, 2) healthy deflections (rad).
-        state: (N, 2, 10) the packed float state these are views of (columns ``G_POS`` ..
-            ``REFERENCE``), for compiled read-outs.
-        threshold: the CUSUM threshold h.
+        offset: (N, 2) the calibration's predicted residual (rad).
+        g_pos, g_neg: (N, 2) the CUSUM statistics.
+        state: (N, 2, WIDTH) the packed float state these are views of, for compiled
+            read-outs.
+        inputs: (N, 4) the bank's surface inputs of the last step (:func:`healthy_step`).
     """
 
     def __init__(self, num: int, dt: float, actuators: ActuatorParams | None = None,
@@ -295,58 +412,73 @@ class FaultDecision:
             raise ValueError(f"dt must be a finite number of seconds > 0, got {dt!r}")
         self.params = params or DecisionParams()
         act = actuators or ActuatorParams()
+        self.actuators = act
         self.dt = float(dt)
-        self.threshold = self.params.threshold()
         p = self.params
-        self._const = np.array([p.model_std, p.drift, self.threshold, p.clear_time,
-                                p.still_std, p.limit_fraction, act.aileron_limit,
-                                act.elevator_limit, p.clear_level])
+        self._const = p.constants(act)
         self._servo = np.zeros((num, 25))
         tau, rate, lo, hi = act.arrays()
         self._servo[:, 5:] = np.concatenate((servo_gains(tau, self.dt), rate, lo, hi))
-        self._decide = (decide_parallel if num >= PARALLEL_MIN_AIRCRAFT
-                        and get_num_threads() > 1 else decide)
+        parallel = num >= PARALLEL_MIN_AIRCRAFT and get_num_threads() > 1
+        self._decide = decide_parallel if parallel else decide
         w = max(5, round(p.window / self.dt))
         self._steps = np.zeros(num, dtype=np.int64)
-        self.state = np.zeros((num, 2, _WIDTH))
-        self.state[:, :, DETECT] = np.nan
-        self.state[:, :, ONSET] = np.nan
+        self.state = np.zeros((num, 2, WIDTH))
         self.flag = np.zeros((num, 2), dtype=np.bool_)
         self.kind = np.zeros((num, 2), dtype=np.int64)
         self._hist = np.zeros((num, 2, 2, w), dtype=np.float32)  # float32: memory
         self._hist_count = np.zeros((num, 2), dtype=np.int64)
+        self.inputs = np.zeros((num, 4))
         self.z = self.state[:, :, Z]
         self.confidence = self.state[:, :, CONFIDENCE]
         self.detection_time = self.state[:, :, DETECT]
         self.onset_time = self.state[:, :, ONSET]
         self.reference = self.state[:, :, REFERENCE]
+        self.offset = self.state[:, :, OFFSET]
+        self.g_pos = self.state[:, :, G_POS]
+        self.g_neg = self.state[:, :, G_NEG]
+        for i in range(num):
+            self.reset(i, np.zeros(5))
 
     def reset(self, index: int, positions: np.ndarray) -> None:
         """Clear aircraft ``index``'s state; its servo replica starts at ``positions`` (5,)."""
         pos = np.asarray(positions, dtype=np.float64)
         self._servo[index, :5] = pos
         self._steps[index] = 0
-        self.state[index] = 0.0
-        self.state[index, :, DETECT] = np.nan
-        self.state[index, :, ONSET] = np.nan
-        self.state[index, 0, REFERENCE] = 0.5 * (pos[0] - pos[1])
-        self.state[index, 1, REFERENCE] = 0.5 * (pos[2] + pos[3])
+        st = self.state[index]
+        st[:] = 0.0
+        st[:, DETECT] = np.nan
+        st[:, ONSET] = np.nan
+        st[0, REFERENCE] = 0.5 * (pos[0] - pos[1])
+        st[1, REFERENCE] = 0.5 * (pos[2] + pos[3])
+        st[:, TRIM] = st[:, REFERENCE]
+        st[:, SPREAD2] = self.params.spread_floor**2
+        for a in range(N_REGRESSORS):
+            st[:, COVARIANCE + a * (N_REGRESSORS + 1)] = _COV0
         self.flag[index] = False
         self.kind[index] = 0
         self._hist_count[index] = 0
+        self.inputs[index] = 0.0
+        st[:, CALM] = self.params.clear_time  # quiet: trusted from the start
 
-    def step(self, commands: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:
-        """One sample: commands (N, 5) applied over the step, estimates after it."""
-        self._decide(self._steps, self.dt, commands, delta_hat, delta_std, self._servo,
-                     self._const, self.state, self.flag, self.kind, self._hist,
-                     self._hist_count)
+    def healthy(self, commands: np.ndarray) -> np.ndarray:
+        """Advance the healthy servos over a step with the commands (N, 5) applied over it;
+        returns the bank's surface inputs (N, 4) (:func:`healthy_step`; a view, valid until
+        the next call)."""
+        healthy_step(self.dt, commands, self._servo, self.state, self._const, self.inputs)
+        return self.inputs
+
+    def step(self, samples: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:
+        """One sample: the sensor samples (N, 13) and the bank's estimates after it."""
+        self._decide(self._steps, self.dt, delta_hat, delta_std, samples, self._const,
+                     self.state, self.flag, self.kind, self._hist, self._hist_count)
 
     def kernel_state(self) -> tuple[Any, ...]:
-        """The arguments of :func:`decide` but the commands and estimates (in the order
-        ``steps, dt, servo, const, state, flag, kind, hist, hist_count``), for compiled
-        callers that run the decision among other work (the arrays are updated in place)."""
-        return (self._steps, self.dt, self._servo, self._const, self.state, self.flag,
-                self.kind, self._hist, self._hist_count)
+        """The state arguments of :func:`healthy_step` and :func:`decide` for compiled
+        callers that run them among other work (the arrays are updated in place):
+        ``servo, inputs, steps, dt, const, state, flag, kind, hist, hist_count``."""
+        return (self._servo, self.inputs, self._steps, self.dt, self._const, self.state,
+                self.flag, self.kind, self._hist, self._hist_count)
 
     def kind_names(self, index: int) -> tuple[str, str]:
         """Kind names of aircraft ``index``'s aileron and elevator."""

@@ -4,18 +4,28 @@ Each filter of the bank estimates the augmented state (paper eq. 45)::
 
     0 u  1 v  2 w  3 p  4 q  5 r  6 phi  7 theta  8 delta
 
-where ``delta`` is the filter's own actuator (effective aileron for UKF1, effective elevator
-for UKF2), modelled as constant over a sample (eq. 56; its changes enter through the
-process noise). The other actuator is an input: the other filter's latest estimate
-(paper Fig. 1). The state derivative comes from the environment's rigid-body kernel
-(:func:`uasfault_env.dynamics.body_rates_in`, on the package's one copy of the
-aerodynamics) in still air, with the measured thrust and the air density at the measured
-altitude, discretised at the filter's ``dt`` by Euler's method (the paper's eq. 27) or,
-optionally, by a higher-order explicit method (see ``BankParams.integrator``).
+where ``u, v, w`` is the body velocity **relative to the air** (the paper's, in its still
+air) and ``delta`` the filter's own actuator (effective aileron for UKF1, effective
+elevator for UKF2). The other actuator is an input: the other filter's latest estimate
+(paper Fig. 1). Both surfaces move over a sample by the healthy servos' increment (from
+the commands; zero gives the paper's eq. 56, a surface held constant), and by what the
+process noise allows beyond it. The state derivative comes from the environment's
+rigid-body kernel (:func:`uasfault_env.dynamics.body_rates_in`, on the package's one copy
+of the aerodynamics) with the state's velocity as the air velocity, the measured thrust and
+the air density at the measured altitude, discretised at the filter's ``dt`` by Euler's
+method (the paper's eq. 27) or a higher-order explicit method (``BankParams.integrator``).
 
-The measurement model (eq. 47, ``C_e = [I_8, 0]``) is extended with the air data the paper
-lists as filter inputs: airspeed, angle of attack and sideslip, computed from the state's
-``u, v, w`` (still air).
+Why the air velocity: forces and moments depend on the air velocity, which a gust moves
+without moving the aircraft. A filter on the ground velocity (the paper's) flies its model
+in still air and mistakes every gust for a surface deflection. Over one sample the
+simulator holds the gust, so the air velocity changes exactly as the ground velocity does
+(for a steady wind, Coriolis terms included); the gust's change from one sample to the
+next enters as a random walk of the air velocity (see :class:`detectors.bank.UKFBank`).
+
+The measurement model (eq. 47) takes the states measured directly, ``p q r phi theta``,
+and the air data the paper lists as filter inputs, airspeed, angle of attack and
+sideslip, of the state's velocity. The ground-velocity sensors ``u v w`` are not used: they
+differ from the air velocity by the unknown wind.
 """
 
 from __future__ import annotations
@@ -30,15 +40,21 @@ from uasfault_env.dynamics import body_rates_in
 from uasfault_env.params import KernelParams
 
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "delta")
-MEASUREMENT_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "airspeed", "alpha", "beta")
+MEASUREMENT_NAMES = ("p", "q", "r", "phi", "theta", "airspeed", "alpha", "beta")
 DIM_X = len(STATE_NAMES)
 DIM_Z = len(MEASUREMENT_NAMES)
 #: Index of the actuator state.
 DELTA = 8
-#: The measurement's first channels are the first states themselves (``C_e = [I_8, 0]``);
-#: the last :data:`AIR_CHANNELS` are the air data of ``u, v, w``.
-STATE_CHANNELS = 8
+#: The measurement's first :data:`STATE_CHANNELS` channels are the states from
+#: :data:`FIRST_MEASURED` on, themselves; the last :data:`AIR_CHANNELS` are the air data of
+#: ``u, v, w``.
+FIRST_MEASURED = 3
+STATE_CHANNELS = 5
 AIR_CHANNELS = DIM_Z - STATE_CHANNELS
+#: Column of the first measurement channel in a sensor sample (the env's
+#: ``MEASUREMENT_NAMES`` then altitude: ``u v w p q r phi theta airspeed alpha beta``...):
+#: the filter's channels are the sample's columns ``SAMPLE_FIRST .. SAMPLE_FIRST + DIM_Z``.
+SAMPLE_FIRST = 3
 #: :func:`uasfault_env.aerodynamics.air_terms`'s tuple.
 AirTerms = tuple[float, float, float, float, float, float, float, float, float]
 
@@ -119,8 +135,9 @@ def air_terms_near(ur: float, vr: float, wr: float, u0: float, w0: float, alpha0
 def _rate(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, t: Trig,
           air: AirTerms, aileron: float, elevator: float, thrust: float,
           kp: KernelParams) -> Rigid:
-    """Time derivative of the 8 rigid-body states ``u v w p q r phi theta`` in still air,
-    ``t`` being the trig of ``phi, theta`` and ``air`` the air terms of ``u, v, w``."""
+    """Time derivative of the 8 rigid-body states ``u v w p q r phi theta`` (``u v w`` the
+    air velocity), ``t`` being the trig of ``phi, theta`` and ``air`` the air terms of
+    ``u, v, w``."""
     d = body_rates_in(x0, x1, x2, x3, x4, x5, t[0], t[1], t[2], t[3], x0, x2, air, aileron,
                       elevator, thrust, kp)
     return d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]
@@ -137,21 +154,29 @@ def _stage_air(y0: float, y1: float, y2: float, x0: float, x2: float, air: AirTe
 
 
 @njit(cache=True)
-def propagate(xa: np.ndarray, own_is_aileron: bool, other: float, thrust: float, rho: float,
-              dt: float, order: int, kp: KernelParams, out: np.ndarray) -> None:
-    """One step of one augmented state ``xa`` (9,) into ``out`` (9,); ``delta`` is held.
+def propagate(xa: np.ndarray, own_is_aileron: bool, increment: float, other: float,
+              thrust: float, rho: float, dt: float, order: int, kp: KernelParams,
+              out: np.ndarray) -> None:
+    """One step of one augmented state ``xa`` (9,) into ``out`` (9,).
+
+    The own surface moves by ``increment`` (rad) at the start of the step, as the
+    simulator's servos do (they move, then the plant flies the step with the new
+    deflections), and is held over it.
 
     Args:
         own_is_aileron: whether ``xa[8]`` is the effective aileron (else the elevator).
-        other: the other effective surface (rad), the other filter's estimate.
+        increment: the own surface's move over the step (rad), the healthy servo's.
+        other: the other effective surface over the step (rad): the other filter's
+            estimate plus its increment.
         thrust: measured thrust (N). rho: air density (kg/m^3). dt: step (s).
         order: 1 Euler (the paper's eq. 27), 2 Heun (explicit trapezoid), 4 classical RK4.
     """
-    ail, ele = (xa[8], other) if own_is_aileron else (other, xa[8])
+    own = xa[8] + increment
+    ail, ele = (own, other) if own_is_aileron else (other, own)
     (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7]) = step_exact(
         xa[0], xa[1], xa[2], xa[3], xa[4], xa[5], xa[6], xa[7], ail, ele, thrust, rho, dt,
         order, kp)
-    out[8] = xa[8]
+    out[8] = own
 
 
 @njit(cache=True)
@@ -321,7 +346,8 @@ def propagate_points(pts: np.ndarray, npt: int, dt: float, order: int,
 
 @njit(cache=True)
 def measure(xa: np.ndarray, out: np.ndarray) -> None:
-    """Predicted measurement (11,) of one augmented state (9,)."""
+    """Predicted measurement (8,) of one augmented state (9,)."""
     for j in range(STATE_CHANNELS):
-        out[j] = xa[j]
-    out[8], out[9], out[10] = air_data(xa[0], xa[1], xa[2])
+        out[j] = xa[FIRST_MEASURED + j]
+    out[STATE_CHANNELS], out[STATE_CHANNELS + 1], out[STATE_CHANNELS + 2] = air_data(
+        xa[0], xa[1], xa[2])

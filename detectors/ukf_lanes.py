@@ -178,16 +178,18 @@ def predict(sig_f: Any, Wm: Any, Wc: Any, Q: Any, x: Any, P: Any, d: Any, width:
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
 def update_state_head(x_in: Any, P_in: Any, L_in: Any, sig_tail: Any, z: Any, R: Any,
                       Wm: Any, Wc: Any, x: Any, P: Any, zp: Any, S: Any, y: Any, width: Any,
-                      repairs: Any, rel: float, ab: float, scratch: Any,
+                      first: int, repairs: Any, rel: float, ab: float, scratch: Any,
                       failed: Any, s: Any) -> int:
-    """Update of lanes ``0..len(width)-1`` for a measurement whose first ``k = m - t`` channels are
-    the first ``k`` states themselves (``h(x) = [x[:k], g(x)]``), given the ``t`` computed
+    """Update of lanes ``0..len(width)-1`` for a measurement whose first ``k = m - t``
+    channels are the ``k`` states from ``first`` on themselves (``h(x) = [x[first:first +
+    k], g(x)]``), given the ``t`` computed
     channels ``sig_tail`` (S, t, B) of the sigma points drawn from ``(x_in, P_in)`` by
     :func:`write_sigmas` with the factor ``L_in`` (n, n, B) (Merwe's weights: ``Wc`` equal
     for all points but the mean).
 
-    The state channels' mean, covariance and cross-covariance are ``x_in[:k]``,
-    ``P_in[:k, :k]`` and ``P_in[:, :k]`` (exact for a linear function), so sigma-point
+    The state channels' mean, covariance and cross-covariance are ``x_in[f:f + k]``,
+    ``P_in[f:f + k, f:f + k]`` and ``P_in[:, f:f + k]`` (``f = first``; exact for a linear
+    function), so sigma-point
     sums run over the ``t`` other channels only; their cross-covariance with the state is
     ``Wc[1] sum_j (dz[+j] - dz[-j]) L_in[:, j]`` (the points are ``x_in +- L_in[:, j]``).
     With ``S = L L^T``, ``W = L^-1 Pxz^T``, ``u = L^-1 y``: the posterior is
@@ -204,7 +206,7 @@ def update_state_head(x_in: Any, P_in: Any, L_in: Any, sig_tail: Any, z: Any, R:
     k_ = m - t_
     for c in range(k_):
         for lane in range(nl):
-            zp[c, lane] = x_in[c, lane]
+            zp[c, lane] = x_in[first + c, lane]
     for c in range(t_):
         for lane in range(nl):
             zp[k_ + c, lane] = 0.0
@@ -221,7 +223,7 @@ def update_state_head(x_in: Any, P_in: Any, L_in: Any, sig_tail: Any, z: Any, R:
     for c in range(k_):
         for a in range(n):
             for lane in range(nl):
-                pxzT[c, a, lane] = P_in[a, c, lane]
+                pxzT[c, a, lane] = P_in[a, first + c, lane]
     w = Wc[1]
     for c in range(t_):
         for j in range(n):
@@ -237,11 +239,11 @@ def update_state_head(x_in: Any, P_in: Any, L_in: Any, sig_tail: Any, z: Any, R:
     for c in range(k_):
         for e in range(c + 1):
             for lane in range(nl):
-                S[c, e, lane] = P_in[c, e, lane]
+                S[c, e, lane] = P_in[first + c, first + e, lane]
     for c in range(t_):
         for e in range(k_):
             for lane in range(nl):
-                S[k_ + c, e, lane] = pxzT[k_ + c, e, lane]
+                S[k_ + c, e, lane] = pxzT[k_ + c, first + e, lane]
         for e in range(c + 1):
             for lane in range(nl):
                 S[k_ + c, k_ + e, lane] = 0.0

@@ -20,7 +20,8 @@ from gymnasium.vector.utils import batch_space
 from detectors.bank import BankParams, UKFBank
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
 from detectors.wrappers import DETECTOR_OBSERVATION, check_wrapper_args, detector_observations
-from uasfault_env.actuators import CHANNELS
+from uasfault_env.actuators import CHANNELS, ActuatorParams
+from uasfault_env.params import AerosondeParams
 from uasfault_env.vector_env import UASFaultVectorEnv, with_masks
 
 ACTUATORS = ("aileron", "elevator")
@@ -61,17 +62,22 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         engine: ``"batched"`` (compiled) or ``"filterpy"`` (reference).
         replace_measurements: put the UKF state estimate in place of the measurements.
         bank_params: filter tuning. decision_params: decision-logic settings.
+        airframe, actuators: the detector's models (default nominal), as for the single
+            wrapper.
     """
 
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
                  engine: str = "batched", replace_measurements: bool = False,
                  bank_params: BankParams | None = None,
-                 decision_params: DecisionParams | None = None) -> None:
-        check_wrapper_args(engine, replace_measurements)
+                 decision_params: DecisionParams | None = None,
+                 airframe: AerosondeParams | None = None,
+                 actuators: ActuatorParams | None = None) -> None:
+        check_wrapper_args(engine, replace_measurements, airframe, actuators)
         RecordConstructorArgs.__init__(self, engine=engine,
                                        replace_measurements=replace_measurements,
                                        bank_params=bank_params,
-                                       decision_params=decision_params)
+                                       decision_params=decision_params, airframe=airframe,
+                                       actuators=actuators)
         base = env.unwrapped
         if not isinstance(base, UASFaultVectorEnv):
             raise ValueError("UKFBankVectorObservation needs a UASFault-v0 vector environment "
@@ -81,9 +87,9 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         sim = base.sim
         self.engine = engine
         self.replace_measurements = replace_measurements
-        self.bank = UKFBank(n, sim.dt, base.sensor_params.std(), airframe=base.airframe,
+        self.bank = UKFBank(n, sim.dt, base.sensor_params.std(), airframe=airframe,
                             params=bank_params, engine=engine)
-        self.decision = FaultDecision(n, sim.dt, base.actuator_params, decision_params)
+        self.decision = FaultDecision(n, sim.dt, actuators, decision_params)
         inner = env.single_observation_space
         assert isinstance(inner, spaces.Box)
         self._n_inner = inner.shape[0]
@@ -116,8 +122,9 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         cmd = self._commands(info)
         samples = info["measurement_substeps"]
         for k in range(samples.shape[1]):
-            self.bank.step(self._finite(samples[:, k]))
-            self.decision.step(cmd, self.bank.delta_hat, self.bank.delta_std)
+            sample = self._finite(samples[:, k])
+            self.bank.step(sample, self.decision.healthy(cmd))
+            self.decision.step(sample, self.bank.delta_hat, self.bank.delta_std)
         if self.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP and self._ended.any():
             # These environments returned their reset observation this step: the filters
             # start over (their step above, on the reset sample, is discarded).

@@ -22,8 +22,11 @@ from detectors.decision import (
     FaultDecision,
     Z,
     decide,
+    healthy_step,
 )
+from uasfault_env.actuators import ActuatorParams
 from uasfault_env.env import UASFaultEnv
+from uasfault_env.params import AerosondeParams
 
 #: Entries appended to the observation, in order.
 DETECTOR_OBSERVATION = ("aileron_hat", "elevator_hat", "aileron_std", "elevator_std",
@@ -75,28 +78,38 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
 def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, replace: bool,
                  out: np.ndarray, row: np.ndarray, x_hat: np.ndarray, order: int,
                  kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray, store: np.ndarray,
-                 repairs: np.ndarray, steps: np.ndarray, dt: float, servo: np.ndarray,
-                 const: np.ndarray, decided: np.ndarray, flag: np.ndarray, kind: np.ndarray,
-                 hist: np.ndarray, hist_count: np.ndarray) -> None:
-    """One env step of a single aircraft's detector in one compiled call: the bank and the
-    decision logic over each sensor sample of ``samples`` (sub-steps, 13), with the
-    ``commands`` (1, 5) applied over the step, then :func:`_single_outputs`. The arguments
-    after ``x_hat`` are :meth:`UKFBank.kernel_state` and :meth:`FaultDecision.kernel_state`.
+                 repairs: np.ndarray, servo: np.ndarray, inputs: np.ndarray,
+                 steps: np.ndarray, dt: float, const: np.ndarray, decided: np.ndarray,
+                 flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
+                 hist_count: np.ndarray) -> None:
+    """One env step of a single aircraft's detector in one compiled call: per sensor sample
+    of ``samples`` (sub-steps, 13), the healthy servos with the ``commands`` (1, 5)
+    applied over the step, the bank and the decision logic; then :func:`_single_outputs`.
+    The arguments after ``x_hat`` are :meth:`UKFBank.kernel_state` and
+    :meth:`FaultDecision.kernel_state`.
     """
-    states, _, _, hat, std = store_views(store, 1)
+    states, _, _, _, hat, std = store_views(store, 1)
     for k in range(samples.shape[0]):
-        bank_serial(samples[k:k + 1], order, kp_record, consts, R, store, repairs)
-        decide(steps, dt, commands, hat, std, servo, const, decided, flag, kind, hist,
-               hist_count)
+        sample = samples[k:k + 1]
+        healthy_step(dt, commands, servo, decided, const, inputs)
+        bank_serial(sample, inputs, order, kp_record, consts, R, store, repairs)
+        decide(steps, dt, hat, std, sample, const, decided, flag, kind, hist, hist_count)
     _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
 
 
-def check_wrapper_args(engine: str, replace_measurements: object) -> None:
+def check_wrapper_args(engine: str, replace_measurements: object, airframe: object,
+                       actuators: object) -> None:
     """Validate the detector wrappers' shared arguments (``ValueError`` naming the field)."""
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     if not isinstance(replace_measurements, bool):
         raise ValueError(f"replace_measurements must be a bool, got {replace_measurements!r}")
+    if airframe is not None and not isinstance(airframe, AerosondeParams):
+        raise ValueError(f"airframe must be an AerosondeParams or None (the nominal "
+                         f"Aerosonde), got {type(airframe).__name__}")
+    if actuators is not None and not isinstance(actuators, ActuatorParams):
+        raise ValueError(f"actuators must be an ActuatorParams or None (the nominal "
+                         f"servos), got {type(actuators).__name__}")
 
 
 class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarray],
@@ -119,21 +132,31 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     ``kind_confidence`` (dict in [0, 1]), ``detection_time`` and ``onset_time`` (dicts of
     s or None), ``healthy`` (dict: where healthy surfaces would be, rad).
 
+    The detector's model is its own: ``airframe`` and ``actuators`` default to the nominal
+    Aerosonde and servos, whatever plant the episode flies (with ``plant_uncertainty``
+    the realised plant differs from them, as a real aircraft differs from its model). It
+    takes the sensors' noise levels from the env's ``SensorParams`` (their data sheet).
+
     Args:
         env: a ``UASFault-v0`` environment (possibly wrapped).
         engine: ``"batched"`` (compiled) or ``"filterpy"`` (reference).
         replace_measurements: put the UKF state estimate in place of the measurements.
         bank_params: filter tuning. decision_params: decision-logic settings.
+        airframe: the detector's airframe model (default the nominal Aerosonde).
+        actuators: the detector's servo model, for its healthy replica (default nominal).
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray], engine: str = "batched",
                  replace_measurements: bool = False, bank_params: BankParams | None = None,
-                 decision_params: DecisionParams | None = None) -> None:
-        check_wrapper_args(engine, replace_measurements)
+                 decision_params: DecisionParams | None = None,
+                 airframe: AerosondeParams | None = None,
+                 actuators: ActuatorParams | None = None) -> None:
+        check_wrapper_args(engine, replace_measurements, airframe, actuators)
         RecordConstructorArgs.__init__(self, engine=engine,
                                        replace_measurements=replace_measurements,
                                        bank_params=bank_params,
-                                       decision_params=decision_params)
+                                       decision_params=decision_params, airframe=airframe,
+                                       actuators=actuators)
         gym.ObservationWrapper.__init__(self, env)
         base = env.unwrapped
         if not isinstance(base, UASFaultEnv):
@@ -142,9 +165,9 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         sim = base.sim
         self.engine = engine
         self.replace_measurements = replace_measurements
-        self.bank = UKFBank(1, sim.dt, base.sensor_params.std(), airframe=base.airframe,
+        self.bank = UKFBank(1, sim.dt, base.sensor_params.std(), airframe=airframe,
                             params=bank_params, engine=engine)
-        self.decision = FaultDecision(1, sim.dt, base.actuator_params, decision_params)
+        self.decision = FaultDecision(1, sim.dt, actuators, decision_params)
         inner = env.observation_space
         assert isinstance(inner, spaces.Box)
         n = inner.shape[0] + len(DETECTOR_OBSERVATION)
@@ -174,8 +197,9 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         sim = self._sim
         if self._kernel_state is None:
             for k in range(sim.substeps):
-                self.bank.step(sim.meas_sub[:, k])
-                self.decision.step(sim.cmd, self.bank.delta_hat, self.bank.delta_std)
+                sample = sim.meas_sub[:, k]
+                self.bank.step(sample, self.decision.healthy(sim.cmd))
+                self.decision.step(sample, self.bank.delta_hat, self.bank.delta_std)
             out, info["detector"] = self._outputs(obs)
         else:
             out = np.empty(self._size, dtype=np.float32)

@@ -9,7 +9,9 @@ Oracles:
 * the docstrings: ``x_hat``, ``delta_hat``, ``delta_std`` are documented read-outs of
   ``states`` and ``covariances`` (filter ``2i`` is aircraft i's UKF1, ``2i + 1`` its UKF2;
   lateral states from UKF1, longitudinal ones from UKF2), and ``reset`` starts a filter at
-  the measurement with the sensor noise as spread.
+  the measurement (the air velocity at the air data's) with the sensor noise as spread;
+* turbulence: a gust moves the air velocity, not the aircraft; the bank's surface
+  estimates hold in moderate turbulence, where a still-air model fails.
 
 Only public attributes are used, so the tests hold across optimisations of the engine.
 """
@@ -40,9 +42,10 @@ STATE_SCALE = np.r_[SENSOR_STD[:8], 1.0 * DEG]
 RTOL = 1e-9
 
 
-def fly(faults: str, steps: int, *, noise: bool = True, seed: int = 0) -> dict[str, Any]:
+def fly(faults: str, steps: int, *, noise: bool = True, seed: int = 0,
+        wind: str = "none") -> dict[str, Any]:
     """Fly ``steps`` env steps under the PID autopilot; record sensor samples and truth."""
-    env = gym.make("UASFault-v0", faults=faults, noise=noise)
+    env = gym.make("UASFault-v0", faults=faults, noise=noise, wind=wind)
     pilot = PIDAutopilot()
     obs, info = env.reset(seed=seed)
     pilot.reset(seed=seed)
@@ -63,6 +66,13 @@ def fly(faults: str, steps: int, *, noise: bool = True, seed: int = 0) -> dict[s
     env.close()
     out = {k: np.asarray(v) for k, v in rec.items()}
     out["sensor_std"] = env.unwrapped.sensor_params.std()
+    # The bank's surface inputs: the true surfaces' moves over each step as the expected
+    # increments, but for the aileron from its lock (15 s) on, which is suspect then.
+    inputs = np.zeros((len(out["time"]), 4))
+    inputs[:, :2] = np.diff(out["true"], axis=0, prepend=out["true"][:1])
+    suspect = out["time"] >= 15.0
+    inputs[suspect, 0], inputs[suspect, 2] = 0.0, 1.0
+    out["inputs"] = inputs
     return out
 
 
@@ -83,21 +93,35 @@ def assert_close_scaled(a: np.ndarray, b: np.ndarray, scale: np.ndarray, what: s
         f"(|diff| {err[worst]:.3e} > bound {bound[worst]:.3e})")
 
 
+@pytest.fixture(scope="module")
+def gusty_flight() -> dict[str, Any]:
+    """The same scenario in moderate turbulence."""
+    return fly("paper-lock-in-place", 2500, wind="moderate")
+
+
 # ------------------------------------------------------------------ 1. filterpy as oracle
-@pytest.mark.parametrize("integrator", ["heun", "euler"])
-def test_batched_engine_equals_filterpy_engine(lock_flight: dict[str, Any], integrator: str):
-    """1,000 steps through the aileron lock (15 s): the two engines agree to 1e-9."""
+@pytest.mark.parametrize(("integrator", "gusts", "increments"),
+                         [("heun", False, True), ("euler", False, False),
+                          ("heun", True, True)])
+def test_batched_engine_equals_filterpy_engine(lock_flight: dict[str, Any],
+                                               gusty_flight: dict[str, Any], integrator: str,
+                                               gusts: bool, increments: bool):
+    """1,000 steps through the aileron lock (15 s), with and without the surface inputs
+    (increments, a suspect aileron from 15 s) and in turbulence (the adaptive noises at
+    work): the engines agree to 1e-9."""
     params = BankParams(integrator=integrator)
     start, steps = 1000, 1000  # t = 10 s .. 20 s: steady cruise, then the lock's onset
-    meas, cmd = lock_flight["meas"], lock_flight["cmd"]
-    banks = {e: UKFBank(1, DT, lock_flight["sensor_std"], params=params, engine=e)
+    flight = gusty_flight if gusts else lock_flight
+    meas, cmd = flight["meas"], flight["cmd"]
+    banks = {e: UKFBank(1, DT, flight["sensor_std"], params=params, engine=e)
              for e in ("batched", "filterpy")}
     for bank in banks.values():
         bank.reset(0, meas[start], cmd[start])
     fast, ref = banks["batched"], banks["filterpy"]
     for k in range(start + 1, start + 1 + steps):
+        inc = flight["inputs"][k][np.newaxis] if increments else None
         for bank in banks.values():
-            bank.step(meas[k][np.newaxis])
+            bank.step(meas[k][np.newaxis], inc)
         if (k - start) % 50 and k != start + steps:
             continue
         tag = f"{integrator}, step {k - start}"
@@ -111,8 +135,8 @@ def test_batched_engine_equals_filterpy_engine(lock_flight: dict[str, Any], inte
         assert_close_scaled(fast.delta_std, ref.delta_std, 1e-3 * np.full(2, DEG),
                             f"delta_std ({tag})")
     # The comparison is not vacuous: the lock moved the aileron and the filters followed.
-    true = lock_flight["true"][start + steps]
-    assert abs(true[0] - lock_flight["true"][start][0]) > 1.0 * DEG
+    true = flight["true"][start + steps]
+    assert abs(true[0] - flight["true"][start][0]) > 1.0 * DEG
     assert np.all(np.abs(ref.delta_hat[0] - true) < 0.5 * DEG)
 
 
@@ -187,14 +211,22 @@ def test_readouts_follow_the_documented_layout(lock_flight: dict[str, Any]):
 
 
 def test_reset_starts_at_the_measurement_with_sensor_spread(lock_flight: dict[str, Any]):
+    """Rates and attitude at their measurements, the air velocity at the measured air
+    data's (u = V cos a cos b, v = V sin b, w = V sin a cos b), each with its sensor
+    noise as spread (airspeed for u, V times the sideslip's and alpha's for v and w)."""
     bank = UKFBank(1, DT, SENSOR_STD)
     surfaces = np.array([1.0, -4.0]) * DEG
     sample = lock_flight["meas"][700]
+    va, alpha, beta = sample[8:11]
+    air = va * np.array([math.cos(alpha) * math.cos(beta), math.sin(beta),
+                         math.sin(alpha) * math.cos(beta)])
+    spread = np.r_[SENSOR_STD[8], va * SENSOR_STD[10], va * SENSOR_STD[9], SENSOR_STD[3:8]]
     bank.reset(0, sample, surfaces)
     for b in range(2):
-        np.testing.assert_array_equal(bank.states[b, :8], sample[:8])
-        expected = np.diag(np.r_[SENSOR_STD[:8] ** 2, BankParams().initial_surface_std ** 2])
-        np.testing.assert_allclose(bank.covariances[b], expected, rtol=1e-15, atol=0)
+        np.testing.assert_allclose(bank.states[b, :3], air, rtol=1e-15)
+        np.testing.assert_array_equal(bank.states[b, 3:8], sample[3:8])
+        expected = np.diag(np.r_[spread**2, BankParams().initial_surface_std ** 2])
+        np.testing.assert_allclose(bank.covariances[b], expected, rtol=1e-14, atol=0)
     np.testing.assert_array_equal(bank.delta_hat[0], surfaces)
     np.testing.assert_allclose(bank.delta_std[0], BankParams().initial_surface_std, rtol=1e-15)
 

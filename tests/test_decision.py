@@ -1,11 +1,12 @@
-"""Tests of :mod:`detectors.decision`: threshold, CUSUM flags, onset times, kinds, replica.
+"""Tests of :mod:`detectors.decision`: CUSUM flags, onset times, calibration, kinds, replica.
 
 References, all independent of the code under test:
 
 * Siegmund's approximation of a one-sided CUSUM's in-control average run length (ARL),
-  ``ARL0(h) = (exp(2 nu b) - 2 nu b - 1) / (2 nu^2)`` with ``b = h + 1.166``, solved here
-  with scipy's root finder, and checked against a Monte Carlo run of a CUSUM written here;
-* for the two-sided test, ``1/ARL = 1/ARL+ + 1/ARL-`` (the two sides alarm independently);
+  ``ARL0(h) = (exp(2 nu b) - 2 nu b - 1) / (2 nu^2)`` with ``b = h + 1.166``, and for the
+  two-sided test ``1/ARL = 1/ARL+ + 1/ARL-`` (the two sides alarm independently);
+* hand-computed CUSUM crossings of noise-free offsets;
+* least squares (numpy) on the documented regressors, for the calibration;
 * the exact first-order servo step response ``A (1 - exp(-t / tau))`` (zero-order hold),
   and a servo replica written here from the documented model (lag, rate and travel limits);
 * synthetic estimate histories whose kind is known by construction.
@@ -13,31 +14,26 @@ References, all independent of the code under test:
 
 from __future__ import annotations
 
-import itertools
 import math
 from typing import Any
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
 from uasfault_env.actuators import ActuatorParams
 
 DEG = math.pi / 180.0
 DT = 0.01
+#: A sensor sample at the calibration's reference airspeed and angle of attack.
+SAMPLE = np.zeros(13)
+SAMPLE[8], SAMPLE[9] = DecisionParams().calibration_airspeed, DecisionParams().calibration_alpha
 
 
 def siegmund_arl(h: float, nu: float) -> float:
     """In-control ARL (samples) of ``g = max(0, g + z - nu) > h`` on iid N(0, 1)."""
     b = h + 1.166
     return (math.exp(2.0 * nu * b) - 2.0 * nu * b - 1.0) / (2.0 * nu**2)
-
-
-def target_run_length(p: DecisionParams) -> float:
-    """Samples per alarm of each one-sided test, as DecisionParams documents it: one
-    independent sample per ``correlation_time``, two one-sided tests sharing the rate."""
-    return 2.0 * 3600.0 / (p.false_alarm_rate * p.correlation_time)
 
 
 def channels(aileron: np.ndarray, elevator: np.ndarray, throttle: float = 0.5) -> np.ndarray:
@@ -69,156 +65,170 @@ class ServoReplica:
         return np.stack([0.5 * (p[..., 0] - p[..., 1]), 0.5 * (p[..., 2] + p[..., 3])], -1)
 
 
-# ------------------------------------------------------------------ 1. threshold
-@pytest.mark.parametrize("params", [
-    DecisionParams(),
-    DecisionParams(false_alarm_rate=1e-4),
-    DecisionParams(drift=0.5, false_alarm_rate=1.0, correlation_time=0.05),
-    DecisionParams(drift=1.5, false_alarm_rate=100.0, correlation_time=1.0),
-])
-def test_threshold_meets_siegmund_at_the_stated_rate(params: DecisionParams):
-    h = params.threshold()
-    target = target_run_length(params)
-    assert siegmund_arl(h, params.drift) == pytest.approx(target, rel=1e-9)
-    expected = brentq(lambda x: siegmund_arl(x, params.drift) - target, 0.0, 100.0,
-                      xtol=1e-14, rtol=1e-14)
-    assert h == pytest.approx(expected, rel=1e-9, abs=1e-12)
+def fly(fd: FaultDecision, cmd: np.ndarray, estimate: Any, steps: int,
+        samples: np.ndarray | None = None, std: float = 0.1 * DEG) -> dict[str, np.ndarray]:
+    """Step ``fd`` ``steps`` times: the healthy servos under ``cmd`` (N, 5), then the
+    estimates ``estimate(k, reference)`` (N, 2) at 1-based sample k. Records per sample."""
+    num = cmd.shape[0]
+    samples = np.tile(SAMPLE, (num, 1)) if samples is None else samples
+    out: dict[str, list[Any]] = {"flag": [], "detection": [], "onset": [], "kind": [],
+                                 "z": [], "g": [], "reference": [], "inputs": []}
+    for k in range(1, steps + 1):
+        out["inputs"].append(fd.healthy(cmd).copy())
+        out["reference"].append(fd.reference.copy())
+        fd.step(samples, estimate(k, fd.reference.copy()), np.full((num, 2), std))
+        out["flag"].append(fd.flag.copy())
+        out["detection"].append(fd.detection_time.copy())
+        out["onset"].append(fd.onset_time.copy())
+        out["kind"].append([fd.kind_names(i) for i in range(num)])
+        out["z"].append(fd.z.copy())
+        out["g"].append(np.maximum(fd.g_pos, fd.g_neg))
+    return {k: np.array(v) for k, v in out.items()}
 
 
-def test_threshold_rises_as_the_false_alarm_rate_falls():
-    rates = [100.0, 1.0, 0.01, 1e-4]
-    h = [DecisionParams(false_alarm_rate=r).threshold() for r in rates]
-    assert all(a < b for a, b in itertools.pairwise(h))
-    assert FaultDecision(1, DT).threshold == DecisionParams().threshold()
-
-
-def one_sided_run_lengths(h: float, nu: float, runs: int,
-                          rng: np.random.Generator) -> np.ndarray:
-    """Run lengths of an independent one-sided CUSUM on iid N(0, 1), vectorised over runs."""
-    g = np.zeros(runs)
-    length = np.zeros(runs, dtype=np.int64)
-    alive = np.ones(runs, dtype=bool)
-    n = 0
-    while alive.any():
-        n += 1
-        g[alive] = np.maximum(0.0, g[alive] + rng.standard_normal(alive.sum()) - nu)
-        alarm = alive & (g > h)
-        length[alarm] = n
-        alive &= ~alarm
-    return length
-
-
-@pytest.mark.parametrize("drift", [0.5, 1.0])
-def test_monte_carlo_run_length_of_a_cusum_matches_siegmund(drift: float):
-    """A high false-alarm rate (a short ARL) so that the Monte Carlo run is quick."""
-    params = DecisionParams(drift=drift, false_alarm_rate=30.0, correlation_time=1.0)
-    h = params.threshold()
-    arl = siegmund_arl(h, drift)
-    assert 100.0 < arl < 500.0
-    lengths = one_sided_run_lengths(h, drift, 4000, np.random.default_rng(20130101))
-    assert lengths.mean() == pytest.approx(arl, rel=0.25)
-
-
-def test_monte_carlo_false_alarms_of_fault_decision_match_siegmund():
-    """Drive FaultDecision with estimates = healthy reference + sigma N(0, 1), sigma the
-    documented normaliser, so the residual is exactly N(0, 1): its two-sided CUSUM first
-    alarms after ARL+/2 samples on average."""
-    num, drift = 2000, 0.5
-    params = DecisionParams(drift=drift, false_alarm_rate=30.0, correlation_time=1.0)
+def started(num: int, aileron: float, elevator: float,
+            params: DecisionParams | None = None) -> tuple[FaultDecision, np.ndarray]:
+    """A decision whose servos start at, and are commanded to, the given deflections."""
     fd = FaultDecision(num, DT, params=params)
-    cmd = channels(np.full(num, 1.0 * DEG), np.full(num, -4.0 * DEG))
+    cmd = channels(np.full(num, aileron), np.full(num, elevator))
     for i in range(num):
         fd.reset(i, cmd[i])
-    reference = np.tile([1.0, -4.0], (num, 1)) * DEG
-    std = np.full((num, 2), 0.2 * DEG)
-    sigma = math.sqrt((0.2 * DEG) ** 2 + params.model_std**2)
-    rng = np.random.default_rng(7)
-    first = np.zeros((num, 2), dtype=np.int64)
-    n = 0
-    while (first == 0).any() and n < 20000:
-        n += 1
-        fd.step(cmd, reference + sigma * rng.standard_normal((num, 2)), std)
-        first[(first == 0) & fd.flag] = n
-    np.testing.assert_allclose(fd.reference, reference, rtol=0, atol=1e-15)
-    assert (first > 0).all()
-    expected = siegmund_arl(fd.threshold, drift) / 2.0
-    assert first.mean() == pytest.approx(expected, rel=0.25)
+    return fd, cmd
 
 
-# ------------------------------------------------------------------ 2. flags and times
-def run_offset(offset: float, noise: float, on: int = 200, off: int = 400, total: int = 600,
-               seed: int = 0) -> dict[str, Any]:
-    """A constant healthy reference; the estimate steps by ``offset`` over samples
-    [on, off) (1-based sample k is at time k dt). Returns per-sample flags and times."""
-    fd = FaultDecision(1, DT)
-    cmd = channels(np.array([0.5 * DEG]), np.array([-3.0 * DEG]))
-    fd.reset(0, cmd[0])
-    reference = np.array([[0.5, -3.0]]) * DEG
-    std = np.full((1, 2), 0.1 * DEG)
-    rng = np.random.default_rng(seed)
-    out: dict[str, list[Any]] = {"flag": [], "detection": [], "onset": [], "kind": [], "z": []}
-    for k in range(1, total + 1):
-        hat = reference + noise * rng.standard_normal((1, 2))
-        if on <= k < off:
-            hat[0, 0] += offset
-        fd.step(cmd, hat, std)
-        out["flag"].append(fd.flag[0].copy())
-        out["detection"].append(fd.detection_time[0].copy())
-        out["onset"].append(fd.onset_time[0].copy())
-        out["kind"].append(fd.kind_names(0))
-        out["z"].append(fd.z[0].copy())
-    res = {k: np.array(v) for k, v in out.items()}
-    res["fd"] = fd
-    return res
-
-
+# ------------------------------------------------------------------ 1. flags and times
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_step_offset_is_flagged_at_the_cusum_crossing(sign: float):
-    """Noise-free: the CUSUM climbs by z - nu a sample; it must cross h exactly on time."""
-    on = 200
-    res = run_offset(sign * 1.0 * DEG, noise=0.0, on=on)
+def test_step_offset_is_flagged_at_the_hand_computed_cusum_crossing(sign: float):
+    """Noise-free, a still reference: the residual is 0 until a step of 1.1 deg after the
+    warm-up. The calibration has learnt nothing (zero residuals), the spread sits at its
+    floor, so z = 1.1 deg / floor and nu = max(drift, min_fault / (2 floor)); the CUSUM climbs
+    by z - nu a sample and must cross h on the sample the arithmetic says."""
     p = DecisionParams()
-    z = 1.0 * DEG / math.sqrt((0.1 * DEG) ** 2 + p.model_std**2)
-    samples = math.floor(res["fd"].threshold / (z - p.drift)) + 1  # first g > h
-    flag = res["flag"][:, 0]
+    on = round(p.warmup / DT) + 100
+    fd, cmd = started(1, 0.5 * DEG, -3.0 * DEG)
+    offset = sign * 1.1 * DEG  # no tie of g with h at any sample
+
+    def estimate(k: int, ref: np.ndarray) -> np.ndarray:
+        hat = ref.copy()
+        if k >= on:
+            hat[0, 0] += offset
+        return hat
+
+    res = fly(fd, cmd, estimate, on + 50)
+    z = 1.1 * DEG / p.spread_floor
+    nu = max(p.drift, p.min_fault / (2.0 * p.spread_floor))
+    samples = math.floor(p.threshold / (z - nu)) + 1  # first g > h
+    flag = res["flag"][:, 0, 0]
     first = int(np.argmax(flag)) + 1  # 1-based sample
     assert first == on + samples - 1
     assert samples <= 6  # "within a few samples" at the defaults
-    assert not res["flag"][:, 1].any(), "the elevator was never faulty"
-    assert res["detection"][first - 1, 0] == pytest.approx(first * DT, abs=1e-9)
+    assert not res["flag"][:, 0, 1].any(), "the elevator was never faulty"
+    assert res["detection"][first - 1, 0, 0] == pytest.approx(first * DT, abs=1e-9)
     # The CUSUM change-point estimate: the last sample before the step.
-    assert res["onset"][first - 1, 0] == pytest.approx((on - 1) * DT, abs=1e-9)
-    np.testing.assert_allclose(res["z"][on - 1:400 - 1, 0], sign * z, rtol=1e-12)
+    assert res["onset"][first - 1, 0, 0] == pytest.approx((on - 1) * DT, abs=1e-9)
+    np.testing.assert_allclose(res["z"][on - 1:, 0, 0], sign * z, rtol=1e-9)
+
+
+def test_no_flag_during_the_warmup():
+    """A 5 deg offset from the start is learnt by the calibration, not flagged: the
+    aircraft's model error shows from the first sample, a fault only later."""
+    p = DecisionParams()
+    fd, cmd = started(1, 0.0, -3.0 * DEG)
+    res = fly(fd, cmd, lambda k, ref: ref + 5.0 * DEG, round(p.warmup / DT) + 500)
+    assert not res["flag"].any()
+    assert np.all(np.abs(fd.offset - 5.0 * DEG) < 0.01 * DEG)
 
 
 @pytest.mark.parametrize("seed", range(3))
 def test_noisy_step_offset_raises_then_clears(seed: int):
-    on, off = 200, 400
-    res = run_offset(1.0 * DEG, noise=0.05 * DEG, on=on, off=off, seed=seed)
-    flag = res["flag"][:, 0]
+    p = DecisionParams()
+    on = round(p.warmup / DT) + 500
+    off = on + 200
+    fd, cmd = started(1, 0.5 * DEG, -3.0 * DEG)
+    rng = np.random.default_rng(seed)
+
+    def estimate(k: int, ref: np.ndarray) -> np.ndarray:
+        hat = ref + 0.05 * DEG * rng.standard_normal((1, 2))
+        if on <= k < off:
+            hat[0, 0] += 2.0 * DEG
+        return hat
+
+    res = fly(fd, cmd, estimate, off + 200)
+    flag = res["flag"][:, 0, 0]
     assert not flag[:on - 1].any(), "false alarm before the step"
     first = int(np.argmax(flag)) + 1
     assert on <= first <= on + 10
     assert flag[first - 1:off - 1].all(), "flag dropped while the offset persisted"
-    onset = res["onset"][first - 1, 0]
+    onset = res["onset"][first - 1, 0, 0]
     assert on * DT - 0.05 <= onset <= on * DT
-    assert res["detection"][first - 1, 0] == pytest.approx(first * DT, abs=1e-9)
-    # Cleared after clear_time of |z| < 1 once the offset is gone, and stays cleared.
-    cleared = int(np.argmax(~flag[off - 1:])) + off
-    elapsed = (cleared - off + 1) * DT
-    clear_time = DecisionParams().clear_time
-    assert clear_time - DT <= elapsed <= clear_time + 2 * DT
-    assert not flag[cleared - 1:].any()
-    assert (res["kind"][cleared - 1:] == "none").all()
+    # Cleared once both statistics have been 0 for clear_time, and stays cleared.
+    g = res["g"][:, 0, 0]
+    zero_from = off - 1 + int(np.argmax(g[off - 1:] == 0.0))
+    assert (g[zero_from:] == 0.0).all()
+    cleared = int(np.argmax(~flag[off - 1:])) + off - 1  # 0-based index
+    assert (cleared - zero_from) * DT == pytest.approx(p.clear_time, abs=1.5 * DT)
+    assert not flag[cleared:].any()
+    assert all(kinds[0][0] == "none" for kinds in res["kind"][cleared:])
+    # The bank's inputs: the aileron is suspect (no increment, flag 1.0) from the sample
+    # after its statistic left 0 until clear_time after it returned there; the elevator
+    # never is.
+    suspect = res["inputs"][:, 0, 2] == 1.0
+    left = int(np.argmax(g > 0.0))  # 0-based sample whose statistic first left 0
+    assert not suspect[:left + 1].any() and suspect[left + 1:first].all()
+    assert suspect[first:cleared].all() and not suspect[cleared + 1:].any()
+    assert (res["inputs"][suspect, 0, 0] == 0.0).all()
+    assert not (res["inputs"][:, 0, 3] == 1.0).any()
+
+
+def test_statistics_do_not_depend_on_the_threshold():
+    """The CUSUM statistics of two decisions that differ only in their threshold are the
+    same, sample for sample (so one run gives every threshold's alarms: the ROC)."""
+    p = DecisionParams()
+    on = round(p.warmup / DT) + 100
+    runs = []
+    for h in (5.0, 100.0):
+        fd, cmd = started(1, 0.5 * DEG, -3.0 * DEG, DecisionParams(threshold=h))
+        rng = np.random.default_rng(1)
+
+        def estimate(k: int, ref: np.ndarray, rng: np.random.Generator = rng) -> np.ndarray:
+            pulse = 1.5 * DEG if on <= k < on + 3 else 0.0  # a brief glitch
+            return ref + pulse + 0.1 * DEG * rng.standard_normal((1, 2))
+
+        runs.append(fly(fd, cmd, estimate, on + 300))
+    assert runs[0]["flag"].any() and not runs[1]["flag"].any()
+    np.testing.assert_array_equal(runs[0]["g"], runs[1]["g"])
+
+
+def test_false_alarms_of_white_residuals_match_siegmund():
+    """Estimates = healthy reference + sigma N(0, 1) with sigma well above the spread floor
+    and min_fault small: after the warm-up the spread estimate is sigma, z is N(0, 1), and
+    the two-sided CUSUM (drift 0.5, h 3) alarms first after about ARL+/2 samples."""
+    num, drift, h, sigma = 2000, 0.5, 3.0, 1.0 * DEG
+    p = DecisionParams(drift=drift, threshold=h, min_fault=0.01 * DEG, warmup=5.0,
+                       spread_time=20.0)
+    fd, cmd = started(num, 1.0 * DEG, -4.0 * DEG, p)
+    rng = np.random.default_rng(7)
+    first = np.zeros((num, 2), dtype=np.int64)
+    zs = []
+    warm = round(p.warmup / DT)
+    samples = np.tile(SAMPLE, (num, 1))
+    for k in range(1, warm + 1200):
+        fd.healthy(cmd)
+        fd.step(samples, fd.reference + sigma * rng.standard_normal((num, 2)),
+                np.full((num, 2), 0.1 * DEG))
+        if k > warm:
+            zs.append(fd.z.copy())
+            first[(first == 0) & fd.flag] = k - warm
+    assert (first > 0).all()
+    assert np.std(np.array(zs)) == pytest.approx(1.0, rel=0.05)
+    expected = siegmund_arl(h, drift) / 2.0
+    assert first.mean() == pytest.approx(expected, rel=0.25)
 
 
 def test_reset_clears_one_aircraft_only():
-    fd = FaultDecision(2, DT)
-    cmd = channels(np.zeros(2), np.zeros(2))
-    for i in range(2):
-        fd.reset(i, cmd[i])
-    for _ in range(20):
-        fd.step(cmd, np.full((2, 2), 2.0 * DEG), np.full((2, 2), 0.1 * DEG))
+    p = DecisionParams(warmup=0.05)
+    fd, cmd = started(2, 0.0, 0.0, p)
+    fly(fd, cmd, lambda k, ref: ref + (2.0 * DEG if k > 10 else 0.0), 30)
     assert fd.flag.all()
     detection = fd.detection_time.copy()
     fd.reset(0, cmd[0])
@@ -228,13 +238,55 @@ def test_reset_clears_one_aircraft_only():
     np.testing.assert_array_equal(fd.detection_time[1], detection[1])
 
 
+# ------------------------------------------------------------------ 2. calibration
+def test_calibration_learns_a_model_error_and_still_flags_a_fault():
+    """The estimate = (1 + a) reference + b + c (alpha - alpha0), a model's error in
+    control power, pitching moment and static stability: with the reference and alpha
+    sweeping during the warm-up, the calibration's coefficients are those of least
+    squares on the documented regressors (here the truth, noise-free), no flag is raised
+    in healthy flight, and a 2 deg fault is flagged within 0.1 s."""
+    p = DecisionParams()
+    a, b, c = 0.1, 1.5 * DEG, 0.3
+    warm = round(p.warmup / DT)
+    on = warm + 1500
+    fd, _ = started(1, 0.0, -3.0 * DEG)
+    t = np.arange(1, on + 101) * DT
+    ail = 4.0 * DEG * np.sin(2 * math.pi * 0.3 * t)
+    ele = -3.0 * DEG + 3.0 * DEG * np.sin(2 * math.pi * 0.17 * t)
+    alpha = p.calibration_alpha + 2.0 * DEG * np.sin(2 * math.pi * 0.11 * t + 1.0)
+    refs, flags = [], []
+    sample = SAMPLE.copy()
+    for k in range(len(t)):
+        fd.healthy(channels(ail[k:k + 1], ele[k:k + 1]))
+        ref = fd.reference.copy()
+        sample[9] = alpha[k]
+        hat = (1 + a) * ref + b + c * (alpha[k] - p.calibration_alpha)
+        if k + 1 >= on:
+            hat[0, 1] += 2.0 * DEG
+        fd.step(sample[np.newaxis], hat, np.full((1, 2), 0.1 * DEG))
+        refs.append(ref[0])
+        flags.append(fd.flag[0].copy())
+    refs_arr, flags_arr = np.array(refs), np.array(flags)
+    assert not flags_arr[:on - 1].any()
+    assert flags_arr[on - 1 + 10, 1] and not flags_arr[:, 0].any()
+    # Least squares on 1, delta_h, alpha - alpha0, (V0/V)^2 - 1 (= 0 here, so left out).
+    k = slice(warm, on - 1)
+    X = np.stack([np.ones(on - 1 - warm), refs_arr[k, 1], alpha[k] - p.calibration_alpha], 1)
+    y = a * refs_arr[k, 1] + b + c * (alpha[k] - p.calibration_alpha)
+    coef = np.linalg.lstsq(X, y, rcond=None)[0]
+    np.testing.assert_allclose(coef, [b, a, c], rtol=1e-6)
+    np.testing.assert_allclose(fd.offset[0, 0], a * refs_arr[-1, 0] + b + c * (
+        alpha[-1] - p.calibration_alpha), atol=0.02 * DEG)
+
+
 # ------------------------------------------------------------------ 3. kinds
 CASES = ("lock_in_place", "hard_over", "bias", "loss_of_effectiveness", "floating")
 
 
 @pytest.mark.parametrize("actuator", [0, 1])
 def test_kinds_of_synthetic_histories(actuator: int):
-    """One aircraft per case; the reference sweeps (1 Hz); faults act from 2 s to 6 s."""
+    """One aircraft per case; the reference sweeps (1 Hz); faults act from 2 s to 6 s
+    (after a 1 s warm-up)."""
     num, n_steps, on, off = len(CASES), 600, 200, 600
     act = ActuatorParams()
     limit = (act.aileron_limit, act.elevator_limit)[actuator]
@@ -253,11 +305,12 @@ def test_kinds_of_synthetic_histories(actuator: int):
         floating[k] = a * floating[k - 1] + math.sqrt(1 - a * a) * rng.standard_normal()
     floating = trim[actuator] + 3.0 * DEG * floating
 
-    fd = FaultDecision(num, DT, act)
+    fd = FaultDecision(num, DT, act, DecisionParams(warmup=1.0))
     start = channels(np.full(num, trim[0]), np.full(num, trim[1]))
-    replica = ServoReplica(start, act)  # to know the healthy reference before each step
+    replica = ServoReplica(start, act)  # an independent healthy reference
     for i in range(num):
         fd.reset(i, start[i])
+    samples = np.tile(SAMPLE, (num, 1))
     std = np.full((num, 2), 0.1 * DEG)
     kinds, flags = [], []
     lock_value = 0.0
@@ -274,8 +327,9 @@ def test_kinds_of_synthetic_histories(actuator: int):
             col[2] = ref[2, actuator] + 3.0 * DEG
             col[3] = 0.4 * ref[3, actuator]
             col[4] = floating[k]
-        fd.step(cmd_k, hat, std)
+        fd.healthy(cmd_k)
         np.testing.assert_allclose(fd.reference, ref, rtol=0, atol=1e-15)
+        fd.step(samples, hat, std)
         kinds.append([fd.kind_names(i)[actuator] for i in range(num)])
         flags.append(fd.flag[:, actuator].copy())
         assert np.all((fd.confidence >= 0.0) & (fd.confidence <= 1.0))
@@ -302,10 +356,13 @@ def reference_response(cmd: np.ndarray, steps: int,
     for i in range(num):
         fd.reset(i, np.r_[np.zeros(4), cmd[i, 4]])
     np.testing.assert_array_equal(fd.reference, 0.0)
-    out = []
+    out, previous = [], fd.reference.copy()
     for _ in range(steps):
-        fd.step(cmd, np.zeros((num, 2)), np.full((num, 2), 0.1 * DEG))
-        out.append(fd.reference.copy())
+        inputs = fd.healthy(cmd)  # nothing suspect: the increments, no flags
+        np.testing.assert_allclose(inputs[:, :2], fd.reference - previous, rtol=0, atol=1e-17)
+        np.testing.assert_array_equal(inputs[:, 2:], 0.0)
+        previous = fd.reference.copy()
+        out.append(previous)
     return np.swapaxes(np.array(out), 0, 1)
 
 
@@ -347,9 +404,10 @@ def test_healthy_reference_uses_the_given_actuator_model():
 
 
 # ------------------------------------------------------------------ 5. argument checks
-@pytest.mark.parametrize("field", ["drift", "false_alarm_rate", "correlation_time",
-                                   "model_std", "clear_time", "window", "still_std",
-                                   "limit_fraction"])
+@pytest.mark.parametrize("field", ["threshold", "cusum_limit", "drift", "min_fault", "warmup",
+                                   "calibration_time", "spread_time", "spread_floor",
+                                   "control_uncertainty", "gate", "clear_time", "window",
+                                   "still_std", "limit_fraction"])
 @pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf])
 def test_decision_params_reject_invalid_values(field: str, value: float):
     with pytest.raises(ValueError, match=field):

@@ -79,7 +79,8 @@ def _plant_rate(x8: np.ndarray, aileron: float, elevator: float, thrust: float) 
 
 @pytest.mark.parametrize("order", [1, 2, 4])
 def test_propagate_integrates_the_plant_derivative(order: int):
-    """One step equals Euler, Heun or RK4 on ``uasfault_env.dynamics.derivatives``."""
+    """One step equals Euler, Heun or RK4 on ``uasfault_env.dynamics.derivatives``, the
+    own surface moved by its increment before the step and held over it."""
     rng = np.random.default_rng(order)
     kp = AerosondeParams().kernel()
     rho = isa(ALTITUDE)[2]
@@ -88,11 +89,12 @@ def test_propagate_integrates_the_plant_derivative(order: int):
         x8 = np.array([25.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.05])
         x8 += rng.normal(0.0, [1.0, 1.0, 1.0, 0.5, 0.5, 0.5, 0.4, 0.2])
         ail, ele = rng.normal(0.0, 0.1, 2)
+        inc = rng.normal(0.0, 0.01)
         xa = np.r_[x8, ail]
         out = np.empty(9)
-        propagate(xa, True, ele, thrust, rho, dt, order, kp, out)
+        propagate(xa, True, inc, ele, thrust, rho, dt, order, kp, out)
 
-        def f(y: np.ndarray, a: float = float(ail), e: float = float(ele)) -> np.ndarray:
+        def f(y: np.ndarray, a: float = float(ail + inc), e: float = float(ele)) -> np.ndarray:
             return _plant_rate(y, a, e, thrust)
 
         k1 = f(x8)
@@ -106,7 +108,7 @@ def test_propagate_integrates_the_plant_derivative(order: int):
             k4 = f(x8 + dt * k3)
             want = x8 + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         np.testing.assert_allclose(out[:8], want, rtol=1e-13, atol=1e-13)
-        assert out[8] == ail  # the filter's own surface is held
+        assert out[8] == ail + inc  # the own surface moved by its increment
 
 
 @pytest.mark.parametrize("order", [1, 2, 4])
@@ -145,7 +147,7 @@ def test_propagate_points_equals_propagate(order: int, lanes: int):
     assert 0 < redone < npt  # both paths exercised
     out = np.empty(9)
     for p in range(npt):
-        propagate(states[p], True, -0.02, thrust, rho, dt, order, kp, out)
+        propagate(states[p], True, 0.0, -0.02, thrust, rho, dt, order, kp, out)
         got = np.array([row(pm.PT_OUT + j)[p] for j in range(8)])
         if held[p]:
             np.testing.assert_allclose(got, out[:8], rtol=1e-14, atol=1e-14)

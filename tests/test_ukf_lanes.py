@@ -11,7 +11,7 @@ from detectors import ukf_lanes as lanes
 from detectors.ukf import REPAIR_ABS_FLOOR, REPAIR_REL_FLOOR
 
 Array = NDArray[np.float64]
-N, M, TAIL = 9, 11, 3  # state, measurement, computed channels (as in the bank)
+N, TAIL = 9, 3  # states, computed channels (as in the bank)
 
 
 def _random_spd(rng: np.random.Generator, n: int) -> Array:
@@ -72,9 +72,13 @@ def _tail(X: Array) -> Array:
                      np.arctan2(X[..., 2], 2.0 + X[..., 0]), np.sin(X[..., 1])], axis=-1)
 
 
-def test_update_equals_the_textbook_ukf_update():
-    """Lane update (8 identity channels in closed form) against the UKF update of the
-    full measurement ``[x[:8], g(x)]`` with filterpy's transform and numpy's solve."""
+@pytest.mark.parametrize(("first", "direct"), [(0, 8), (3, 5)])
+def test_update_equals_the_textbook_ukf_update(first: int, direct: int):
+    """Lane update (``direct`` identity channels from state ``first`` on, in closed form)
+    against the UKF update of the full measurement ``[x[first:first + direct], g(x)]``
+    with filterpy's transform and numpy's solve (the bank measures states 3-7 and air
+    data)."""
+    M = direct + TAIL
     rng = np.random.default_rng(2)
     points = MerweScaledSigmaPoints(N, alpha=1.0, beta=2.0, kappa=0.0)
     num = 2
@@ -93,12 +97,12 @@ def test_update_equals_the_textbook_ukf_update():
     factors = [np.linalg.cholesky(scale * P) for P in Ps]
     made = lanes.update_state_head(
         _lanes(xs), _lanes(Ps), _lanes(factors), _lanes([_tail(s) for s in sig]), _lanes(z), R,
-        points.Wm, points.Wc, x, P, zp, S, y, (0,) * num, np.zeros(num, dtype=np.int64),
+        points.Wm, points.Wc, x, P, zp, S, y, (0,) * num, first, np.zeros(num, dtype=np.int64),
         REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR, scratch, np.zeros(num, dtype=np.bool_),
         np.empty(num))
     assert made == 0
     for k in range(num):
-        Z = np.concatenate([sig[k][:, :M - TAIL], _tail(sig[k])], axis=1)
+        Z = np.concatenate([sig[k][:, first:first + direct], _tail(sig[k])], axis=1)
         zm, Sk = unscented_transform(Z, points.Wm, points.Wc, R)
         Pxz = np.einsum("i,ia,ic->ac", points.Wc, sig[k] - xs[k], Z - zm)
         K = np.linalg.solve(Sk, Pxz.T).T
