@@ -210,3 +210,40 @@ def test_preset_names_are_checked() -> None:
         PIDAutopilot.preset("tuned")
     with pytest.raises(ValueError, match="lateral"):
         PIDAutopilot.preset("default").with_gains(lateral="yaw")
+
+
+@pytest.mark.parametrize("action_mode", ["effective", "surfaces"])
+def test_batch_pid_acts_as_one_pid_per_environment(action_mode: str) -> None:
+    """Four environments (random faults, moderate turbulence) for 1,500 steps: the batched
+    autopilot's actions equal, bit for bit, four PIDAutopilot's on the same observations,
+    across a reset of one environment."""
+    import gymnasium as gym
+
+    from agents.pid import BatchPIDAutopilot
+
+    n = 4
+    envs = gym.make_vec("UASFault-v0", num_envs=n, faults="random", wind="moderate",
+                        action_mode=action_mode)
+    batch = BatchPIDAutopilot(n, action_mode=action_mode)
+    singles = [PIDAutopilot(action_mode=action_mode) for _ in range(n)]
+    obs, _ = envs.reset(seed=5)
+    for k in range(1500):
+        if k == 700:  # a new episode for environment 2
+            mask = np.array([False, False, True, False])
+            obs, _ = envs.reset(options={"reset_mask": mask})
+            batch.reset(mask)
+            singles[2].reset()
+        actions = batch.act(obs)
+        want = np.stack([p.act(obs[i], {}) for i, p in enumerate(singles)])
+        np.testing.assert_array_equal(actions, want)
+        obs, *_ = envs.step(actions)
+    envs.close()
+
+
+def test_batch_pid_rejects_other_loops_and_shapes() -> None:
+    from agents.pid import BatchPIDAutopilot, PIDGains
+
+    with pytest.raises(ValueError, match="lateral"):
+        BatchPIDAutopilot(2, PIDGains(lateral="heading"))
+    with pytest.raises(ValueError, match="observations"):
+        BatchPIDAutopilot(2).act(np.zeros((3, 18)))
