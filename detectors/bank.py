@@ -32,6 +32,7 @@ from detectors.bank_kernel import (
     bank_parallel,
     bank_serial,
     gust_variances,
+    input_noise,
     pack_constants,
     store_size,
     store_views,
@@ -228,11 +229,10 @@ class UKFBank:
                                       points.Wc)
         # Filters and read-outs in one buffer, the compiled step's one argument for them.
         self._store = np.zeros(store_size(num))
-        (self._x, self._P, self._q, self._power, self._delta_hat,
+        (self._x, self._P, self._q, self._gust_state, self._delta_hat,
          self._delta_std) = store_views(self._store, num)
         self._P[:] = np.eye(DIM_X)
         self._q[:] = np.diag(self.params.process_noise())  # Q's diagonal
-        self._power[:] = self.params.q_velocity**2
         self._pre = np.zeros(DIM_X, dtype=np.bool_)
         self._pre[list(PRE_STEP)] = True
         self._filters: list[UnscentedKalmanFilter] = []
@@ -287,7 +287,8 @@ class UKFBank:
                            self.params.initial_surface_std**2])
         rows = [2 * index, 2 * index + 1]
         self._q[rows] = np.diag(self.params.process_noise())
-        self._power[rows] = self.params.q_velocity**2
+        self._gust_state[rows] = 0.0
+        self._gust_state[rows, 2:] = x0[0, 1:3]  # the measured air velocity's v, w
         if self.engine == "filterpy":
             for k, b in enumerate(rows):
                 self._filters[b].x = x0[k].copy()
@@ -315,11 +316,12 @@ class UKFBank:
           (a fault's onset, a hard-over at the servo's rate limit). The squared normalised
           innovation of the filter's key rate (p for UKF1, q for UKF2) sets its variance
           for the next step between ``q_surface_min``^2 and ``q_surface_max``^2;
-        * the air velocity, by the gusts' change over a sample: per axis (u from the
-          airspeed, v from the sideslip, w from the angle of attack, in m/s), the running
-          mean, over ``gust_time``, of the innovation's power beyond the filter's predicted
-          spread, floored at ``q_velocity``^2. In still air it falls to the floor; in
-          turbulence it follows the gusts' intensity, which the filter is not told.
+        * the air velocity, by the gusts' change over a sample: the mean square, over
+          ``gust_time``, of the measured air velocity's change over a step beyond the
+          filter's predicted change, less the air data's noise
+          (:func:`detectors.bank_kernel.gust_variances`), floored at ``q_velocity``^2.
+          In still air it stays at the floor; in turbulence it follows the gusts'
+          intensity, which the filter is not told.
         """
         meas = np.asarray(measurement, dtype=np.float64)
         if meas.shape != (self.num, 13):
@@ -354,22 +356,27 @@ class UKFBank:
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1),
         # moved by its healthy increment.
         other = [self._x[b ^ 1, DELTA] + inc[b // 2, 1 - b % 2] for b in range(2 * self.num)]
+        noise = np.where(self._pre, 0.0, self._q)
+        for b in range(2 * self.num):
+            x = self._x[b]
+            input_noise(b % 2 == 0, self._P[b ^ 1, DELTA, DELTA] + self._q[b ^ 1, DELTA], x[0],
+                        x[1], x[2], rho[b // 2], self.dt, self.kernel_params, noise[b])
         for b, f in enumerate(self._filters):
             i = b // 2
             q = self._q[b]
             f.P = f.P + np.diag(np.where(self._pre, q, 0.0))
-            f.Q = np.diag(np.where(self._pre, 0.0, q))
+            f.Q = np.diag(noise[b])
             f.predict(increment=inc[i, b % 2], other=other[b], thrust=meas[i, THRUST],
                       rho=rho[i])
             f.update(z[i])
-            self._x[b] = f.x
-            self._P[b] = f.P
             key = self._key[b]
             q[DELTA] = surface_variance(float(f.y[key] ** 2 / f.S[key, key]), self._adapt,
                                         inc[i, 2 + b % 2] != 0.0)
-            gust_variances(f.y[:, np.newaxis], np.ascontiguousarray(f.S[:, :, np.newaxis]),
-                           float(z[i, DIM_Z - 3]), 0, q, self._power[b], self._gust[0],
+            gust_variances(z[i][:, np.newaxis].copy(), f.x_prior[:, np.newaxis].copy(),
+                           self._x[b], 0, self._r[0], q, self._gust_state[b], self._gust[0],
                            self._gust[1])
+            self._x[b] = f.x
+            self._P[b] = f.P
 
     def _read_out(self) -> None:
         _surface_readout(self._x, self._P, self._delta_hat, self._delta_std)

@@ -61,9 +61,8 @@ _NEAR_ROWS = 15
 #: change before the simulator flies the step); the others' noise is added after the
 #: unscented transform, as filterpy adds Q.
 PRE_STEP = (0, 1, 2, DELTA)
-#: Air-data channels of the measurement (airspeed, alpha, beta) and the air-velocity axis
-#: (u, w, v) each pins down: their innovations set that axis's gust noise.
-_AIRSPEED, _ALPHA, _BETA = DIM_Z - 3, DIM_Z - 2, DIM_Z - 1
+#: Per-filter state of the gust noise's estimate (:func:`gust_variances`).
+GUST_WIDTH = 4
 
 
 @njit(cache=True)
@@ -79,33 +78,63 @@ def surface_variance(nis: float, adapt: np.ndarray, suspect: bool) -> float:
 
 
 @njit(cache=True)
-def _gust_axis(innovation: float, variance: float, to_ms: float, q: float, power: float,
-               gain: float) -> float:
-    """One axis of :func:`gust_variances`: the new running power."""
-    excess = to_ms * (innovation * innovation - variance) + q
-    return power + gain * (excess - power)
+def input_noise(own_is_aileron: bool, other_variance: float, u: float, v: float, w: float,
+                rho: float, dt: float, kp: KernelParams, q: np.ndarray) -> None:
+    """Add to a filter's post-step noise ``q`` (its diagonal, n) the spread that its input,
+    the other filter's surface estimate of variance ``other_variance`` (rad^2), puts on the
+    rates that surface drives over a step of ``dt`` (s): roll and yaw rate for the
+    aileron (UKF2's input), pitch rate for the elevator (UKF1's). Sensitivities from the
+    moment coefficients at the dynamic pressure of the air velocity ``u, v, w`` (m/s) at
+    density ``rho``; without it a filter would take a suspect surface's estimate for the
+    truth."""
+    qbar_s = 0.5 * rho * (u * u + v * v + w * w) * kp.S
+    if own_is_aileron:  # the input is the elevator
+        q[4] += (dt * kp.k7 * qbar_s * kp.c * kp.cm_de) ** 2 * other_variance
+    else:  # the input is the aileron
+        roll = qbar_s * kp.b * (kp.k3 * kp.cl_da + kp.k4 * kp.cn_da)
+        yaw = qbar_s * kp.b * (kp.k4 * kp.cl_da + kp.k9 * kp.cn_da)
+        q[3] += (dt * roll) ** 2 * other_variance
+        q[5] += (dt * yaw) ** 2 * other_variance
 
 
 @njit(cache=True)
-def gust_variances(y: np.ndarray, S: np.ndarray, airspeed: float, lane: int, q: np.ndarray,
-                   power: np.ndarray, gain: float, floor: float) -> None:
-    """Update one filter's air-velocity random-walk variances ``q[0:3]`` (m^2/s^2 per step:
-    u, v, w) from its air-data innovations (see ``UKFBank.step``).
+def measured_air_velocity(airspeed: float, alpha: float,
+                          beta: float) -> tuple[float, float, float]:
+    """Body-axis air velocity (m/s) of the measured airspeed (m/s), alpha and sideslip."""
+    cb = math.cos(beta)
+    return (airspeed * math.cos(alpha) * cb, airspeed * math.sin(beta),
+            airspeed * math.sin(alpha) * cb)
 
-    ``y`` (m, B) and ``S`` (m, m, B) are the lanes' innovations and their covariances,
-    ``airspeed`` the measured airspeed (m/s); ``power`` (3,) is the filter's running
-    estimate of the gust increment's power per axis (updated in place, ``gain`` per
-    sample); ``floor`` (m^2/s^2) bounds the variances below. Each axis's innovation in m/s
-    (airspeed for u; sideslip and alpha times the airspeed for v and w) has the power of
-    its prediction's spread less the axis's current variance, plus the gust's.
+
+@njit(cache=True)
+def gust_variances(z: np.ndarray, x_prior: np.ndarray, x_start: np.ndarray, lane: int,
+                   R: np.ndarray, q: np.ndarray, gust: np.ndarray, gain: float,
+                   floor: float) -> None:
+    """Update one filter's air-velocity random-walk variances ``q[0:3]`` (m^2/s^2 per step:
+    u, v, w) from its sample's air data (see ``UKFBank.step``).
+
+    ``z`` (m, B): the lanes' measurements; ``x_prior`` (n, B): their priors; ``x_start``
+    (n,): the filter's state at the start of the step; ``R`` (m, m) the measurement noise;
+    ``gust`` (4,): the running powers (m^2/s^2) of v and w, then the previous sample's
+    measured air velocity v and w (m/s), updated in place. Per axis (v, w), the
+    measured air velocity's change over the step, less the filter's predicted change, is
+    the gust's change plus two samples' noise: its mean square (over ``1 / gain``
+    samples) less twice the noise's variance estimates the gust's power. u takes v's
+    (MIL-F-8785C: equal intensities and scales of the horizontal gusts; the airspeed's
+    noise hides u's own).
     """
-    k = airspeed * airspeed
-    power[0] = _gust_axis(y[_AIRSPEED, lane], S[_AIRSPEED, _AIRSPEED, lane], 1.0, q[0],
-                          power[0], gain)
-    power[1] = _gust_axis(y[_BETA, lane], S[_BETA, _BETA, lane], k, q[1], power[1], gain)
-    power[2] = _gust_axis(y[_ALPHA, lane], S[_ALPHA, _ALPHA, lane], k, q[2], power[2], gain)
-    for axis in range(3):
-        q[axis] = max(power[axis], floor)
+    va = z[DIM_Z - 3, lane]
+    _, v, w = measured_air_velocity(va, z[DIM_Z - 2, lane], z[DIM_Z - 1, lane])
+    noise_v = va * va * R[DIM_Z - 1, DIM_Z - 1]  # sideslip's noise, in m^2/s^2
+    noise_w = va * va * R[DIM_Z - 2, DIM_Z - 2]  # alpha's
+    dv = (v - gust[2]) - (x_prior[1, lane] - x_start[1])
+    dw = (w - gust[3]) - (x_prior[2, lane] - x_start[2])
+    gust[0] += gain * (dv * dv - 2.0 * noise_v - gust[0])
+    gust[1] += gain * (dw * dw - 2.0 * noise_w - gust[1])
+    gust[2], gust[3] = v, w
+    q[1] = max(gust[0], floor)
+    q[2] = max(gust[1], floor)
+    q[0] = q[1]
 
 
 @njit(cache=True, inline="always")
@@ -214,7 +243,7 @@ def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, input
 def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.ndarray,
                 dt: float, order: int, kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray,
                 scale: float, adapt: np.ndarray, gust: np.ndarray, x: np.ndarray,
-                P: np.ndarray, Q: np.ndarray, power: np.ndarray, R0: np.ndarray,
+                P: np.ndarray, Q: np.ndarray, gusts: np.ndarray, R0: np.ndarray,
                 repairs: np.ndarray, hat: np.ndarray, std: np.ndarray,
                 buffers: tuple[Any, ...]) -> int:
     """One sample for the ``len(width)`` filters from aircraft ``g_lo`` on, in lanes."""
@@ -245,6 +274,10 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.
             z[j, f] = meas[i, SAMPLE_FIRST + j]
             z[j, f + 1] = meas[i, SAMPLE_FIRST + j]
     _propagate_sigmas(g_lo, width, meas, inputs, dt, order, kp, xl, sig, sig_f, near, pts)
+    for lane in range(nl):
+        other = a + (lane ^ 1)
+        input_noise(lane % 2 == 0, P[other, DELTA, DELTA] + Q[other, DELTA], xl[0, lane],
+                    xl[1, lane], xl[2, lane], near[2, lane], dt, kp, Ql[:, lane])
     lanes.predict(sig_f, Wm, Wc, Ql, x_prior, P_prior, d, width)
     total += lanes.factor_or_repair(P_prior, scale, Lx, width, reps, REPAIR_REL_FLOOR,
                                     REPAIR_ABS_FLOOR, failed, s)
@@ -275,7 +308,7 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.
         key = lane % 2
         suspect = inputs[g_lo + lane // 2, 2 + lane % 2] != 0.0
         Q[b, DELTA] = surface_variance(y[key, lane] ** 2 / S[key, key, lane], adapt, suspect)
-        gust_variances(y, S, z[_AIRSPEED, lane], lane, Q[b], power[b], gust[0], gust[1])
+        gust_variances(z, x_prior, x[b], lane, R0, Q[b], gusts[b], gust[0], gust[1])
         repairs[b] += reps[lane]
         hat[g_lo + lane // 2, lane % 2] = xl[DELTA, lane]
         std[g_lo + lane // 2, lane % 2] = math.sqrt(Pl[DELTA, DELTA, lane])
@@ -288,22 +321,22 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.
 
 def store_size(num: int) -> int:
     """Length of the buffer of :func:`store_views` for ``num`` aircraft."""
-    return 2 * num * (2 * DIM_X + DIM_X * DIM_X + 3) + 4 * num
+    return 2 * num * (2 * DIM_X + DIM_X * DIM_X + GUST_WIDTH) + 4 * num
 
 
 @njit(cache=True)
 def store_views(store: np.ndarray, num: int) -> tuple[Any, Any, Any, Any, Any, Any]:
     """The bank's per-aircraft arrays as views of one buffer (``store_size(num)``,): the
     filters' states x (2N, 9), covariances P (2N, 9, 9), process noise Q (2N, 9: the
-    diagonal; the bank's Q is diagonal) and gust power (2N, 3: the running estimate of the
-    gust increments' power per air-velocity axis, m^2/s^2), then the read-outs hat and
+    diagonal; the bank's Q is diagonal) and gust state (2N, 4: see :func:`gust_variances`),
+    then the read-outs hat and
     std (N, 2). One buffer is one argument of the compiled step (each argument costs its
     share of a call)."""
     nb = 2 * num
     a, b, c = nb * DIM_X, nb * DIM_X * (1 + DIM_X), nb * DIM_X * (2 + DIM_X)
-    e = c + 3 * nb
+    e = c + GUST_WIDTH * nb
     return (store[:a].reshape((nb, DIM_X)), store[a:b].reshape((nb, DIM_X, DIM_X)),
-            store[b:c].reshape((nb, DIM_X)), store[c:e].reshape((nb, 3)),
+            store[b:c].reshape((nb, DIM_X)), store[c:e].reshape((nb, GUST_WIDTH)),
             store[e:e + 2 * num].reshape((num, 2)),
             store[e + 2 * num:e + 4 * num].reshape((num, 2)))
 
@@ -326,7 +359,7 @@ def _constants(consts: np.ndarray) -> tuple[float, float, Any, Any, Any, Any]:
 def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, dt: float, order: int,
                kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray, scale: float,
                adapt: np.ndarray, gust: np.ndarray, x: np.ndarray, P: np.ndarray,
-               Q: np.ndarray, power: np.ndarray, R: np.ndarray, repairs: np.ndarray,
+               Q: np.ndarray, gusts: np.ndarray, R: np.ndarray, repairs: np.ndarray,
                hat: np.ndarray, std: np.ndarray) -> int:
     """Advance the filters of aircraft ``lo..hi-1`` by one sample; returns repairs made.
 
@@ -339,8 +372,8 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, dt: float
         adapt: (5,) ``q_min^2, q_max^2, nis_low, nis_high, q_suspect^2`` of the adaptive
             surface noise.
         gust: (2,) gain per sample and floor (m^2/s^2) of the adaptive air-velocity noise.
-        x, P, Q, power: (2N, 9), (2N, 9, 9), (2N, 9), (2N, 3) filter states, covariances,
-            process noise (its diagonal) and gust power (updated in place). R: (1, 8, 8)
+        x, P, Q, gusts: (2N, 9), (2N, 9, 9), (2N, 9), (2N, 4) filter states, covariances,
+            process noise (its diagonal) and gust state (updated in place). R: (1, 8, 8)
             measurement noise. repairs: (2N,) counts.
         hat, std: (N, 2) outputs, each aircraft's effective aileron and elevator estimates
             and their standard deviations (rad).
@@ -355,15 +388,15 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, dt: float
     g_lo = lo
     while g_lo + _LARGE <= hi:
         total += _group_step(g_lo, _LARGE_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale,
-                             adapt, gust, x, P, Q, power, R[0], repairs, hat, std, buffers)
+                             adapt, gust, x, P, Q, gusts, R[0], repairs, hat, std, buffers)
         g_lo += _LARGE
     while g_lo + _SMALL <= hi:
         total += _group_step(g_lo, _SMALL_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale,
-                             adapt, gust, x, P, Q, power, R[0], repairs, hat, std, buffers)
+                             adapt, gust, x, P, Q, gusts, R[0], repairs, hat, std, buffers)
         g_lo += _SMALL
     for i in range(g_lo, hi):
         total += _group_step(i, _PAIR_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale, adapt,
-                             gust, x, P, Q, power, R[0], repairs, hat, std, buffers)
+                             gust, x, P, Q, gusts, R[0], repairs, hat, std, buffers)
     return total
 
 
@@ -378,9 +411,9 @@ def bank_serial(meas: np.ndarray, inputs: np.ndarray, order: int, kp_record: np.
     """
     dt, scale, adapt, gust, Wm, Wc = _constants(consts)
     num = meas.shape[0]
-    x, P, Q, power, hat, std = store_views(store, num)
+    x, P, Q, gusts, hat, std = store_views(store, num)
     return bank_range(0, num, meas, inputs, dt, order, kp_record[0], Wm, Wc, scale, adapt, gust,
-                      x, P, Q, power, R, repairs, hat, std)
+                      x, P, Q, gusts, R, repairs, hat, std)
 
 
 @njit(cache=True, parallel=True)
@@ -394,12 +427,12 @@ def bank_parallel(meas: np.ndarray, inputs: np.ndarray, order: int, kp_record: n
     """
     dt, scale, adapt, gust, Wm, Wc = _constants(consts)
     num = meas.shape[0]
-    x, P, Q, power, hat, std = store_views(store, num)
+    x, P, Q, gusts, hat, std = store_views(store, num)
     chunks = (num + _CHUNK - 1) // _CHUNK
     total = 0
     for c in prange(chunks):
         lo = c * _CHUNK
         hi = min(num, lo + _CHUNK)
         total += bank_range(lo, hi, meas, inputs, dt, order, kp_record[0], Wm, Wc, scale, adapt,
-                            gust, x, P, Q, power, R, repairs, hat, std)
+                            gust, x, P, Q, gusts, R, repairs, hat, std)
     return total

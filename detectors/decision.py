@@ -78,8 +78,8 @@ class DecisionParams:
     threshold: float = 20.0  #: CUSUM threshold h, in residual spreads
     #: the statistics saturate here (residual spreads), so that a flag clears soon after a
     #: fault ends; thresholds above it never alarm
-    cusum_limit: float = 200.0
-    drift: float = 1.0  #: CUSUM reference value nu at least, in residual spreads
+    cusum_limit: float = 50.0
+    drift: float = 2.0  #: CUSUM reference value nu at least, in residual spreads
     min_fault: float = 1.5 * _DEG  #: rad, deviation the test is tuned to at least
     warmup: float = 10.0  #: s after a reset of calibration before any flag
     calibration_time: float = 60.0  #: s, forgetting time of the calibration
@@ -131,12 +131,14 @@ CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup",
 
 @njit(cache=True)
 def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: float,
-              still: float, limit_fraction: float) -> tuple[int, float]:
+              still: float, limit_fraction: float, moving: float) -> tuple[int, float]:
     """Kind code and confidence from the newest ``count`` samples of a ring buffer.
 
     ``still`` is the spread (rad) below which a signal counts as not moving: the larger
     of ``still_std`` and twice the estimate's own standard deviation, so that estimation
-    noise is not mistaken for motion.
+    noise is not mistaken for motion; ``moving`` (rad) the spread above which an estimate
+    moves on its own while the reference is still (a floating surface): the larger of
+    twice ``still`` and a third of the minimum fault size.
     """
     n = min(count, hist_hat.shape[0])
     if n < 5:
@@ -189,8 +191,8 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
         if slope < 0.8:
             return 4, min(1.0, (1.0 - slope) / 0.4)  # follows a fraction of it: LoE
         return 2, 0.3
-    if sd_recent > 2.0 * still:
-        return 2, min(1.0, sd_recent / (4.0 * still))  # moves on its own: floating
+    if sd_recent > moving:
+        return 2, min(1.0, sd_recent / (2.0 * moving))  # moves on its own: floating
     # Both still: a lock, a bias and a loss of effectiveness look alike until the
     # command moves. No verdict (the caller keeps its last one, else calls it a lock).
     return 0, 0.0
@@ -334,7 +336,8 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         if flag[i, j]:
             still = max(const[_STILL], 2.0 * delta_std[i, j])
             code, conf = _classify(hist[i, j, 0], hist[i, j, 1], hist_count[i, j],
-                                   const[_AIL_LIMIT + j], still, const[_LIMIT_FRACTION])
+                                   const[_AIL_LIMIT + j], still, const[_LIMIT_FRACTION],
+                                   max(2.0 * still, const[_MIN_FAULT] / 3.0))
             if code == 0 and hist_count[i, j] >= 5:
                 if kind[i, j] == 0:  # uninformative from the start: most common kind
                     kind[i, j], st[CONFIDENCE] = 1, 0.3
