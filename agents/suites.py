@@ -103,12 +103,14 @@ from uasfault_env.params import AerosondeParams, KernelParams
 from uasfault_env.simulator import FAULT_CAPACITY
 from uasfault_env.task import TaskParams
 from uasfault_env.trim import TrimPoint, trim
+from uasfault_env.wind import TURBULENCE_LEVELS
 
 __all__ = [
     "ONSETS",
     "SIZES",
     "STANDARD_SEED",
     "STANDARD_SIZE",
+    "STANDARD_TURBULENCE",
     "TURBULENCE",
     "RecoveryMargins",
     "Scenario",
@@ -122,8 +124,11 @@ __all__ = [
     "surface_ranges",
 ]
 
-TURBULENCE: tuple[str, ...] = ("none", "moderate")
-"""Turbulence settings a suite scenario may fly in (``UASFault-v0``'s ``wind``)."""
+TURBULENCE: tuple[str, ...] = TURBULENCE_LEVELS
+"""Turbulence levels a scenario may fly in (``UASFault-v0``'s ``wind``): every level of
+:data:`uasfault_env.wind.TURBULENCE_LEVELS`."""
+STANDARD_TURBULENCE: tuple[str, ...] = ("none", "moderate")
+"""The levels the standard and nominal suites fly in (frozen with them)."""
 STANDARD_SEED = 20_130_528
 """Seed of the generator that draws the standard suite (fixed: the suite is frozen)."""
 STANDARD_SIZE = 105
@@ -162,7 +167,8 @@ class Scenario:
         faults: the faults the flight schedules (``faults=list(scenario.faults)``).
         seed: the seed of ``env.reset`` and ``controller.reset``.
         duration: flight length, s (``max_episode_steps = round(duration / 0.01)``).
-        turbulence: ``"none"`` or ``"moderate"`` (the env's ``wind``).
+        turbulence: one of :data:`TURBULENCE` (``"none"``, ``"light"``, ``"moderate"``,
+            ``"severe"``; the env's ``wind``).
         recoverable: the recoverability label (module docstring); :func:`make_scenario`
             computes it.
         recoverability: a one-line justification of the label.
@@ -348,7 +354,7 @@ def _pair(rng: np.random.Generator, surface_a: str, kind_a: str, surface_e: str,
     lag = 5.0 * float(rng.integers(2))
     first = _fault(rng, surface_a, kind_a, int(rng.integers(2)), start)
     second = _fault(rng, surface_e, kind_e, int(rng.integers(2)), start + lag)
-    turbulence = TURBULENCE[int(rng.integers(2))]
+    turbulence = STANDARD_TURBULENCE[int(rng.integers(2))]
     return make_scenario((first, second), _seed(rng), DURATION, turbulence)
 
 
@@ -365,7 +371,7 @@ def nominal_suite(seeds: Sequence[int] = (0, 1, 2, 3, 4)) -> list[Scenario]:
     """Fault-free flights: each seed in still air and in moderate turbulence (100 s)."""
     return [make_scenario((), int(seed), DURATION, turbulence, name=f"nominal|{turbulence}|"
                           f"seed{seed}")
-            for turbulence in TURBULENCE for seed in seeds]
+            for turbulence in STANDARD_TURBULENCE for seed in seeds]
 
 
 def load_suite(path_or_name: str | Path) -> list[Scenario]:

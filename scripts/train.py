@@ -74,10 +74,10 @@ from agents.residual import (
 from agents.sb3_vec import SB3VecEnv
 from detectors import UKFBankVectorObservation
 from uasfault_env.faults import PRESETS, FaultSampler
+from uasfault_env.wind import TURBULENCE_LEVELS
 
 ALGOS = ("ppo", "sac")
 ACTIONS = ("direct", "residual")
-TURBULENCE = ("none", "light", "moderate")
 DT = 0.01  #: the environment's step at its defaults, s
 #: Version of the config.json layout (read by agents.sb3_policy).
 CONFIG_FORMAT = 1
@@ -168,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="authority of the residual (normalised action units)")
     parser.add_argument("--faults", default="random",
                         help=f"random | none | a preset: {', '.join(sorted(PRESETS))}")
-    parser.add_argument("--turbulence", choices=TURBULENCE, default="none")
+    parser.add_argument("--turbulence", choices=TURBULENCE_LEVELS, default="none")
     parser.add_argument("--num-envs", type=int, default=None,
                         help="parallel environments (default: 16 for PPO, 2 for SAC)")
     parser.add_argument("--timesteps", type=int, default=300_000,
