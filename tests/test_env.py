@@ -44,8 +44,9 @@ MEASUREMENT_ORDER = ("u", "v", "w", "p", "q", "r", "phi", "theta",
                      "airspeed", "alpha", "beta", "thrust")
 SIDES = ("aileron_left", "aileron_right", "elevator_left", "elevator_right")
 ACTUATOR_KEYS = frozenset(
-    ["aileron", "elevator", "aileron_cmd", "elevator_cmd", "throttle", "throttle_cmd"]
-    + list(SIDES) + [f"{s}_cmd" for s in SIDES])
+    ["aileron", "elevator", "aileron_cmd", "elevator_cmd", "throttle", "throttle_cmd",
+     "aileron_healthy", "elevator_healthy"]
+    + list(SIDES) + [f"{s}_cmd" for s in SIDES] + [f"{s}_healthy" for s in SIDES])
 REWARD_KEYS = ("alive", "airspeed", "altitude", "roll", "effort")
 REFERENCE_KEYS = ("airspeed", "altitude", "roll")
 STEP_INFO_KEYS = frozenset(["true_state", "measurement", "actuators", "faults",
@@ -813,6 +814,89 @@ def test_hard_over_runs_to_upper_limit_at_rate_limit() -> None:
     start_pos = env.trim_point.elevator
     assert reached == 100 + math.ceil((ELEVATOR_LIMIT - start_pos) / max_step) - 1
     assert previous["elevator_left"] == pytest.approx(ELEVATOR_LIMIT, abs=1e-12)
+
+
+# ----------------------------------------------------------------------------------------
+# Healthy-surface ground truth
+# ----------------------------------------------------------------------------------------
+
+
+def servo_reference(p: float, cmd: float, tau: float, rate: float, limit: float) -> float:
+    """The actuators module's healthy servo, written from its docstring: the command
+    saturated to the travel, an exact first-order lag step, the rate limit, the travel."""
+    target = min(max(cmd, -limit), limit)
+    step = (1.0 - math.exp(-DT / tau)) * (target - p)
+    step = min(max(step, -rate * DT), rate * DT)
+    return min(max(p + step, -limit), limit)
+
+
+def fly_surfaces(env: gym.Env[np.ndarray, np.ndarray], seed: int,
+                 steps: int) -> list[dict[str, Any]]:
+    """Commands that jump about (rate limit) and to the travel, held briefly."""
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    trim = obs[15:20].astype(np.float64)
+    out = [info]
+    action = trim
+    for k in range(steps):
+        if k % 15 == 0:
+            action = trim + np.append(rng.uniform(-1.5, 1.5, 4), 0.0)
+        *_, terminated, _, info = env.step(action)
+        out.append(info)
+        if terminated:
+            break
+    return out
+
+
+def assert_healthy_is_the_servo(flight: list[dict[str, Any]], tau: Sequence[float],
+                                rate: Sequence[float]) -> None:
+    limits = (AILERON_LIMIT, AILERON_LIMIT, ELEVATOR_LIMIT, ELEVATOR_LIMIT)
+    expected = [flight[0]["actuators"][s] for s in SIDES]  # at trim after reset
+    for info in flight[1:]:
+        act = info["actuators"]
+        expected = [servo_reference(p, act[f"{s}_cmd"], tau[c], rate[c], limits[c])
+                    for c, (p, s) in enumerate(zip(expected, SIDES, strict=True))]
+        got = [act[f"{s}_healthy"] for s in SIDES]
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+        assert act["aileron_healthy"] == 0.5 * (got[0] - got[1])
+        assert act["elevator_healthy"] == 0.5 * (got[2] + got[3])
+
+
+def test_healthy_surfaces_are_the_commanded_servo_response_without_faults() -> None:
+    env = UASFaultEnv(action_mode="surfaces", faults="none")
+    flight = fly_surfaces(env, 0, 300)
+    assert len(flight) > 200
+    assert_healthy_is_the_servo(flight, [0.05] * 4, [SURFACE_RATE] * 4)
+    for info in flight:  # no fault: the surfaces are where healthy ones are, exactly
+        act = info["actuators"]
+        assert all(act[f"{s}_healthy"] == act[s] for s in SIDES)
+        assert act["aileron_healthy"] == act["aileron"]
+        assert act["elevator_healthy"] == act["elevator"]
+    moves = np.array([[i["actuators"][s] for s in SIDES] for i in flight])
+    assert np.abs(np.diff(moves, axis=0)).max() == pytest.approx(SURFACE_RATE * DT)
+    assert np.abs(moves[:, 0]).max() > 0.95 * AILERON_LIMIT  # commands at the travel
+
+
+def test_healthy_surfaces_differ_from_the_faulty_ones_under_a_fault() -> None:
+    fault = Fault("elevator_left", "lock_in_place", 0.5, position=3.0 * DEG)
+    env = UASFaultEnv(action_mode="surfaces", faults=[fault])
+    flight = fly_surfaces(env, 1, 300)
+    assert_healthy_is_the_servo(flight, [0.05] * 4, [SURFACE_RATE] * 4)
+    late = [i["actuators"] for i in flight if i["time"] > 1.5]  # 20 time constants on
+    gap = [abs(a["elevator_left_healthy"] - a["elevator_left"]) for a in late]
+    assert max(gap) > 5.0 * DEG  # the healthy surface follows the command, the locked not
+    assert all(a["elevator_left"] == pytest.approx(3.0 * DEG, abs=1e-6) for a in late)
+    assert all(a[f"{s}_healthy"] == a[s] for a in late for s in SIDES[:2] + SIDES[3:])
+
+
+def test_healthy_surfaces_follow_the_realised_servos() -> None:
+    env = UASFaultEnv(action_mode="surfaces", faults="none",
+                      plant_uncertainty=uasfault_env.PlantUncertainty(servo=0.5))
+    flight = fly_surfaces(env, 2, 200)
+    tau = flight[0]["plant"]["actuators"]["tau"]
+    rate = flight[0]["plant"]["actuators"]["rate"]
+    assert np.ptp(tau[:4]) > 0.005 and np.ptp(rate[:4]) > 0.1  # channels differ
+    assert_healthy_is_the_servo(flight, tau, rate)
 
 
 # ----------------------------------------------------------------------------------------

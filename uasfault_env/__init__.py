@@ -23,9 +23,11 @@ from uasfault_env.dynamics import STATE_NAMES, derivatives
 from uasfault_env.env import MAX_EPISODE_STEPS, UASFaultEnv
 from uasfault_env.faults import Fault, FaultSampler, preset
 from uasfault_env.params import AerosondeParams
+from uasfault_env.references import Manoeuvres
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
 from uasfault_env.task import TaskParams
 from uasfault_env.trim import TrimPoint, trim
+from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
 from uasfault_env.vector_env import UASFaultVectorEnv
 from uasfault_env.wind import WindParams
 
@@ -36,6 +38,9 @@ __all__ = [
     "AerosondeParams",
     "Fault",
     "FaultSampler",
+    "Manoeuvres",
+    "PlantUncertainty",
+    "RealisedPlant",
     "SensorParams",
     "TaskParams",
     "TrimPoint",

@@ -29,29 +29,38 @@ from uasfault_env.faults import (
     preset,
 )
 from uasfault_env.params import AerosondeParams
+from uasfault_env.references import (
+    REFERENCE_NAMES,
+    Manoeuvres,
+    ReferenceSchedule,
+    as_manoeuvres,
+    follow_schedules,
+)
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
 from uasfault_env.simulator import FAULT_CAPACITY, Simulator
 from uasfault_env.task import REWARD_TERMS, TERMINATION_REASONS, TaskParams, evaluate, observe
 from uasfault_env.trim import TrimPoint, trim
+from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant, as_uncertainty
 from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 
 ACTION_MODES = ("effective", "surfaces")
 OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
-REFERENCE_NAMES = ("airspeed", "altitude", "roll")
 #: Episode length in steps at the default dt = 0.01 s: the paper's 100 s runs. The
 #: registration's ``max_episode_steps`` (the single env has no time limit of its own).
 MAX_EPISODE_STEPS = 10_000
 _KIND_LIST = ("none", *FAULT_KINDS)
 _KIND_NAMES = np.array(_KIND_LIST, dtype=object)
 _CMD_NAMES = tuple(f"{name}_cmd" for name in CHANNELS)
+_HEALTHY_NAMES = tuple(f"{name}_healthy" for name in PHYSICAL_SURFACES)
 #: Key order of ``info["true_state"]`` and ``info["actuators"]`` (``FlightBatch.info``,
 #: ``_pack_row``; ``FlightBatch.row_info`` writes the same keys out).
 _TRUE_STATE_KEYS = (*STATE_NAMES, "airspeed", "alpha", "beta")
 _ACTUATOR_KEYS = (*CHANNELS, *_CMD_NAMES, "aileron", "elevator", "aileron_cmd",
-                  "elevator_cmd")
+                  "elevator_cmd", *_HEALTHY_NAMES, "aileron_healthy", "elevator_healthy")
 _REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
 
 FaultSpec = str | Sequence[Fault]
+WindSpec = WindParams | str | None
 
 
 def action_matrix(mode: str, actuators: ActuatorParams) -> tuple[np.ndarray, np.ndarray]:
@@ -93,12 +102,18 @@ def _apply(actions: np.ndarray, action: np.ndarray, prev_action: np.ndarray, m: 
     return True
 
 
+#: Numbers :func:`_pack_row` writes before the reward terms.
+_ROW_HEAD = 36
+
+
 @njit(cache=True)
 def _pack_row(i: int, t: np.ndarray, x: np.ndarray, air: np.ndarray, pos: np.ndarray,
-              cmd: np.ndarray, terms: np.ndarray, refs: np.ndarray, out: np.ndarray) -> None:
-    """Row ``i``'s info numbers into ``out`` (33 + reward terms), in
+              cmd: np.ndarray, healthy: np.ndarray, terms: np.ndarray, refs: np.ndarray,
+              out: np.ndarray) -> None:
+    """Row ``i``'s info numbers into ``out`` (36 + reward terms + references), in
     :meth:`FlightBatch.row_info`'s order: time, 12 states, air data, 5 positions, 5
-    commands, effective aileron, elevator and their commands, reward terms, references."""
+    commands, effective aileron, elevator and their commands, 4 healthy surfaces and the
+    effective healthy aileron and elevator, reward terms, references."""
     out[0] = t[i]
     for j in range(12):
         out[1 + j] = x[i, j]
@@ -111,10 +126,14 @@ def _pack_row(i: int, t: np.ndarray, x: np.ndarray, air: np.ndarray, pos: np.nda
     out[27] = 0.5 * (pos[i, 2] + pos[i, 3])
     out[28] = 0.5 * (cmd[i, 0] - cmd[i, 1])
     out[29] = 0.5 * (cmd[i, 2] + cmd[i, 3])
+    for j in range(4):
+        out[30 + j] = healthy[i, j]
+    out[34] = 0.5 * (healthy[i, 0] - healthy[i, 1])
+    out[35] = 0.5 * (healthy[i, 2] + healthy[i, 3])
     for j in range(terms.shape[1]):
-        out[30 + j] = terms[i, j]
+        out[_ROW_HEAD + j] = terms[i, j]
     for j in range(refs.shape[1]):
-        out[30 + terms.shape[1] + j] = refs[i, j]
+        out[_ROW_HEAD + terms.shape[1] + j] = refs[i, j]
 
 
 # --- fault specifications ---------------------------------------------------------------
@@ -161,18 +180,37 @@ def check_actions(actions: object, shape: tuple[int, ...], mode: str) -> np.ndar
     return a
 
 
+def resolve_wind(spec: object, field: str) -> WindParams:
+    """``spec`` (None, a :class:`WindParams` or a turbulence level name) as WindParams, or
+    ``ValueError`` naming ``field``."""
+    if spec is None:
+        return WindParams()
+    if isinstance(spec, WindParams):
+        return spec
+    if isinstance(spec, str) and spec in TURBULENCE_LEVELS:
+        return WindParams(turbulence=spec)
+    raise ValueError(f"{field} must be a WindParams or one of {TURBULENCE_LEVELS}, "
+                     f"got {spec!r}")
+
+
 # --- the composition ----------------------------------------------------------------------
 class FlightBatch:
     """N aircraft flying the cruise task: the simulator composed with the task kernels.
 
     Validates the environment's constructor arguments (see :class:`UASFaultEnv`) and holds
     the per-aircraft arrays (row i = aircraft i). Every method but :meth:`reset_aircraft`
-    works on all N rows at once; row i's results do not depend on N.
+    works on all N rows at once; row i's results do not depend on N. ``wind`` may also be
+    a list of N specs (one per aircraft).
 
     Attributes:
         sim: the :class:`~uasfault_env.simulator.Simulator`.
-        refs: (N, 3) references. action, prev_action: (N, A) normalised actions.
+        refs: (N, 3) current references. action, prev_action: (N, A) normalised actions.
         terms: (N, 5) reward terms. reason: (N,) termination codes. obs: (N, 15 + A) float32.
+        trim_point, trim_surfaces, trim_action: the nominal plant's trim (the start of
+            every episode without plant uncertainty).
+        winds: the N aircraft's :class:`~uasfault_env.wind.WindParams`.
+        schedules: each aircraft's :class:`~uasfault_env.references.ReferenceSchedule`
+            of its current episode (None without manoeuvres).
     """
 
     def __init__(
@@ -183,11 +221,13 @@ class FlightBatch:
         faults: FaultSpec = "random",
         noise: bool = True,
         sensors: SensorParams | None = None,
-        wind: WindParams | str | None = None,
+        wind: WindSpec | Sequence[WindSpec] = None,
         airframe: AerosondeParams | None = None,
         actuators: ActuatorParams | None = None,
         task: TaskParams | None = None,
         sampler: FaultSampler | None = None,
+        plant_uncertainty: float | PlantUncertainty | None = None,
+        manoeuvres: bool | Manoeuvres | None = None,
         dt: float = 0.01,
         substeps: int = 1,
         duration: float = 100.0,
@@ -204,29 +244,32 @@ class FlightBatch:
         self.airframe = airframe or AerosondeParams()
         self.actuator_params = actuators or ActuatorParams()
         self.sensor_params = sensors or (SensorParams() if noise else SensorParams.noiseless())
-        if isinstance(wind, str):
-            if wind not in TURBULENCE_LEVELS:
-                raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS}, "
-                                 f"got {wind!r}")
-            self.wind_params = WindParams(turbulence=wind)
+        self.wind_params: WindParams | tuple[WindParams, ...]
+        if isinstance(wind, (list, tuple)):
+            if len(wind) != num:
+                raise ValueError(f"wind: a per-environment list needs num_envs={num} "
+                                 f"entries, got {len(wind)}")
+            self.winds = tuple(resolve_wind(w, f"wind[{k}]") for k, w in enumerate(wind))
+            self.wind_params = self.winds
         else:
-            self.wind_params = wind or WindParams()
+            self.wind_params = resolve_wind(wind, "wind")
+            self.winds = (self.wind_params,) * num
         self.task = task or TaskParams()
         self.sampler = sampler or FaultSampler()
         self.duration = float(duration)
         self.faults = faults
         check_faults(faults, "faults")
+        self.plant_uncertainty = as_uncertainty(plant_uncertainty)
+        if self.plant_uncertainty.enabled:
+            self.plant_uncertainty.check_airframe(self.airframe)
+        self.manoeuvres = as_manoeuvres(manoeuvres)
         self.map, self.offset = action_matrix(action_mode, self.actuator_params)
         self.n_actions = self.map.shape[1]
         self.sim = Simulator(num, self.airframe, self.actuator_params, self.sensor_params,
-                             self.wind_params, dt, substeps)
+                             self.winds, dt, substeps)
         self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
                                           params=self.airframe)
-        tp = self.trim_point
-        self.trim_surfaces = np.array([tp.aileron, -tp.aileron, tp.elevator, tp.elevator,
-                                       tp.throttle])
-        self.trim_action = np.linalg.lstsq(self.map, self.trim_surfaces - self.offset,
-                                           rcond=None)[0]
+        self.trim_surfaces, self.trim_action = self._trim_controls(self.trim_point)
         self._weights = self.task.weights()
         self._envelope = self.task.envelope(self.airframe.airspeed_range,
                                             self.airframe.alpha_range,
@@ -238,26 +281,107 @@ class FlightBatch:
         self.reward = np.zeros(num)
         self.reason = np.zeros(num, dtype=np.int64)
         self.obs = np.zeros((num, 15 + self.n_actions), dtype=np.float32)
-        self._row = np.zeros(30 + len(REWARD_TERMS) + len(REFERENCE_NAMES))  # row_info's
+        self._row = np.zeros(_ROW_HEAD + len(REWARD_TERMS) + len(REFERENCE_NAMES))  # row_info's
+        self.schedules: list[ReferenceSchedule | None] = [None] * num
+        capacity = 0
+        if self.manoeuvres is not None:
+            self._check_manoeuvres(self.manoeuvres)
+            capacity = self.manoeuvres.capacity(self.duration)
+        self._schedule_times = np.full((num, capacity), np.inf)
+        self._schedule_values = np.zeros((num, capacity, len(REFERENCE_NAMES)))
+        self._schedule_cursor = np.zeros(num, dtype=np.int64)
+
+    @property
+    def plants(self) -> tuple[RealisedPlant, ...]:
+        """Each aircraft's plant of its current episode."""
+        return tuple(self.sim.plants)
+
+    def _trim_controls(self, tp: TrimPoint) -> tuple[np.ndarray, np.ndarray]:
+        """The channel positions and the normalised action of a trim point."""
+        surfaces = np.array([tp.aileron, -tp.aileron, tp.elevator, tp.elevator, tp.throttle])
+        action = np.linalg.lstsq(self.map, surfaces - self.offset, rcond=None)[0]
+        return surfaces, action
+
+    def _check_manoeuvres(self, m: Manoeuvres) -> None:
+        """``ValueError`` unless the nominal plant trims at both ends of the manoeuvres'
+        airspeed range within the elevator's travel, and the lowest altitude reference
+        stays above the ground."""
+        lowest = self.task.altitude - self.task.altitude_spread - m.altitude_step
+        if lowest <= 0.0:
+            raise ValueError(f"manoeuvres.altitude_step: the altitude reference could go "
+                             f"down to {lowest} m; it must stay above the ground")
+        if m.airspeed_range is None:
+            return
+        limit = self.actuator_params.elevator_limit
+        for va in m.airspeed_range:
+            try:
+                tp = trim(va, self.task.altitude, params=self.airframe)
+            except (RuntimeError, ValueError) as err:
+                raise ValueError(f"manoeuvres.airspeed_range: no trim at {va} m/s ({err})"
+                                 ) from None
+            if abs(tp.elevator) > limit:
+                raise ValueError(f"manoeuvres.airspeed_range: the trim at {va} m/s needs "
+                                 f"{math.degrees(tp.elevator):.1f} deg of elevator, beyond "
+                                 f"its travel of {math.degrees(limit):.1f} deg")
+
+    def _trim_plant(self, plant: RealisedPlant) -> TrimPoint:
+        """The trim of a realised plant at the task's cruise, or ``ValueError``."""
+        try:
+            tp = trim(self.task.airspeed, self.task.altitude, params=plant.airframe)
+        except RuntimeError as err:
+            raise ValueError(f"plant_uncertainty: the plant drawn for this episode has no "
+                             f"trim ({err}); reduce the spreads") from None
+        limit = self.actuator_params.elevator_limit
+        if abs(tp.elevator) > limit:
+            raise ValueError(f"plant_uncertainty: the plant drawn for this episode trims "
+                             f"with {math.degrees(tp.elevator):.1f} deg of elevator, beyond "
+                             f"its travel of {math.degrees(limit):.1f} deg; reduce the "
+                             f"spreads")
+        return tp
 
     def reset_aircraft(self, index: int, spec: FaultSpec,
                        rng: np.random.Generator) -> tuple[Fault, ...]:
         """Start aircraft ``index``'s episode at trim; return its scheduled faults.
 
-        ``rng`` is the episode's generator: references, faults and the simulator's streams
-        come from its three spawned children, in that order. Call :meth:`observe` after.
+        ``rng`` is the episode's generator: references (and the manoeuvres), faults and
+        the simulator's streams come from its first three spawned children, in that
+        order; with plant uncertainty a fourth child draws the realised plant, which the
+        episode starts trimmed on. Call :meth:`observe` after.
         """
-        ref_rng, fault_rng, sim_rng = rng.spawn(3)
+        uncertain = self.plant_uncertainty.enabled
+        children = rng.spawn(4 if uncertain else 3)
+        ref_rng, fault_rng, sim_rng = children[:3]
         self.refs[index] = self.task.sample_references(ref_rng)
+        if self.manoeuvres is not None:
+            self._set_schedule(index, self.manoeuvres.schedule(
+                ref_rng, self.refs[index].copy(), self.duration))
         scheduled = resolve_faults(spec, self.sampler, self.duration, fault_rng)
-        self.sim.reset_aircraft(index, self.trim_point.state, self.trim_surfaces, scheduled,
-                                sim_rng)
-        self.action[index] = self.trim_action
-        self.prev_action[index] = self.trim_action
+        plant = None
+        tp, surfaces, action = self.trim_point, self.trim_surfaces, self.trim_action
+        if uncertain:
+            plant = self.plant_uncertainty.draw(children[3], self.airframe,
+                                                self.actuator_params, self.sensor_params)
+            tp = self._trim_plant(plant)
+            surfaces, action = self._trim_controls(tp)
+        self.sim.reset_aircraft(index, tp.state, surfaces, scheduled, sim_rng, plant)
+        self.action[index] = action
+        self.prev_action[index] = action
         self.terms[index] = 0.0
         self.reward[index] = 0.0
         self.reason[index] = 0
         return scheduled
+
+    def _set_schedule(self, index: int, schedule: ReferenceSchedule) -> None:
+        """Load aircraft ``index``'s reference changes (those at t <= 0 take effect now)."""
+        k = len(schedule.times)
+        self.schedules[index] = schedule
+        self._schedule_times[index] = np.inf
+        self._schedule_times[index, :k] = schedule.times
+        self._schedule_values[index, :k] = schedule.values
+        now = int(np.searchsorted(schedule.times, 0.0, side="right"))
+        if now:
+            self.refs[index] = schedule.values[now - 1]
+        self._schedule_cursor[index] = now
 
     def apply(self, actions: np.ndarray) -> None:
         """Set the (N, A) normalised actions (clipped to [-1, 1]) and the commands.
@@ -270,9 +394,13 @@ class FlightBatch:
             raise ValueError(f"action must be finite, got {actions}")
 
     def advance(self) -> None:
-        """Step every aircraft, then evaluate the task and observe."""
+        """Step every aircraft, move the references on (manoeuvres), evaluate the task
+        and observe."""
         sim = self.sim
         sim.step()
+        if self.manoeuvres is not None:
+            follow_schedules(sim.t, self._schedule_times, self._schedule_values,
+                             self._schedule_cursor, self.refs)
         evaluate(sim.x, sim.air, self.refs, self.action, self.prev_action, self._weights,
                  self._envelope, self.terms, self.reward, self.reason)
         self.observe()
@@ -297,9 +425,12 @@ class FlightBatch:
         true_state = dict(zip(_TRUE_STATE_KEYS, [*x, *air], strict=True))
         pos = sim.pos.T.copy()
         cmd = sim.cmd.T.copy()
+        healthy = sim.healthy.T.copy()
         actuators = dict(zip(_ACTUATOR_KEYS, [*pos, *cmd, 0.5 * (pos[0] - pos[1]),
                                               0.5 * (pos[2] + pos[3]), 0.5 * (cmd[0] - cmd[1]),
-                                              0.5 * (cmd[2] + cmd[3])], strict=True))
+                                              0.5 * (cmd[2] + cmd[3]), *healthy,
+                                              0.5 * (healthy[0] - healthy[1]),
+                                              0.5 * (healthy[2] + healthy[3])], strict=True))
         kinds = _KIND_NAMES[sim.kinds.T]
         return {
             "time": sim.t.copy(),
@@ -313,7 +444,6 @@ class FlightBatch:
             "termination": _REASON_NAMES[self.reason],
         }
 
-
     def row_info(self, index: int) -> dict[str, Any]:
         """Aircraft ``index``'s info as one environment's (Python scalars, fresh arrays).
 
@@ -323,12 +453,12 @@ class FlightBatch:
         :meth:`info`'s.
         """
         sim = self.sim
-        _pack_row(index, sim.t, sim.x, sim.air, sim.pos, sim.cmd, self.terms, self.refs,
-                  self._row)
+        _pack_row(index, sim.t, sim.x, sim.air, sim.pos, sim.cmd, sim.healthy, self.terms,
+                  self.refs, self._row)
         (t, north, east, down, u, v, w, phi, theta, psi, p, q, r, airspeed, alpha, beta,
          al, ar, el, er, thr, al_cmd, ar_cmd, el_cmd, er_cmd, thr_cmd, ail, ele, ail_cmd,
-         ele_cmd, alive, e_airspeed, e_altitude, e_roll, effort, ref_airspeed, ref_altitude,
-         ref_roll) = self._row.tolist()
+         ele_cmd, al_h, ar_h, el_h, er_h, ail_h, ele_h, alive, e_airspeed, e_altitude,
+         e_roll, effort, ref_airspeed, ref_altitude, ref_roll) = self._row.tolist()
         kal, kar, kel, ker = sim.kinds[index].tolist()
         kind = _KIND_LIST
         return {
@@ -343,7 +473,10 @@ class FlightBatch:
                           "aileron_right_cmd": ar_cmd, "elevator_left_cmd": el_cmd,
                           "elevator_right_cmd": er_cmd, "throttle_cmd": thr_cmd,
                           "aileron": ail, "elevator": ele, "aileron_cmd": ail_cmd,
-                          "elevator_cmd": ele_cmd},
+                          "elevator_cmd": ele_cmd, "aileron_left_healthy": al_h,
+                          "aileron_right_healthy": ar_h, "elevator_left_healthy": el_h,
+                          "elevator_right_healthy": er_h, "aileron_healthy": ail_h,
+                          "elevator_healthy": ele_h},
             "faults": {"aileron_left": kind[kal], "aileron_right": kind[kar],
                        "elevator_left": kind[kel], "elevator_right": kind[ker]},
             "reward_terms": {"alive": alive, "airspeed": e_airspeed, "altitude": e_altitude,
@@ -432,20 +565,49 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     **Sensors**: ``noise=False`` switches the paper's noise off; an explicit ``sensors``
     (:class:`~uasfault_env.sensors.SensorParams`) takes precedence over ``noise``.
 
+    **Conditions** (all off by default; the default episode is the paper's):
+
+    =====================  ==============================================================
+    keyword                effect
+    =====================  ==============================================================
+    ``wind``               a :class:`~uasfault_env.wind.WindParams` (steady wind and
+                           Dryden turbulence) or a level, ``"none"``, ``"light"``,
+                           ``"moderate"``, ``"severe"``
+    ``plant_uncertainty``  one relative spread (float) or a :class:`~uasfault_env.
+                           uncertainty.PlantUncertainty`: each episode flies a plant
+                           drawn from its seed (airframe, servos, sensor scale factors
+                           and biases) and starts trimmed on it; ``info["plant"]`` and
+                           :attr:`plant` say what was drawn
+    ``manoeuvres``         True or a :class:`~uasfault_env.references.Manoeuvres`: the
+                           references step (altitude, roll, airspeed) on a seeded
+                           schedule (:attr:`reference_schedule`); observation errors,
+                           reward and ``info["references"]`` follow the current one
+    =====================  ==============================================================
+
     **Info**, every step: ``true_state`` (dict: north, east, down, u, v, w, phi, theta,
     psi, p, q, r, airspeed, alpha, beta; SI, rad), ``measurement`` (float64 array,
     ``MEASUREMENT_NAMES`` order), ``measurement_substeps`` (float64 (substeps, 13): every
     sub-step's measurement, then barometric altitude in m, for detectors), ``actuators``
     (dict, rad: aileron, elevator, aileron_cmd, elevator_cmd, each physical surface and
-    its ``*_cmd``; throttle, throttle_cmd as fractions), ``faults`` (dict per physical
-    surface: active kind or "none"), ``reward_terms`` (zeros after reset),
-    ``references``, ``time`` (s), ``termination``; after reset also ``scheduled_faults``.
+    its ``*_cmd``; throttle, throttle_cmd as fractions; the fault-free ground truth
+    ``*_healthy`` for the four surfaces and ``aileron_healthy``, ``elevator_healthy``:
+    where the surfaces would be if healthy, the episode's servos driven by the same
+    commands), ``faults`` (dict per physical surface: active kind or "none"),
+    ``reward_terms`` (zeros after reset), ``references`` (the current ones), ``time`` (s),
+    ``termination``; after reset also ``scheduled_faults`` and ``plant`` (the episode's
+    plant: ``airframe``, an :class:`~uasfault_env.params.AerosondeParams`; ``actuators``,
+    dict of (5,) arrays ``tau`` (s) and ``rate`` (rad/s, throttle 1/s) per channel;
+    ``sensor_scale`` and ``sensor_bias``, (13,) arrays in ``measurement_substeps`` order).
 
-    **Seeding**: ``reset(seed=...)`` seeds one generator; references, faults, turbulence,
-    floating faults and sensor noise come from children spawned from it. Same seed and
-    actions give bit-identical trajectories.
+    **Seeding**: ``reset(seed=...)`` seeds one generator; references (and manoeuvres),
+    faults, and the simulator's streams (turbulence, floating faults, sensor noise) come
+    from three children spawned from it, the realised plant from a fourth when the plant
+    is uncertain (without uncertainty nothing is drawn for it). Same seed and actions give
+    bit-identical trajectories.
 
-    Version history: v0 (0.1.0) first release.
+    Version history: v0 (0.1.0) first release; since then ``plant_uncertainty``,
+    ``manoeuvres`` and the ``*_healthy`` info, with the default episode unchanged (the same
+    trajectories bit for bit).
     """
 
     # Gymnasium declares metadata as a plain attribute, so it cannot be a ClassVar here.
@@ -460,11 +622,13 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         faults: FaultSpec = "random",
         noise: bool = True,
         sensors: SensorParams | None = None,
-        wind: WindParams | str | None = None,
+        wind: WindSpec = None,
         airframe: AerosondeParams | None = None,
         actuators: ActuatorParams | None = None,
         task: TaskParams | None = None,
         sampler: FaultSampler | None = None,
+        plant_uncertainty: float | PlantUncertainty | None = None,
+        manoeuvres: bool | Manoeuvres | None = None,
         dt: float = 0.01,
         substeps: int = 1,
         duration: float = 100.0,
@@ -472,19 +636,26 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
+        if isinstance(wind, (list, tuple)):
+            raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS} (a "
+                             f"list, one per environment, is for gym.make_vec), got {wind!r}")
         self.render_mode = render_mode
         self.flight = FlightBatch(1, action_mode=action_mode, faults=faults, noise=noise,
                                   sensors=sensors, wind=wind, airframe=airframe,
-                                  actuators=actuators, task=task, sampler=sampler, dt=dt,
-                                  substeps=substeps, duration=duration)
+                                  actuators=actuators, task=task, sampler=sampler,
+                                  plant_uncertainty=plant_uncertainty,
+                                  manoeuvres=manoeuvres, dt=dt, substeps=substeps,
+                                  duration=duration)
         fl = self.flight
         self.action_mode = action_mode
         self.airframe = fl.airframe
         self.actuator_params = fl.actuator_params
         self.sensor_params = fl.sensor_params
-        self.wind_params = fl.wind_params
+        self.wind_params = fl.winds[0]
         self.task = fl.task
         self.sampler = fl.sampler
+        self.plant_uncertainty = fl.plant_uncertainty
+        self.manoeuvres = fl.manoeuvres
         self.duration = fl.duration
         self.sim = fl.sim
         self.trim_point: TrimPoint = fl.trim_point
@@ -495,6 +666,16 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         self._scheduled: tuple[Fault, ...] = ()
         self._renderer: Any = None
         self._last_info: dict[str, Any] = {}
+
+    @property
+    def plant(self) -> RealisedPlant:
+        """The plant of the current episode (the nominal one without plant uncertainty)."""
+        return self.sim.plants[0]
+
+    @property
+    def reference_schedule(self) -> ReferenceSchedule | None:
+        """The current episode's reference changes (None without manoeuvres)."""
+        return self.flight.schedules[0]
 
     # --- Gymnasium API ---------------------------------------------------------------
     def reset(self, *, seed: int | None = None,
@@ -510,6 +691,7 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         self.flight.observe()
         info = self._info()
         info["scheduled_faults"] = self._scheduled
+        info["plant"] = self.plant.info()
         return self.flight.obs[0].copy(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,

@@ -3,6 +3,11 @@
 The paper (Section IV) adds white noise of standard deviation 0.3, 0.3 and 1.2 m/s to
 u, v, w and 0.1 deg (deg/s) to every attitude angle and body rate. It does not give the
 air-data, thrust or altitude noise: those defaults are our choice and say so.
+
+Each channel ``j`` measures ``y_j = scale_j * x_j + bias_j + std_j * n_j`` with ``n_j``
+standard normal. The paper's sensors are ideal apart from the noise (scale 1, bias 0);
+with plant uncertainty (:mod:`uasfault_env.uncertainty`) every episode draws its own scale
+factors and biases.
 """
 
 from __future__ import annotations
@@ -15,8 +20,12 @@ import numpy as np
 #: Order of the measurement vector (``info["measurement"]``).
 MEASUREMENT_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta",
                      "airspeed", "alpha", "beta", "thrust")
+#: Every sensed channel: the measurements, then barometric altitude (m). The order of
+#: ``info["measurement_substeps"]``, :meth:`SensorParams.std` and the realised plant's
+#: sensor scale factors and biases (:mod:`uasfault_env.uncertainty`).
+SENSOR_CHANNELS = (*MEASUREMENT_NAMES, "altitude")
 #: Number of standard normals each sensor sample consumes (measurements + altitude).
-NOISE_WIDTH = len(MEASUREMENT_NAMES) + 1
+NOISE_WIDTH = len(SENSOR_CHANNELS)
 
 _DEG = math.pi / 180.0
 

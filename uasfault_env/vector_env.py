@@ -31,11 +31,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from uasfault_env.actuators import ActuatorParams
+from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.env import (
     MAX_EPISODE_STEPS,
     FaultSpec,
     FlightBatch,
+    WindSpec,
     check_actions,
     check_faults,
     info_row,
@@ -43,9 +44,10 @@ from uasfault_env.env import (
 )
 from uasfault_env.faults import Fault, FaultSampler
 from uasfault_env.params import AerosondeParams
-from uasfault_env.sensors import SensorParams
+from uasfault_env.references import Manoeuvres, ReferenceSchedule
+from uasfault_env.sensors import SENSOR_CHANNELS, SensorParams
 from uasfault_env.task import TaskParams
-from uasfault_env.wind import WindParams
+from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
 
 #: ``reset`` options the vector environment accepts.
 RESET_OPTIONS = ("faults", "reset_mask")
@@ -68,10 +70,10 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """N independent ``UASFault-v0`` environments stepped as one batch.
 
     Every keyword of :class:`~uasfault_env.env.UASFaultEnv` is accepted with the same
-    meaning and validation; ``faults`` (and ``reset(options={"faults": ...})``) may also be
-    a list of N specs, one per environment. Spaces: ``single_observation_space`` and
-    ``single_action_space`` are the single env's; ``observation_space`` (N, 15 + A) and
-    ``action_space`` (N, A) their batches.
+    meaning and validation; ``faults`` (and ``reset(options={"faults": ...})``) and
+    ``wind`` may also be lists of N specs, one per environment. Spaces:
+    ``single_observation_space`` and ``single_action_space`` are the single env's;
+    ``observation_space`` (N, 15 + A) and ``action_space`` (N, A) their batches.
 
     **Time limit**: vector environments are not wrapped by ``TimeLimit``, so this env
     truncates an episode itself after ``max_episode_steps`` steps (``make_vec`` passes the
@@ -93,7 +95,10 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     are object arrays of str), ``measurement`` is (N, 12), ``measurement_substeps``
     (N, substeps, 13); ``true_state``, ``actuators``, ``faults``, ``reward_terms`` and
     ``references`` are dicts of (N,) arrays. ``scheduled_faults`` (object array of fault
-    tuples) is present, and masked, for the environments that reset in that call.
+    tuples) and ``plant`` (``airframe`` an object array; ``actuators`` with ``tau`` and
+    ``rate`` (N, 5); ``sensor_scale`` and ``sensor_bias`` (N, 13)) are present, and masked,
+    for the environments that reset in that call (rows of the others are None or 0, as
+    Gymnasium's ``SyncVectorEnv`` fills them).
 
     **Seeding**: ``reset(seed=s)`` gives environment i the generator ``seeding.np_random(s
     + i)`` (a list of N seeds also works), exactly as a single env reset with seed
@@ -107,7 +112,14 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         autoreset_mode: an :class:`~gymnasium.vector.AutoresetMode` or its value.
         max_episode_steps: steps before truncation, or None for no limit.
         **kwargs of :class:`~uasfault_env.env.UASFaultEnv`: action_mode, faults, noise,
-        sensors, wind, airframe, actuators, task, sampler, dt, substeps, duration.
+        sensors, wind, airframe, actuators, task, sampler, plant_uncertainty, manoeuvres,
+        dt, substeps, duration.
+
+    Attributes:
+        plants: each environment's plant of its current episode.
+        reference_schedules: each environment's reference changes (None without
+            manoeuvres).
+        wind_params: the ``wind`` as given: one WindParams, or a tuple of N.
     """
 
     # Gymnasium declares metadata as a plain attribute, so it cannot be a ClassVar here.
@@ -125,11 +137,13 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         faults: FaultSpec | Sequence[FaultSpec] = "random",
         noise: bool = True,
         sensors: SensorParams | None = None,
-        wind: WindParams | str | None = None,
+        wind: WindSpec | Sequence[WindSpec] = None,
         airframe: AerosondeParams | None = None,
         actuators: ActuatorParams | None = None,
         task: TaskParams | None = None,
         sampler: FaultSampler | None = None,
+        plant_uncertainty: float | PlantUncertainty | None = None,
+        manoeuvres: bool | Manoeuvres | None = None,
         dt: float = 0.01,
         substeps: int = 1,
         duration: float = 100.0,
@@ -158,7 +172,8 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.flight = FlightBatch(num_envs, action_mode=action_mode, faults="none",
                                   noise=noise, sensors=sensors, wind=wind,
                                   airframe=airframe, actuators=actuators, task=task,
-                                  sampler=sampler, dt=dt, substeps=substeps,
+                                  sampler=sampler, plant_uncertainty=plant_uncertainty,
+                                  manoeuvres=manoeuvres, dt=dt, substeps=substeps,
                                   duration=duration)
         self._faults = self._per_env_faults(faults, "faults")
         fl = self.flight
@@ -169,6 +184,8 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.wind_params = fl.wind_params
         self.task = fl.task
         self.sampler = fl.sampler
+        self.plant_uncertainty = fl.plant_uncertainty
+        self.manoeuvres = fl.manoeuvres
         self.duration = fl.duration
         self.sim = fl.sim
         self.trim_point = fl.trim_point
@@ -205,6 +222,16 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def scheduled_faults(self) -> tuple[tuple[Fault, ...], ...]:
         """Each environment's faults of its current episode."""
         return tuple(self._scheduled)
+
+    @property
+    def plants(self) -> tuple[RealisedPlant, ...]:
+        """Each environment's plant of its current episode."""
+        return self.flight.plants
+
+    @property
+    def reference_schedules(self) -> tuple[ReferenceSchedule | None, ...]:
+        """Each environment's reference changes of its current episode."""
+        return tuple(self.flight.schedules)
 
     @property
     def seeds(self) -> tuple[int | None, ...]:
@@ -259,7 +286,7 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         batch = self.flight.info()
         self._last_info = batch
         info = with_masks(batch, mask)
-        info.update(self._scheduled_info(rows))
+        info.update(self._reset_info(rows))
         return self.flight.obs.copy(), info
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -283,7 +310,7 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             rows = np.flatnonzero(self._ended)
             self._reset_rows(rows, self._faults)
             fl.observe()
-            extra = self._scheduled_info(rows)
+            extra = self._reset_info(rows)
         terminated = fl.reason != 0
         truncated = self._truncated()
         rewards = fl.rewards()
@@ -298,7 +325,7 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             fl.observe()
             extra = {"final_obs": final_obs, "_final_obs": ended.copy(),
                      "final_info": final_info, "_final_info": ended.copy(),
-                     **self._scheduled_info(rows)}
+                     **self._reset_info(rows)}
             self._ended[:] = False
         else:
             self._ended = ended
@@ -341,10 +368,21 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         out: np.ndarray = self._elapsed >= self.max_episode_steps
         return out
 
-    def _scheduled_info(self, rows: np.ndarray) -> dict[str, Any]:
-        values = np.full(self.num_envs, None, dtype=object)
+    def _reset_info(self, rows: np.ndarray) -> dict[str, Any]:
+        """``scheduled_faults`` and ``plant`` of the environments in ``rows``, masked."""
+        n = self.num_envs
+        scheduled = np.full(n, None, dtype=object)
+        airframe = np.full(n, None, dtype=object)
+        tau, rate = np.zeros((n, len(CHANNELS))), np.zeros((n, len(CHANNELS)))
+        scale, bias = np.zeros((n, len(SENSOR_CHANNELS))), np.zeros((n, len(SENSOR_CHANNELS)))
+        plants = self.flight.sim.plants
         for i in rows.tolist():
-            values[i] = self._scheduled[i]
-        mask = np.zeros(self.num_envs, dtype=np.bool_)
+            scheduled[i] = self._scheduled[i]
+            p = plants[i]
+            airframe[i] = p.airframe
+            tau[i], rate[i], scale[i], bias[i] = p.tau, p.rate, p.sensor_scale, p.sensor_bias
+        mask = np.zeros(n, dtype=np.bool_)
         mask[rows] = True
-        return {"scheduled_faults": values, "_scheduled_faults": mask}
+        plant = {"airframe": airframe, "actuators": {"tau": tau, "rate": rate},
+                 "sensor_scale": scale, "sensor_bias": bias}
+        return with_masks({"scheduled_faults": scheduled, "plant": plant}, mask)

@@ -119,6 +119,7 @@ __all__ = [
     "dryden_discrete_model",
     "dryden_scales",
     "dryden_step_kernel",
+    "dryden_step_one",
     "steady_wind_body",
     "vertical_intensity",
 ]
@@ -276,6 +277,56 @@ def _second_order_coeffs(
 
 
 @njit(cache=True)
+def dryden_step_one(
+    state: FloatArray,
+    noise: FloatArray,
+    airspeed: float,
+    altitude: float,
+    sigma_w: float,
+    dt: float,
+    out: FloatArray,
+) -> None:
+    """One aircraft's step: advance its normalised state (5,) in place with the 5
+    normals ``noise`` and write its gust (3,) (m/s) into ``out``.
+
+    ``airspeed`` (m/s) and ``altitude`` (m) as in :meth:`DrydenTurbulence.step`;
+    ``sigma_w`` from :func:`vertical_intensity`. Callable from other ``@njit`` code.
+    """
+    h_ft = min(max(altitude / FOOT, H_MIN_FT), H_MAX_FT)
+    den04 = (0.177 + 0.000823 * h_ft) ** 0.4
+    sigma_uv = sigma_w / den04
+    length_uv = h_ft / (den04 * den04 * den04) * FOOT
+    length_w = h_ft * FOOT
+    v_dt = max(airspeed, 0.0) * dt
+    beta_uv = v_dt / length_uv
+    beta_w = v_dt / length_w
+
+    a, b = _first_order_coeffs(beta_uv)
+    x0 = a * state[0] + b * noise[0]
+
+    p11, p12, p21, p22, l11, l21, l22 = _second_order_coeffs(beta_uv)
+    s1, s2 = state[1], state[2]
+    n1, n2 = noise[1], noise[2]
+    x1 = p11 * s1 + p12 * s2 + l11 * n1
+    x2 = p21 * s1 + p22 * s2 + l21 * n1 + l22 * n2
+
+    p11, p12, p21, p22, l11, l21, l22 = _second_order_coeffs(beta_w)
+    s3, s4 = state[3], state[4]
+    n3, n4 = noise[3], noise[4]
+    x3 = p11 * s3 + p12 * s4 + l11 * n3
+    x4 = p21 * s3 + p22 * s4 + l21 * n3 + l22 * n4
+
+    state[0] = x0
+    state[1] = x1
+    state[2] = x2
+    state[3] = x3
+    state[4] = x4
+    out[0] = sigma_uv * x0
+    out[1] = sigma_uv * 0.5 * (x1 + _SQRT3 * x2)
+    out[2] = sigma_w * 0.5 * (x3 + _SQRT3 * x4)
+
+
+@njit(cache=True)
 def _dryden_step_kernel(
     state: FloatArray,
     noise: FloatArray,
@@ -287,38 +338,7 @@ def _dryden_step_kernel(
 ) -> None:
     """Advance the normalised states in place and write the gust (m/s) into ``out``."""
     for i in range(state.shape[0]):
-        h_ft = min(max(altitude[i] / FOOT, H_MIN_FT), H_MAX_FT)
-        den04 = (0.177 + 0.000823 * h_ft) ** 0.4
-        sigma_uv = sigma_w / den04
-        length_uv = h_ft / (den04 * den04 * den04) * FOOT
-        length_w = h_ft * FOOT
-        v_dt = max(airspeed[i], 0.0) * dt
-        beta_uv = v_dt / length_uv
-        beta_w = v_dt / length_w
-
-        a, b = _first_order_coeffs(beta_uv)
-        x0 = a * state[i, 0] + b * noise[i, 0]
-
-        p11, p12, p21, p22, l11, l21, l22 = _second_order_coeffs(beta_uv)
-        s1, s2 = state[i, 1], state[i, 2]
-        n1, n2 = noise[i, 1], noise[i, 2]
-        x1 = p11 * s1 + p12 * s2 + l11 * n1
-        x2 = p21 * s1 + p22 * s2 + l21 * n1 + l22 * n2
-
-        p11, p12, p21, p22, l11, l21, l22 = _second_order_coeffs(beta_w)
-        s3, s4 = state[i, 3], state[i, 4]
-        n3, n4 = noise[i, 3], noise[i, 4]
-        x3 = p11 * s3 + p12 * s4 + l11 * n3
-        x4 = p21 * s3 + p22 * s4 + l21 * n3 + l22 * n4
-
-        state[i, 0] = x0
-        state[i, 1] = x1
-        state[i, 2] = x2
-        state[i, 3] = x3
-        state[i, 4] = x4
-        out[i, 0] = sigma_uv * x0
-        out[i, 1] = sigma_uv * 0.5 * (x1 + _SQRT3 * x2)
-        out[i, 2] = sigma_w * 0.5 * (x3 + _SQRT3 * x4)
+        dryden_step_one(state[i], noise[i], airspeed[i], altitude[i], sigma_w, dt, out[i])
 
 
 #: Public name of the compiled step kernel, callable from other ``@njit`` code:
