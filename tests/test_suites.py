@@ -26,6 +26,7 @@ from uasfault_env.faults import FAULT_KINDS, Fault
 from uasfault_env.params import GRAVITY, AerosondeParams
 from uasfault_env.task import TaskParams
 from uasfault_env.trim import trim
+from uasfault_env.wind import TURBULENCE_LEVELS
 
 DEG = math.pi / 180.0
 
@@ -98,6 +99,16 @@ def test_json_file_without_name_or_label_gets_them_computed(tmp_path) -> None:
     assert first.name == "scenario-0" and not first.recoverable
     assert first.faults == (Fault("elevator", "hard_over", 1.0, direction=1),)
     assert second.recoverable and second.duration == 5.0 and second.turbulence == "moderate"
+
+
+def test_json_scenarios_accept_every_turbulence_level(tmp_path) -> None:
+    path = tmp_path / "levels.json"
+    path.write_text(json.dumps([{"faults": [], "seed": 1, "duration": 2.0, "turbulence": level}
+                                for level in ("none", "light", "moderate", "severe")]))
+    suite = load_suite(path)
+    assert [s.turbulence for s in suite] == ["none", "light", "moderate", "severe"]
+    assert set(TURBULENCE_LEVELS) == {"none", "light", "moderate", "severe"}
+    assert Scenario.from_dict(suite[3].to_dict()) == suite[3]
 
 
 @pytest.mark.parametrize("bad, match", [

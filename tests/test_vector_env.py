@@ -23,12 +23,20 @@ from uasfault_env import vector_env
 from uasfault_env.faults import PRESETS, Fault, FaultSampler, preset
 from uasfault_env.simulator import PARALLEL_THRESHOLD
 from uasfault_env.vector_env import UASFaultVectorEnv
+from uasfault_env.wind import WindParams
 
 #: Random faults early enough to act in a short flight, turbulence, sensor noise (default).
 RANDOM: dict[str, Any] = {
     "faults": "random", "wind": "moderate",
     "sampler": FaultSampler(p_nominal=0.0, onset_range=(0.05, 0.3)),
 }
+#: RANDOM with every condition on: an uncertain plant and references that move early.
+CONDITIONS: dict[str, Any] = {
+    **RANDOM, "plant_uncertainty": 0.1,
+    "manoeuvres": uasfault_env.Manoeuvres(quiet=0.1, interval_min=0.1, interval_max=0.3),
+}
+#: A different wind per environment: levels, and steady wind with turbulence.
+WINDS = ["none", WindParams(steady_ned=(4.0, -3.0, 0.5), turbulence="severe"), "light"]
 
 
 def actions(n_steps: int, n_envs: int, n_act: int, seed: int, scale: float) -> np.ndarray:
@@ -87,8 +95,16 @@ def assert_row_equals_single(vec: list[tuple[Any, ...]], single: list[tuple[Any,
         if "scheduled_faults" in sinfo:
             assert vinfo["_scheduled_faults"][i], where
             assert vinfo["scheduled_faults"][i] == sinfo["scheduled_faults"], where
+            assert vinfo["_plant"][i], where
+            vp, sp = vinfo["plant"], sinfo["plant"]
+            assert vp["airframe"][i] == sp["airframe"], where
+            for key in ("sensor_scale", "sensor_bias"):
+                assert np.array_equal(vp[key][i], sp[key]), where
+            for key in ("tau", "rate"):
+                assert np.array_equal(vp["actuators"][key][i], sp["actuators"][key]), where
         else:
             assert "scheduled_faults" not in vinfo or not vinfo["_scheduled_faults"][i], where
+            assert "plant" not in vinfo or not vinfo["_plant"][i], where
 
 
 def assert_info_equal(a: dict[str, Any], b: dict[str, Any], path: str = "info") -> None:
@@ -154,6 +170,7 @@ def test_docstring_example_runs() -> None:
     ({**RANDOM, "substeps": 2}, 1.0),  # random faults, turbulence, noise, sub-steps
     ({**RANDOM, "action_mode": "surfaces"}, 1.5),  # crashes and clipping too
     ({"faults": "paper-floating", "noise": True, "dt": 0.02}, 0.3),
+    ({**CONDITIONS, "substeps": 2}, 1.0),  # uncertain plants, manoeuvres
 ])
 def test_env_i_flies_the_single_env_seeded_s_plus_i(kwargs: dict[str, Any],
                                                       scale: float) -> None:
@@ -167,6 +184,35 @@ def test_env_i_flies_the_single_env_seeded_s_plus_i(kwargs: dict[str, Any],
     for i in range(n):
         assert_row_equals_single(vec, fly_single(kwargs, seed + i, acts[:, i], limit), i)
     envs.close()
+
+
+def test_per_env_wind_env_i_flies_the_single_env_with_its_wind() -> None:
+    n, seed, limit, steps = 3, 5, 31, 80
+    kwargs = {**CONDITIONS, "faults": "random"}
+    envs = gym.make_vec("UASFault-v0", num_envs=n, max_episode_steps=limit, wind=WINDS,
+                        **{k: v for k, v in kwargs.items() if k != "wind"})
+    assert envs.unwrapped.wind_params == (WindParams(), WINDS[1],  # type: ignore[attr-defined]
+                                          WindParams(turbulence="light"))
+    acts = actions(steps, n, 3, seed=6, scale=1.0)
+    vec = fly_vector(envs, seed, acts)
+    for i in range(n):
+        single = {**kwargs, "wind": WINDS[i]}
+        assert_row_equals_single(vec, fly_single(single, seed + i, acts[:, i], limit), i)
+    gusts = np.array([[s[4]["true_state"]["airspeed"][i] for i in range(n)] for s in vec])
+    assert np.ptp(gusts[:20, 0]) < np.ptp(gusts[:20, 1])  # still air is stiller than severe
+    envs.close()
+
+
+@pytest.mark.parametrize("wind, match", [
+    (["none", "light"], "num_envs=3"),
+    (["none", "gale", "light"], r"wind\[1\]"),
+    (["none", 3.0, "light"], r"wind\[1\]"),
+])
+def test_bad_per_env_wind_raises(wind: list[Any], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        gym.make_vec("UASFault-v0", num_envs=3, wind=wind)
+    with pytest.raises(ValueError, match="make_vec"):
+        gym.make("UASFault-v0", wind=["none"])
 
 
 def test_terminations_autoreset_like_the_single_env() -> None:
@@ -200,9 +246,11 @@ def test_parallel_simulator_path_matches_single_envs() -> None:
 
 
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
-def test_same_outputs_and_info_layout_as_sync_vector_env(mode: AutoresetMode) -> None:
+@pytest.mark.parametrize("conditions", [RANDOM, CONDITIONS])
+def test_same_outputs_and_info_layout_as_sync_vector_env(mode: AutoresetMode,
+                                                         conditions: dict[str, Any]) -> None:
     n, seed, limit, steps = 3, 8, 9, 30
-    kwargs = {**RANDOM, "substeps": 2}
+    kwargs = {**conditions, "substeps": 2}
     native = gym.make_vec("UASFault-v0", num_envs=n, max_episode_steps=limit,
                           autoreset_mode=mode, **kwargs)
     sync = gym.make_vec("UASFault-v0", num_envs=n, vectorization_mode="sync",
