@@ -11,12 +11,12 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _usage_block() -> str:
+def _usage_block(index: int = 0) -> str:
     text = (ROOT / "README.md").read_text()
-    section = text.split("## Use", 1)[1]
-    match = re.search(r"```python\n(.*?)```", section, flags=re.S)
-    assert match, "README's Use section has no python block"
-    return match.group(1)
+    section = text.split("## Use", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    assert len(blocks) > index, "README's Use section lacks a python block"
+    return str(blocks[index])
 
 
 def test_readme_usage_example_runs(monkeypatch: pytest.MonkeyPatch,
@@ -30,3 +30,11 @@ def test_readme_usage_example_runs(monkeypatch: pytest.MonkeyPatch,
     assert "aileron" in printed
     assert namespace["terminated"] is False
     assert os.path.isdir("agents/policies/ppo_residual_ftpid")
+
+
+def test_readme_conditions_example_runs() -> None:
+    namespace: dict[str, object] = {}
+    exec(compile(_usage_block(1), "README.md", "exec"), namespace)
+    info = namespace["info"]
+    assert isinstance(info, dict) and "elevator_healthy" in info["actuators"]
+    assert namespace["vec"].num_envs == 3  # type: ignore[attr-defined]

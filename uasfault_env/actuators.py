@@ -33,6 +33,11 @@ bias                       servo drives to ``clip(clip(cmd) + p0)``
 
 When the window ends the servo returns to healthy behaviour from wherever the surface is.
 
+:func:`healthy_servo_step` runs the same healthy servo on a replica of the surfaces, driven
+by the same commands and never faulted: where each surface would be if healthy (the
+simulator's fault-detection ground truth). The simulator gives every aircraft its own
+servo constants (:func:`aircraft_actuator_step` takes them as per-step gains).
+
 Floating process. Each floating *fault* (keyed by its fault index ``k``, so both sides of an
 effective-surface fault share it) owns a first-order Gauss-Markov (Ornstein-Uhlenbeck)
 process of unit stationary variance and corner frequency ``f = p1`` Hz, discretised exactly:

@@ -2,7 +2,10 @@
 
 The task knows nothing of the plant's internals; it reads true states and air data from
 the simulator's arrays. Every function works on N aircraft at once (compiled), so the
-single and the vector environment share it.
+single and the vector environment share it. The references are each aircraft's current
+ones (N, 3): :class:`TaskParams`' cruise, randomised per episode by its spreads, and
+stepped during the episode by the manoeuvres when they are on
+(:mod:`uasfault_env.references`).
 
 Reward, per environment step (every term is in ``info["reward_terms"]``)::
 
