@@ -291,12 +291,13 @@ def actuator_step(
     for c in range(N_CHANNELS):
         max_step[c] = rate[c] * dt
     for n in range(pos.shape[0]):
-        aircraft_actuator_step(pos[n], cmd[n], t[n], dt, alpha, max_step, lo, hi, table[n],
-                               fstate[n], noise[n], kind_out[n])
+        aircraft_actuator_step(n, pos, cmd, t[n], dt, alpha, max_step, lo, hi, table, fstate,
+                               noise[n], kind_out)
 
 
 @njit(cache=True)
 def aircraft_actuator_step(
+    n: int,
     pos: NDArray[np.float64],
     cmd: NDArray[np.float64],
     tn: float,
@@ -310,103 +311,106 @@ def aircraft_actuator_step(
     noise: NDArray[np.float64],
     kind_out: NDArray[np.int64],
 ) -> None:
-    """:func:`actuator_step` of one aircraft, its servo constants given as per-step gains.
+    """:func:`actuator_step` of aircraft ``n`` alone, its servo constants given as
+    per-step gains (the batched arrays are indexed by ``n``, not sliced: no views).
 
     Args:
-        pos, cmd: ``(5,)`` positions (updated in place) and commands.
+        n: the aircraft's row.
+        pos, cmd: ``(N, 5)`` positions (row ``n`` updated in place) and commands.
         tn: time at the start of the step, s. dt: step length, s.
-        alpha: ``(5,)`` lag gains per step (:func:`servo_gains`).
-        max_step: ``(5,)`` largest move per step, ``rate * dt``.
+        alpha: ``(5,)`` the aircraft's lag gains per step (:func:`servo_gains`).
+        max_step: ``(5,)`` its largest move per step, ``rate * dt``.
         lo, hi: ``(5,)`` travel limits.
-        table: ``(M, 7)`` fault table. fstate: ``(M, 4)`` fault state (updated).
-        noise: ``(M,)`` standard normals of this step. kind_out: ``(4,)`` acting kinds.
+        table: ``(N, M, 7)`` fault tables. fstate: ``(N, M, 4)`` fault state (updated).
+        noise: ``(M,)`` the aircraft's standard normals of this step.
+        kind_out: ``(N, 4)``; row ``n`` receives the acting kinds.
     """
-    m = table.shape[0]
+    m = table.shape[1]
     # Pass 1: latch / reset per-row state and advance each floating process once.
     for j in range(m):
-        kind = int(table[j, COL_KIND])
+        kind = int(table[n, j, COL_KIND])
         if kind == KIND_NONE:
             continue
-        k = int(table[j, COL_FAULT])
+        k = int(table[n, j, COL_FAULT])
         if k < 0 or k >= m:
             raise ValueError("fault index out of range of the table capacity")
-        active = table[j, COL_START] <= tn < table[j, COL_END]
+        active = table[n, j, COL_START] <= tn < table[n, j, COL_END]
         if not active:
-            fstate[j, FS_LOCK_LATCHED] = 0.0
+            fstate[n, j, FS_LOCK_LATCHED] = 0.0
             if kind == KIND_FLOATING:
-                fstate[k, FS_FLOAT_STARTED] = 0.0
+                fstate[n, k, FS_FLOAT_STARTED] = 0.0
             continue
         if kind == KIND_LOCK_IN_PLACE:
-            if fstate[j, FS_LOCK_LATCHED] == 0.0:
-                s = int(table[j, COL_SURFACE])
-                fstate[j, FS_LOCK_POSITION] = pos[s]
-                fstate[j, FS_LOCK_LATCHED] = 1.0
+            if fstate[n, j, FS_LOCK_LATCHED] == 0.0:
+                s = int(table[n, j, COL_SURFACE])
+                fstate[n, j, FS_LOCK_POSITION] = pos[n, s]
+                fstate[n, j, FS_LOCK_LATCHED] = 1.0
         elif kind == KIND_FLOATING:
             first = True
             for jj in range(j):
                 if (
-                    int(table[jj, COL_KIND]) == KIND_FLOATING
-                    and int(table[jj, COL_FAULT]) == k
+                    int(table[n, jj, COL_KIND]) == KIND_FLOATING
+                    and int(table[n, jj, COL_FAULT]) == k
                 ):
                     first = False
                     break
             if first:
                 w = noise[k]
-                if fstate[k, FS_FLOAT_STARTED] == 0.0:
-                    fstate[k, FS_FLOAT_X] = w
-                    fstate[k, FS_FLOAT_STARTED] = 1.0
+                if fstate[n, k, FS_FLOAT_STARTED] == 0.0:
+                    fstate[n, k, FS_FLOAT_X] = w
+                    fstate[n, k, FS_FLOAT_STARTED] = 1.0
                 else:
-                    a = math.exp(-2.0 * math.pi * table[j, COL_P1] * dt)
-                    x = fstate[k, FS_FLOAT_X]
-                    fstate[k, FS_FLOAT_X] = a * x + math.sqrt(1.0 - a * a) * w
+                    a = math.exp(-2.0 * math.pi * table[n, j, COL_P1] * dt)
+                    x = fstate[n, k, FS_FLOAT_X]
+                    fstate[n, k, FS_FLOAT_X] = a * x + math.sqrt(1.0 - a * a) * w
 
     # Pass 2: each control surface, healthy or under its winning fault.
     for s in range(N_SURFACES):
         win = -1
         best = -math.inf
         for j in range(m):
-            if int(table[j, COL_KIND]) == KIND_NONE or int(table[j, COL_SURFACE]) != s:
+            if int(table[n, j, COL_KIND]) == KIND_NONE or int(table[n, j, COL_SURFACE]) != s:
                 continue
-            start = table[j, COL_START]
-            if start <= tn < table[j, COL_END] and start >= best:
+            start = table[n, j, COL_START]
+            if start <= tn < table[n, j, COL_END] and start >= best:
                 best = start
                 win = j
         c_lo = lo[s]
         c_hi = hi[s]
-        command = _clip(cmd[s], c_lo, c_hi)
-        p = pos[s]
+        command = _clip(cmd[n, s], c_lo, c_hi)
+        p = pos[n, s]
         if win < 0:
-            kind_out[s] = KIND_NONE
-            pos[s] = servo_step(p, command, alpha[s], max_step[s], c_lo, c_hi)
+            kind_out[n, s] = KIND_NONE
+            pos[n, s] = servo_step(p, command, alpha[s], max_step[s], c_lo, c_hi)
             continue
-        kind = int(table[win, COL_KIND])
-        p0 = table[win, COL_P0]
-        kind_out[s] = kind
+        kind = int(table[n, win, COL_KIND])
+        p0 = table[n, win, COL_P0]
+        kind_out[n, s] = kind
         if kind == KIND_LOCK_IN_PLACE:
             if math.isnan(p0):
-                pos[s] = fstate[win, FS_LOCK_POSITION]
+                pos[n, s] = fstate[n, win, FS_LOCK_POSITION]
             else:
                 target = _clip(p0, c_lo, c_hi)
-                pos[s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
+                pos[n, s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
         elif kind == KIND_FLOATING:
-            k = int(table[win, COL_FAULT])
-            target = _clip(p0 * fstate[k, FS_FLOAT_X], c_lo, c_hi)
-            pos[s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
+            k = int(table[n, win, COL_FAULT])
+            target = _clip(p0 * fstate[n, k, FS_FLOAT_X], c_lo, c_hi)
+            pos[n, s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
         elif kind == KIND_HARD_OVER:
             target = c_hi if p0 > 0.0 else c_lo
-            pos[s] = servo_step(p, target, 1.0, max_step[s], c_lo, c_hi)
+            pos[n, s] = servo_step(p, target, 1.0, max_step[s], c_lo, c_hi)
         elif kind == KIND_LOSS_OF_EFFECTIVENESS:
             target = _clip(p0 * command, c_lo, c_hi)
-            pos[s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
+            pos[n, s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
         elif kind == KIND_BIAS:
             target = _clip(command + p0, c_lo, c_hi)
-            pos[s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
+            pos[n, s] = servo_step(p, target, alpha[s], max_step[s], c_lo, c_hi)
         else:
             raise ValueError("unknown fault kind code in the fault table")
 
     # Throttle: never faulted.
     c = N_CHANNELS - 1
-    pos[c] = servo_step(pos[c], _clip(cmd[c], lo[c], hi[c]), alpha[c], max_step[c], lo[c],
+    pos[n, c] = servo_step(pos[n, c], _clip(cmd[n, c], lo[c], hi[c]), alpha[c], max_step[c], lo[c],
                         hi[c])
 
 

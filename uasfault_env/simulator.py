@@ -75,36 +75,40 @@ def _advance(x: np.ndarray, pos: np.ndarray, healthy: np.ndarray, cmd: np.ndarra
     work = np.empty((5, PLANT_STATES))
     for i in range(x.shape[0]):
         kp = kp_record[i]  # this aircraft's airframe (see params.kernel_record)
+        # This aircraft's rows, sliced once (a view per call, not per sub-step).
         xi, pi, cmd_i, gain_i, step_i = x[i], pos[i], cmd[i], gain[i], max_step[i]
+        healthy_i, turb_i, gust_i, wind_i = healthy[i], turb[i], gust[i], wind_ned[i]
+        k, b, air_i = scale[i], bias[i], air[i]  # sensor scale factors and biases
+        turbulent = sigma_w[i] > 0.0
         for sub in range(substeps):
-            aircraft_actuator_step(pi, cmd_i, t[i], dt, gain_i, step_i, lo, hi, table[i],
-                                   fstate[i], fault_buf[i, fault_cursor[i]], kinds[i])
+            aircraft_actuator_step(i, pos, cmd, t[i], dt, gain_i, step_i, lo, hi, table,
+                                   fstate, fault_buf[i, fault_cursor[i]], kinds)
             fault_cursor[i] += 1
-            healthy_servo_step(healthy[i], cmd_i, gain_i, step_i, lo, hi)
-            if sigma_w[i] > 0.0:  # turbulence on for this aircraft
-                dryden_step_one(turb[i], wind_buf[i, wind_cursor[i]], air[i, 0], -xi[DOWN],
-                                sigma_w[i], dt, gust[i])
+            healthy_servo_step(healthy_i, cmd_i, gain_i, step_i, lo, hi)
+            if turbulent:
+                dryden_step_one(turb_i, wind_buf[i, wind_cursor[i]], air_i[0], -xi[DOWN],
+                                sigma_w[i], dt, gust_i)
                 wind_cursor[i] += 1
             aileron = 0.5 * (pi[0] - pi[1])
             elevator = 0.5 * (pi[2] + pi[3])
-            rk4_step(xi, aileron, elevator, pi[4], wind_ned[i], gust[i], dt, kp, work)
+            rk4_step(xi, aileron, elevator, pi[4], wind_i, gust_i, dt, kp, work)
             steps[i] += 1
             t[i] = steps[i] * dt  # no drift from repeated addition
-            va, alpha, beta, thrust = air_outputs(xi, wind_ned[i], gust[i], kp)
-            air[i, 0] = va
-            air[i, 1] = alpha
-            air[i, 2] = beta
-            air[i, 3] = thrust
+            va, alpha, beta, thrust = air_outputs(xi, wind_i, gust_i, kp)
+            air_i[0] = va
+            air_i[1] = alpha
+            air_i[2] = beta
+            air_i[3] = thrust
             row = sensor_buf[i, sensor_cursor[i]]
             sensor_cursor[i] += 1
-            out, k, b = meas[i, sub], scale[i], bias[i]
+            out = meas[i, sub]
             for j in range(3):
                 out[j] = k[j] * xi[3 + j] + b[j] + std[j] * row[j]  # u v w
                 out[3 + j] = k[3 + j] * xi[9 + j] + b[3 + j] + std[3 + j] * row[3 + j]  # p q r
             out[6] = k[6] * xi[6] + b[6] + std[6] * row[6]  # phi
             out[7] = k[7] * xi[7] + b[7] + std[7] * row[7]  # theta
             for j in range(4):  # Va alpha beta thrust
-                out[8 + j] = k[8 + j] * air[i, j] + b[8 + j] + std[8 + j] * row[8 + j]
+                out[8 + j] = k[8 + j] * air_i[j] + b[8 + j] + std[8 + j] * row[8 + j]
             out[12] = k[12] * -xi[DOWN] + b[12] + std[12] * row[12]  # altitude
 
 
