@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from detectors.bank_kernel import (
     bank_parallel,
@@ -35,8 +34,12 @@ from detectors.bank_kernel import (
     surface_variance,
 )
 from detectors.process_model import DELTA, DIM_X, DIM_Z, measure, propagate
+from detectors.ukf import merwe_weights
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import AerosondeParams, KernelParams, kernel_record
+
+if TYPE_CHECKING:
+    from filterpy.kalman import UnscentedKalmanFilter
 
 ENGINES = ("batched", "filterpy")
 #: From this many aircraft on, the batched engine runs in parallel threads.
@@ -179,15 +182,14 @@ class UKFBank:
         r = measurement_noise(sensor_std, self.params.noise_floor)
         self._r_std = np.sqrt(np.diag(r))
         nb = 2 * num
-        points = MerweScaledSigmaPoints(DIM_X, alpha=self.params.alpha, beta=self.params.beta,
-                                        kappa=self.params.kappa)
+        wm, wc = merwe_weights(DIM_X, self.params.alpha, self.params.beta, self.params.kappa)
         # (lambda + n), with the same arithmetic as filterpy's sigma_points.
-        lambda_ = points.alpha**2 * (DIM_X + points.kappa) - DIM_X
+        lambda_ = self.params.alpha**2 * (DIM_X + self.params.kappa) - DIM_X
         scale = float(lambda_ + DIM_X)
         self._adapt = np.array([self.params.q_surface_min**2, self.params.q_surface_max**2,
                                 self.params.adapt_low, self.params.adapt_high])
         self._r = r[np.newaxis].copy()
-        self._consts = pack_constants(self.dt, scale, self._adapt, points.Wm, points.Wc)
+        self._consts = pack_constants(self.dt, scale, self._adapt, wm, wc)
         # Filters and read-outs in one buffer, the compiled step's one argument for them.
         self._store = np.zeros(store_size(num))
         (self._x, self._P, self._q, self._delta_hat,
@@ -214,6 +216,9 @@ class UKFBank:
     # --- models ------------------------------------------------------------------------
     def _filterpy_filter(self, q: np.ndarray, r: np.ndarray,
                          own_is_aileron: bool) -> UnscentedKalmanFilter:
+        # Imported here, not with the module: filterpy's import pulls in scipy.stats.
+        from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
         kp = self.kernel_params
         order = self._order
         def fx(x: np.ndarray, dt: float, other: float, thrust: float,

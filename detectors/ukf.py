@@ -54,7 +54,6 @@ from typing import Any
 
 import numba
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints
 from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
@@ -513,6 +512,21 @@ def sigma_points(
     return out, rep
 
 
+def merwe_weights(n: int, alpha: float, beta: float,
+                  kappa: float) -> tuple[FloatArray, FloatArray]:
+    """Mean and covariance weights, each (2n+1,), of Van der Merwe's scaled sigma points:
+    filterpy's ``MerweScaledSigmaPoints(n, alpha, beta, kappa).Wm`` and ``.Wc``, with its
+    arithmetic (so bit for bit), without importing filterpy.
+    """
+    lambda_ = alpha**2 * (n + kappa) - n
+    c = 0.5 / (n + lambda_)
+    wm = np.full(2 * n + 1, c)
+    wc = np.full(2 * n + 1, c)
+    wc[0] = lambda_ / (n + lambda_) + (1 - alpha**2 + beta)
+    wm[0] = lambda_ / (n + lambda_)
+    return wm, wc
+
+
 def unscented_transform(
     sigmas: ArrayLike, Wm: ArrayLike, Wc: ArrayLike, noise_cov: ArrayLike | None = None
 ) -> tuple[FloatArray, FloatArray]:
@@ -636,6 +650,9 @@ class BatchUKF:
         self._dt = float(dt)
         self.fx = fx
         self.hx = hx
+        # Imported here, not with the module: filterpy's import pulls in scipy.stats.
+        from filterpy.kalman import MerweScaledSigmaPoints
+
         self.points = MerweScaledSigmaPoints(n, alpha=alpha, beta=beta, kappa=kappa)
         self.Wm: FloatArray = np.ascontiguousarray(self.points.Wm, dtype=np.float64)
         self.Wc: FloatArray = np.ascontiguousarray(self.points.Wc, dtype=np.float64)

@@ -17,6 +17,8 @@ Only public attributes are used, so the tests hold across optimisations of the e
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -302,3 +304,18 @@ def test_bank_rejects_invalid_arguments(kwargs: dict[str, Any], field: str):
     args: dict[str, Any] = {"num": 1, "dt": DT, "sensor_std": SENSOR_STD, **kwargs}
     with pytest.raises(ValueError, match=field):
         UKFBank(**args)
+
+
+def test_the_batched_bank_flies_without_importing_filterpy() -> None:
+    """filterpy's import pulls in scipy.stats, slower to import than the whole package
+    (README, Speed): only the ``"filterpy"`` engine may import it."""
+    code = ("import sys, gymnasium as gym, uasfault_env\n"
+            "from detectors import UKFBankObservation, UKFBankVectorObservation\n"
+            "env = UKFBankObservation(gym.make('UASFault-v0'))\n"
+            "env.reset(seed=0)\n"
+            "vec = UKFBankVectorObservation(gym.make_vec('UASFault-v0', num_envs=2))\n"
+            "vec.reset(seed=0)\n"
+            "print(sorted(m for m in ('filterpy', 'scipy.stats') if m in sys.modules))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, timeout=600)
+    assert done.stdout.strip() == "[]"

@@ -7,7 +7,7 @@ import pytest
 from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numpy.typing import NDArray
 
-from detectors.ukf import BatchUKF, sigma_points, unscented_transform
+from detectors.ukf import BatchUKF, merwe_weights, sigma_points, unscented_transform
 
 Array = NDArray[np.float64]
 
@@ -33,6 +33,9 @@ def test_weights_sum_to_one_and_equal_filterpy(n: int, alpha: float, beta: float
     assert np.isclose(ukf.Wm.sum(), 1.0, rtol=0, atol=1e-9 * max(1.0, abs(ref.Wm[0])))
     np.testing.assert_array_equal(ukf.Wm, ref.Wm)
     np.testing.assert_array_equal(ukf.Wc, ref.Wc)
+    wm, wc = merwe_weights(n, alpha, beta, kappa)  # the bank's copy, without filterpy
+    np.testing.assert_array_equal(wm, ref.Wm)
+    np.testing.assert_array_equal(wc, ref.Wc)
 
 
 @pytest.mark.parametrize("alpha", [1e-3, 0.1, 1.0])

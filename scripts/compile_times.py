@@ -1,0 +1,207 @@
+"""Compile time of each numba kernel from an empty cache, and where a warm first step goes.
+
+Run: ``.venv/bin/python scripts/compile_times.py [--json results/compile_times.json]
+[--top 15] [--scenario env ...]``
+
+Each scenario runs in a fresh process with a private, empty numba cache
+(``NUMBA_CACHE_DIR`` in a temporary folder), then once more with that cache filled:
+
+1. ``env``: ``gym.make("UASFault-v0")``, reset, first step;
+2. ``env_detector``: ``UKFBankObservation(gym.make("UASFault-v0"))``, reset, first step;
+3. ``vector_detector_64``: ``UKFBankVectorObservation(gym.make_vec("UASFault-v0",
+   num_envs=64))``, reset, first step.
+
+Each run reports its phases (imports; construction and reset; first step) and numba's
+``numba:compile`` events: per kernel (module and name, over its signatures) the seconds
+of its compilations including the kernels compiled on the way (``incl``) and without them
+(``own``; the owns add up to the compile total), and whether it was compiled from Python
+(an entry point) or only as another kernel's callee. The warm run reports the time spent
+loading kernels from the cache (``numba.core.caching.Cache.load_overload``). Prints the
+kernels sorted by their largest own time, the totals, and writes everything as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+SCENARIOS = ("env", "env_detector", "vector_detector_64")
+VECTOR_ENVS = 64
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _kernel_name(py_func: Any) -> str:
+    return f"{py_func.__module__}.{py_func.__qualname__}"
+
+
+def run_scenario(scenario: str) -> dict[str, Any]:
+    """Run ``scenario`` in this process (whose numba cache the caller chose) and return
+    its phases, compile events and cache loads."""
+    start = time.perf_counter()
+    import gymnasium as gym
+    import numpy as np
+
+    import uasfault_env  # noqa: F401  (registers UASFault-v0)
+
+    if scenario != "env":
+        from detectors import UKFBankObservation, UKFBankVectorObservation
+    imported = time.perf_counter()
+    from numba.core import caching, event
+
+    compiles: list[dict[str, Any]] = []
+    stack: list[list[float]] = []  # [start, seconds of nested compilations]
+
+    class Recorder(event.Listener):
+        def on_start(self, ev: event.Event) -> None:
+            stack.append([time.perf_counter(), 0.0])
+
+        def on_end(self, ev: event.Event) -> None:
+            begun, nested = stack.pop()
+            incl = time.perf_counter() - begun
+            if stack:
+                stack[-1][1] += incl
+            compiles.append({"kernel": _kernel_name(ev.data["dispatcher"].py_func),
+                             "signature": str(ev.data["args"]), "incl": incl,
+                             "own": incl - nested, "entry": not stack})
+
+    loads: list[dict[str, Any]] = []
+    load_overload = caching.Cache.load_overload
+
+    def timed_load(self: Any, sig: Any, target_context: Any) -> Any:
+        begun = time.perf_counter()
+        result = load_overload(self, sig, target_context)
+        loads.append({"kernel": _kernel_name(self._py_func), "hit": result is not None,
+                      "seconds": time.perf_counter() - begun})
+        return result
+
+    caching.Cache.load_overload = timed_load  # type: ignore[method-assign]
+    event.register("numba:compile", Recorder())
+
+    begun = time.perf_counter()
+    if scenario == "vector_detector_64":
+        vec = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=VECTOR_ENVS))
+        obs, _ = vec.reset(seed=0)
+        action = np.tile(obs[0, 15:18], (VECTOR_ENVS, 1))
+        reset = time.perf_counter()
+        vec.step(action)
+    else:
+        env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0")
+        if scenario == "env_detector":
+            env = UKFBankObservation(env)
+        obs, _ = env.reset(seed=0)
+        reset = time.perf_counter()
+        env.step(obs[15:18].copy())
+    stepped = time.perf_counter()
+    return {
+        "phases": {"imports": imported - start, "make_and_reset": reset - begun,
+                   "first_step": stepped - reset, "total": stepped - start},
+        "compile_total": sum(c["own"] for c in compiles),
+        "compiles": compiles,
+        "cache_load_total": sum(load["seconds"] for load in loads),
+        "cache_loads": len(loads),
+        "cache_hits": sum(load["hit"] for load in loads),
+        "loads": loads,
+    }
+
+
+def _in_subprocess(scenario: str, cache: Path) -> dict[str, Any]:
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    done = subprocess.run([sys.executable, __file__, "--child", scenario], env=env,
+                          capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"scenario {scenario} failed:\n{done.stderr}")
+    result: dict[str, Any] = json.loads(done.stdout)
+    result["stderr"] = done.stderr
+    return result
+
+
+def per_kernel(cold: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per kernel: its own and inclusive compile seconds and signature count in
+    each scenario's cold run, sorted by the largest own time."""
+    rows: dict[str, dict[str, Any]] = {}
+    for scenario, run in cold.items():
+        for c in run["compiles"]:
+            row = rows.setdefault(c["kernel"], {"kernel": c["kernel"], "entry": False,
+                                                "scenarios": {}})
+            row["entry"] |= c["entry"]
+            cell = row["scenarios"].setdefault(scenario, {"own": 0.0, "incl": 0.0,
+                                                          "signatures": 0})
+            cell["own"] += c["own"]
+            cell["incl"] += c["incl"]
+            cell["signatures"] += 1
+    for row in rows.values():
+        row["max_own"] = max(cell["own"] for cell in row["scenarios"].values())
+    return sorted(rows.values(), key=lambda row: -row["max_own"])
+
+
+def _print_report(rows: list[dict[str, Any]], cold: dict[str, dict[str, Any]],
+                  warm: dict[str, dict[str, Any]], top: int) -> None:
+    names = list(cold)
+    head = f"{'kernel':58s} {'entry':>5s}" + "".join(f" {n[:18]:>18s}" for n in names)
+    print(f"Own compile seconds per kernel (incl. callees in brackets), top {top} "
+          f"of {len(rows)}:")
+    print(head)
+    for row in rows[:top]:
+        cells = ""
+        for name in names:
+            cell = row["scenarios"].get(name)
+            cells += (f" {cell['own']:7.2f} ({cell['incl']:7.2f})" if cell
+                      else f" {'-':>18s}")
+        print(f"{row['kernel'][:58]:58s} {'yes' if row['entry'] else 'no':>5s}{cells}")
+    print()
+    print(f"{'scenario':20s} {'cold total':>10s} {'compile':>8s} {'warm total':>10s} "
+          f"{'imports':>8s} {'make+reset':>10s} {'step':>6s} {'loads':>6s} {'load s':>7s}")
+    for name in names:
+        c, w = cold[name], warm[name]
+        p = w["phases"]
+        print(f"{name:20s} {c['phases']['total']:10.2f} {c['compile_total']:8.2f} "
+              f"{p['total']:10.2f} {p['imports']:8.2f} {p['make_and_reset']:10.2f} "
+              f"{p['first_step']:6.2f} {w['cache_loads']:6d} {w['cache_load_total']:7.2f}")
+    print("(cold: empty cache; warm: the same cache filled; seconds)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--json", type=Path, default=ROOT / "results" / "compile_times.json")
+    parser.add_argument("--top", type=int, default=15, help="kernels in the printed table")
+    parser.add_argument("--scenario", choices=SCENARIOS, action="append",
+                        help="run only these (repeatable; default all)")
+    parser.add_argument("--child", choices=SCENARIOS, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        print(json.dumps(run_scenario(args.child)))
+        return
+    cold, warm = {}, {}
+    for scenario in args.scenario or SCENARIOS:
+        with tempfile.TemporaryDirectory(prefix="uasfault-compile-times-") as cache:
+            cold[scenario] = _in_subprocess(scenario, Path(cache))
+            warm[scenario] = _in_subprocess(scenario, Path(cache))
+        if warm[scenario]["compiles"]:
+            raise SystemExit(f"scenario {scenario} compiled again with a filled cache: "
+                             f"{sorted({c['kernel'] for c in warm[scenario]['compiles']})}")
+    rows = per_kernel(cold)
+    _print_report(rows, cold, warm, args.top)
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    import numba
+
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                            capture_output=True, text=True, check=False).stdout.strip()
+    args.json.write_text(json.dumps({
+        "date": time.strftime("%Y-%m-%d %H:%M"), "commit": commit or "unknown",
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(), "python": platform.python_version(),
+        "numba": numba.__version__, "kernels": rows, "cold": cold, "warm": warm,
+    }, indent=1))
+    print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
