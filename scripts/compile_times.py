@@ -1,10 +1,11 @@
 """Compile time of each numba kernel from an empty cache, and where a warm first step goes.
 
 Run: ``.venv/bin/python scripts/compile_times.py [--json results/compile_times.json]
-[--top 15] [--scenario env ...]``
+[--top 15] [--scenario env ...] [--tree CHECKOUT] [--edit detectors/decision.py]``
 
-Each scenario runs in a fresh process with a private, empty numba cache
-(``NUMBA_CACHE_DIR`` in a temporary folder), then once more with that cache filled:
+Each scenario runs in a fresh process on the packages of ``--tree`` (default: this
+checkout) with a private, empty numba cache (``NUMBA_CACHE_DIR`` in a temporary folder),
+then once more with that cache filled:
 
 1. ``env``: ``gym.make("UASFault-v0")``, reset, first step;
 2. ``env_detector``: ``UKFBankObservation(gym.make("UASFault-v0"))``, reset, first step;
@@ -16,8 +17,10 @@ Each run reports its phases (imports; construction and reset; first step) and nu
 of its compilations including the kernels compiled on the way (``incl``) and without them
 (``own``; the owns add up to the compile total), and whether it was compiled from Python
 (an entry point) or only as another kernel's callee. The warm run reports the time spent
-loading kernels from the cache (``numba.core.caching.Cache.load_overload``). Prints the
-kernels sorted by their largest own time, the totals, and writes everything as JSON.
+loading kernels from the cache (``numba.core.caching.Cache.load_overload``). With
+``--edit FILE`` the scenarios run on a copy of the tree, and a third run follows a word
+added to FILE's first docstring: what an edit costs the next run. Prints the kernels
+sorted by their largest own time and the totals, and writes everything as JSON.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -34,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 SCENARIOS = ("env", "env_detector", "vector_detector_64")
+PACKAGES = ("uasfault_env", "detectors", "agents")
 VECTOR_ENVS = 64
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -112,8 +117,9 @@ def run_scenario(scenario: str) -> dict[str, Any]:
     }
 
 
-def _in_subprocess(scenario: str, cache: Path) -> dict[str, Any]:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+def _in_subprocess(scenario: str, tree: Path, cache: Path) -> dict[str, Any]:
+    path = os.pathsep.join(filter(None, [str(tree), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": path}
     done = subprocess.run([sys.executable, __file__, "--child", scenario], env=env,
                           capture_output=True, text=True, check=False)
     if done.returncode != 0:
@@ -123,12 +129,35 @@ def _in_subprocess(scenario: str, cache: Path) -> dict[str, Any]:
     return result
 
 
-def per_kernel(cold: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+def time_scenario(scenario: str, tree: Path, edit: str | None) -> dict[str, dict[str, Any]]:
+    """The ``cold`` and ``warm`` runs of ``scenario`` on the packages of ``tree``, in a
+    private cache; with ``edit`` (a file of the tree), on a copy of the tree, and then an
+    ``edited`` run after a word is added to that file's first docstring."""
+    with tempfile.TemporaryDirectory(prefix="uasfault-compile-times-") as tmp:
+        if edit is not None:
+            for package in PACKAGES:
+                shutil.copytree(tree / package, Path(tmp) / "src" / package,
+                                ignore=shutil.ignore_patterns("__pycache__"))
+            tree = Path(tmp) / "src"
+        cache = Path(tmp) / "cache"
+        runs = {"cold": _in_subprocess(scenario, tree, cache),
+                "warm": _in_subprocess(scenario, tree, cache)}
+        if runs["warm"]["compiles"]:
+            raise SystemExit(f"scenario {scenario} compiled again with a filled cache: "
+                             f"{sorted({c['kernel'] for c in runs['warm']['compiles']})}")
+        if edit is not None:
+            source = tree / edit
+            source.write_text(source.read_text().replace('"""', '"""Edited. ', 1))
+            runs["edited"] = _in_subprocess(scenario, tree, cache)
+    return runs
+
+
+def per_kernel(runs: dict[str, dict[str, dict[str, Any]]]) -> list[dict[str, Any]]:
     """One row per kernel: its own and inclusive compile seconds and signature count in
     each scenario's cold run, sorted by the largest own time."""
     rows: dict[str, dict[str, Any]] = {}
-    for scenario, run in cold.items():
-        for c in run["compiles"]:
+    for scenario, run in runs.items():
+        for c in run["cold"]["compiles"]:
             row = rows.setdefault(c["kernel"], {"kernel": c["kernel"], "entry": False,
                                                 "scenarios": {}})
             row["entry"] |= c["entry"]
@@ -142,13 +171,12 @@ def per_kernel(cold: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     return sorted(rows.values(), key=lambda row: -row["max_own"])
 
 
-def _print_report(rows: list[dict[str, Any]], cold: dict[str, dict[str, Any]],
-                  warm: dict[str, dict[str, Any]], top: int) -> None:
-    names = list(cold)
-    head = f"{'kernel':58s} {'entry':>5s}" + "".join(f" {n[:18]:>18s}" for n in names)
+def _print_report(rows: list[dict[str, Any]], runs: dict[str, dict[str, dict[str, Any]]],
+                  top: int) -> None:
+    names = list(runs)
     print(f"Own compile seconds per kernel (incl. callees in brackets), top {top} "
           f"of {len(rows)}:")
-    print(head)
+    print(f"{'kernel':58s} {'entry':>5s}" + "".join(f" {n[:18]:>18s}" for n in names))
     for row in rows[:top]:
         cells = ""
         for name in names:
@@ -157,15 +185,23 @@ def _print_report(rows: list[dict[str, Any]], cold: dict[str, dict[str, Any]],
                       else f" {'-':>18s}")
         print(f"{row['kernel'][:58]:58s} {'yes' if row['entry'] else 'no':>5s}{cells}")
     print()
-    print(f"{'scenario':20s} {'cold total':>10s} {'compile':>8s} {'warm total':>10s} "
-          f"{'imports':>8s} {'make+reset':>10s} {'step':>6s} {'loads':>6s} {'load s':>7s}")
-    for name in names:
-        c, w = cold[name], warm[name]
-        p = w["phases"]
-        print(f"{name:20s} {c['phases']['total']:10.2f} {c['compile_total']:8.2f} "
-              f"{p['total']:10.2f} {p['imports']:8.2f} {p['make_and_reset']:10.2f} "
-              f"{p['first_step']:6.2f} {w['cache_loads']:6d} {w['cache_load_total']:7.2f}")
-    print("(cold: empty cache; warm: the same cache filled; seconds)")
+    edited = all("edited" in run for run in runs.values())
+    print(f"{'scenario':20s} {'cold':>7s} {'compile':>8s}"
+          + (f" {'edited':>7s} {'compile':>8s}" if edited else "")
+          + f" {'warm':>6s} {'imports':>8s} {'make+reset':>10s} {'step':>6s} {'loads':>6s}"
+          f" {'load s':>7s}")
+    for name, run in runs.items():
+        cold, warm = run["cold"], run["warm"]
+        phases = warm["phases"]
+        print(f"{name:20s} {cold['phases']['total']:7.2f} {cold['compile_total']:8.2f}"
+              + (f" {run['edited']['phases']['total']:7.2f} "
+                 f"{run['edited']['compile_total']:8.2f}" if edited else "")
+              + f" {phases['total']:6.2f} {phases['imports']:8.2f} "
+              f"{phases['make_and_reset']:10.2f} {phases['first_step']:6.2f} "
+              f"{warm['cache_loads']:6d} {warm['cache_load_total']:7.2f}")
+    print("(seconds from the start of the process to the end of the first step; cold: an "
+          "empty cache;" + (" edited: after the edit;" if edited else "")
+          + " warm: the cache filled, and its phases)")
 
 
 def main() -> None:
@@ -174,31 +210,32 @@ def main() -> None:
     parser.add_argument("--top", type=int, default=15, help="kernels in the printed table")
     parser.add_argument("--scenario", choices=SCENARIOS, action="append",
                         help="run only these (repeatable; default all)")
+    parser.add_argument("--tree", type=Path, default=ROOT,
+                        help="the checkout whose packages run (default: this one)")
+    parser.add_argument("--edit", metavar="FILE",
+                        help="also run after an edit of FILE's first docstring (a path in "
+                        "the tree, e.g. detectors/decision.py), on a copy of the tree")
     parser.add_argument("--child", choices=SCENARIOS, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         print(json.dumps(run_scenario(args.child)))
         return
-    cold, warm = {}, {}
-    for scenario in args.scenario or SCENARIOS:
-        with tempfile.TemporaryDirectory(prefix="uasfault-compile-times-") as cache:
-            cold[scenario] = _in_subprocess(scenario, Path(cache))
-            warm[scenario] = _in_subprocess(scenario, Path(cache))
-        if warm[scenario]["compiles"]:
-            raise SystemExit(f"scenario {scenario} compiled again with a filled cache: "
-                             f"{sorted({c['kernel'] for c in warm[scenario]['compiles']})}")
-    rows = per_kernel(cold)
-    _print_report(rows, cold, warm, args.top)
+    if args.edit is not None and not (args.tree / args.edit).is_file():
+        parser.error(f"--edit: no file {args.edit} in {args.tree}")
+    runs = {scenario: time_scenario(scenario, args.tree.resolve(), args.edit)
+            for scenario in args.scenario or SCENARIOS}
+    rows = per_kernel(runs)
+    _print_report(rows, runs, args.top)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     import numba
 
-    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+    commit = subprocess.run(["git", "-C", str(args.tree), "rev-parse", "--short", "HEAD"],
                             capture_output=True, text=True, check=False).stdout.strip()
     args.json.write_text(json.dumps({
-        "date": time.strftime("%Y-%m-%d %H:%M"), "commit": commit or "unknown",
-        "machine": platform.machine(),
+        "date": time.strftime("%Y-%m-%d %H:%M"), "tree": str(args.tree),
+        "commit": commit or "unknown", "edit": args.edit, "machine": platform.machine(),
         "cpus": os.cpu_count(), "python": platform.python_version(),
-        "numba": numba.__version__, "kernels": rows, "cold": cold, "warm": warm,
+        "numba": numba.__version__, "kernels": rows, "runs": runs,
     }, indent=1))
     print(f"wrote {args.json}")
 

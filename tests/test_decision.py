@@ -119,6 +119,7 @@ def test_monte_carlo_run_length_of_a_cusum_matches_siegmund(drift: float):
     assert lengths.mean() == pytest.approx(arl, rel=0.25)
 
 
+@pytest.mark.slow
 def test_monte_carlo_false_alarms_of_fault_decision_match_siegmund():
     """Drive FaultDecision with estimates = healthy reference + sigma N(0, 1), sigma the
     documented normaliser, so the residual is exactly N(0, 1): its two-sided CUSUM first

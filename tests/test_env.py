@@ -266,6 +266,7 @@ print(digest.hexdigest())
 """
 
 
+@pytest.mark.slow
 def test_cross_process_reproducible() -> None:
     runs = [(3, "0"), (3, "12345"), (4, "0")]  # (env seed, PYTHONHASHSEED)
     procs = []

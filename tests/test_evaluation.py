@@ -51,6 +51,7 @@ def test_results_are_deterministic(scenarios: list[Scenario], results: list[dict
     assert again == results
 
 
+@pytest.mark.slow
 def test_parallel_equals_sequential(scenarios: list[Scenario], results: list[dict]) -> None:
     """Worker processes (spawned) give the same numbers, in scenario order."""
     assert evaluate(PIDAutopilot, scenarios, workers=2, name="pid") == results
@@ -177,6 +178,7 @@ def _evaluate_script(cwd: Path, *args: str,
                           check=False)
 
 
+@pytest.mark.slow
 def test_script_runs_and_writes_json(tmp_path: Path) -> None:
     suite = tmp_path / "suite.json"
     suite.write_text(json.dumps([
@@ -210,6 +212,7 @@ def test_script_runs_and_writes_json(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "flew other scenarios" in proc.stderr
 
 
+@pytest.mark.slow
 def test_script_reports_unavailable_controller(tmp_path: Path) -> None:
     proc = _evaluate_script(tmp_path, "--controller", "sb3:/nonexistent.zip", "--suite",
                             "nominal", "--limit", "1", timeout=60)

@@ -143,6 +143,7 @@ def _run(code: str, *args: str, env: dict[str, str]) -> subprocess.CompletedProc
     return done
 
 
+@pytest.mark.slow
 def test_an_edited_callee_recompiles_its_caller_and_only_it(tmp_path: Path) -> None:
     package = tmp_path / "src" / "tiny"
     package.mkdir(parents=True)
@@ -178,6 +179,7 @@ def test_an_edited_callee_recompiles_its_caller_and_only_it(tmp_path: Path) -> N
 _RUN_ISA = "from uasfault_env.atmosphere import isa; print(isa(100.0)[0])"
 
 
+@pytest.mark.slow
 def test_the_first_compile_prints_one_notice_and_a_cached_run_none(tmp_path: Path) -> None:
     env = {"NUMBA_CACHE_DIR": str(tmp_path)}
     first = _run(_RUN_ISA, env=env)
@@ -186,6 +188,7 @@ def test_the_first_compile_prints_one_notice_and_a_cached_run_none(tmp_path: Pat
     assert second.stderr == "" and second.stdout == first.stdout
 
 
+@pytest.mark.slow
 def test_an_unwritable_cache_folder_warns_and_compiles_in_a_temporary_one(
         tmp_path: Path) -> None:
     blocker = tmp_path / "a-file"

@@ -19,6 +19,7 @@ def _usage_block() -> str:
     return match.group(1)
 
 
+@pytest.mark.slow
 def test_readme_usage_example_runs(monkeypatch: pytest.MonkeyPatch,
                                    capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("stable_baselines3")

@@ -123,6 +123,7 @@ def test_residual_composes_with_its_own_pid(residual_dir: Path) -> None:
         np.testing.assert_allclose(policy.act(obs, {}), expected, rtol=0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_direct_policy_is_the_network_action(direct_dir: Path) -> None:
     policy = SB3Policy.load(direct_dir)
     assert (policy.detector, policy.action, policy.residual_scale) == (False, "direct", None)
@@ -131,6 +132,7 @@ def test_direct_policy_is_the_network_action(direct_dir: Path) -> None:
                                       np.clip(policy.policy_action(obs), -1, 1))
 
 
+@pytest.mark.slow
 def test_wrong_observation_size_is_refused(residual_dir: Path, direct_dir: Path) -> None:
     with_detector, without = SB3Policy.load(residual_dir), SB3Policy.load(direct_dir)
     plain = _observations(detector=False, steps=1)[0]
@@ -195,6 +197,7 @@ def _fly(controller: Controller, faults: Any, detector: bool,
     return False, info
 
 
+@pytest.mark.slow
 @needs_shipped
 def test_shipped_policy_survives_a_stuck_elevator_that_kills_the_pid() -> None:
     """The effective elevator locked at +2 deg from 10 s: the fault-blind PID dives into the
@@ -217,6 +220,7 @@ def test_shipped_policy_is_small_and_documents_its_training() -> None:
     assert config["command_line"].startswith("python scripts/train.py")
 
 
+@pytest.mark.slow
 @needs_shipped
 def test_shipped_policy_flies_the_nominal_cruise() -> None:
     policy = SB3Policy.load(SHIPPED)

@@ -162,6 +162,7 @@ def test_vector_residual_through_sb3_matches_single_residual_envs(base: str) -> 
 
 
 # --- the training script ----------------------------------------------------------------
+@pytest.mark.slow
 def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     proc = _run("--faults", "bogus", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--faults must be" in proc.stderr
@@ -189,6 +190,7 @@ def _mean_return(policy: SB3Policy, seeds: range, steps: int) -> float:
     return float(np.mean(returns))
 
 
+@pytest.mark.slow
 @pytest.mark.training
 def test_short_training_run_learns(tmp_path: Path) -> None:
     """64k steps of PPO (4 envs, 10 s nominal episodes, direct actions, ~30-60 s here).
@@ -234,6 +236,7 @@ def test_short_training_run_learns(tmp_path: Path) -> None:
     assert trained > initial + 20.0, (trained, initial)
 
 
+@pytest.mark.slow
 @pytest.mark.training
 def test_training_is_seeded(tmp_path: Path) -> None:
     """Same seed, same model parameters (one torch thread); another seed differs."""

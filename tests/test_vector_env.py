@@ -500,6 +500,7 @@ def test_sb3_adapter_matches_dummy_vec_env_of_single_envs() -> None:
     ref.close()
 
 
+@pytest.mark.slow
 @pytest.mark.training
 def test_ppo_trains_on_the_vector_env_and_the_detector() -> None:
     pytest.importorskip("stable_baselines3")

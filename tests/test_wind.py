@@ -293,6 +293,7 @@ def test_initial_state_is_stationary() -> None:
         np.testing.assert_allclose(g.var(axis=0), var, rtol=0.02)  # std of estimate 0.3 %
 
 
+@pytest.mark.slow
 def test_long_run_variance_and_autocorrelation() -> None:
     """512 aircraft x 25,000 steps at V = 27.5 m/s, h = 100 m, moderate, dt = 0.02 s."""
     airspeed, h, dt = 27.5, 100.0, 0.02
