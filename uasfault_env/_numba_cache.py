@@ -61,7 +61,7 @@ KEEP_OTHERS = 8
 #: Folders of other versions unused for longer than this are removed (s).
 MAX_AGE_S = 14 * 24 * 3600.0
 #: Printed to stderr when a process first compiles one of the packages' kernels.
-COMPILE_NOTICE = "uasfault: compiling numba kernels, first run only (about a minute)..."
+COMPILE_NOTICE = "uasfault: compiling numba kernels, first run only (up to a few minutes)..."
 #: Group of the folders that hold the keys of one version of the sources.
 KEYS_GROUP = "sources"
 _KEYS_FILE = "keys.json"
