@@ -111,8 +111,9 @@ class SourceTree:
                 found.update(alias.name for alias in node.names)
             elif isinstance(node, ast.ImportFrom):
                 base = node.module or ""
-                if node.level:
-                    parent = package.split(".")[:len(package.split(".")) - node.level + 1]
+                if node.level:  # from . import x, from ..a import x
+                    parts = package.split(".")
+                    parent = parts[:len(parts) - node.level + 1]
                     base = ".".join([*parent, base] if base else parent)
                 for alias in node.names:
                     name = f"{base}.{alias.name}"
