@@ -92,14 +92,13 @@ CONDITIONS = tuple(Condition(t, u) for t in TURBULENCE_LEVELS for u in UNCERTAIN
 class CampaignSpec:
     """Sizes of the campaign (counts, s) and its seed.
 
-    The default: per condition, 336 fault-free flights of 120 s (10.3 armed flight hours
-    at a 10 s warm-up) and 480 fault flights of 60 s.
+    The default: per condition, 720 fault-free flights (10 armed flight hours at a 10 s
+    warm-up) and 480 fault flights, each of 60 s, flown as one batch.
     """
 
-    nominal_flights: int = 336
-    nominal_duration: float = 120.0
+    nominal_flights: int = 720
     fault_flights: int = 480
-    fault_duration: float = 60.0
+    duration: float = 60.0
     seed: int = 2013
     conditions: tuple[Condition, ...] = CONDITIONS
     grace: float = 1.0  #: s after a fault's end in which its flag still counts
@@ -107,7 +106,7 @@ class CampaignSpec:
     @classmethod
     def quick(cls) -> CampaignSpec:
         """A small campaign for development (a few minutes of flight per condition)."""
-        return cls(nominal_flights=48, nominal_duration=60.0, fault_flights=96)
+        return cls(nominal_flights=48, fault_flights=120)
 
 
 def fault_scenarios(count: int, duration: float, earliest: float,
@@ -179,11 +178,12 @@ class _Tracker:
         self.cluster_on = np.zeros((n, 2), dtype=np.bool_)
         self.cluster_max = np.zeros((n, 2))
         self.cluster_quiet = np.zeros((n, 2))
-        self.cluster_maxima: list[np.ndarray] = []
-        self.sq_err = np.zeros(2)
-        self.sq_count = 0
-        self.sq_err_fault = np.zeros(2)
-        self.sq_count_fault = np.zeros(2, dtype=np.int64)
+        self.cluster_maxima: list[np.ndarray] = []  # the closed clusters' maxima ...
+        self.cluster_flights: list[np.ndarray] = []  # ... and their flights
+        self.sq_err = np.zeros((n, 2, 2))  # per env, axis: raw, calibrated estimate
+        self.sq_count = np.zeros(n, dtype=np.int64)
+        self.sq_err_fault = np.zeros((n, 2))  # raw estimate, while a fault acts
+        self.sq_count_fault = np.zeros((n, 2), dtype=np.int64)
         self.visible_at = np.full((n, 2), np.nan)
         self.run = np.zeros((n, 2), dtype=np.int64)
         self.detectable = np.zeros((n, 2), dtype=np.bool_)
@@ -194,10 +194,11 @@ class _Tracker:
         self.final_done = np.zeros((n, 2), dtype=np.bool_)
 
     def update(self, t: float, flag: np.ndarray, g: np.ndarray, kind: np.ndarray,
-               hat: np.ndarray, truth: np.ndarray, healthy: np.ndarray,
-               ended: np.ndarray) -> None:
-        """One sample at time ``t`` (s): flags, statistics, kinds (N, 2), estimates, true and
-        healthy effective surfaces (N, 2, rad); ``ended`` (N,): episodes that ended now."""
+               hat: np.ndarray, calibrated: np.ndarray, truth: np.ndarray,
+               healthy: np.ndarray, ended: np.ndarray) -> None:
+        """One sample at time ``t`` (s): flags, statistics, kinds (N, 2), the bank's and the
+        calibrated estimates, true and healthy effective surfaces (N, 2, rad); ``ended``
+        (N,): episodes that ended now."""
         alive = self.alive[:, None]
         armed = t >= self.warmup
         start, end = self.windows[..., 0], self.windows[..., 1]
@@ -218,12 +219,13 @@ class _Tracker:
             closed = self.cluster_on & ((self.cluster_quiet >= self.clear_time)
                                         | ~healthy_axis)
             if closed.any():
-                self.cluster_maxima.append(self.cluster_max[closed].copy())
+                self._close(closed)
                 self.cluster_on &= ~closed
                 self.cluster_max[closed] = 0.0
-            err = np.where(healthy_axis, hat - truth, 0.0)
-            self.sq_err += (err**2).sum(axis=0)
-            self.sq_count += int(self.alive.sum())
+            quiet = healthy_axis.all(axis=1)  # no fault on either axis (fault-free flight)
+            for m, est in enumerate((hat, calibrated)):
+                self.sq_err[:, :, m] += np.where(quiet[:, None], (est - truth) ** 2, 0.0)
+            self.sq_count += quiet
         # Faults.
         live = in_window & alive
         dev = np.abs(truth - healthy)
@@ -239,16 +241,19 @@ class _Tracker:
         done = (~self.final_done) & (self.kinds > 0) & ((t >= end - 1e-9) | ended[:, None])
         self.kind_final[done] = self.kind_seen[done]
         self.final_done |= done
-        err = np.where(live, hat - truth, 0.0)
-        self.sq_err_fault += (err**2).sum(axis=0)
-        self.sq_count_fault += live.sum(axis=0)
+        self.sq_err_fault += np.where(live, (hat - truth) ** 2, 0.0)
+        self.sq_count_fault += live
         self.prev_flag = flag.copy()
         self.alive &= ~ended
+
+    def _close(self, closed: np.ndarray) -> None:
+        self.cluster_maxima.append(self.cluster_max[closed].copy())
+        self.cluster_flights.append(np.nonzero(closed)[0])
 
     def finish(self) -> None:
         """Close the open alarm clusters and the kinds of faults still active at the end."""
         if self.cluster_on.any():
-            self.cluster_maxima.append(self.cluster_max[self.cluster_on].copy())
+            self._close(self.cluster_on)
         todo = (~self.final_done) & (self.kinds > 0)
         self.kind_final[todo] = self.kind_seen[todo]
 
@@ -296,7 +301,8 @@ def fly_batch(condition: Condition, faults: Sequence[tuple[Fault, ...]], duratio
         ideal = np.stack([0.5 * (healthy[:, 0] - healthy[:, 1]),
                           0.5 * (healthy[:, 2] + healthy[:, 3])], 1)
         track.update(k * sim.dt, dec.flag, np.maximum(dec.g_pos, dec.g_neg), dec.kind,
-                     bank.delta_hat, truth, ideal, terminated | truncated)
+                     bank.delta_hat, bank.delta_hat - dec.offset, truth, ideal,
+                     terminated | truncated)
         if progress is not None and k % 100 == 0:
             progress(100 * n)
         if not track.alive.any():
@@ -310,73 +316,111 @@ def _percentile(values: np.ndarray, q: float) -> float | None:
     return float(np.percentile(values, q)) if values.size else None
 
 
-def score(condition: Condition, nominal: _Tracker, faulty: _Tracker,
+def effective_kind(fault: Fault) -> str:
+    """The kind of fault the effective surface shows: the fault's own for a fault of both
+    sides of a pair; for one side, the effective surface follows half the command plus
+    an offset (a loss of effectiveness) when that side locks, runs hard over or loses
+    effectiveness, and keeps a bias or a floating motion."""
+    if fault.surface in EFFECTIVE_SURFACES or fault.kind in ("bias", "floating"):
+        return fault.kind
+    return "loss_of_effectiveness"
+
+
+def _rms_deg(sq: np.ndarray, count: np.ndarray) -> dict[str, float]:
+    """Per axis, the RMS (deg) of squared errors summed per flight ``sq`` (n, 2) over
+    their sample counts ``count`` (n, 2)."""
+    total, n = sq.sum(axis=0), np.maximum(count.sum(axis=0), 1)
+    return {a: math.degrees(math.sqrt(float(total[j]) / float(n[j])))
+            for j, a in enumerate(AXES)}
+
+
+def score(condition: Condition, track: _Tracker, n_nominal: int,
           faults: Sequence[tuple[Fault, ...]], threshold: float) -> dict[str, Any]:
-    """A condition's figures from its fault-free and fault flights."""
-    hours = float(nominal.armed_time.sum()) / 3600.0
-    fault_hours = float(faulty.armed_time.sum()) / 3600.0
-    false_alarms = int(nominal.rises_nominal.sum())
-    spurious = int(faulty.rises_nominal.sum())
-    has = faulty.kinds > 0
-    detectable = has & faulty.detectable
-    detected = detectable & ~np.isnan(faulty.flag_at)
-    delay = np.maximum(faulty.flag_at - faulty.visible_at, 0.0)[detected & ~np.isnan(
-        faulty.visible_at)]
-    visible = has & ~np.isnan(faulty.visible_at)
+    """A condition's figures from its flights: the first ``n_nominal`` fault-free, then one
+    per fault set of ``faults``."""
+    nom, flt = slice(0, n_nominal), slice(n_nominal, None)
+    hours = float(track.armed_time[nom].sum()) / 3600.0
+    fault_hours = float(track.armed_time[flt].sum()) / 3600.0
+    false_alarms = int(track.rises_nominal[nom].sum())
+    spurious = int(track.rises_nominal[flt].sum())
+    rows = []
+    for f_index, fs in enumerate(faults):
+        i = n_nominal + f_index
+        for fault in fs:
+            j = 0 if fault.surface.startswith("aileron") else 1
+            flagged = not math.isnan(track.flag_at[i, j])
+            visible = not math.isnan(track.visible_at[i, j])
+            rows.append({
+                "flight": f_index, "surface": fault.surface, "kind": fault.kind,
+                "effective_kind": effective_kind(fault), "start": fault.start,
+                "end": fault.end, "parameters": fault.parameters,
+                "visible_at": track.visible_at[i, j] if visible else None,
+                "detectable": bool(track.detectable[i, j]),
+                "detected": flagged,
+                "delay": max(track.flag_at[i, j] - track.visible_at[i, j], 0.0)
+                if flagged and visible else None,
+                "statistic_max": float(track.g_max[i, j]),
+                "reported_kind": KIND_NAMES[track.kind_final[i, j]] if flagged else None,
+            })
+    detectable = [r for r in rows if r["detectable"]]
+    detected = [r for r in detectable if r["detected"]]
+    delays = np.array([r["delay"] for r in detected if r["delay"] is not None])
+    caught = [r for r in rows if r["detected"]]
     confusion = np.zeros((len(FAULT_KINDS), len(KIND_NAMES)), dtype=np.int64)
-    caught = has & ~np.isnan(faulty.flag_at)
-    for i, j in zip(*np.nonzero(caught), strict=True):
-        confusion[faulty.kinds[i, j] - 1, faulty.kind_final[i, j]] += 1
-    maxima = (np.concatenate(nominal.cluster_maxima) if nominal.cluster_maxima
-              else np.zeros(0))
+    physical = np.zeros_like(confusion)
+    for r in caught:
+        col = KIND_NAMES.index(r["reported_kind"])
+        confusion[FAULT_KINDS.index(r["effective_kind"]), col] += 1
+        physical[FAULT_KINDS.index(r["kind"]), col] += 1
+    if track.cluster_maxima:
+        maxima = np.concatenate(track.cluster_maxima)
+        nominal_maxima = maxima[np.concatenate(track.cluster_flights) < n_nominal]
+    else:
+        nominal_maxima = np.zeros(0)
     roc = [{"threshold": h,
-            "false_alarms_per_hour": float((maxima > h).sum()) / max(hours, 1e-12),
-            "detected": float((faulty.g_max[detectable] > h).mean()) if detectable.any()
-            else None} for h in ROC_THRESHOLDS]
-    rms = np.sqrt(nominal.sq_err / max(nominal.sq_count, 1))
-    rms_fault = np.sqrt(faulty.sq_err_fault / np.maximum(faulty.sq_count_fault, 1))
-    by_kind = {}
-    for code, name in enumerate(FAULT_KINDS, start=1):
-        sel = detectable & (faulty.kinds == code)
-        by_kind[name] = {"detectable": int(sel.sum()),
-                         "detected": int((sel & ~np.isnan(faulty.flag_at)).sum())}
-    n_detectable = int(detectable.sum())
-    true_alarms = int(caught.sum())
-    correct = int(np.trace(confusion[:, 1:]))
+            "false_alarms_per_hour": float((nominal_maxima > h).sum()) / max(hours, 1e-12),
+            "detected": float(np.mean([r["statistic_max"] > h for r in detectable]))
+            if detectable else None} for h in ROC_THRESHOLDS]
+    by_kind = {name: {"detectable": sum(r["kind"] == name for r in detectable),
+                      "detected": sum(r["kind"] == name for r in detected)}
+               for name in FAULT_KINDS}
+    n_det = len(detectable)
+    both = np.repeat(track.sq_count[:, None], 2, axis=1)
     return {
         "condition": condition.name,
         "turbulence": condition.turbulence,
         "uncertainty": condition.uncertainty,
         "threshold": threshold,
-        "nominal_flights": nominal.num,
+        "nominal_flights": n_nominal,
         "armed_flight_hours": hours,
         "false_alarms": false_alarms,
         "false_alarms_per_hour": false_alarms / max(hours, 1e-12),
-        "fault_flights": faulty.num,
-        "faults": int(has.sum()),
+        "fault_flights": len(faults),
+        "faults": len(rows),
         "spurious_alarms_in_fault_flights": spurious,
         "spurious_per_hour": spurious / max(fault_hours, 1e-12),
-        "detectable": n_detectable,
-        "detected": int(detected.sum()),
-        "detected_fraction": float(detected.sum()) / n_detectable if n_detectable else None,
-        "missed_fraction": 1.0 - float(detected.sum()) / n_detectable if n_detectable
-        else None,
-        "visible_faults": int(visible.sum()),
-        "visible_detected_fraction": float((visible & caught).sum()) / max(int(visible.sum()),
-                                                                            1),
-        "delay_median": _percentile(delay, 50.0),
-        "delay_p95": _percentile(delay, 95.0),
-        "delay_mean": float(delay.mean()) if delay.size else None,
-        "precision": true_alarms / max(true_alarms + spurious, 1),
-        "recall": float(detected.sum()) / n_detectable if n_detectable else None,
-        "kind_correct_fraction": correct / max(int(confusion.sum()), 1),
+        "detectable": n_det,
+        "detected": len(detected),
+        "detected_fraction": len(detected) / n_det if n_det else None,
+        "missed_fraction": 1.0 - len(detected) / n_det if n_det else None,
+        "visible_faults": sum(r["visible_at"] is not None for r in rows),
+        "delay_median": _percentile(delays, 50.0),
+        "delay_p95": _percentile(delays, 95.0),
+        "delay_mean": float(delays.mean()) if delays.size else None,
+        "precision": len(caught) / max(len(caught) + spurious, 1),
+        "recall": len(detected) / n_det if n_det else None,
+        "kind_correct_fraction": float(np.trace(confusion[:, 1:])) / max(int(confusion.sum()),
+                                                                       1),
+        "kind_correct_physical_fraction": float(np.trace(physical[:, 1:]))
+        / max(int(physical.sum()), 1),
         "confusion": {"rows": list(FAULT_KINDS), "columns": list(KIND_NAMES),
-                      "counts": confusion.tolist()},
+                      "counts": confusion.tolist(), "physical_counts": physical.tolist()},
         "by_kind": by_kind,
-        "rms_nominal_deg": {a: math.degrees(float(v)) for a, v in zip(AXES, rms, strict=True)},
-        "rms_faulty_deg": {a: math.degrees(float(v)) for a, v in zip(AXES, rms_fault,
-                                                                      strict=True)},
+        "rms_nominal_deg": _rms_deg(track.sq_err[nom, :, 0], both[nom]),
+        "rms_calibrated_deg": _rms_deg(track.sq_err[nom, :, 1], both[nom]),
+        "rms_faulty_deg": _rms_deg(track.sq_err_fault[flt], track.sq_count_fault[flt]),
         "roc": roc,
+        "fault_records": rows,
     }
 
 
@@ -406,20 +450,19 @@ def run_campaign(spec: CampaignSpec | None = None, bank_params: BankParams | Non
     """Fly the campaign and return its figures (JSON-ready), one entry per condition."""
     spec = spec or CampaignSpec()
     dp = decision_params or DecisionParams()
-    total = len(spec.conditions) * (spec.nominal_flights * round(spec.nominal_duration / 0.01)
-                                    + spec.fault_flights * round(spec.fault_duration / 0.01))
-    bar = _Progress(total, "fdi campaign") if progress else None
-    faults = fault_scenarios(spec.fault_flights, spec.fault_duration, dp.warmup + 5.0,
+    steps = round(spec.duration / 0.01)
+    flights = spec.nominal_flights + spec.fault_flights
+    bar = _Progress(len(spec.conditions) * flights * steps, "fdi campaign") if progress \
+        else None
+    faults = fault_scenarios(spec.fault_flights, spec.duration, dp.warmup + 5.0,
                              np.random.default_rng(spec.seed))
+    sets: list[tuple[Fault, ...]] = [()] * spec.nominal_flights + faults
     results = []
     started = time.time()
     for c, condition in enumerate(spec.conditions):
-        seed = spec.seed + 100_000 * (c + 1)
-        nominal = fly_batch(condition, [()] * spec.nominal_flights, spec.nominal_duration,
-                            seed, bank_params, dp, spec.grace, bar)
-        faulty = fly_batch(condition, faults, spec.fault_duration, seed + 50_000,
-                           bank_params, dp, spec.grace, bar)
-        results.append(score(condition, nominal, faulty, faults, dp.threshold))
+        track = fly_batch(condition, sets, spec.duration, spec.seed + 100_000 * (c + 1),
+                          bank_params, dp, spec.grace, bar)
+        results.append(score(condition, track, spec.nominal_flights, faults, dp.threshold))
     if bar is not None:
         bar.close()
     return {"spec": {**asdict(spec), "conditions": [c.name for c in spec.conditions]},
@@ -437,7 +480,7 @@ def markdown_table(report: dict[str, Any]) -> str:
     """The campaign's figures as a markdown table, with the reference points."""
     lines = ["| condition | armed h | false alarms / h | spurious / h (fault flights) | "
              "detected (>= 2 deg for 0.5 s) | median delay (s) | p95 delay (s) | "
-             "kind correct | RMS ail / ele (deg) |",
+             "kind correct | RMS ail / ele (deg), calibrated |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in report["conditions"]:
         det = r["detected_fraction"]
@@ -448,7 +491,9 @@ def markdown_table(report: dict[str, Any]) -> str:
             f"{'-' if det is None else f'{100 * det:.1f} %'} of {r['detectable']} | "
             f"{_fmt(r['delay_median'], 3)} | {_fmt(r['delay_p95'], 3)} | "
             f"{100 * r['kind_correct_fraction']:.0f} % | "
-            f"{r['rms_nominal_deg']['aileron']:.2f} / {r['rms_nominal_deg']['elevator']:.2f} |")
+            f"{r['rms_nominal_deg']['aileron']:.2f} / {r['rms_nominal_deg']['elevator']:.2f}"
+            f", {r['rms_calibrated_deg']['aileron']:.2f} / "
+            f"{r['rms_calibrated_deg']['elevator']:.2f} |")
     lines += ["", "Reference points: " + "; ".join(report["references"].values()) + "."]
     return "\n".join(lines)
 

@@ -82,7 +82,7 @@ class DecisionParams:
     drift: float = 2.0  #: CUSUM reference value nu at least, in residual spreads
     min_fault: float = 1.5 * _DEG  #: rad, deviation the test is tuned to at least
     warmup: float = 10.0  #: s after a reset of calibration before any flag
-    calibration_time: float = 60.0  #: s, forgetting time of the calibration
+    calibration_time: float = 120.0  #: s, forgetting time of the calibration
     #: airspeed (m/s) and angle of attack (rad) about which the calibration regresses
     calibration_airspeed: float = 27.5
     calibration_alpha: float = 0.055
@@ -91,7 +91,7 @@ class DecisionParams:
     #: relative control-power error allowed before the calibration has seen a deflection
     control_uncertainty: float = 0.15
     trim_time: float = 20.0  #: s, averaging time of the healthy surface's running mean
-    gate: float = 5.0  #: |z| below which a sample teaches the calibration and the spread
+    gate: float = 3.0  #: |z| below which a sample teaches the calibration and the spread
     clear_time: float = 0.5  #: s of both statistics at 0 before a flag clears
     window: float = 2.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
@@ -130,6 +130,20 @@ CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup",
  _LIMIT_FRACTION, _AIL_LIMIT) = range(17)
 
 @njit(cache=True)
+def _recent_spread(hist: np.ndarray, count: int, recent: int) -> float:
+    """Standard deviation of the newest ``recent`` samples of a ring buffer of ``count``."""
+    w = hist.shape[0]
+    mean = 0.0
+    for k in range(recent):
+        mean += hist[(count - 1 - k) % w]
+    mean /= recent
+    acc = 0.0
+    for k in range(recent):
+        acc += (hist[(count - 1 - k) % w] - mean) ** 2
+    return math.sqrt(acc / recent)
+
+
+@njit(cache=True)
 def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: float,
               still: float, limit_fraction: float, moving: float) -> tuple[int, float]:
     """Kind code and confidence from the newest ``count`` samples of a ring buffer.
@@ -164,20 +178,13 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     # Hard-over: at a travel limit, far from where the healthy surface is.
     if abs(last) > limit_fraction * limit and abs(last - last_ref) > 0.2 * limit:
         return 3, min(1.0, abs(last - last_ref) / (0.4 * limit))
-    # Spread of the newest half second of the estimate: a lock holds still after its
-    # servo has reached the angle, even if the window still holds that travel.
-    recent = min(n, 50)
-    w = hist_hat.shape[0]
-    mr_hat = 0.0
-    for k in range(recent):
-        mr_hat += hist_hat[(count - 1 - k) % w]
-    mr_hat /= recent
-    s_recent = 0.0
-    for k in range(recent):
-        s_recent += (hist_hat[(count - 1 - k) % w] - mr_hat) ** 2
-    sd_recent = math.sqrt(s_recent / recent)
-    if sd_ref > 2.0 * still and sd_recent < still:
-        return 1, min(1.0, (sd_ref - sd_recent) / sd_ref)  # still while the command moves
+    # Spreads of the newest half second: a lock holds still after its servo has reached
+    # the angle while the command goes on moving, even if the window still holds that
+    # travel.
+    sd_recent = _recent_spread(hist_hat, count, min(n, 50))
+    sd_ref_recent = _recent_spread(hist_ref, count, min(n, 50))
+    if sd_ref_recent > 2.0 * still and sd_recent < still:
+        return 1, min(1.0, (sd_ref_recent - sd_recent) / sd_ref_recent)  # still, command not
     if sd_ref > 2.0 * still:
         # The healthy surface moves: regress the estimate on it.
         slope = shr / srr
