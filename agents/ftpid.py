@@ -233,7 +233,7 @@ class FaultTolerantPID(PIDAutopilot):
         p, dt = self.params, self.gains.dt
         a = dt / (p.estimate_tau + dt)
         for name, s in self._s.items():
-            hat = float(det["delta_hat"][name])
+            hat = float(det["delta_calibrated"][name])
             healthy = float(det["healthy"][name])
             kind = det["fault_kind"][name] if det["fault"][name] else "none"
             mode = ("lost" if kind in LOST_KINDS else "bias" if kind == "bias"

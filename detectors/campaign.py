@@ -175,6 +175,7 @@ class _Tracker:
         self.prev_flag = np.zeros((n, 2), dtype=np.bool_)
         self.armed_time = np.zeros(n)
         self.rises_nominal = np.zeros((n, 2), dtype=np.int64)  # outside fault windows
+        self.alarms: list[tuple[int, int, float]] = []  # (flight, axis, time) of those
         self.cluster_on = np.zeros((n, 2), dtype=np.bool_)
         self.cluster_max = np.zeros((n, 2))
         self.cluster_quiet = np.zeros((n, 2))
@@ -208,7 +209,11 @@ class _Tracker:
         # False alarms: rising edges outside any fault window (and its grace).
         rise = flag & ~self.prev_flag
         if armed:
-            self.rises_nominal += rise & healthy_axis
+            false = rise & healthy_axis
+            self.rises_nominal += false
+            if false.any():
+                self.alarms += [(int(i), int(j), t) for i, j in zip(*np.nonzero(false),
+                                                                    strict=True)]
             self.armed_time += self.dt * self.alive
             # Alarm clusters of the statistic on healthy axes (for the ROC).
             active = (g > 0.0) & healthy_axis
@@ -318,10 +323,15 @@ def _percentile(values: np.ndarray, q: float) -> float | None:
 
 def effective_kind(fault: Fault) -> str:
     """The kind of fault the effective surface shows: the fault's own for a fault of both
-    sides of a pair; for one side, the effective surface follows half the command plus
-    an offset (a loss of effectiveness) when that side locks, runs hard over or loses
+    sides of a pair (but a loss of all effectiveness, which holds the surface at 0, is a
+    lock); for one side, the effective surface follows half the command plus an offset
+    (a loss of effectiveness) when that side locks, runs hard over or loses
     effectiveness, and keeps a bias or a floating motion."""
-    if fault.surface in EFFECTIVE_SURFACES or fault.kind in ("bias", "floating"):
+    if fault.surface in EFFECTIVE_SURFACES:
+        if fault.kind == "loss_of_effectiveness" and fault.parameters["effectiveness"] == 0:
+            return "lock_in_place"
+        return fault.kind
+    if fault.kind in ("bias", "floating"):
         return fault.kind
     return "loss_of_effectiveness"
 
@@ -420,6 +430,10 @@ def score(condition: Condition, track: _Tracker, n_nominal: int,
         "rms_calibrated_deg": _rms_deg(track.sq_err[nom, :, 1], both[nom]),
         "rms_faulty_deg": _rms_deg(track.sq_err_fault[flt], track.sq_count_fault[flt]),
         "roc": roc,
+        "false_alarm_events": [{"flight": i, "axis": AXES[j], "time": t}
+                               for i, j, t in track.alarms if i < n_nominal],
+        "spurious_events": [{"flight": i - n_nominal, "axis": AXES[j], "time": t}
+                            for i, j, t in track.alarms if i >= n_nominal],
         "fault_records": rows,
     }
 

@@ -12,26 +12,29 @@ turbulence and with a detector model that is only nominal:
    (:meth:`detectors.bank.UKFBank.step`), unless the surface is suspect (step 4's
    statistics not yet quiet again): then the bank tracks it as the paper does, without
    its commands.
-2. **Calibration.** A nominal model is never the aircraft: a control power, a pitching
-   moment or a CG a few per cent off shifts the estimate from the healthy surface by up
-   to degrees, depending on the flight condition. The residual ``delta_hat - delta_h`` is
-   regressed, by recursive least squares with forgetting (``calibration_time``), on
-   ``1``, ``delta_h``, the measured angle of attack and ``(V0 / V)^2 - 1`` (the terms by
-   which errors in the moment coefficients, the control power, the CG and the thrust
-   moment enter); the fit's prediction is subtracted. It learns freely for ``warmup``
-   seconds after a reset (no flag is raised then), and afterwards only from samples that
-   look healthy: ``|z| < gate``, with both CUSUM statistics (below) at 0 for
-   ``clear_time``, so a fault is not learnt while it lasts.
-3. **Normalisation.** ``z = c / s``: the calibrated residual ``c`` over its running spread
-   (mean square since the reset, then over ``spread_time``; same gate; floor
-   ``spread_floor``), combined with
-   ``control_uncertainty`` times the healthy surface's departure from its running mean
-   (a control power the calibration has not yet seen at that deflection).
-4. **Sequential test.** A two-sided CUSUM ``g+ = max(0, g+ + z - nu)``,
-   ``g- = max(0, g- - z - nu)`` with ``nu = max(drift, min_fault / (2 s))`` (tuned to
-   deviations of at least ``min_fault``, or ``2 drift`` spreads) raises the flag when
-   ``max(g+, g-) > threshold``; it clears once both have been 0 for ``clear_time`` (they
-   saturate at ``cusum_limit``, so that this comes soon after a fault ends). The
+2. **Calibration.** A nominal model is never the aircraft: a pitching moment, a static
+   stability or a CG a few per cent off shifts the estimate from the healthy surface by
+   up to degrees, depending on the flight condition. The residual ``delta_hat - delta_h``
+   is regressed, by recursive least squares with forgetting (``calibration_time``), on
+   ``1`` and the measured angle of attack (the terms by which errors in the moment
+   coefficients and the CG enter); the fit's prediction is subtracted, leaving the
+   calibrated residual ``c``. It learns freely for ``warmup`` seconds after a reset (no
+   flag is raised then), and afterwards only from samples that look healthy: ``|c|``
+   within ``gate`` spreads (step 3), with both CUSUM statistics (step 4) at 0 for
+   ``clear_time``, so a fault is not learnt while it lasts. (The healthy deflection as a
+   regressor would learn a loss of effectiveness as readily as a control-power error;
+   the control power's uncertainty is an allowance instead, step 4.)
+3. **Normalisation.** ``z = c / s``, ``s`` the calibrated residual's running spread
+   (root mean square since the reset, then over ``spread_time``; same gate; floor
+   ``spread_floor``).
+4. **Sequential test.** A two-sided CUSUM ``g+ = max(0, g+ + z - a)``,
+   ``g- = max(0, g- - z - a)``, with the allowance ``a`` (in spreads) of
+   ``max(drift s, min_fault / 2)`` (the test is tuned to deviations of at least
+   ``min_fault``, or ``2 drift`` spreads) plus ``control_uncertainty`` times the healthy
+   surface's departure from its running mean (``trim_time``): a control power a few per
+   cent off shows in proportion to the deflection. It raises the flag when
+   ``max(g+, g-) > threshold``; the flag clears once both have been 0 for ``clear_time``
+   (they saturate at ``cusum_limit``, so that this comes soon after a fault ends). The
    statistics do not depend on the threshold, so one run gives the whole ROC
    (:mod:`detectors.campaign`), on which the default threshold is calibrated. The onset
    estimate is the last time the alarming statistic was zero (the CUSUM change-point
@@ -63,8 +66,8 @@ from uasfault_env.faults import FAULT_KINDS
 
 KIND_NAMES = ("none", *FAULT_KINDS)
 _DEG = math.pi / 180.0
-#: Columns of the air data in a sensor sample (the env's ``MEASUREMENT_NAMES``).
-_AIRSPEED, _ALPHA = 8, 9
+#: Column of the angle of attack in a sensor sample (the env's ``MEASUREMENT_NAMES``).
+_ALPHA = 9
 
 
 @dataclass(frozen=True)
@@ -79,19 +82,18 @@ class DecisionParams:
     #: the statistics saturate here (residual spreads), so that a flag clears soon after a
     #: fault ends; thresholds above it never alarm
     cusum_limit: float = 50.0
-    drift: float = 2.0  #: CUSUM reference value nu at least, in residual spreads
+    drift: float = 2.0  #: the CUSUM's allowance at least, in residual spreads
     min_fault: float = 1.5 * _DEG  #: rad, deviation the test is tuned to at least
     warmup: float = 10.0  #: s after a reset of calibration before any flag
     calibration_time: float = 120.0  #: s, forgetting time of the calibration
-    #: airspeed (m/s) and angle of attack (rad) about which the calibration regresses
-    calibration_airspeed: float = 27.5
+    #: angle of attack (rad) about which the calibration regresses
     calibration_alpha: float = 0.055
     spread_time: float = 5.0  #: s, averaging time of the residual's spread
     spread_floor: float = 0.05 * _DEG  #: rad, floor on the residual's spread
-    #: relative control-power error allowed before the calibration has seen a deflection
+    #: relative control-power error allowed, times the deflection from the running mean
     control_uncertainty: float = 0.15
     trim_time: float = 20.0  #: s, averaging time of the healthy surface's running mean
-    gate: float = 3.0  #: |z| below which a sample teaches the calibration and the spread
+    gate: float = 3.0  #: spreads within which a sample teaches the calibration and spread
     clear_time: float = 0.5  #: s of both statistics at 0 before a flag clears
     window: float = 2.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
@@ -112,8 +114,7 @@ class DecisionParams:
         """The kernel's constants (:data:`CONSTANTS` order)."""
         return np.array([self.threshold, self.cusum_limit, self.drift, self.min_fault,
                          self.warmup,
-                         self.calibration_time, self.calibration_airspeed,
-                         self.calibration_alpha, self.spread_time, self.spread_floor,
+                         self.calibration_time, self.calibration_alpha, self.spread_time, self.spread_floor,
                          self.control_uncertainty, self.trim_time, self.gate,
                          self.clear_time, self.still_std, self.limit_fraction,
                          actuators.aileron_limit, actuators.elevator_limit])
@@ -122,12 +123,12 @@ class DecisionParams:
 #: Order of the kernel's constants (:meth:`DecisionParams.constants`).
 CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup",
              "calibration_time",
-             "calibration_airspeed", "calibration_alpha", "spread_time", "spread_floor",
+             "calibration_alpha", "spread_time", "spread_floor",
              "control_uncertainty", "trim_time", "gate", "clear_time", "still_std",
              "limit_fraction", "aileron_limit", "elevator_limit")
-(_THRESHOLD, _LIMIT, _DRIFT, _MIN_FAULT, _WARMUP, _CAL_TIME, _CAL_VA, _CAL_ALPHA,
- _SPREAD_TIME, _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _STILL,
- _LIMIT_FRACTION, _AIL_LIMIT) = range(17)
+(_THRESHOLD, _LIMIT, _DRIFT, _MIN_FAULT, _WARMUP, _CAL_TIME, _CAL_ALPHA, _SPREAD_TIME,
+ _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _STILL, _LIMIT_FRACTION,
+ _AIL_LIMIT) = range(16)
 
 @njit(cache=True)
 def _recent_spread(hist: np.ndarray, count: int, recent: int) -> float:
@@ -207,8 +208,8 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
 
 #: From this many aircraft on, the decision runs in parallel threads.
 PARALLEL_MIN_AIRCRAFT = 64
-#: Regressors of the calibration: 1, delta_h, alpha - alpha0, (V0 / V)^2 - 1.
-N_REGRESSORS = 4
+#: Regressors of the calibration: 1, alpha - alpha0.
+N_REGRESSORS = 2
 # Columns of the packed per-actuator float state (N, 2, WIDTH): the CUSUM statistics, the
 # times they were last zero, how long both have been zero, detection and
 # onset times, the normalised residual, the kind confidence, the healthy surface, its
@@ -296,32 +297,35 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
     # The running means start as plain means of the samples since the reset.
     spread_gain = max(dt / const[_SPREAD_TIME], 1.0 / steps[i])
     phi = np.empty(N_REGRESSORS)
-    va = max(samples[i, _AIRSPEED], 1.0)
     for j in range(2):
         st = state[i, j]
         ref = st[REFERENCE]
         st[TRIM] += min(dt / const[_TRIM_TIME], 1.0) * (ref - st[TRIM])
-        phi[0], phi[1] = 1.0, ref
-        phi[2] = samples[i, _ALPHA] - const[_CAL_ALPHA]
-        phi[3] = (const[_CAL_VA] / va) ** 2 - 1.0
+        phi[0], phi[1] = 1.0, samples[i, _ALPHA] - const[_CAL_ALPHA]
         offset = 0.0
         for a in range(N_REGRESSORS):
             offset += st[THETA + a] * phi[a]
         st[OFFSET] = offset
         residual = delta_hat[i, j] - ref
         c = residual - offset
-        dev = const[_CONTROL] * (ref - st[TRIM])
-        s = math.sqrt(max(st[SPREAD2], const[_SPREAD_FLOOR] ** 2) + dev * dev)
+        spread2 = max(st[SPREAD2], const[_SPREAD_FLOOR] ** 2)
+        s = math.sqrt(spread2)
         z = c / s
         st[Z] = z
         quiet = st[CALM] >= const[_CLEAR_TIME]
-        if not armed or (quiet and abs(z) < const[_GATE]):
+        # Only small residuals teach: against the spread alone (a deflection the
+        # calibration has not seen is tolerated by the control-power term, not learnt).
+        if not armed or (quiet and c * c < const[_GATE] ** 2 * spread2):
             _learn(st, phi, residual, forget)
             st[SPREAD2] += spread_gain * (c * c - st[SPREAD2])
         if armed:
-            nu = max(const[_DRIFT], 0.5 * const[_MIN_FAULT] / s)
-            st[G_POS] = min(max(0.0, st[G_POS] + z - nu), const[_LIMIT])
-            st[G_NEG] = min(max(0.0, st[G_NEG] - z - nu), const[_LIMIT])
+            # What a residual may reach before it counts, in spreads: the CUSUM's drift
+            # (or half the smallest fault the test is tuned to), plus the control power's
+            # uncertainty times the deflection from the running mean.
+            allowance = (max(const[_DRIFT] * s, 0.5 * const[_MIN_FAULT])
+                         + const[_CONTROL] * abs(ref - st[TRIM])) / s
+            st[G_POS] = min(max(0.0, st[G_POS] + z - allowance), const[_LIMIT])
+            st[G_NEG] = min(max(0.0, st[G_NEG] - z - allowance), const[_LIMIT])
         if st[G_POS] == 0.0:
             st[ZERO_POS] = ti
         if st[G_NEG] == 0.0:
@@ -366,7 +370,7 @@ def decide(steps: np.ndarray, dt: float, delta_hat: np.ndarray, delta_std: np.nd
     Args:
         steps: (N,) samples since reset (incremented; time = steps * dt).
         delta_hat, delta_std: (N, 2) estimates and their standard deviations (rad).
-        samples: (N, 13) the sensor samples (the air data are regressors).
+        samples: (N, 13) the sensor samples (the angle of attack is a regressor).
         const: :meth:`DecisionParams.constants`.
         state: (N, 2, WIDTH) packed float state (columns ``G_POS`` ..).
         flag: (N, 2) bool. kind: (N, 2) int64. hist: (N, 2, 2, W) calibrated estimate and

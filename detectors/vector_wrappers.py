@@ -46,7 +46,8 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
 
     ``info["detector"]`` (with ``_detector`` masks, Gymnasium's vector layout): the single
     wrapper's keys as arrays, row i = environment i: ``delta_hat``, ``delta_std``,
-    ``residual``, ``kind_confidence``, ``healthy`` (dicts of (N,) float, keyed
+    ``delta_calibrated``, ``residual``, ``kind_confidence``, ``healthy`` (dicts of (N,)
+    float, keyed
     ``aileron``, ``elevator``), ``x_hat`` ((N, 8)), ``fault`` (dict of (N,) bool),
     ``fault_kind`` (dict of (N,) object arrays of kind names), ``detection_time`` and
     ``onset_time`` (dicts of (N,) s; NaN where the single wrapper gives None).
@@ -188,6 +189,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         return {
             "delta_hat": pair(hat),
             "delta_std": pair(std),
+            "delta_calibrated": pair(hat - d.offset),
             "x_hat": self.bank.x_hat.copy(),
             "residual": pair(d.z),
             "fault": pair(d.flag),

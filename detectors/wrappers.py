@@ -16,6 +16,7 @@ from detectors.decision import (
     CONFIDENCE,
     DETECT,
     KIND_NAMES,
+    OFFSET,
     ONSET,
     REFERENCE,
     DecisionParams,
@@ -57,10 +58,11 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
     """Aircraft 0's outputs in one compiled call: its observation ``obs`` (n,) with the
     detector's entries into ``out`` (n + 8,) (the state estimate in place of the first 8
     if ``replace``), its state estimate (:attr:`UKFBank.x_hat`) from the filters'
-    ``states`` into ``x_hat`` (1, 8), and its info numbers into ``row`` (18,): the
+    ``states`` into ``x_hat`` (1, 8), and its info numbers into ``row`` (20,): the
     (aileron, elevator) pairs of the estimates ``hat``, ``std``, the residual, flag,
     detection and onset times, confidence and reference (columns of the decision's packed
-    state ``decided``, :attr:`FaultDecision.state`) and kind, in that order."""
+    state ``decided``, :attr:`FaultDecision.state`), kind and the calibrated estimate, in
+    that order."""
     state_estimate(states[:2], FROM_UKF1, x_hat)
     detector_observations(obs.reshape((1, obs.shape[0])), hat, std, decided[:, :, Z], flag,
                           out.reshape((1, out.shape[0])))
@@ -72,6 +74,7 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
         row[j], row[2 + j], row[4 + j], row[6 + j] = hat[0, j], std[0, j], d[Z], flag[0, j]
         row[8 + j], row[10 + j], row[12 + j] = d[DETECT], d[ONSET], d[CONFIDENCE]
         row[14 + j], row[16 + j] = d[REFERENCE], kind[0, j]
+        row[18 + j] = hat[0, j] - d[OFFSET]
 
 
 @njit(cache=True)
@@ -127,10 +130,13 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     first eight (measured) entries.
 
     ``info["detector"]``: ``delta_hat``, ``delta_std`` (dicts keyed ``aileron``,
-    ``elevator``, rad), ``x_hat`` (array (8,), ``u v w p q r phi theta``), ``residual``
-    (dict), ``fault`` (dict of bool), ``fault_kind`` (dict of kind names or "none"),
-    ``kind_confidence`` (dict in [0, 1]), ``detection_time`` and ``onset_time`` (dicts of
-    s or None), ``healthy`` (dict: where healthy surfaces would be, rad).
+    ``elevator``, rad: the bank's estimates), ``delta_calibrated`` (dict, rad: the estimate
+    less the decision's calibration of the model's error, the better estimate of the
+    true surface when the plant differs from the model), ``x_hat`` (array (8,), ``u v w p
+    q r phi theta``, ``u v w`` relative to the air), ``residual`` (dict), ``fault`` (dict
+    of bool), ``fault_kind`` (dict of kind names or "none"), ``kind_confidence`` (dict in
+    [0, 1]), ``detection_time`` and ``onset_time`` (dicts of s or None), ``healthy``
+    (dict: where healthy surfaces would be, rad).
 
     The detector's model is its own: ``airframe`` and ``actuators`` default to the nominal
     Aerosonde and servos, whatever plant the episode flies (with ``plant_uncertainty``
@@ -174,7 +180,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
         self._size = n
         self._sim = sim
-        self._row = np.zeros(18)  # the info's numbers (see _single_outputs)
+        self._row = np.zeros(20)  # the info's numbers (see _single_outputs)
         # The compiled step's state arguments (batched engine: bank and decision in one call).
         self._kernel_state = (self.bank.kernel_state() + self.decision.kernel_state()
                               if engine == "batched" else None)
@@ -245,4 +251,5 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
             "onset_time": {"aileron": v[10] if fa else None,
                            "elevator": v[11] if fe else None},
             "healthy": {"aileron": v[14], "elevator": v[15]},
+            "delta_calibrated": {"aileron": v[18], "elevator": v[19]},
         }

@@ -189,6 +189,39 @@ def test_noiseless_estimates_converge_to_the_truth():
     assert locked.sum() > 300 and np.all(np.abs(true[locked, 0] - 2.0 * DEG) < 1e-6)
 
 
+@pytest.mark.parametrize("wind", ["moderate", "severe"])
+def test_estimates_hold_in_turbulence(wind: str):
+    """30 s of fault-free flight in turbulence, the surfaces' inputs from the decision's
+    healthy servos (as in the wrappers): aileron and elevator RMS errors below 0.15 and
+    0.3 deg (a filter flying its model in still air errs by 0.3-0.5 and 1.4-2.5 deg RMS
+    there: shared/reference/gusts.md), and no flag."""
+    from detectors import FaultDecision
+    from uasfault_env.actuators import CHANNELS
+
+    env = gym.make("UASFault-v0", faults="none", wind=wind)
+    pilot = PIDAutopilot()
+    obs, info = env.reset(seed=7)
+    pilot.reset()
+    bank = UKFBank(1, DT, SENSOR_STD)
+    decision = FaultDecision(1, DT)
+    act = info["actuators"]
+    bank.reset(0, info["measurement_substeps"][-1],
+               np.array([act["aileron_cmd"], act["elevator_cmd"]]))
+    decision.reset(0, np.array([act[f"{c}_cmd"] for c in CHANNELS]))
+    err = []
+    for _ in range(3000):
+        obs, _, terminated, _, info = env.step(pilot.act(obs, info))
+        assert not terminated
+        act = info["actuators"]
+        sample = info["measurement_substeps"][-1][np.newaxis]
+        bank.step(sample, decision.healthy(np.array([[act[f"{c}_cmd"] for c in CHANNELS]])))
+        decision.step(sample, bank.delta_hat, bank.delta_std)
+        assert not decision.flag.any()
+        err.append(bank.delta_hat[0] - [act["aileron"], act["elevator"]])
+    rms = np.degrees(np.sqrt(np.mean(np.array(err[200:]) ** 2, axis=0)))
+    assert rms[0] < 0.15 and rms[1] < 0.3, f"RMS error (deg) aileron, elevator: {rms}"
+
+
 # ------------------------------------------------------------------ 3. documented read-outs
 def test_readouts_follow_the_documented_layout(lock_flight: dict[str, Any]):
     meas, cmd = lock_flight["meas"], lock_flight["cmd"]

@@ -25,9 +25,9 @@ from uasfault_env.actuators import ActuatorParams
 
 DEG = math.pi / 180.0
 DT = 0.01
-#: A sensor sample at the calibration's reference airspeed and angle of attack.
+#: A sensor sample at the cruise airspeed and the calibration's reference angle of attack.
 SAMPLE = np.zeros(13)
-SAMPLE[8], SAMPLE[9] = DecisionParams().calibration_airspeed, DecisionParams().calibration_alpha
+SAMPLE[8], SAMPLE[9] = 27.5, DecisionParams().calibration_alpha
 
 
 def siegmund_arl(h: float, nu: float) -> float:
@@ -269,7 +269,7 @@ def test_calibration_learns_a_model_error_and_still_flags_a_fault():
     refs_arr, flags_arr = np.array(refs), np.array(flags)
     assert not flags_arr[:on - 1].any()
     assert flags_arr[on - 1 + 10, 1] and not flags_arr[:, 0].any()
-    # Least squares on 1, delta_h, alpha - alpha0, (V0/V)^2 - 1 (= 0 here, so left out).
+    # Least squares on the documented regressors 1, delta_h, alpha - alpha0.
     k = slice(warm, on - 1)
     X = np.stack([np.ones(on - 1 - warm), refs_arr[k, 1], alpha[k] - p.calibration_alpha], 1)
     y = a * refs_arr[k, 1] + b + c * (alpha[k] - p.calibration_alpha)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -20,9 +21,11 @@ from gymnasium.utils.env_checker import check_env
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents import PIDAutopilot
 from agents.pid import PIDGains
-from detectors import BankParams, DecisionParams, UKFBank, UKFBankObservation
+from detectors import BankParams, DecisionParams, FaultDecision, UKFBank, UKFBankObservation
 from detectors.decision import KIND_NAMES
 from detectors.wrappers import DETECTOR_OBSERVATION
+from uasfault_env.actuators import CHANNELS, ActuatorParams
+from uasfault_env.params import AerosondeParams
 
 DEG = math.pi / 180.0
 ACTUATORS = ("aileron", "elevator")
@@ -234,6 +237,7 @@ def test_bank_steps_every_sub_step():
     env = make(substeps=2)
     base = env.unwrapped
     bank = UKFBank(1, base.sim.dt, base.sensor_params.std())
+    decision = FaultDecision(1, base.sim.dt)
     pilot = PIDAutopilot(PIDGains(dt=0.02))
     obs, info = env.reset(seed=0)
     pilot.reset(seed=0)
@@ -241,12 +245,15 @@ def test_bank_steps_every_sub_step():
     act = info["actuators"]
     bank.reset(0, info["measurement_substeps"][-1],
                np.array([act["aileron_cmd"], act["elevator_cmd"]]))
+    decision.reset(0, np.array([act[f"{c}_cmd"] for c in CHANNELS]))
     err, flagged_at = [], None
     for _ in range(800):  # 16 s
         obs, _, terminated, _, info = env.step(pilot.act(obs, info))
         assert not terminated
+        cmd = np.array([[info["actuators"][f"{c}_cmd"] for c in CHANNELS]])
         for sample in info["measurement_substeps"]:
-            bank.step(sample[np.newaxis])
+            bank.step(sample[np.newaxis], decision.healthy(cmd))
+            decision.step(sample[np.newaxis], bank.delta_hat, bank.delta_std)
         det, act = info["detector"], info["actuators"]
         np.testing.assert_allclose([det["delta_hat"][a] for a in ACTUATORS], bank.delta_hat[0],
                                    rtol=1e-12, atol=1e-15)
@@ -294,9 +301,43 @@ def test_other_environments_are_refused():
 
 
 def test_decision_params_reach_the_decision_logic():
-    params = DecisionParams(false_alarm_rate=1.0)
+    params = DecisionParams(threshold=7.0)
     env = make(decision_params=params)
-    assert env.decision.threshold == pytest.approx(params.threshold())
+    assert env.decision.params is params
+
+
+@pytest.mark.parametrize("vector", [False, True])
+def test_the_detector_model_is_nominal_when_the_plant_is_not(vector: bool):
+    """With plant uncertainty the episode flies a realised plant; the detector keeps the
+    nominal Aerosonde and servos unless given its own models."""
+    from detectors import UKFBankVectorObservation
+
+    def build(**kwargs: Any) -> Any:
+        if vector:
+            return UKFBankVectorObservation(gym.make_vec(
+                "UASFault-v0", num_envs=2, plant_uncertainty=0.1), **kwargs)
+        return UKFBankObservation(gym.make("UASFault-v0", plant_uncertainty=0.1), **kwargs)
+
+    env = build()
+    _, info = env.reset(seed=3)
+    realised = info["plant"]["airframe"]
+    realised = realised[0] if vector else realised
+    assert realised != AerosondeParams()
+    assert env.bank.kernel_params == AerosondeParams().kernel()
+    assert env.decision.actuators == ActuatorParams()
+    mine = replace(AerosondeParams(), cm_de=-0.9)
+    slow = ActuatorParams(tau_surface=0.07)
+    env = build(airframe=mine, actuators=slow)
+    assert env.bank.kernel_params == mine.kernel() and env.decision.actuators == slow
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"airframe": "x"}, "airframe"),
+    ({"actuators": {}}, "actuators"),
+])
+def test_detector_models_of_the_wrong_type_raise(kwargs: dict[str, Any], field: str):
+    with pytest.raises(ValueError, match=field):
+        UKFBankObservation(gym.make("UASFault-v0"), **kwargs)
 
 
 def test_observation_of_a_wrong_shape_raises():

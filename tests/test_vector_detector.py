@@ -16,7 +16,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, VectorWrapper
 
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
-from detectors import UKFBankObservation, UKFBankVectorObservation
+from detectors import DecisionParams, UKFBankObservation, UKFBankVectorObservation
 from detectors.decision import KIND_NAMES
 from detectors.wrappers import DETECTOR_OBSERVATION
 from uasfault_env.faults import FaultSampler
@@ -25,7 +25,7 @@ RANDOM: dict[str, Any] = {
     "faults": "random", "wind": "moderate",
     "sampler": FaultSampler(p_nominal=0.0, onset_range=(0.05, 0.3)),
 }
-SCALAR_GROUPS = ("delta_hat", "delta_std", "residual", "fault", "fault_kind",
+SCALAR_GROUPS = ("delta_hat", "delta_std", "delta_calibrated", "residual", "fault", "fault_kind",
                  "kind_confidence", "detection_time", "onset_time", "healthy")
 
 
@@ -79,14 +79,17 @@ def assert_detector_row(vec: dict[str, Any], single: dict[str, Any], i: int, whe
     assert np.array_equal(vec["x_hat"][i], single["x_hat"]), where
 
 
-@pytest.mark.parametrize("kwargs, wrapper", [
-    ({**RANDOM, "substeps": 2}, {}),
-    ({**RANDOM, "action_mode": "surfaces"}, {"replace_measurements": True}),
-    ({"faults": "paper-floating"}, {}),
+@pytest.mark.parametrize("kwargs, wrapper, limit, steps", [
+    ({**RANDOM, "substeps": 2}, {}, 25, 80),
+    ({**RANDOM, "action_mode": "surfaces"}, {"replace_measurements": True}, 25, 80),
+    ({"faults": "paper-floating"}, {}, 25, 80),
+    # Honest conditions, long enough episodes for flags (a short warm-up) and autoresets.
+    ({**RANDOM, "wind": "severe", "plant_uncertainty": 0.1, "manoeuvres": True},
+     {"decision_params": DecisionParams(warmup=0.2)}, 150, 400),
 ])
 def test_env_i_detects_as_the_single_wrapper_seeded_s_plus_i(
-        kwargs: dict[str, Any], wrapper: dict[str, Any]) -> None:
-    n, seed, limit, steps = 3, 12, 25, 80  # three autoresets per env
+        kwargs: dict[str, Any], wrapper: dict[str, Any], limit: int, steps: int) -> None:
+    n, seed = 3, 12  # autoresets in every env
     vec_env = gym.make_vec("UASFault-v0", num_envs=n, max_episode_steps=limit, **kwargs)
     envs = UKFBankVectorObservation(vec_env, **wrapper)
     n_act = vec_env.single_action_space.shape[0]
