@@ -83,7 +83,7 @@ class BankParams:
     #: gusts (see :meth:`UKFBank.step`) ...
     q_velocity: float = 0.005
     #: ... with this time constant (s) of its estimate of the gusts' power.
-    gust_time: float = 1.0
+    gust_time: float = 5.0
     q_rate: float = 0.0005  #: rad/s per step, p q r
     q_angle: float = 1e-4  #: rad per step, phi theta
     #: rad per step, random walk of the surface states beyond the healthy servo's motion

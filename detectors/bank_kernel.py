@@ -119,9 +119,10 @@ def gust_variances(z: np.ndarray, x_prior: np.ndarray, x_start: np.ndarray, lane
     measured air velocity v and w (m/s), updated in place. Per axis (v, w), the
     measured air velocity's change over the step, less the filter's predicted change, is
     the gust's change plus two samples' noise: its mean square (over ``1 / gain``
-    samples) less twice the noise's variance estimates the gust's power. u takes v's
-    (MIL-F-8785C: equal intensities and scales of the horizontal gusts; the airspeed's
-    noise hides u's own).
+    samples) less twice the noise's variance estimates the gust's power. The three axes
+    take the mean of v's and w's (in the MIL-F-8785C model the gusts' changes over a
+    sample have about the same power on every axis at these heights; pooling halves the
+    estimate's noise, and the airspeed's noise hides u's own).
     """
     va = z[DIM_Z - 3, lane]
     _, v, w = measured_air_velocity(va, z[DIM_Z - 2, lane], z[DIM_Z - 1, lane])
@@ -132,9 +133,8 @@ def gust_variances(z: np.ndarray, x_prior: np.ndarray, x_start: np.ndarray, lane
     gust[0] += gain * (dv * dv - 2.0 * noise_v - gust[0])
     gust[1] += gain * (dw * dw - 2.0 * noise_w - gust[1])
     gust[2], gust[3] = v, w
-    q[1] = max(gust[0], floor)
-    q[2] = max(gust[1], floor)
-    q[0] = q[1]
+    pooled = max(0.5 * (gust[0] + gust[1]), floor)
+    q[0] = q[1] = q[2] = pooled
 
 
 @njit(cache=True, inline="always")

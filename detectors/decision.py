@@ -9,9 +9,9 @@ turbulence and with a detector model that is only nominal:
    rate and travel limits of :class:`uasfault_env.actuators.ActuatorParams`, without
    faults) is driven by the commands; its effective deflection ``delta_h`` is where a
    healthy surface would be, and its increments over each step move the bank's surfaces
-   (:meth:`detectors.bank.UKFBank.step`), unless the surface is suspect (step 4's
-   statistics not yet quiet again): then the bank tracks it as the paper does, without
-   its commands.
+   (:meth:`detectors.bank.UKFBank.step`), unless the surface is suspect (a step-4
+   statistic passed ``suspect_level``, and they are not yet quiet again): then the bank
+   tracks it as the paper does, without its commands.
 2. **Calibration.** A nominal model is never the aircraft: a pitching moment, a static
    stability or a CG a few per cent off shifts the estimate from the healthy surface by
    up to degrees, depending on the flight condition. The residual ``delta_hat - delta_h``
@@ -25,8 +25,10 @@ turbulence and with a detector model that is only nominal:
    regressor would learn a loss of effectiveness as readily as a control-power error;
    the control power's uncertainty is an allowance instead, step 4.)
 3. **Normalisation.** ``z = c / s``, ``s`` the calibrated residual's running spread
-   (root mean square since the reset, then over ``spread_time``; same gate; floor
-   ``spread_floor``).
+   (root mean square since the reset, then over ``spread_time``, of the residual
+   clipped at ``gate`` spreads, while the statistics are quiet; floor ``spread_floor``):
+   a residual that grows in nominal flight (stronger gusts) widens it within seconds, a
+   fault does not (its statistics leave 0 first).
 4. **Sequential test.** A two-sided CUSUM ``g+ = max(0, g+ + z - a)``,
    ``g- = max(0, g- - z - a)``, with the allowance ``a`` (in spreads) of
    ``max(drift s, min_fault / 2)`` (the test is tuned to deviations of at least
@@ -95,6 +97,9 @@ class DecisionParams:
     trim_time: float = 20.0  #: s, averaging time of the healthy surface's running mean
     gate: float = 3.0  #: spreads within which a sample teaches the calibration and spread
     clear_time: float = 0.5  #: s of both statistics at 0 before a flag clears
+    #: CUSUM statistic (residual spreads) from which the bank tracks the surface without
+    #: its commands (until the statistics are quiet again)
+    suspect_level: float = 10.0
     window: float = 2.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
     limit_fraction: float = 0.9  #: of the travel limit, counts as at the limit
@@ -111,24 +116,21 @@ class DecisionParams:
                              f"got {self.limit_fraction!r}")
 
     def constants(self, actuators: ActuatorParams) -> np.ndarray:
-        """The kernel's constants (:data:`CONSTANTS` order)."""
-        return np.array([self.threshold, self.cusum_limit, self.drift, self.min_fault,
-                         self.warmup,
-                         self.calibration_time, self.calibration_alpha, self.spread_time, self.spread_floor,
-                         self.control_uncertainty, self.trim_time, self.gate,
-                         self.clear_time, self.still_std, self.limit_fraction,
-                         actuators.aileron_limit, actuators.elevator_limit])
+        """The kernel's constants: the fields of :data:`CONSTANTS`, then the aileron and
+        elevator travel limits (rad)."""
+        return np.array([getattr(self, name) for name in CONSTANTS]
+                        + [actuators.aileron_limit, actuators.elevator_limit])
 
 
-#: Order of the kernel's constants (:meth:`DecisionParams.constants`).
-CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup",
-             "calibration_time",
-             "calibration_alpha", "spread_time", "spread_floor",
-             "control_uncertainty", "trim_time", "gate", "clear_time", "still_std",
-             "limit_fraction", "aileron_limit", "elevator_limit")
+#: The fields the kernel reads, in the order of :meth:`DecisionParams.constants`.
+CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup", "calibration_time",
+             "calibration_alpha", "spread_time", "spread_floor", "control_uncertainty",
+             "trim_time", "gate", "clear_time", "suspect_level", "still_std",
+             "limit_fraction")
 (_THRESHOLD, _LIMIT, _DRIFT, _MIN_FAULT, _WARMUP, _CAL_TIME, _CAL_ALPHA, _SPREAD_TIME,
- _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _STILL, _LIMIT_FRACTION,
- _AIL_LIMIT) = range(16)
+ _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _SUSPECT_LEVEL, _STILL,
+ _LIMIT_FRACTION) = range(len(CONSTANTS))
+_AIL_LIMIT = len(CONSTANTS)  # then the elevator's
 
 @njit(cache=True)
 def _recent_spread(hist: np.ndarray, count: int, recent: int) -> float:
@@ -213,11 +215,11 @@ N_REGRESSORS = 2
 # Columns of the packed per-actuator float state (N, 2, WIDTH): the CUSUM statistics, the
 # times they were last zero, how long both have been zero, detection and
 # onset times, the normalised residual, the kind confidence, the healthy surface, its
-# running mean, the residual's mean square, the calibration's offset, then the
-# calibration's coefficients and covariance.
+# running mean, the residual's mean square, the calibration's offset, whether the surface
+# is suspect (1.0), then the calibration's coefficients and covariance.
 (G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE, TRIM,
- SPREAD2, OFFSET) = range(13)
-THETA = 13
+ SPREAD2, OFFSET, SUSPECT) = range(14)
+THETA = 14
 COVARIANCE = THETA + N_REGRESSORS
 WIDTH = COVARIANCE + N_REGRESSORS * N_REGRESSORS
 #: Initial calibration covariance (diagonal) and the bound on its trace (against wind-up
@@ -233,8 +235,9 @@ def healthy_step(dt: float, commands: np.ndarray, servo: np.ndarray, state: np.n
     ``REFERENCE`` column and the bank's surface inputs (N, 4) into ``inputs``: the
     increments (rad), 0 for a suspect surface, then whether each is suspect (1.0).
 
-    A surface is suspect while its CUSUM statistics have not been 0 for ``clear_time``: it
-    may not follow its commands, so the bank's filter tracks it without them.
+    A surface is suspect from the moment a CUSUM statistic passes ``suspect_level`` until
+    both have been 0 for ``clear_time``: it may not follow its commands, so the bank's
+    filter tracks it without them.
     ``servo`` (N, 5 + 4 * 5): positions, then lag gains per step
     (:func:`uasfault_env.actuators.servo_gains`), rate limits (rad/s), lo, hi (5 each).
     """
@@ -248,7 +251,7 @@ def healthy_step(dt: float, commands: np.ndarray, servo: np.ndarray, state: np.n
         elevator = 0.5 * (servo[i, 2] + servo[i, 3])
         for j, value in ((0, aileron), (1, elevator)):
             st = state[i, j]
-            suspect = st[CALM] < const[_CLEAR_TIME]
+            suspect = st[SUSPECT] != 0.0
             inputs[i, j] = 0.0 if suspect else value - st[REFERENCE]
             inputs[i, 2 + j] = 1.0 if suspect else 0.0
             st[REFERENCE] = value
@@ -315,9 +318,11 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         quiet = st[CALM] >= const[_CLEAR_TIME]
         # Only small residuals teach: against the spread alone (a deflection the
         # calibration has not seen is tolerated by the control-power term, not learnt).
-        if not armed or (quiet and c * c < const[_GATE] ** 2 * spread2):
+        bound2 = const[_GATE] ** 2 * spread2
+        if not armed or (quiet and c * c < bound2):
             _learn(st, phi, residual, forget)
-            st[SPREAD2] += spread_gain * (c * c - st[SPREAD2])
+        if not armed or quiet:  # each sample's share bounded: the spread can grow, slowly
+            st[SPREAD2] += spread_gain * (min(c * c, bound2) - st[SPREAD2])
         if armed:
             # What a residual may reach before it counts, in spreads: the CUSUM's drift
             # (or half the smallest fault the test is tuned to), plus the control power's
@@ -331,6 +336,10 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         if st[G_NEG] == 0.0:
             st[ZERO_NEG] = ti
         st[CALM] = st[CALM] + dt if st[G_POS] == 0.0 and st[G_NEG] == 0.0 else 0.0
+        if max(st[G_POS], st[G_NEG]) > const[_SUSPECT_LEVEL]:
+            st[SUSPECT] = 1.0
+        elif st[CALM] >= const[_CLEAR_TIME]:
+            st[SUSPECT] = 0.0
         k = hist_count[i, j] % w
         hist[i, j, 0, k] = delta_hat[i, j] - offset
         hist[i, j, 1, k] = ref
