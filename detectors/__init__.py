@@ -1,10 +1,12 @@
 """The UKF-bank actuator fault detector of Yang et al. (2013), and its extensions.
 
 Modules: :mod:`detectors.ukf` (batched UKF engine), :mod:`detectors.process_model` (the
-paper's augmented models on the plant's aerodynamics), :mod:`detectors.bank` (the bank of
-two UKFs), :mod:`detectors.decision` (flags, detection times, kinds),
-:mod:`detectors.wrappers` (Gymnasium observation wrapper), :mod:`detectors.vector_wrappers`
-(its vector-environment counterpart), :mod:`detectors.metrics`.
+paper's augmented models on the plant's aerodynamics, in the air's frame),
+:mod:`detectors.bank` (the bank of two UKFs), :mod:`detectors.decision` (healthy servos,
+calibration, flags, detection times, kinds), :mod:`detectors.wrappers` (Gymnasium
+observation wrapper), :mod:`detectors.vector_wrappers` (its vector-environment
+counterpart), :mod:`detectors.metrics` (figures of one recorded flight),
+:mod:`detectors.campaign` (the fault-detection campaign over turbulence and model error).
 """
 
 # isort: off

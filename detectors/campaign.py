@@ -20,7 +20,11 @@ when its axis's flag is up at some time from its onset to ``grace`` after its en
 detection delay runs from the first moment the deviation exceeds 1 deg (0 if the flag rose
 before). Flags on an axis in a fault flight outside every fault window (and its grace)
 are spurious. The kind is the detector's verdict on the fault's axis at the end of the
-window (its last verdict while flagged), against the fault's kind.
+window (its last verdict while flagged). It is correct when it names the fault's kind or
+the kind its effective surface shows (:func:`effective_kind`): the detector sees only
+effective surfaces, and a lock of one side of a pair makes the effective surface follow
+half the command, as a loss of effectiveness does; the confusion matrices against both
+are reported.
 
 Because the decision's statistics do not depend on its threshold, one flight gives the
 ROC: the fault-free flights' alarm clusters (excursions of the statistic, merged across
@@ -378,10 +382,12 @@ def score(condition: Condition, track: _Tracker, n_nominal: int,
     caught = [r for r in rows if r["detected"]]
     confusion = np.zeros((len(FAULT_KINDS), len(KIND_NAMES)), dtype=np.int64)
     physical = np.zeros_like(confusion)
+    correct = 0
     for r in caught:
         col = KIND_NAMES.index(r["reported_kind"])
         confusion[FAULT_KINDS.index(r["effective_kind"]), col] += 1
         physical[FAULT_KINDS.index(r["kind"]), col] += 1
+        correct += r["reported_kind"] in (r["kind"], r["effective_kind"])
     if track.cluster_maxima:
         maxima = np.concatenate(track.cluster_maxima)
         nominal_maxima = maxima[np.concatenate(track.cluster_flights) < n_nominal]
@@ -419,10 +425,9 @@ def score(condition: Condition, track: _Tracker, n_nominal: int,
         "delay_mean": float(delays.mean()) if delays.size else None,
         "precision": len(caught) / max(len(caught) + spurious, 1),
         "recall": len(detected) / n_det if n_det else None,
-        "kind_correct_fraction": float(np.trace(confusion[:, 1:])) / max(int(confusion.sum()),
-                                                                       1),
-        "kind_correct_physical_fraction": float(np.trace(physical[:, 1:]))
-        / max(int(physical.sum()), 1),
+        "kind_correct_fraction": correct / max(len(caught), 1),
+        "kind_effective_fraction": float(np.trace(confusion[:, 1:])) / max(len(caught), 1),
+        "kind_physical_fraction": float(np.trace(physical[:, 1:])) / max(len(caught), 1),
         "confusion": {"rows": list(FAULT_KINDS), "columns": list(KIND_NAMES),
                       "counts": confusion.tolist(), "physical_counts": physical.tolist()},
         "by_kind": by_kind,
@@ -494,7 +499,7 @@ def markdown_table(report: dict[str, Any]) -> str:
     """The campaign's figures as a markdown table, with the reference points."""
     lines = ["| condition | armed h | false alarms / h | spurious / h (fault flights) | "
              "detected (>= 2 deg for 0.5 s) | median delay (s) | p95 delay (s) | "
-             "kind correct | RMS ail / ele (deg), calibrated |",
+             "kind correct (effective / physical) | RMS ail / ele (deg), calibrated |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in report["conditions"]:
         det = r["detected_fraction"]
@@ -504,7 +509,8 @@ def markdown_table(report: dict[str, Any]) -> str:
             f"{r['spurious_per_hour']:.2f} | "
             f"{'-' if det is None else f'{100 * det:.1f} %'} of {r['detectable']} | "
             f"{_fmt(r['delay_median'], 3)} | {_fmt(r['delay_p95'], 3)} | "
-            f"{100 * r['kind_correct_fraction']:.0f} % | "
+            f"{100 * r['kind_correct_fraction']:.0f} % ({100 * r['kind_effective_fraction']:.0f}"
+            f" / {100 * r['kind_physical_fraction']:.0f}) | "
             f"{r['rms_nominal_deg']['aileron']:.2f} / {r['rms_nominal_deg']['elevator']:.2f}"
             f", {r['rms_calibrated_deg']['aileron']:.2f} / "
             f"{r['rms_calibrated_deg']['elevator']:.2f} |")

@@ -19,16 +19,17 @@ turbulence and with a detector model that is only nominal:
    ``1`` and the measured angle of attack (the terms by which errors in the moment
    coefficients and the CG enter); the fit's prediction is subtracted, leaving the
    calibrated residual ``c``. It learns freely for ``warmup`` seconds after a reset (no
-   flag is raised then), and afterwards only from samples that look healthy: ``|c|``
+   flag is raised then), and afterwards slowly (each sample weighs ``calibration_weight``)
+   and only from samples that look healthy: ``|c|``
    within ``gate`` spreads (step 3), with both CUSUM statistics (step 4) at 0 for
    ``clear_time``, so a fault is not learnt while it lasts. (The healthy deflection as a
    regressor would learn a loss of effectiveness as readily as a control-power error;
    the control power's uncertainty is an allowance instead, step 4.)
 3. **Normalisation.** ``z = c / s``, ``s`` the calibrated residual's running spread
-   (root mean square since the reset, then over ``spread_time``, of the residual
-   clipped at ``gate`` spreads, while the statistics are quiet; floor ``spread_floor``):
-   a residual that grows in nominal flight (stronger gusts) widens it within seconds, a
-   fault does not (its statistics leave 0 first).
+   about its slow part (a first-order low-pass over ``slow_time``): the root mean square,
+   since the reset, then over ``spread_time``, of ``c`` less its slow part, clipped at
+   ``gate`` spreads, while the statistics are quiet; floor ``spread_floor``. Stronger
+   gusts widen it within seconds; a deviation that builds up, as a fault's, does not.
 4. **Sequential test.** A two-sided CUSUM ``g+ = max(0, g+ + z - a)``,
    ``g- = max(0, g- - z - a)``, with the allowance ``a`` (in spreads) of
    ``max(drift s, min_fault / 2)`` (the test is tuned to deviations of at least
@@ -87,10 +88,14 @@ class DecisionParams:
     drift: float = 2.0  #: the CUSUM's allowance at least, in residual spreads
     min_fault: float = 1.5 * _DEG  #: rad, deviation the test is tuned to at least
     warmup: float = 10.0  #: s after a reset of calibration before any flag
-    calibration_time: float = 120.0  #: s, forgetting time of the calibration
+    calibration_time: float = 600.0  #: s, forgetting time of the calibration
+    #: weight of a sample in the calibration once armed (1 during the warm-up): it keeps
+    #: learning, slowly, so that a slowly growing fault is not learnt away
+    calibration_weight: float = 0.05
     #: angle of attack (rad) about which the calibration regresses
     calibration_alpha: float = 0.055
     spread_time: float = 5.0  #: s, averaging time of the residual's spread
+    slow_time: float = 0.5  #: s, time constant of the residual's slow part
     spread_floor: float = 0.05 * _DEG  #: rad, floor on the residual's spread
     #: relative control-power error allowed, times the deflection from the running mean
     control_uncertainty: float = 0.15
@@ -124,12 +129,13 @@ class DecisionParams:
 
 #: The fields the kernel reads, in the order of :meth:`DecisionParams.constants`.
 CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup", "calibration_time",
-             "calibration_alpha", "spread_time", "spread_floor", "control_uncertainty",
-             "trim_time", "gate", "clear_time", "suspect_level", "still_std",
-             "limit_fraction")
-(_THRESHOLD, _LIMIT, _DRIFT, _MIN_FAULT, _WARMUP, _CAL_TIME, _CAL_ALPHA, _SPREAD_TIME,
- _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _SUSPECT_LEVEL, _STILL,
- _LIMIT_FRACTION) = range(len(CONSTANTS))
+             "calibration_weight", "calibration_alpha", "spread_time", "slow_time",
+             "spread_floor",
+             "control_uncertainty", "trim_time", "gate", "clear_time", "suspect_level",
+             "still_std", "limit_fraction")
+(_THRESHOLD, _LIMIT, _DRIFT, _MIN_FAULT, _WARMUP, _CAL_TIME, _CAL_WEIGHT, _CAL_ALPHA,
+ _SPREAD_TIME, _SLOW_TIME, _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _SUSPECT_LEVEL,
+ _STILL, _LIMIT_FRACTION) = range(len(CONSTANTS))
 _AIL_LIMIT = len(CONSTANTS)  # then the elevator's
 
 @njit(cache=True)
@@ -154,8 +160,8 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     ``still`` is the spread (rad) below which a signal counts as not moving: the larger
     of ``still_std`` and twice the estimate's own standard deviation, so that estimation
     noise is not mistaken for motion; ``moving`` (rad) the spread above which an estimate
-    moves on its own while the reference is still (a floating surface): the larger of
-    twice ``still`` and a third of the minimum fault size.
+    moves on its own (a floating surface), beyond what the reference explains: the larger
+    of twice ``still`` and a third of the minimum fault size.
     """
     n = min(count, hist_hat.shape[0])
     if n < 5:
@@ -192,7 +198,7 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
         # The healthy surface moves: regress the estimate on it.
         slope = shr / srr
         resid = math.sqrt(max(shh - slope * shr, 0.0) / n)
-        if resid > max(0.5 * sd_hat, still):
+        if resid > max(0.5 * sd_hat, moving):
             return 2, min(1.0, resid / max(sd_hat, 1e-12))  # unexplained motion: floating
         if abs(slope) < 0.2:
             return 1, min(1.0, (sd_ref - sd_hat) / sd_ref)  # ignores the command: lock
@@ -215,16 +221,17 @@ N_REGRESSORS = 2
 # Columns of the packed per-actuator float state (N, 2, WIDTH): the CUSUM statistics, the
 # times they were last zero, how long both have been zero, detection and
 # onset times, the normalised residual, the kind confidence, the healthy surface, its
-# running mean, the residual's mean square, the calibration's offset, whether the surface
-# is suspect (1.0), then the calibration's coefficients and covariance.
+# running mean, the residual's mean square about its slow part, the calibration's offset,
+# whether the surface is suspect (1.0), the residual's slow part, then the calibration's
+# coefficients and covariance.
 (G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE, TRIM,
- SPREAD2, OFFSET, SUSPECT) = range(14)
-THETA = 14
+ SPREAD2, OFFSET, SUSPECT, SLOW) = range(15)
+THETA = 15
 COVARIANCE = THETA + N_REGRESSORS
 WIDTH = COVARIANCE + N_REGRESSORS * N_REGRESSORS
 #: Initial calibration covariance (diagonal) and the bound on its trace (against wind-up
 #: while a regressor does not move).
-_COV0, _COV_MAX = 100.0, 1000.0
+_COV0, _COV_MAX = 100.0, 100.0
 
 
 @njit(cache=True)
@@ -258,9 +265,12 @@ def healthy_step(dt: float, commands: np.ndarray, servo: np.ndarray, state: np.n
 
 
 @njit(cache=True)
-def _learn(st: np.ndarray, phi: np.ndarray, residual: float, forget: float) -> None:
-    """One recursive-least-squares step of the calibration in ``st`` (coefficients at
-    ``THETA``, covariance at ``COVARIANCE``) towards ``residual`` at regressors ``phi``."""
+def _learn(st: np.ndarray, phi: np.ndarray, residual: float, forget: float,
+           weight: float) -> None:
+    """One weighted recursive-least-squares step of the calibration in ``st`` (coefficients
+    at ``THETA``, covariance at ``COVARIANCE``) towards ``residual`` at regressors
+    ``phi``: the sample counts ``weight`` times (its noise variance is the others' over
+    ``weight``)."""
     n = N_REGRESSORS
     px = np.empty(n)
     for a in range(n):
@@ -271,15 +281,15 @@ def _learn(st: np.ndarray, phi: np.ndarray, residual: float, forget: float) -> N
     den = forget
     pred = 0.0
     for a in range(n):
-        den += phi[a] * px[a]
+        den += weight * phi[a] * px[a]
         pred += st[THETA + a] * phi[a]
     err = residual - pred
     trace = 0.0
     for a in range(n):
-        st[THETA + a] += px[a] / den * err
+        st[THETA + a] += weight * px[a] / den * err
         for b in range(n):
             k = COVARIANCE + a * n + b
-            st[k] = (st[k] - px[a] * px[b] / den) / forget
+            st[k] = (st[k] - weight * px[a] * px[b] / den) / forget
         trace += st[COVARIANCE + a * n + a]
     if trace > _COV_MAX:
         for k in range(COVARIANCE, WIDTH):
@@ -299,6 +309,7 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
     forget = 1.0 - min(dt / const[_CAL_TIME], 1.0)
     # The running means start as plain means of the samples since the reset.
     spread_gain = max(dt / const[_SPREAD_TIME], 1.0 / steps[i])
+    slow_gain = min(dt / const[_SLOW_TIME], 1.0)
     phi = np.empty(N_REGRESSORS)
     for j in range(2):
         st = state[i, j]
@@ -319,10 +330,16 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         # Only small residuals teach: against the spread alone (a deflection the
         # calibration has not seen is tolerated by the control-power term, not learnt).
         bound2 = const[_GATE] ** 2 * spread2
-        if not armed or (quiet and c * c < bound2):
-            _learn(st, phi, residual, forget)
+        if not armed:
+            _learn(st, phi, residual, forget, 1.0)
+        elif quiet and c * c < bound2:
+            _learn(st, phi, residual, forget, const[_CAL_WEIGHT])
+        # The spread is that of the residual about its slow part: noise, not a deviation
+        # that builds up (a fault's, which must not widen its own tolerance).
+        fast = c - st[SLOW]
+        st[SLOW] += slow_gain * fast
         if not armed or quiet:  # each sample's share bounded: the spread can grow, slowly
-            st[SPREAD2] += spread_gain * (min(c * c, bound2) - st[SPREAD2])
+            st[SPREAD2] += spread_gain * (min(fast * fast, bound2) - st[SPREAD2])
         if armed:
             # What a residual may reach before it counts, in spreads: the CUSUM's drift
             # (or half the smallest fault the test is tuned to), plus the control power's

@@ -4,7 +4,8 @@ Record a flight with :class:`RunRecorder` (from the env's and the wrapper's ``in
 then :func:`evaluate` it. Definitions (per effective actuator, aileron and elevator):
 
 * **fault episode**: a maximal interval where the true deflection differs from the
-  healthy actuator's (the nominal servo replica driven by the same commands) by more than
+  healthy actuator's (the env's ground truth: its realised servos driven by the same
+  commands, ``info["actuators"]["aileron_healthy"]``...) by more than
   ``fault_tol`` (1 deg), gaps shorter than ``merge_gap`` merged.
 * **detection delay**: from an episode's start to the first raised flag in
   ``[start, end + grace]``; an episode with none is a **missed detection**.
@@ -67,7 +68,7 @@ class RunRecorder:
         r["true"].append([act[a] for a in ACTUATORS])
         r["hat"].append([det["delta_hat"][a] for a in ACTUATORS])
         r["std"].append([det["delta_std"][a] for a in ACTUATORS])
-        r["healthy"].append([det["healthy"][a] for a in ACTUATORS])
+        r["healthy"].append([act[f"{a}_healthy"] for a in ACTUATORS])
         r["flag"].append([det["fault"][a] for a in ACTUATORS])
         r["kind"].append([KIND_NAMES.index(det["fault_kind"][a]) for a in ACTUATORS])
         r["true_kind"].append([_true_kind(info["faults"], a) for a in ACTUATORS])

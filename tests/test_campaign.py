@@ -91,7 +91,7 @@ def test_scripted_flights_give_the_hand_computed_figures():
     assert lock["reported_kind"] == "lock_in_place" and bias["reported_kind"] is None
     counts = np.array(r["confusion"]["counts"])
     assert counts.sum() == 1 and counts[FAULT_KINDS.index("lock_in_place"), 1] == 1
-    assert r["kind_correct_fraction"] == 1.0
+    assert r["kind_correct_fraction"] == r["kind_effective_fraction"] == 1.0
     # Precision: one true alarm, one spurious one.
     assert r["precision"] == pytest.approx(0.5)
     # ROC: the fault-free flight's clusters have maxima 8, 30 and 4; the lock's 25.

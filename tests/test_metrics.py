@@ -270,7 +270,8 @@ def info_at(time: float, aileron: float, flag: bool, kind: str) -> dict[str, Any
     states = ("u", "v", "w", "p", "q", "r", "phi", "theta")
     return {
         "time": time,
-        "actuators": {"aileron": aileron, "elevator": -0.05},
+        "actuators": {"aileron": aileron, "elevator": -0.05, "aileron_healthy": 0.0,
+                      "elevator_healthy": -0.05},
         "true_state": {s: float(k) for k, s in enumerate(states)},
         "measurement": np.arange(12, dtype=float) + 0.5,
         "faults": {"aileron_left": kind, "aileron_right": kind, "elevator_left": "none",
