@@ -64,7 +64,7 @@ VISIBLE = 1.0 * DEG
 DETECTABLE = 2.0 * DEG
 DETECTABLE_TIME = 0.5
 #: Thresholds of the ROC.
-ROC_THRESHOLDS = (2.0, 3.0, 5.0, 7.0, 10.0, 14.0, 20.0, 28.0, 40.0, 56.0, 80.0, 113.0, 160.0)
+ROC_THRESHOLDS = (2.0, 3.0, 5.0, 7.0, 10.0, 14.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0)
 #: Published reference points printed beside ours.
 REFERENCES = {
     "paper": "Yang et al. 2013 (simulation, still air, exact model): max estimation delay "
@@ -357,7 +357,7 @@ def score(condition: Condition, track: _Tracker, n_nominal: int,
     fault_hours = float(track.armed_time[flt].sum()) / 3600.0
     false_alarms = int(track.rises_nominal[nom].sum())
     spurious = int(track.rises_nominal[flt].sum())
-    rows = []
+    rows: list[dict[str, Any]] = []
     for f_index, fs in enumerate(faults):
         i = n_nominal + f_index
         for fault in fs:

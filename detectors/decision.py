@@ -81,13 +81,13 @@ class DecisionParams:
     moderate turbulence with 10 % plant uncertainty (``scripts/fdi_benchmark.py``).
     """
 
-    threshold: float = 20.0  #: CUSUM threshold h, in residual spreads
+    threshold: float = 30.0  #: CUSUM threshold h, in residual spreads
     #: the statistics saturate here (residual spreads), so that a flag clears soon after a
     #: fault ends; thresholds above it never alarm
     cusum_limit: float = 50.0
     drift: float = 2.0  #: the CUSUM's allowance at least, in residual spreads
     min_fault: float = 1.5 * _DEG  #: rad, deviation the test is tuned to at least
-    warmup: float = 10.0  #: s after a reset of calibration before any flag
+    warmup: float = 5.0  #: s after a reset of calibration before any flag
     calibration_time: float = 600.0  #: s, forgetting time of the calibration
     #: weight of a sample in the calibration once armed (1 during the warm-up): it keeps
     #: learning, slowly, so that a slowly growing fault is not learnt away
@@ -116,6 +116,9 @@ class DecisionParams:
                     or not math.isfinite(value) or value <= 0):
                 raise ValueError(f"DecisionParams.{f.name} must be a finite number > 0, "
                                  f"got {value!r}")
+        if self.threshold >= self.cusum_limit:
+            raise ValueError(f"DecisionParams.threshold must be below cusum_limit "
+                             f"({self.cusum_limit}), got {self.threshold!r}")
         if self.limit_fraction > 1.0:
             raise ValueError(f"DecisionParams.limit_fraction must be in (0, 1], "
                              f"got {self.limit_fraction!r}")
@@ -187,12 +190,12 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     # Hard-over: at a travel limit, far from where the healthy surface is.
     if abs(last) > limit_fraction * limit and abs(last - last_ref) > 0.2 * limit:
         return 3, min(1.0, abs(last - last_ref) / (0.4 * limit))
-    # Spreads of the newest half second: a lock holds still after its servo has reached
-    # the angle while the command goes on moving, even if the window still holds that
-    # travel.
+    # Spreads of the newest half second: a lock holds still (moves less than a quarter as
+    # much, or within its noise) after its servo has reached the angle while the command
+    # goes on moving, even if the window still holds that travel.
     sd_recent = _recent_spread(hist_hat, count, min(n, 50))
     sd_ref_recent = _recent_spread(hist_ref, count, min(n, 50))
-    if sd_ref_recent > 2.0 * still and sd_recent < still:
+    if sd_ref_recent > 2.0 * still and sd_recent < max(still, 0.25 * sd_ref_recent):
         return 1, min(1.0, (sd_ref_recent - sd_recent) / sd_ref_recent)  # still, command not
     if sd_ref > 2.0 * still:
         # The healthy surface moves: regress the estimate on it.

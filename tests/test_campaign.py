@@ -100,7 +100,7 @@ def test_scripted_flights_give_the_hand_computed_figures():
     assert roc[7.0]["false_alarms_per_hour"] == pytest.approx(2 / hours)
     assert roc[10.0]["false_alarms_per_hour"] == pytest.approx(1 / hours)
     assert roc[40.0]["false_alarms_per_hour"] == 0.0
-    assert roc[20.0]["detected"] == 1.0 and roc[28.0]["detected"] == 0.0
+    assert roc[20.0]["detected"] == 1.0 and roc[30.0]["detected"] == 0.0
 
 
 @pytest.mark.parametrize(("fault", "kind"), [

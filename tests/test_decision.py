@@ -186,7 +186,7 @@ def test_statistics_do_not_depend_on_the_threshold():
     p = DecisionParams()
     on = round(p.warmup / DT) + 100
     runs = []
-    for h in (5.0, 100.0):
+    for h in (5.0, 45.0):
         fd, cmd = started(1, 0.5 * DEG, -3.0 * DEG, DecisionParams(threshold=h))
         rng = np.random.default_rng(1)
 
@@ -240,11 +240,12 @@ def test_reset_clears_one_aircraft_only():
 
 # ------------------------------------------------------------------ 2. calibration
 def test_calibration_learns_a_model_error_and_still_flags_a_fault():
-    """The estimate = (1 + a) reference + b + c (alpha - alpha0), a model's error in
-    control power, pitching moment and static stability: with the reference and alpha
-    sweeping during the warm-up, the calibration's coefficients are those of least
-    squares on the documented regressors (here the truth, noise-free), no flag is raised
-    in healthy flight, and a 2 deg fault is flagged within 0.1 s."""
+    """The estimate = reference + b + c (alpha - alpha0) + a reference, a model's error in
+    pitching moment, static stability and control power: with alpha sweeping during the
+    warm-up, the calibration's coefficients are least squares' on its documented
+    regressors (1, alpha - alpha0; the control power is the allowance's), no flag is raised
+    in healthy flight although the reference sweeps, and a 2 deg fault is flagged within
+    0.1 s."""
     p = DecisionParams()
     a, b, c = 0.1, 1.5 * DEG, 0.3
     warm = round(p.warmup / DT)
@@ -254,29 +255,33 @@ def test_calibration_learns_a_model_error_and_still_flags_a_fault():
     ail = 4.0 * DEG * np.sin(2 * math.pi * 0.3 * t)
     ele = -3.0 * DEG + 3.0 * DEG * np.sin(2 * math.pi * 0.17 * t)
     alpha = p.calibration_alpha + 2.0 * DEG * np.sin(2 * math.pi * 0.11 * t + 1.0)
-    refs, flags = [], []
+    refs, residuals, flags = [], [], []
     sample = SAMPLE.copy()
     for k in range(len(t)):
         fd.healthy(channels(ail[k:k + 1], ele[k:k + 1]))
         ref = fd.reference.copy()
         sample[9] = alpha[k]
-        hat = (1 + a) * ref + b + c * (alpha[k] - p.calibration_alpha)
+        hat = ref + b + c * (alpha[k] - p.calibration_alpha)
+        if k < warm:  # no control-power error while it learns: the fit is exact
+            residuals.append(hat[0, 1] - ref[0, 1])
+        else:
+            hat += a * ref
         if k + 1 >= on:
             hat[0, 1] += 2.0 * DEG
         fd.step(sample[np.newaxis], hat, np.full((1, 2), 0.1 * DEG))
         refs.append(ref[0])
         flags.append(fd.flag[0].copy())
-    refs_arr, flags_arr = np.array(refs), np.array(flags)
+        if k == warm - 1:
+            learnt = fd.offset[0, 1]
+    flags_arr = np.array(flags)
     assert not flags_arr[:on - 1].any()
     assert flags_arr[on - 1 + 10, 1] and not flags_arr[:, 0].any()
-    # Least squares on the documented regressors 1, delta_h, alpha - alpha0.
-    k = slice(warm, on - 1)
-    X = np.stack([np.ones(on - 1 - warm), refs_arr[k, 1], alpha[k] - p.calibration_alpha], 1)
-    y = a * refs_arr[k, 1] + b + c * (alpha[k] - p.calibration_alpha)
-    coef = np.linalg.lstsq(X, y, rcond=None)[0]
-    np.testing.assert_allclose(coef, [b, a, c], rtol=1e-6)
-    np.testing.assert_allclose(fd.offset[0, 0], a * refs_arr[-1, 0] + b + c * (
-        alpha[-1] - p.calibration_alpha), atol=0.02 * DEG)
+    X = np.stack([np.ones(warm), alpha[:warm] - p.calibration_alpha], 1)
+    coef = np.linalg.lstsq(X, np.array(residuals), rcond=None)[0]
+    np.testing.assert_allclose(coef, [b, c], rtol=1e-4)
+    # The calibration's prediction at the end of the warm-up is the fit's.
+    assert learnt == pytest.approx(coef[0] + coef[1] * (alpha[warm - 1] - p.calibration_alpha),
+                                   abs=0.01 * DEG)
 
 
 # ------------------------------------------------------------------ 3. kinds
@@ -405,10 +410,16 @@ def test_healthy_reference_uses_the_given_actuator_model():
 
 # ------------------------------------------------------------------ 5. argument checks
 @pytest.mark.parametrize("field", ["threshold", "cusum_limit", "drift", "min_fault", "warmup",
-                                   "calibration_time", "spread_time", "spread_floor",
+                                   "calibration_time", "calibration_weight", "spread_time",
+                                   "slow_time", "suspect_level", "spread_floor",
                                    "control_uncertainty", "gate", "clear_time", "window",
                                    "still_std", "limit_fraction"])
 @pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf])
 def test_decision_params_reject_invalid_values(field: str, value: float):
     with pytest.raises(ValueError, match=field):
         DecisionParams(**{field: value})
+
+
+def test_the_threshold_must_be_below_the_statistics_limit():
+    with pytest.raises(ValueError, match="threshold"):
+        DecisionParams(threshold=60.0, cusum_limit=50.0)

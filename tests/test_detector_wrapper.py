@@ -30,9 +30,9 @@ from uasfault_env.params import AerosondeParams
 DEG = math.pi / 180.0
 ACTUATORS = ("aileron", "elevator")
 STATES = ("u", "v", "w", "p", "q", "r", "phi", "theta")
-DETECTOR_KEYS = frozenset(["delta_hat", "delta_std", "x_hat", "residual", "fault",
-                           "fault_kind", "kind_confidence", "detection_time", "onset_time",
-                           "healthy"])
+DETECTOR_KEYS = frozenset(["delta_hat", "delta_std", "delta_calibrated", "x_hat", "residual",
+                           "fault", "fault_kind", "kind_confidence", "detection_time",
+                           "onset_time", "healthy"])
 #: check_env warnings expected for this wrapper: it is checked wrapped (as asked) and the
 #: documented observation space is Box(-inf, inf).
 EXPECTED_CHECKER_WARNINGS = ("unwrapped", "infinity")
@@ -134,7 +134,8 @@ def test_detector_info_keys_types_and_units(
         assert isinstance(det["x_hat"], np.ndarray) and det["x_hat"].shape == (8,)
         assert det["x_hat"].dtype == np.float64
         for a in ACTUATORS:
-            for key in ("delta_hat", "delta_std", "residual", "kind_confidence", "healthy"):
+            for key in ("delta_hat", "delta_std", "delta_calibrated", "residual",
+                        "kind_confidence", "healthy"):
                 assert isinstance(det[key][a], float) and math.isfinite(det[key][a]), key
             assert isinstance(det["fault"][a], bool)
             assert det["fault_kind"][a] in KIND_NAMES

@@ -24,6 +24,7 @@ from agents.evaluation import (
 )
 from agents.pid import PIDAutopilot
 from agents.suites import Scenario, make_scenario
+from detectors import DecisionParams
 from uasfault_env.faults import Fault
 
 DEG = math.pi / 180.0
@@ -32,12 +33,14 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @pytest.fixture(scope="module")
 def scenarios() -> list[Scenario]:
+    # Faults after the detector's warm-up (it raises no flag before it arms).
+    on = DecisionParams().warmup
     return [
         make_scenario((), 11, 10.0, "moderate", name="nominal"),
-        make_scenario((Fault("elevator", "bias", 3.0, bias=3 * DEG),), 12, 10.0, "none",
-                      name="elevator-bias"),
-        make_scenario((Fault("elevator", "hard_over", 1.0, direction=1),), 13, 10.0, "none",
-                      name="elevator-hard-over"),
+        make_scenario((Fault("elevator", "bias", on + 1.0, bias=3 * DEG),), 12, on + 5.0,
+                      "none", name="elevator-bias"),
+        make_scenario((Fault("elevator", "hard_over", on + 1.0, direction=1),), 13, on + 5.0,
+                      "none", name="elevator-hard-over"),
     ]
 
 
@@ -77,10 +80,11 @@ def test_nominal_and_bias_survive_hard_over_crashes(results: list[dict]) -> None
     assert nominal["detection_delay"] is None and nominal["detected"] is None
     assert bias["survived"] and bias["detected"]
     assert 0.0 <= bias["detection_delay"] < 2.0
-    # Full nose-down elevator from t = 1 s: the aircraft leaves the envelope within seconds.
+    # Full nose-down elevator 1 s after the warm-up: it leaves the envelope within seconds.
+    on = DecisionParams().warmup
     assert not hard_over["survived"]
     assert hard_over["termination"] in ("ground", "airspeed", "alpha", "pitch", "roll")
-    assert 1.0 < hard_over["time_flown"] < 10.0
+    assert on + 1.0 < hard_over["time_flown"] < on + 5.0
     assert not hard_over["recoverable"]
 
 

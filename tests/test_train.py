@@ -31,14 +31,17 @@ from agents.residual import (
 )
 from agents.sb3_policy import SB3Policy
 from agents.sb3_vec import SB3VecEnv
-from detectors import UKFBankObservation, UKFBankVectorObservation
+from detectors import DecisionParams, UKFBankObservation, UKFBankVectorObservation
 from uasfault_env.actuators import ActuatorParams
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN = ROOT / "scripts" / "train.py"
-# A stuck elevator at 2 s and an aileron bias: the PID's loops saturate and integrate.
-FAULTS = [uasfault_env.Fault("elevator", "lock_in_place", start=2.0, position=0.08),
-          uasfault_env.Fault("aileron", "bias", start=1.0, bias=0.05)]
+# A stuck elevator and an aileron bias, 2 s and 1 s after the detector arms (its warm-up):
+# the PID's loops saturate and integrate.
+WARMUP = DecisionParams().warmup
+FAULTS = [uasfault_env.Fault("elevator", "lock_in_place", start=WARMUP + 2.0, position=0.08),
+          uasfault_env.Fault("aileron", "bias", start=WARMUP + 1.0, bias=0.05)]
+STEPS = round(WARMUP / 0.01) + 600  #: 6 s of flight after the warm-up
 
 
 def _run(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
@@ -58,7 +61,7 @@ def test_zero_residual_reproduces_the_pid(detector: bool) -> None:
     obs_r, _ = residual.reset(seed=7)
     obs_p, info_p = plain.reset(seed=7)
     pid.reset(seed=7)
-    for _ in range(600):
+    for _ in range(STEPS):
         obs_r, rew_r, term_r, _, info_r = residual.step(np.zeros(3, dtype=np.float32))
         obs_p, rew_p, term_p, _, info_p = plain.step(pid.act(obs_p, info_p))
         np.testing.assert_array_equal(obs_r, obs_p)
@@ -77,7 +80,7 @@ def test_zero_residual_on_ftpid_reproduces_the_ftpid() -> None:
     obs_r, _ = residual.reset(seed=7)
     obs_p, info_p = plain.reset(seed=7)
     ftpid.reset(seed=7)
-    for _ in range(600):
+    for _ in range(STEPS):
         obs_r, *_ = residual.step(np.zeros(3, dtype=np.float32))
         obs_p, _, _, _, info_p = plain.step(ftpid.act(obs_p, info_p))
         np.testing.assert_array_equal(obs_r, obs_p)
