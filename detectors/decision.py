@@ -42,10 +42,12 @@ turbulence and with a detector model that is only nominal:
    (:mod:`detectors.campaign`), on which the default threshold is calibrated. The onset
    estimate is the last time the alarming statistic was zero (the CUSUM change-point
    estimate).
-5. **Kind.** While flagged, the last ``window`` seconds (at most) of the calibrated
-   estimate since the flag against ``delta_h`` are fitted as ``a delta_h + b`` and
+5. **Kind.** While flagged, the last ``window`` seconds (at most) of the estimate since
+   the flag, less the calibration's offset at the flag, against ``delta_h`` are fitted as
+   ``a delta_h + b`` and
    classified: hard-over (at a travel limit, far from the healthy surface), then, when
-   the reference moves, lock-in-place (slope near 0), bias (slope near 1, offset), loss of
+   the reference moves, lock-in-place (slope below 0.2: the surface ignores the command,
+   or moved against it to its position), bias (slope near 1, offset), loss of
    effectiveness (slope below 1) or floating (motion the fit does not explain); when the
    reference is still, floating if the estimate moves, else no new verdict: the kind
    found while the reference moved is kept (a lock, a bias and a loss of effectiveness
@@ -105,7 +107,7 @@ class DecisionParams:
     #: CUSUM statistic (residual spreads) from which the bank tracks the surface without
     #: its commands (until the statistics are quiet again)
     suspect_level: float = 10.0
-    window: float = 2.0  #: s of history used to classify the kind
+    window: float = 4.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
     limit_fraction: float = 0.9  #: of the travel limit, counts as at the limit
 
@@ -203,8 +205,8 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
         resid = math.sqrt(max(shh - slope * shr, 0.0) / n)
         if resid > max(0.5 * sd_hat, moving):
             return 2, min(1.0, resid / max(sd_hat, 1e-12))  # unexplained motion: floating
-        if abs(slope) < 0.2:
-            return 1, min(1.0, (sd_ref - sd_hat) / sd_ref)  # ignores the command: lock
+        if slope < 0.2:  # ignores the command, or went against it to its position: lock
+            return 1, min(1.0, abs(sd_ref - sd_hat) / sd_ref)
         if abs(slope - 1.0) < 0.2:
             return 5, min(1.0, abs(offset) / (5.0 * still))  # follows it, offset: bias
         if slope < 0.8:
@@ -225,16 +227,16 @@ N_REGRESSORS = 2
 # times they were last zero, how long both have been zero, detection and
 # onset times, the normalised residual, the kind confidence, the healthy surface, its
 # running mean, the residual's mean square about its slow part, the calibration's offset,
-# whether the surface is suspect (1.0), the residual's slow part, then the calibration's
-# coefficients and covariance.
+# whether the surface is suspect (1.0), the residual's slow part, the offset held since the
+# flag rose, then the calibration's coefficients and covariance.
 (G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE, TRIM,
- SPREAD2, OFFSET, SUSPECT, SLOW) = range(15)
-THETA = 15
+ SPREAD2, OFFSET, SUSPECT, SLOW, HELD) = range(16)
+THETA = 16
 COVARIANCE = THETA + N_REGRESSORS
 WIDTH = COVARIANCE + N_REGRESSORS * N_REGRESSORS
 #: Initial calibration covariance (diagonal) and the bound on its trace (against wind-up
 #: while a regressor does not move).
-_COV0, _COV_MAX = 100.0, 100.0
+_COV0, _COV_MAX = 50.0, 100.0
 
 
 @njit(cache=True)
@@ -361,7 +363,9 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         elif st[CALM] >= const[_CLEAR_TIME]:
             st[SUSPECT] = 0.0
         k = hist_count[i, j] % w
-        hist[i, j, 0, k] = delta_hat[i, j] - offset
+        # The kind is judged on the estimate less the offset held at the flag's rise: the
+        # calibration's alpha term would move with a faulty surface's consequences.
+        hist[i, j, 0, k] = delta_hat[i, j] - (st[HELD] if flag[i, j] else offset)
         hist[i, j, 1, k] = ref
         hist_count[i, j] += 1
         threshold = const[_THRESHOLD]
@@ -370,6 +374,7 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
                 flag[i, j] = True
                 st[DETECT] = ti
                 st[ONSET] = st[ZERO_POS] if st[G_POS] > threshold else st[ZERO_NEG]
+                st[HELD] = offset
                 hist_count[i, j] = 0
         elif st[CALM] >= const[_CLEAR_TIME]:
             flag[i, j] = False

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from detectors import decision as decision_module
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
 from uasfault_env.actuators import ActuatorParams
 
@@ -276,12 +277,21 @@ def test_calibration_learns_a_model_error_and_still_flags_a_fault():
     flags_arr = np.array(flags)
     assert not flags_arr[:on - 1].any()
     assert flags_arr[on - 1 + 10, 1] and not flags_arr[:, 0].any()
+    # Recursive least squares with forgetting lam from the prior P0 = COV0 I is, in batch
+    # form, ridge regression: (lam^n / COV0 I + sum lam^(n-k) x x^T) theta =
+    # sum lam^(n-k) x y.
     X = np.stack([np.ones(warm), alpha[:warm] - p.calibration_alpha], 1)
-    coef = np.linalg.lstsq(X, np.array(residuals), rcond=None)[0]
-    np.testing.assert_allclose(coef, [b, c], rtol=1e-4)
-    # The calibration's prediction at the end of the warm-up is the fit's.
-    assert learnt == pytest.approx(coef[0] + coef[1] * (alpha[warm - 1] - p.calibration_alpha),
-                                   abs=0.01 * DEG)
+    lam = 1.0 - DT / p.calibration_time
+    w = lam ** np.arange(warm - 1, -1, -1)
+    A = lam**warm / decision_module._COV0 * np.eye(2) + (X * w[:, None]).T @ X
+    coef = np.linalg.solve(A, (X * w[:, None]).T @ np.array(residuals))
+    np.testing.assert_allclose(coef, [b, c], rtol=0.1)  # the data, shrunk by the prior
+    # The calibration's prediction at the last warm-up sample (made before it learns from
+    # that sample) is the batch fit's of the samples before.
+    n = warm - 1
+    A = lam**n / decision_module._COV0 * np.eye(2) + (X[:n] * w[1:, None]).T @ X[:n]
+    before = np.linalg.solve(A, (X[:n] * w[1:, None]).T @ np.array(residuals[:n]))
+    assert learnt == pytest.approx(before[0] + before[1] * X[n, 1], rel=1e-6)
 
 
 # ------------------------------------------------------------------ 3. kinds
