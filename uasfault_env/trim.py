@@ -1,13 +1,25 @@
-"""Trim: steady, wings-level, constant-airspeed flight of the plant."""
+"""Trim: steady, wings-level, constant-airspeed flight of the plant.
+
+A trim is *feasible* when the plant's equilibrium has its throttle in [0, 1], its elevator
+within the travel of :class:`~uasfault_env.actuators.ActuatorParams` (``elevator_limit``,
++/-25 deg), its angle of attack within the airframe's ``alpha_range`` (-0.1..0.3 rad) and
+its airspeed within the airframe's ``airspeed_range`` (15-50 m/s): the aerodynamic model's
+validity box. :func:`trim` refuses other airspeeds with :class:`TrimError`, naming the
+feasible range, which :func:`trim_range` computes from the same physics. For the default
+Aerosonde in level flight at 200 m it is about 19.9 to 36.6 m/s: below it the elevator
+would need more than its travel (-34.9 deg at 18 m/s), above it the throttle more than 1.
+"""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from uasfault_env.actuators import ActuatorParams
 from uasfault_env.dynamics import (
     DOWN,
     OMEGA,
@@ -21,6 +33,15 @@ from uasfault_env.dynamics import (
 from uasfault_env.params import AerosondeParams
 
 _ZERO3 = np.zeros(3)
+#: Resolution of :func:`trim_range`'s search (m/s).
+RANGE_RESOLUTION = 0.01
+
+
+class TrimError(RuntimeError, ValueError):
+    """No feasible trim (see the module docstring) at the requested airspeed.
+
+    A ``RuntimeError`` (what :func:`trim` raised before) and a ``ValueError`` (a reference
+    that cannot be flown is a bad argument)."""
 
 
 @dataclass(frozen=True)
@@ -58,7 +79,8 @@ def _plant_state(alpha: float, omega: float, airspeed: float, altitude: float,
 
 
 def trim(airspeed: float = 27.5, altitude: float = 200.0, flight_path_angle: float = 0.0,
-         params: AerosondeParams | None = None, heading: float = 0.0) -> TrimPoint:
+         params: AerosondeParams | None = None, heading: float = 0.0,
+         actuators: ActuatorParams | None = None) -> TrimPoint:
     """Trim the plant for steady wings-level flight in still air.
 
     Solves for angle of attack, elevator, throttle and shaft speed (Newton's method with a
@@ -72,9 +94,13 @@ def trim(airspeed: float = 27.5, altitude: float = 200.0, flight_path_angle: flo
         flight_path_angle: climb angle (rad), positive up.
         params: airframe; the default Aerosonde when None.
         heading: initial heading psi (rad).
+        actuators: the servos whose elevator travel bounds the trim (default
+            :class:`ActuatorParams`, +/-25 deg).
 
     Returns:
-        The trim point; raises ``RuntimeError`` if no trim with throttle in [0, 1] exists.
+        The trim point. Raises :class:`TrimError` (a ``RuntimeError`` and a
+        ``ValueError``) when no feasible trim exists at ``airspeed`` (module docstring);
+        its message names the feasible airspeed range (:func:`trim_range`).
     """
     for name, value in (("airspeed", airspeed), ("altitude", altitude),
                         ("flight_path_angle", flight_path_angle), ("heading", heading)):
@@ -84,7 +110,27 @@ def trim(airspeed: float = 27.5, altitude: float = 200.0, flight_path_angle: flo
         raise ValueError(f"trim: airspeed must be > 0 m/s, got {airspeed}")
     if abs(flight_path_angle) >= 0.5:
         raise ValueError("trim: flight_path_angle must be within (-0.5, 0.5) rad")
-    airframe = params or AerosondeParams()
+    airframe = AerosondeParams() if params is None else params
+    servos = ActuatorParams() if actuators is None else actuators
+    tp, problem = _solve(airspeed, altitude, flight_path_angle, airframe, heading, servos)
+    if problem:
+        lo, hi = trim_range(altitude, flight_path_angle, airframe, servos)
+        feasible = ("no airspeed trims" if lo is None
+                    else f"the feasible airspeeds are {lo:.1f} to {hi:.1f} m/s")
+        raise TrimError(
+            f"trim: airspeed {airspeed} m/s cannot be trimmed at altitude {altitude} m, "
+            f"flight path angle {flight_path_angle} rad: {problem}; at this altitude and "
+            f"flight path angle {feasible} (throttle in [0, 1], elevator within +/-"
+            f"{math.degrees(servos.elevator_limit):.1f} deg, alpha within "
+            f"{airframe.alpha_range} rad, airspeed within {airframe.airspeed_range} m/s)")
+    assert tp is not None
+    return tp
+
+
+def _solve(airspeed: float, altitude: float, flight_path_angle: float,
+           airframe: AerosondeParams, heading: float,
+           servos: ActuatorParams) -> tuple[TrimPoint | None, str]:
+    """The trim and ``""``, or why it is not feasible (then the trim may be None)."""
     kp = airframe.kernel()
     out = np.zeros(PLANT_STATES)
     idx = (U, W, 10, OMEGA)  # u', w', q', omega'
@@ -112,11 +158,58 @@ def trim(airspeed: float = 27.5, altitude: float = 200.0, flight_path_angle: flo
     thrust = plant_derivatives(x, 0.0, elevator, throttle, _ZERO3, _ZERO3, kp, out)
     worst = float(np.max(np.abs(out[3:])))
     if worst > 1e-6 or not 0.0 <= throttle <= 1.0:
-        raise RuntimeError(
-            f"trim: no trim at airspeed {airspeed} m/s, altitude {altitude} m "
-            f"(residual {worst:.2e}, throttle {throttle:.3f})")
-    return TrimPoint(state=x, aileron=0.0, elevator=float(elevator), throttle=float(throttle),
-                     thrust=float(thrust), alpha=float(alpha), residual=worst)
+        return None, (f"no equilibrium with the throttle in [0, 1] (residual {worst:.2e}, "
+                      f"throttle {throttle:.3f})")
+    tp = TrimPoint(state=x, aileron=0.0, elevator=float(elevator), throttle=float(throttle),
+                   thrust=float(thrust), alpha=float(alpha), residual=worst)
+    lo, hi = airframe.airspeed_range
+    if not lo <= airspeed <= hi:
+        return tp, f"outside the airframe's airspeed_range {airframe.airspeed_range} m/s"
+    if abs(tp.elevator) > servos.elevator_limit:
+        return tp, (f"the elevator would need {math.degrees(tp.elevator):.1f} deg, beyond "
+                    f"its travel of +/-{math.degrees(servos.elevator_limit):.1f} deg")
+    a_lo, a_hi = airframe.alpha_range
+    if not a_lo <= tp.alpha <= a_hi:
+        return tp, (f"alpha would be {tp.alpha:.3f} rad, outside the airframe's "
+                    f"alpha_range {airframe.alpha_range} rad")
+    return tp, ""
+
+
+@functools.lru_cache(maxsize=32)
+def trim_range(altitude: float = 200.0, flight_path_angle: float = 0.0,
+               params: AerosondeParams | None = None,
+               actuators: ActuatorParams | None = None) -> tuple[float | None, float | None]:
+    """The feasible airspeeds (m/s) of wings-level trim at ``altitude`` (m) and
+    ``flight_path_angle`` (rad): ``(low, high)``, rounded inwards to 0.1 m/s, or
+    ``(None, None)`` when none is feasible (module docstring: throttle, elevator travel,
+    alpha and airspeed limits).
+
+    Found by bisection (to :data:`RANGE_RESOLUTION`) from a feasible airspeed on both
+    sides, so it assumes the feasible airspeeds form one interval (they do for the
+    Aerosonde: the elevator and alpha bound it below, the throttle above). Cached.
+    """
+    airframe = AerosondeParams() if params is None else params
+    servos = ActuatorParams() if actuators is None else actuators
+
+    def ok(va: float) -> bool:
+        return not _solve(va, altitude, flight_path_angle, airframe, 0.0, servos)[1]
+
+    lo, hi = airframe.airspeed_range
+    seed = next((va for va in (27.5, *np.linspace(lo, hi, 15)) if lo <= va <= hi and ok(va)),
+                None)
+    if seed is None:
+        return None, None
+
+    def edge(good: float, bad: float) -> float:
+        if ok(bad):
+            return bad
+        while abs(bad - good) > RANGE_RESOLUTION:
+            mid = 0.5 * (good + bad)
+            good, bad = (mid, bad) if ok(mid) else (good, mid)
+        return good
+
+    low, high = edge(seed, lo), edge(seed, hi)
+    return math.ceil(low * 10.0 - 1e-9) / 10.0, math.floor(high * 10.0 + 1e-9) / 10.0
 
 
 def _newton(residual: Callable[[np.ndarray], np.ndarray],
