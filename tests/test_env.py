@@ -110,11 +110,14 @@ def early_sampler(kinds: tuple[str, ...] = FAULT_KINDS) -> FaultSampler:
 # ----------------------------------------------------------------------------------------
 
 
-def test_registered_with_100_s_time_limit() -> None:
+def test_registered_with_100_s_episodes() -> None:
+    """The episode lasts duration = 100 s (10,000 steps of 0.01 s), the env's own limit:
+    the registration has no max_episode_steps (it would count steps, whatever dt)."""
     assert "UASFault-v0" in gym.registry
     env = gym.make("UASFault-v0")
-    assert env.spec is not None and env.spec.max_episode_steps == 10_000
+    assert env.spec is not None and env.spec.max_episode_steps is None
     assert isinstance(env.unwrapped, UASFaultEnv)
+    assert env.unwrapped.episode_steps == 10_000 == uasfault_env.MAX_EPISODE_STEPS
     env.close()
 
 
@@ -935,9 +938,10 @@ def test_trim_hold_flies_level_for_100_s() -> None:
     obs, info = env.reset(seed=0)
     action = trim_action(obs, env)
     worst = {"altitude": 0.0, "airspeed": 0.0, "rate": 0.0}
-    for _ in range(10_000):
+    for k in range(1, 10_001):
         obs, _, terminated, truncated, info = env.step(action)
-        assert not terminated and not truncated, info["termination"]
+        assert not terminated, info["termination"]
+        assert truncated is (k == 10_000)  # the episode lasts duration = 100 s
         ts = info["true_state"]
         worst["altitude"] = max(worst["altitude"], abs(-ts["down"] - 200.0))
         worst["airspeed"] = max(worst["airspeed"], abs(ts["airspeed"] - 27.5))

@@ -40,11 +40,11 @@ def fly(env: UASFaultEnv, seed: int, steps: int = STEPS_100_S,
     pilot.reset(seed)
     rows, actions = [], []
     terminated = False
-    for _ in range(steps):
+    for k in range(1, steps + 1):
         action = pilot.act(obs, info)
         actions.append(np.array(action, copy=True))
         obs, _, terminated, truncated, info = env.step(action)
-        assert not truncated
+        assert truncated is (k == env.episode_steps)  # the episode lasts 100 s
         ts = info["true_state"]
         if info["time"] > 1.0 + 1e-9:
             rows.append((ts["airspeed"] - AIRSPEED_REF, -ts["down"] - ALTITUDE_REF,

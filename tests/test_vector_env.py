@@ -136,7 +136,8 @@ def test_make_vec_builds_the_native_vector_env() -> None:
     assert isinstance(envs, UASFaultVectorEnv)
     assert isinstance(envs, gym.vector.VectorEnv)
     assert envs.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
-    assert envs.max_episode_steps == 10_000 == gym.spec("UASFault-v0").max_episode_steps
+    assert envs.max_episode_steps == 10_000  # duration 100 s of 0.01 s steps
+    assert gym.spec("UASFault-v0").max_episode_steps is None
     assert envs.sim.num == 3
     assert envs.spec is not None and envs.spec.id == "UASFault-v0"
     envs.close()
@@ -293,7 +294,7 @@ def test_next_step_autoreset_ignores_the_action_and_returns_the_reset() -> None:
         e.close()
 
 
-def test_truncates_exactly_at_max_episode_steps_and_can_be_disabled() -> None:
+def test_truncates_exactly_at_max_episode_steps_or_at_duration() -> None:
     envs = gym.make_vec("UASFault-v0", num_envs=2, faults="none", max_episode_steps=12)
     obs, _ = envs.reset(seed=0)
     trim = obs[:, 15:].copy()
@@ -303,14 +304,14 @@ def test_truncates_exactly_at_max_episode_steps_and_can_be_disabled() -> None:
         assert (truncated == (k == 12)).all(), k
     assert info["time"] == pytest.approx(12 * 0.01)
     envs.close()
-    unlimited = UASFaultVectorEnv(2, faults="none", max_episode_steps=None)
+    unlimited = UASFaultVectorEnv(2, faults="none", max_episode_steps=None, duration=0.5)
     obs, _ = unlimited.reset(seed=0)
-    for _ in range(50):
+    for k in range(1, 51):
         _, _, terminated, truncated, _ = unlimited.step(obs[:, 15:])
-        assert not truncated.any() and not terminated.any()
+        assert truncated.tolist() == [k == 50] * 2 and not terminated.any()
 
 
-def test_direct_construction_uses_the_registered_limit() -> None:
+def test_direct_construction_lasts_the_default_duration() -> None:
     assert UASFaultVectorEnv(1).max_episode_steps == uasfault_env.MAX_EPISODE_STEPS == 10_000
 
 

@@ -26,7 +26,7 @@ from uasfault_env.params import AerosondeParams
 from uasfault_env.references import Manoeuvres
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
 from uasfault_env.task import TaskParams
-from uasfault_env.trim import TrimPoint, trim
+from uasfault_env.trim import TrimError, TrimPoint, trim, trim_range
 from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
 from uasfault_env.vector_env import UASFaultVectorEnv
 from uasfault_env.wind import WindParams
@@ -43,6 +43,7 @@ __all__ = [
     "RealisedPlant",
     "SensorParams",
     "TaskParams",
+    "TrimError",
     "TrimPoint",
     "UASFaultEnv",
     "UASFaultVectorEnv",
@@ -50,6 +51,7 @@ __all__ = [
     "derivatives",
     "preset",
     "trim",
+    "trim_range",
 ]
 __version__ = "0.1.0"
 
@@ -58,5 +60,4 @@ if "UASFault-v0" not in gym.registry:
         id="UASFault-v0",
         entry_point="uasfault_env.env:UASFaultEnv",
         vector_entry_point="uasfault_env.vector_env:UASFaultVectorEnv",
-        max_episode_steps=MAX_EPISODE_STEPS,
-    )
+    )  # no max_episode_steps: the env ends an episode at its duration (s), whatever dt

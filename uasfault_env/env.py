@@ -41,13 +41,25 @@ from uasfault_env.simulator import FAULT_CAPACITY, Simulator
 from uasfault_env.task import REWARD_TERMS, TERMINATION_REASONS, TaskParams, evaluate, observe
 from uasfault_env.trim import TrimPoint, trim
 from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant, as_uncertainty
+from uasfault_env.validation import (
+    check_actions,
+    check_bool,
+    check_choice,
+    check_int,
+    check_optional,
+    check_real,
+)
 from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 
 ACTION_MODES = ("effective", "surfaces")
 OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
-#: Episode length in steps at the default dt = 0.01 s: the paper's 100 s runs. The
-#: registration's ``max_episode_steps`` (the single env has no time limit of its own).
+#: Episode length in steps at the defaults (``duration`` 100 s, a control step of 0.01 s):
+#: the paper's 100 s runs. The environments end an episode at ``duration`` seconds
+#: themselves (:func:`episode_steps`), whatever the step; this is only that number at the
+#: defaults (the registration has no ``max_episode_steps`` of its own).
 MAX_EPISODE_STEPS = 10_000
+__all__ = ["MAX_EPISODE_STEPS", "FlightBatch", "UASFaultEnv", "check_actions",
+           "check_faults", "episode_steps", "info_row", "render_snapshot", "resolve_wind"]
 _KIND_LIST = ("none", *FAULT_KINDS)
 _KIND_NAMES = np.array(_KIND_LIST, dtype=object)
 _CMD_NAMES = tuple(f"{name}_cmd" for name in CHANNELS)
@@ -169,15 +181,14 @@ def resolve_faults(spec: FaultSpec, sampler: FaultSampler, duration: float,
     return tuple(spec)
 
 
-def check_actions(actions: object, shape: tuple[int, ...], mode: str) -> np.ndarray:
-    """``actions`` as float64 of exactly ``shape``, or ``ValueError`` (wrong shape).
-
-    (NaN and inf are refused by :meth:`FlightBatch.apply`.)
-    """
-    a = np.asarray(actions, dtype=np.float64)
-    if a.shape != shape:
-        raise ValueError(f"action must have shape {shape} ({mode} mode), got {a.shape}")
-    return a
+def episode_steps(duration: float, step: float) -> int:
+    """Control steps of ``step`` seconds in an episode of ``duration`` seconds: the nearest
+    whole number when ``duration`` is one (to 1e-9 relative), else rounded up (at least 1)."""
+    n = duration / step
+    k = round(n)
+    if abs(n - k) <= 1e-9 * max(1.0, n):
+        return max(1, k)
+    return max(1, math.ceil(n))
 
 
 def resolve_wind(spec: object, field: str) -> WindParams:
@@ -211,6 +222,8 @@ class FlightBatch:
         winds: the N aircraft's :class:`~uasfault_env.wind.WindParams`.
         schedules: each aircraft's :class:`~uasfault_env.references.ReferenceSchedule`
             of its current episode (None without manoeuvres).
+        control_dt: the control step, ``dt * substeps`` (s). episode_steps: control steps
+            in ``duration`` (:func:`episode_steps`).
     """
 
     def __init__(
@@ -232,18 +245,23 @@ class FlightBatch:
         substeps: int = 1,
         duration: float = 100.0,
     ) -> None:
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= 0.1):
-            raise ValueError(f"dt must be in (0, 0.1] s, got {dt!r}")
-        if not (isinstance(substeps, int) and substeps >= 1):
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration)
-                and duration > 0.0):
-            raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
+        dt = check_real(dt, "dt", low=0.0, high=0.1, unit="s")
+        substeps = check_int(substeps, "substeps")
+        duration = check_real(duration, "duration", low=0.0, unit="s")
+        check_choice(action_mode, "action_mode", ACTION_MODES)
+        noise = check_bool(noise, "noise")
+        check_optional(sensors, SensorParams, "sensors", "the paper's noise, or none with "
+                       "noise=False")
+        check_optional(airframe, AerosondeParams, "airframe", "the nominal Aerosonde")
+        check_optional(actuators, ActuatorParams, "actuators", "the nominal servos")
+        check_optional(task, TaskParams, "task", "the paper's cruise")
+        check_optional(sampler, FaultSampler, "sampler", "the default fault sampler")
         self.num = num
         self.action_mode = action_mode
-        self.airframe = airframe or AerosondeParams()
-        self.actuator_params = actuators or ActuatorParams()
-        self.sensor_params = sensors or (SensorParams() if noise else SensorParams.noiseless())
+        self.airframe = AerosondeParams() if airframe is None else airframe
+        self.actuator_params = ActuatorParams() if actuators is None else actuators
+        self.sensor_params = (sensors if sensors is not None
+                              else SensorParams() if noise else SensorParams.noiseless())
         self.wind_params: WindParams | tuple[WindParams, ...]
         if isinstance(wind, (list, tuple)):
             if len(wind) != num:
@@ -254,9 +272,11 @@ class FlightBatch:
         else:
             self.wind_params = resolve_wind(wind, "wind")
             self.winds = (self.wind_params,) * num
-        self.task = task or TaskParams()
-        self.sampler = sampler or FaultSampler()
-        self.duration = float(duration)
+        self.task = TaskParams() if task is None else task
+        self.sampler = FaultSampler() if sampler is None else sampler
+        self.duration = duration
+        self.control_dt = dt * substeps
+        self.episode_steps = episode_steps(duration, self.control_dt)
         self.faults = faults
         check_faults(faults, "faults")
         self.plant_uncertainty = as_uncertainty(plant_uncertainty)
@@ -267,8 +287,13 @@ class FlightBatch:
         self.n_actions = self.map.shape[1]
         self.sim = Simulator(num, self.airframe, self.actuator_params, self.sensor_params,
                              self.winds, dt, substeps)
-        self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
-                                          params=self.airframe)
+        try:
+            self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
+                                              params=self.airframe,
+                                              actuators=self.actuator_params)
+        except RuntimeError as err:  # TrimError: the message names the feasible range
+            raise ValueError(f"task: TaskParams.airspeed = {self.task.airspeed} m/s cannot "
+                             f"be flown: {err}") from None
         self.trim_surfaces, self.trim_action = self._trim_controls(self.trim_point)
         self._weights = self.task.weights()
         self._envelope = self.task.envelope(self.airframe.airspeed_range,
@@ -315,7 +340,8 @@ class FlightBatch:
         limit = self.actuator_params.elevator_limit
         for va in m.airspeed_range:
             try:
-                tp = trim(va, self.task.altitude, params=self.airframe)
+                tp = trim(va, self.task.altitude, params=self.airframe,
+                          actuators=self.actuator_params)
             except (RuntimeError, ValueError) as err:
                 raise ValueError(f"manoeuvres.airspeed_range: no trim at {va} m/s ({err})"
                                  ) from None
@@ -327,7 +353,8 @@ class FlightBatch:
     def _trim_plant(self, plant: RealisedPlant) -> TrimPoint:
         """The trim of a realised plant at the task's cruise, or ``ValueError``."""
         try:
-            tp = trim(self.task.airspeed, self.task.altitude, params=plant.airframe)
+            tp = trim(self.task.airspeed, self.task.altitude, params=plant.airframe,
+                      actuators=self.actuator_params)
         except RuntimeError as err:
             raise ValueError(f"plant_uncertainty: the plant drawn for this episode has no "
                              f"trim ({err}); reduce the spreads") from None
@@ -511,13 +538,23 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
 
     The aircraft starts trimmed at the reference cruise (27.5 m/s, 200 m, wings level). Each
     step advances ``substeps`` simulation steps of ``dt`` (default one step of 0.01 s, the
-    paper's sampling time). The registered ``max_episode_steps`` (10,000 steps) makes an
-    episode 100 s at the defaults (``10,000 * dt * substeps`` otherwise); ``duration``
-    (default 100 s) is the horizon within which sampled faults start.
+    paper's sampling time): the control step :attr:`dt` is ``dt * substeps`` (s, as
+    Gymnasium's MuJoCo environments name it). An episode lasts ``duration`` seconds
+    (default 100 s, the paper's runs; :attr:`episode_steps` control steps, 10,000 at the
+    defaults), whatever the step: the env truncates it then itself (the registration has no
+    ``max_episode_steps``; ``gym.make(..., max_episode_steps=K)`` can only shorten it).
+    ``duration`` is also the horizon within which sampled faults start. The reference
+    airspeed must trim within the surfaces' travel (:func:`~uasfault_env.trim.trim_range`:
+    about 19.9 to 36.6 m/s at 200 m); another raises ``ValueError`` naming the range.
 
     **Actions** (``Box(-1, 1)``, float32). Values outside [-1, 1] are clipped: they command
     a surface past its travel, which saturates as a real servo does. NaN, inf or a wrong
-    shape raise ``ValueError``.
+    shape raise ``ValueError``, an action that is not numbers (strings, bools) ``TypeError``.
+
+    **Arguments** are checked on construction: a wrong type (``sensors="noisy"``,
+    ``task={...}``, ``actuators={}``, ``noise="no"``) raises ``TypeError`` (also a
+    ``ValueError``) naming the field and what it accepts; NumPy numbers are accepted as
+    numbers (``dt=np.float32(0.01)``, ``substeps=np.int64(2)``).
 
     ====================  =================================================================
     ``action_mode``       components
@@ -555,7 +592,8 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     **Termination** (``terminated``) only for physical failure: ground contact, leaving the
     airframe's validity box (airspeed 15-50 m/s, alpha -0.1..0.3 rad, beta +/-0.5 rad), roll
     beyond 90 deg or pitch beyond 60 deg, or a non-finite state; ``info["termination"]``
-    names the reason ("" while flying). The time limit is the registered wrapper's.
+    names the reason ("" while flying). **Truncation** (``truncated``) when the episode has
+    lasted ``duration`` seconds (a step can be both).
 
     **Faults** (``faults=`` or ``reset(options={"faults": ...})``): ``"random"`` (drawn by
     ``sampler`` each reset), ``"none"``, a preset name (``"paper-floating"``,
@@ -659,6 +697,8 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         self.duration = fl.duration
         self.sim = fl.sim
         self.trim_point: TrimPoint = fl.trim_point
+        self.episode_steps = fl.episode_steps
+        self._limit = fl.episode_steps * fl.sim.substeps  # simulation steps per episode
         n_act = fl.n_actions
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(15 + n_act,),
@@ -666,6 +706,12 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         self._scheduled: tuple[Fault, ...] = ()
         self._renderer: Any = None
         self._last_info: dict[str, Any] = {}
+
+    @property
+    def dt(self) -> float:
+        """The control step (s): ``dt * substeps`` of the constructor, what one
+        :meth:`step` advances (a controller's period)."""
+        return self.flight.control_dt
 
     @property
     def plant(self) -> RealisedPlant:
@@ -703,7 +749,8 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         info = self._info()
         if self.render_mode == "human":
             self.render()
-        return (fl.obs[0].copy(), float(fl.reward[0]), bool(fl.reason[0]), False, info)
+        truncated = bool(fl.sim.steps[0] >= self._limit)
+        return (fl.obs[0].copy(), float(fl.reward[0]), bool(fl.reason[0]), truncated, info)
 
     def _info(self) -> dict[str, Any]:
         self._last_info = self.flight.row_info(0)

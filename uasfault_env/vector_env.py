@@ -33,11 +33,9 @@ from gymnasium.vector.utils import batch_space
 
 from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.env import (
-    MAX_EPISODE_STEPS,
     FaultSpec,
     FlightBatch,
     WindSpec,
-    check_actions,
     check_faults,
     info_row,
     render_snapshot,
@@ -48,6 +46,7 @@ from uasfault_env.references import Manoeuvres, ReferenceSchedule
 from uasfault_env.sensors import SENSOR_CHANNELS, SensorParams
 from uasfault_env.task import TaskParams
 from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
+from uasfault_env.validation import check_actions, check_int
 
 #: ``reset`` options the vector environment accepts.
 RESET_OPTIONS = ("faults", "reset_mask")
@@ -75,10 +74,11 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ``single_observation_space`` and ``single_action_space`` are the single env's;
     ``observation_space`` (N, 15 + A) and ``action_space`` (N, A) their batches.
 
-    **Time limit**: vector environments are not wrapped by ``TimeLimit``, so this env
-    truncates an episode itself after ``max_episode_steps`` steps (``make_vec`` passes the
-    registered 10,000; ``None`` disables it). As with ``TimeLimit``, a step can be both
-    terminated and truncated.
+    **Time limit**: as the single env, this env truncates an episode itself once it has
+    lasted ``duration`` seconds (:attr:`episode_steps` control steps of :attr:`dt`, 10,000
+    at the defaults), whatever the step; ``max_episode_steps`` (an integer, or None for
+    none) can shorten it, and :attr:`max_episode_steps` is the limit in force, the smaller
+    of the two. As with ``TimeLimit``, a step can be both terminated and truncated.
 
     **Autoreset** (``autoreset_mode``, also in ``metadata["autoreset_mode"]``):
 
@@ -110,7 +110,8 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         num_envs: N, at least 1.
         render_mode: None or ``"rgb_array"`` (``render()`` returns one frame per env).
         autoreset_mode: an :class:`~gymnasium.vector.AutoresetMode` or its value.
-        max_episode_steps: steps before truncation, or None for no limit.
+        max_episode_steps: steps before truncation if fewer than ``duration`` lasts, or
+            None (the episode lasts ``duration``).
         **kwargs of :class:`~uasfault_env.env.UASFaultEnv`: action_mode, faults, noise,
         sensors, wind, airframe, actuators, task, sampler, plant_uncertainty, manoeuvres,
         dt, substeps, duration.
@@ -132,7 +133,7 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         *,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        max_episode_steps: int | None = MAX_EPISODE_STEPS,
+        max_episode_steps: int | None = None,
         action_mode: str = "effective",
         faults: FaultSpec | Sequence[FaultSpec] = "random",
         noise: bool = True,
@@ -148,9 +149,7 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         substeps: int = 1,
         duration: float = 100.0,
     ) -> None:
-        if not (isinstance(num_envs, int) and not isinstance(num_envs, bool)
-                and num_envs >= 1):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        num_envs = check_int(num_envs, "num_envs")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
@@ -160,14 +159,11 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             raise ValueError(f"autoreset_mode must be one of "
                              f"{[m.value for m in AutoresetMode]}, got {autoreset_mode!r}"
                              ) from None
-        if max_episode_steps is not None and not (
-                isinstance(max_episode_steps, int) and max_episode_steps >= 1):
-            raise ValueError(f"max_episode_steps must be an integer >= 1 or None, "
-                             f"got {max_episode_steps!r}")
+        if max_episode_steps is not None:
+            max_episode_steps = check_int(max_episode_steps, "max_episode_steps")
         self.num_envs = num_envs
         self.render_mode = render_mode
         self.autoreset_mode = mode
-        self.max_episode_steps = max_episode_steps
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.flight = FlightBatch(num_envs, action_mode=action_mode, faults="none",
                                   noise=noise, sensors=sensors, wind=wind,
@@ -189,6 +185,9 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.duration = fl.duration
         self.sim = fl.sim
         self.trim_point = fl.trim_point
+        self.episode_steps = fl.episode_steps
+        self.max_episode_steps = (fl.episode_steps if max_episode_steps is None
+                                  else min(max_episode_steps, fl.episode_steps))
         n_act = fl.n_actions
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(15 + n_act,),
@@ -217,6 +216,12 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             return list(spec)
         check_faults(spec, field)
         return [spec] * self.num_envs  # type: ignore[list-item]
+
+    @property
+    def dt(self) -> float:
+        """The control step (s): ``dt * substeps`` of the constructor, what one
+        :meth:`step` advances."""
+        return self.flight.control_dt
 
     @property
     def scheduled_faults(self) -> tuple[tuple[Fault, ...], ...]:
@@ -363,8 +368,6 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._ended[rows] = False
 
     def _truncated(self) -> np.ndarray:
-        if self.max_episode_steps is None:
-            return np.zeros(self.num_envs, dtype=np.bool_)
         out: np.ndarray = self._elapsed >= self.max_episode_steps
         return out
 
