@@ -50,7 +50,9 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
     float, keyed
     ``aileron``, ``elevator``), ``x_hat`` ((N, 8)), ``fault`` (dict of (N,) bool),
     ``fault_kind`` (dict of (N,) object arrays of kind names), ``detection_time`` and
-    ``onset_time`` (dicts of (N,) s; NaN where the single wrapper gives None).
+    ``onset_time`` (dicts of (N,) s; NaN where the single wrapper gives None),
+    ``covariance_repairs`` ((N,) int: repairs of environment i's filters' covariances since
+    the wrapper was built; batched engine, else 0).
 
     A sample with a non-finite entry (its environment just terminated with reason
     ``"non_finite"``) is replaced, for that environment's filters only, by its previous
@@ -73,7 +75,8 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
                  decision_params: DecisionParams | None = None,
                  airframe: AerosondeParams | None = None,
                  actuators: ActuatorParams | None = None) -> None:
-        check_wrapper_args(engine, replace_measurements, airframe, actuators)
+        check_wrapper_args(engine, replace_measurements, airframe, actuators, bank_params,
+                           decision_params)
         RecordConstructorArgs.__init__(self, engine=engine,
                                        replace_measurements=replace_measurements,
                                        bank_params=bank_params,
@@ -81,8 +84,13 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
                                        actuators=actuators)
         base = env.unwrapped
         if not isinstance(base, UASFaultVectorEnv):
-            raise ValueError("UKFBankVectorObservation needs a UASFault-v0 vector environment "
-                             f"(gym.make_vec), got {type(base).__name__}")
+            raise ValueError(
+                f"UKFBankVectorObservation needs the native UASFault-v0 vector environment, "
+                f"gym.make_vec('UASFault-v0', num_envs=N) (vectorization_mode None or "
+                f"'vector_entry_point', the default), got {type(base).__name__}. For "
+                f"Gymnasium's sync or async vector env, wrap each environment instead: "
+                f"gym.make_vec('UASFault-v0', num_envs=N, vectorization_mode='sync', "
+                f"wrappers=[detectors.UKFBankObservation]) (or 'async')")
         VectorObservationWrapper.__init__(self, env)
         n = env.num_envs
         sim = base.sim
@@ -100,6 +108,9 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         self.observation_space = batch_space(self.single_observation_space, n)
         self._ended = np.zeros(n, dtype=np.bool_)
         self._last = np.zeros((n, sim.meas_sub.shape[2]))  # last finite sample per env
+        # The bank's per-filter repair counts (2N,), its kernel state's last entry.
+        self._repairs = (self.bank.kernel_state()[-1] if engine == "batched"
+                         else np.zeros(2 * n, dtype=np.int64))
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -198,4 +209,5 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
             "detection_time": times(d.detection_time),
             "onset_time": times(d.onset_time),
             "healthy": pair(d.reference),
+            "covariance_repairs": self._repairs.reshape(self.num_envs, 2).sum(axis=1),
         }

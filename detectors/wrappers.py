@@ -25,9 +25,15 @@ from detectors.decision import (
     decide,
     healthy_step,
 )
+from uasfault_env._pickling import keep_views
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.params import AerosondeParams
+from uasfault_env.validation import check_bool, check_choice, check_optional
+
+# The bank and the decision logic keep named views of packed buffers (their compiled
+# kernels' arguments): copies of a wrapper (pickle, deepcopy) must keep them attached.
+keep_views(UKFBank, FaultDecision)
 
 #: Entries appended to the observation, in order.
 DETECTOR_OBSERVATION = ("aileron_hat", "elevator_hat", "aileron_std", "elevator_std",
@@ -101,18 +107,16 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
 
 
 def check_wrapper_args(engine: str, replace_measurements: object, airframe: object,
-                       actuators: object) -> None:
-    """Validate the detector wrappers' shared arguments (``ValueError`` naming the field)."""
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-    if not isinstance(replace_measurements, bool):
-        raise ValueError(f"replace_measurements must be a bool, got {replace_measurements!r}")
-    if airframe is not None and not isinstance(airframe, AerosondeParams):
-        raise ValueError(f"airframe must be an AerosondeParams or None (the nominal "
-                         f"Aerosonde), got {type(airframe).__name__}")
-    if actuators is not None and not isinstance(actuators, ActuatorParams):
-        raise ValueError(f"actuators must be an ActuatorParams or None (the nominal "
-                         f"servos), got {type(actuators).__name__}")
+                       actuators: object, bank_params: object = None,
+                       decision_params: object = None) -> None:
+    """Validate the detector wrappers' shared arguments: an error naming the field
+    (:mod:`uasfault_env.validation`; a wrong type is a ``TypeError`` and a ``ValueError``)."""
+    check_choice(engine, "engine", ENGINES)
+    check_bool(replace_measurements, "replace_measurements")
+    check_optional(airframe, AerosondeParams, "airframe", "the nominal Aerosonde")
+    check_optional(actuators, ActuatorParams, "actuators", "the nominal servos")
+    check_optional(bank_params, BankParams, "bank_params", "the default tuning")
+    check_optional(decision_params, DecisionParams, "decision_params", "the defaults")
 
 
 class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarray],
@@ -136,7 +140,9 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     q r phi theta``, ``u v w`` relative to the air), ``residual`` (dict), ``fault`` (dict
     of bool), ``fault_kind`` (dict of kind names or "none"), ``kind_confidence`` (dict in
     [0, 1]), ``detection_time`` and ``onset_time`` (dicts of s or None), ``healthy``
-    (dict: where healthy surfaces would be, rad).
+    (dict: where healthy surfaces would be, rad), ``covariance_repairs`` (int: how many
+    times a filter's covariance was repaired to stay positive definite since the wrapper
+    was built; the batched engine counts them, the filterpy engine raises instead, 0).
 
     The detector's model is its own: ``airframe`` and ``actuators`` default to the nominal
     Aerosonde and servos, whatever plant the episode flies (with ``plant_uncertainty``
@@ -157,7 +163,8 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
                  decision_params: DecisionParams | None = None,
                  airframe: AerosondeParams | None = None,
                  actuators: ActuatorParams | None = None) -> None:
-        check_wrapper_args(engine, replace_measurements, airframe, actuators)
+        check_wrapper_args(engine, replace_measurements, airframe, actuators, bank_params,
+                           decision_params)
         RecordConstructorArgs.__init__(self, engine=engine,
                                        replace_measurements=replace_measurements,
                                        bank_params=bank_params,
@@ -184,6 +191,9 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         # The compiled step's state arguments (batched engine: bank and decision in one call).
         self._kernel_state = (self.bank.kernel_state() + self.decision.kernel_state()
                               if engine == "batched" else None)
+        # The bank's per-filter repair counts (its kernel state's last entry).
+        self._repairs = (self.bank.kernel_state()[-1] if engine == "batched"
+                         else np.zeros(2, dtype=np.int64))
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -252,4 +262,5 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
                            "elevator": v[11] if fe else None},
             "healthy": {"aileron": v[14], "elevator": v[15]},
             "delta_calibrated": {"aileron": v[18], "elevator": v[19]},
+            "covariance_repairs": int(self._repairs.sum()),
         }

@@ -128,7 +128,8 @@ def test_detector_info_keys_types_and_units(
     flagged_for = dict.fromkeys(ACTUATORS, 0)
     for info in infos:
         det = info["detector"]
-        assert set(det) == DETECTOR_KEYS
+        assert set(det) == DETECTOR_KEYS | {"covariance_repairs"}
+        assert isinstance(det["covariance_repairs"], int) and det["covariance_repairs"] >= 0
         for key in DETECTOR_KEYS - {"x_hat"}:
             assert set(det[key]) == set(ACTUATORS), key
         assert isinstance(det["x_hat"], np.ndarray) and det["x_hat"].shape == (8,)

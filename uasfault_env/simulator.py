@@ -209,7 +209,6 @@ class Simulator:
         self.turb = np.zeros((num, STATE_DIM))
         self.gust = np.zeros((num, 3))
         self.meas_sub = np.zeros((num, self.substeps, NOISE_WIDTH))
-        self.meas = self.meas_sub[:, -1, :]
         self.air = np.zeros((num, 4))
         self.fault_noise = NormalStream(num, FAULT_CAPACITY)
         turbulent = bool((self.sigma_w > 0.0).any())
@@ -225,6 +224,13 @@ class Simulator:
             self.wind_noise.cursor, self.wind_ned, self._kernel_record, self.std, self.scale,
             self.bias, self.sensor_noise.buffer, self.sensor_noise.cursor, self.meas_sub,
             self.air)
+
+    @property
+    def meas(self) -> np.ndarray:
+        """(N, 13) the last sub-step's measurements: a view of :attr:`meas_sub`, made on
+        each read (an attribute holding the view would not survive a copy: pickle and
+        deepcopy copy a view's numbers, not its link to the array it views)."""
+        return self.meas_sub[:, -1, :]
 
     def set_plant(self, index: int, plant: RealisedPlant) -> None:
         """Give aircraft ``index`` the airframe, servo constants and sensor calibration of
