@@ -6,8 +6,9 @@ current step (see :class:`Renderer`). Two render modes are supported:
 * ``"rgb_array"``: :meth:`Renderer.frame` draws the snapshot on an off-screen Agg canvas
   (no pyplot global state) and returns an ``(height, width, 3)`` ``uint8`` array.
 * ``"human"``: :meth:`Renderer.show` displays the same image in a pyplot window and
-  pumps the GUI event loop without blocking. Under a non-interactive backend (e.g. Agg)
-  it only draws.
+  pumps the GUI event loop without blocking. Under a non-interactive backend (e.g. Agg,
+  which matplotlib picks on a machine without a display) it only draws, and warns once
+  (:class:`HeadlessRenderWarning`) that nothing is shown.
 
 For speed the figure and all artists are created once. Static content (axes, scales,
 limit markers, labels) is rendered a single time into a cached background; each frame
@@ -19,6 +20,8 @@ from __future__ import annotations
 
 import enum
 import math
+import os
+import warnings
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -65,6 +68,20 @@ _CMD_WIDTH = 0.78
 _DEFAULT_LIMITS_RAD = {"aileron": math.radians(15.0), "elevator": math.radians(25.0)}
 _HEALTHY_NAMES = {"", "none", "healthy", "nominal", "ok", "no_fault", "nofault"}
 _NON_INTERACTIVE_BACKENDS = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
+
+
+class HeadlessRenderWarning(UserWarning):
+    """``render_mode="human"`` under a non-interactive matplotlib backend: no window."""
+
+
+def headless_message(backend: str) -> str:
+    """What :meth:`Renderer.show` warns under the non-interactive ``backend``."""
+    display = ("no DISPLAY or WAYLAND_DISPLAY is set, "
+               if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) else "")
+    return (f"render_mode='human' shows nothing here: matplotlib's backend is {backend!r}, "
+            f"which is non-interactive ({display}so no window can open). Run where a "
+            f"display is available with an interactive backend (e.g. MPLBACKEND=TkAgg or "
+            f"QtAgg), or use render_mode='rgb_array' and save or show the frames yourself.")
 
 # Attitude indicator geometry: unit circle, PITCH_SCALE display units per radian of pitch.
 _PITCH_SCALE = 1.0 / math.radians(40.0)
@@ -178,6 +195,7 @@ class Renderer:
         self._built = False
         self._human_fig: Any = None
         self._human_image: Any = None
+        self._warned_headless = False
 
     # ------------------------------------------------------------------ public API
     def frame(self, snapshot: Mapping[str, Any]) -> np.ndarray:
@@ -230,6 +248,9 @@ class Renderer:
 
         backend = str(matplotlib.get_backend()).lower()
         if backend in _NON_INTERACTIVE_BACKENDS:
+            if not self._warned_headless:
+                self._warned_headless = True
+                warnings.warn(headless_message(backend), HeadlessRenderWarning, stacklevel=2)
             fig.canvas.draw()
             return
         fig.canvas.draw_idle()
