@@ -165,6 +165,9 @@ class FaultTolerantPID(PIDAutopilot):
         action_mode: the environment's action mode, ``"effective"`` or ``"surfaces"``.
         params: reconfiguration settings.
         actuators: the environment's servo parameters (for the per-side servo replica).
+        dt: the controller's period (s), the environment's ``env.unwrapped.dt``; None keeps
+            ``gains.dt`` (0.01 s by default). Checked as :class:`~agents.pid.PIDAutopilot`
+            checks it.
 
     Attributes (read after :meth:`act`, for logging): ``status`` maps each surface to its
     mode (``"healthy"``, ``"bias"``, ``"loe"``, ``"lost"``) and, when known, failed side;
@@ -183,12 +186,12 @@ class FaultTolerantPID(PIDAutopilot):
 
     def __init__(self, gains: PIDGains | None = None, action_mode: str = "effective",
                  params: FTParams | None = None,
-                 actuators: ActuatorParams | None = None) -> None:
+                 actuators: ActuatorParams | None = None, dt: float | None = None) -> None:
         self.params = params or FTParams()
         self.actuators = actuators or ActuatorParams()
         act = self.actuators
         super().__init__(gains, action_mode=action_mode, aileron_limit=act.aileron_limit,
-                         elevator_limit=act.elevator_limit)
+                         elevator_limit=act.elevator_limit, dt=dt)
         if self.gains.longitudinal != "altitude" or self.gains.lateral == "paper":
             raise ValueError("FaultTolerantPID reconfigures the altitude/airspeed and roll "
                              "loops; the 'paper' loop structure is not supported")
@@ -217,6 +220,8 @@ class FaultTolerantPID(PIDAutopilot):
                 "FaultTolerantPID needs the fault detector's outputs in info['detector']: "
                 "wrap the environment in detectors.wrappers.UKFBankObservation, e.g. "
                 "UKFBankObservation(gym.make('UASFault-v0', ...))")
+        if not self._period_checked:
+            self.check_period(info)
         obs = self._check(observation)
         if not self._started:
             self._start(obs)

@@ -82,6 +82,7 @@ import numpy as np
 
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.env import ACTION_MODES, OBSERVATION_NAMES
+from uasfault_env.validation import check_real
 
 _IDX = {name: i for i, name in enumerate(OBSERVATION_NAMES)}
 _ACTION = len(OBSERVATION_NAMES)  # first previous-action entry
@@ -98,6 +99,18 @@ _ACTUATORS = ActuatorParams()
 def clip(x: float, lo: float, hi: float) -> float:
     """``x`` limited to ``[lo, hi]``."""
     return lo if x < lo else hi if x > hi else x
+
+
+class PeriodMismatchError(ValueError):
+    """A controller runs at another period than the environment steps."""
+
+
+def period_error(who: str, dt: float, step: float) -> PeriodMismatchError:
+    """The error of a controller running at ``dt`` (s) on an env stepping ``step`` (s)."""
+    return PeriodMismatchError(
+        f"{who} runs at dt={dt:g} s but the environment steps {step:g} s (from "
+        f"info['time']); build it with dt=env.unwrapped.dt (the env's control step, "
+        f"dt * substeps)")
 
 
 @dataclass(frozen=True)
@@ -170,9 +183,16 @@ class PIDAutopilot:
         action_mode: the environment's action mode, ``"effective"`` or ``"surfaces"``.
         aileron_limit, elevator_limit: travel of each surface (rad), the environment's
             :class:`~uasfault_env.actuators.ActuatorParams` limits by default.
+        dt: the controller's period (s), the environment's control step
+            ``env.unwrapped.dt``; None keeps ``gains.dt`` (0.01 s by default, the
+            default environment's step).
 
     The observation may carry a detector's entries after the environment's (as from
     :class:`detectors.wrappers.UKFBankObservation`); they are ignored here.
+
+    The period is checked against the environment's: on the first step of an episode
+    whose ``info["time"]`` has advanced, :meth:`act` raises :class:`PeriodMismatchError`
+    unless it advanced by ``gains.dt``.
 
     Example:
         >>> import gymnasium as gym, uasfault_env
@@ -186,7 +206,8 @@ class PIDAutopilot:
 
     def __init__(self, gains: PIDGains | None = None, action_mode: str = "effective",
                  aileron_limit: float = _ACTUATORS.aileron_limit,
-                 elevator_limit: float = _ACTUATORS.elevator_limit) -> None:
+                 elevator_limit: float = _ACTUATORS.elevator_limit,
+                 dt: float | None = None) -> None:
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
         for name, value in (("aileron_limit", aileron_limit),
@@ -194,6 +215,8 @@ class PIDAutopilot:
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be a finite angle > 0 rad, got {value!r}")
         self.gains = gains or PIDGains()
+        if dt is not None:
+            self.gains = replace(self.gains, dt=check_real(dt, "dt", low=0.0, unit="s"))
         self.action_mode = action_mode
         self.n_actions = N_ACTIONS[action_mode]
         self.aileron_limit = aileron_limit
@@ -228,15 +251,33 @@ class PIDAutopilot:
         self._aileron_trim = 0.0
         self._elevator_trim = 0.0
         self._throttle_trim = 0.0
+        self._time: float | None = None  # info["time"] of the episode's first act (s)
+        self._period_checked = False
 
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """The next normalised action (``"effective"``: aileron, elevator, throttle;
         ``"surfaces"``: the four surfaces, then throttle)."""
+        if not self._period_checked:
+            self.check_period(info)
         obs = self._check(observation)
         if not self._started:
             self._start(obs)
         aileron, elevator, throttle = self.commands(obs)
         return self.allocate(aileron, elevator, throttle)
+
+    def check_period(self, info: object) -> None:
+        """Raise :class:`PeriodMismatchError` if ``info["time"]`` (s) advanced since the
+        previous call by other than ``gains.dt``; checks once per episode (after
+        :meth:`reset`), silently skipped when the info carries no time."""
+        t = info.get("time") if isinstance(info, dict) else None
+        if not isinstance(t, (float, int)):
+            return
+        if self._time is not None and t > self._time:
+            self._period_checked = True
+            step = t - self._time
+            if abs(step - self.gains.dt) > 1e-9 * max(1.0, step):
+                raise period_error(type(self).__name__, self.gains.dt, step)
+        self._time = float(t)
 
     # --- loops ----------------------------------------------------------------------
     def commands(self, obs: np.ndarray) -> tuple[float, float, float]:
@@ -391,13 +432,17 @@ class BatchPIDAutopilot:
         num: number of environments N.
         gains: as :class:`PIDAutopilot`; ``lateral`` must be ``"roll"`` and
             ``longitudinal`` ``"altitude"``.
-        action_mode, aileron_limit, elevator_limit: as :class:`PIDAutopilot`.
+        action_mode, aileron_limit, elevator_limit, dt: as :class:`PIDAutopilot`.
+
+    :meth:`act` takes the vector env's ``info`` optionally; given it, the period is checked
+    against ``info["time"]`` as :class:`PIDAutopilot` does.
     """
 
     def __init__(self, num: int, gains: PIDGains | None = None, action_mode: str = "effective",
                  aileron_limit: float = _ACTUATORS.aileron_limit,
-                 elevator_limit: float = _ACTUATORS.elevator_limit) -> None:
-        one = PIDAutopilot(gains, action_mode, aileron_limit, elevator_limit)  # validates
+                 elevator_limit: float = _ACTUATORS.elevator_limit,
+                 dt: float | None = None) -> None:
+        one = PIDAutopilot(gains, action_mode, aileron_limit, elevator_limit, dt)  # validates
         if one.gains.lateral != "roll" or one.gains.longitudinal != "altitude":
             raise ValueError("BatchPIDAutopilot flies the default loops only: gains.lateral "
                              "must be 'roll' and gains.longitudinal 'altitude', got "
@@ -416,6 +461,8 @@ class BatchPIDAutopilot:
         self._i_airspeed = np.zeros(num)
         self._pitch_trim = np.zeros(num)
         self._elevator_trim = np.zeros(num)
+        self._time: np.ndarray | None = None  # the info["time"] of the previous act (s)
+        self._period_checked = False
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Clear the loops of the environments in ``mask`` ((N,) bool; all when None); they
@@ -423,9 +470,12 @@ class BatchPIDAutopilot:
         rows = slice(None) if mask is None else np.asarray(mask, dtype=np.bool_)
         self._started[rows] = False
 
-    def act(self, observations: np.ndarray) -> np.ndarray:
+    def act(self, observations: np.ndarray,
+            info: dict[str, Any] | None = None) -> np.ndarray:
         """The next normalised actions (N, A) for the observations (N, D) (D as
-        :class:`PIDAutopilot` accepts)."""
+        :class:`PIDAutopilot` accepts); ``info``, the vector env's, to check the period."""
+        if info is not None and not self._period_checked:
+            self._check_period(info)
         obs = np.asarray(observations, dtype=np.float64)
         n = _ACTION + self.n_actions
         if obs.ndim != 2 or obs.shape[0] != self.num or obs.shape[1] not in (
@@ -465,6 +515,22 @@ class BatchPIDAutopilot:
         t = 2.0 * throttle - 1.0
         cols = [a, e, t] if self.action_mode == "effective" else [a, -a, e, e, t]
         return np.clip(np.stack(cols, axis=1).astype(np.float32), -1.0, 1.0)
+
+    def _check_period(self, info: dict[str, Any]) -> None:
+        """:meth:`PIDAutopilot.check_period` on the vector env's (N,) ``info["time"]``:
+        checked on the first environments whose time advanced since the previous call."""
+        t = info.get("time")
+        if not (isinstance(t, np.ndarray) and t.shape == (self.num,)):
+            return
+        if self._time is not None:
+            step = t - self._time
+            moved = step > 0.0
+            if moved.any():
+                self._period_checked = True
+                worst = step[moved][np.argmax(np.abs(step[moved] - self.gains.dt))]
+                if abs(worst - self.gains.dt) > 1e-9 * max(1.0, worst):
+                    raise period_error(type(self).__name__, self.gains.dt, float(worst))
+        self._time = t.astype(np.float64, copy=True)
 
     def _start(self, obs: np.ndarray, rows: np.ndarray) -> None:
         """Take over rows at the environment's trim (as :meth:`PIDAutopilot._start`)."""

@@ -57,12 +57,13 @@ ACTION_MODE = "effective"
 BASES = ("pid", "ftpid")
 
 
-def make_base(base: str) -> PIDAutopilot:
-    """A fresh base controller: ``"pid"`` (fault-blind) or ``"ftpid"`` (fault-tolerant)."""
+def make_base(base: str, dt: float | None = None) -> PIDAutopilot:
+    """A fresh base controller: ``"pid"`` (fault-blind) or ``"ftpid"`` (fault-tolerant),
+    running at period ``dt`` (s; None: 0.01 s, the default env's step)."""
     if base == "pid":
-        return PIDAutopilot()
+        return PIDAutopilot(dt=dt)
     if base == "ftpid":
-        return FaultTolerantPID()
+        return FaultTolerantPID(dt=dt)
     raise ValueError(f"base must be one of {BASES}, got {base!r}")
 
 
@@ -124,17 +125,19 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         env: a ``UASFault-v0`` environment in ``"effective"`` action mode, possibly wrapped
             (for example by the detector's observation wrapper).
         residual_scale: authority of the residual, in (0, 2] (module docstring).
-        base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector).
+        base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
+            built at the environment's control step (``env.unwrapped.dt``).
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray],
                  residual_scale: float = RESIDUAL_SCALE, base: str = "pid") -> None:
         scale = check_residual_scale(residual_scale)
-        pilot = make_base(base)
+        make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultEnv):
             raise ValueError(f"ResidualPIDAction needs a UASFault-v0 environment, got "
                              f"{type(inner).__name__}")
+        pilot = make_base(base, inner.dt)
         _check_action_space(env.action_space, inner.action_mode, "ResidualPIDAction")
         RecordConstructorArgs.__init__(self, residual_scale=scale, base=base)
         gym.Wrapper.__init__(self, env)
@@ -184,17 +187,19 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         env: ``gym.make_vec("UASFault-v0", ...)`` in ``"effective"`` action mode, possibly
             wrapped (e.g. by :class:`detectors.UKFBankVectorObservation`).
         residual_scale: authority of the residual, in (0, 2].
-        base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector).
+        base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
+            built at the environment's control step (``env.unwrapped.dt``).
     """
 
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
                  residual_scale: float = RESIDUAL_SCALE, base: str = "pid") -> None:
         scale = check_residual_scale(residual_scale)
-        pilots = [make_base(base) for _ in range(env.num_envs)]  # also validates the name
+        make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultVectorEnv):
             raise ValueError(f"ResidualPIDVectorAction needs a UASFault-v0 vector environment "
                              f"(gym.make_vec), got {type(inner).__name__}")
+        pilots = [make_base(base, inner.dt) for _ in range(env.num_envs)]
         _check_action_space(env.single_action_space, inner.action_mode,
                             "ResidualPIDVectorAction")
         RecordConstructorArgs.__init__(self, residual_scale=scale, base=base)
