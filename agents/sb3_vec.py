@@ -51,10 +51,13 @@ class SB3VecEnv(VecEnv):
     SB3's conventions: ``reset()`` takes no arguments (seeds from :meth:`seed` and options
     from :meth:`set_options` apply to the next reset); ``step_wait`` returns
     ``(obs, rewards, dones, infos)`` with ``dones = terminated | truncated``, ``infos`` a
-    list of N dicts with ``"TimeLimit.truncated"`` (truncated and not terminated), and an
-    environment that is done has already been reset: its row of ``obs`` is the new
-    episode's first observation and ``infos[i]["terminal_observation"]`` the last one of
-    the old episode (plus ``infos[i]["termination"]`` when the env reports one).
+    list of N dicts: environment i's entries of the vector env's info (masks dropped,
+    :func:`_unbatch`: what a single env's step would return in its info, as SB3's own
+    VecEnvs pass it on), plus ``"TimeLimit.truncated"`` (truncated and not terminated);
+    an environment that is done has already been reset: its row of ``obs`` is the new
+    episode's first observation, ``infos[i]["terminal_observation"]`` the last one of the
+    old episode and ``infos[i]`` that last step's info (the reset's is in
+    ``reset_infos[i]``).
 
     With the vector env in ``NEXT_STEP`` or ``DISABLED`` autoreset mode, done environments
     are reset at once with ``reset(options={"reset_mask": dones})`` (which continues each
@@ -104,18 +107,26 @@ class SB3VecEnv(VecEnv):
         obs = np.array(obs)
         dones = np.logical_or(terminated, truncated)
         time_limit = np.logical_and(truncated, np.logical_not(terminated)).tolist()
-        infos: list[dict[str, Any]] = [{"TimeLimit.truncated": t} for t in time_limit]
+        same_step = self.autoreset_mode is AutoresetMode.SAME_STEP
+        final_info = info.get("final_info") if same_step else None
+        infos: list[dict[str, Any]] = []
+        for i, t in enumerate(time_limit):
+            # SAME_STEP: a done env's row of info is its new episode's; the last step's
+            # is in final_info.
+            row = (_unbatch(final_info, i) if final_info is not None and dones[i]
+                   else _unbatch(info, i))
+            for key in ("final_obs", "final_info"):
+                row.pop(key, None)
+            row["TimeLimit.truncated"] = t
+            infos.append(row)
         if dones.any():
             rows = np.flatnonzero(dones).tolist()
-            reasons = info.get("termination")
-            if self.autoreset_mode is AutoresetMode.SAME_STEP:
+            if same_step:
                 for i in rows:
                     infos[i]["terminal_observation"] = info["final_obs"][i]
             else:
                 for i in rows:
                     infos[i]["terminal_observation"] = obs[i].copy()
-                    if reasons is not None:
-                        infos[i]["termination"] = reasons[i]
                 new_obs, reset_info = self.env.reset(options={"reset_mask": dones})
                 obs[dones] = np.asarray(new_obs)[dones]
                 for i in rows:
