@@ -10,8 +10,8 @@ the scenarios' seeds (the environment and the controller are seeded from the sce
 order of the scenarios and the number of workers do not matter).
 
 Each scenario's flight: ``gym.make("UASFault-v0", faults=list(s.faults), wind=s.turbulence,
-action_mode=<the controller's>, max_episode_steps=round(s.duration / 0.01))``, wrapped in
-:class:`detectors.wrappers.UKFBankObservation` when ``detector=True``; then
+action_mode=<the controller's>, duration=s.duration)`` (the episode lasts ``s.duration``),
+wrapped in :class:`detectors.wrappers.UKFBankObservation` when ``detector=True``; then
 ``env.reset(seed=s.seed)``, ``controller.reset(seed=s.seed)`` and one ``controller.act``
 per step until termination or the time limit. The action mode is the controller's
 ``action_mode`` attribute (``"effective"`` when it has none). A controller whose
@@ -99,7 +99,7 @@ RESULT_FIELDS = (
 )
 """Keys of every per-scenario result (see the module docstring)."""
 DT = 0.01
-"""The environment's step, s (``max_episode_steps = round(duration / DT)``)."""
+"""The environment's step, s (the default ``dt``; an episode is ``duration / DT`` steps)."""
 _ACTUATOR = {"aileron": "aileron", "aileron_left": "aileron", "aileron_right": "aileron",
              "elevator": "elevator", "elevator_left": "elevator", "elevator_right": "elevator"}
 
@@ -176,6 +176,25 @@ def make_factory(spec: str) -> ControllerFactory:
     return factory
 
 
+def needs_detector(controller: object) -> bool:
+    """Whether ``controller`` cannot fly without the detector wrapper: a
+    :class:`~agents.ftpid.FaultTolerantPID` (it reads ``info["detector"]``), or a
+    controller whose ``detector`` attribute is True (its observation carries the
+    detector's entries, e.g. an SB3 policy trained with the detector)."""
+    from agents.ftpid import FaultTolerantPID
+
+    return isinstance(controller, FaultTolerantPID) or getattr(controller, "detector",
+                                                               False) is True
+
+
+def check_detector(factory: ControllerFactory, detector: bool, name: str) -> None:
+    """``ValueError`` (one line, naming the controller) when ``detector`` is False but
+    the factory's controller needs the detector (:func:`needs_detector`)."""
+    if not detector and needs_detector(factory()):
+        raise ValueError(f"controller {name!r} needs the UKF-bank detector (it reads its "
+                         f"outputs), so it cannot fly with detector=False (--no-detector)")
+
+
 # --------------------------------------------------------------------------------------------
 # One flight
 # --------------------------------------------------------------------------------------------
@@ -184,7 +203,7 @@ def make_factory(spec: str) -> ControllerFactory:
 def _make_env(scenario: Scenario, detector: bool, action_mode: str) -> gym.Env[Any, Any]:
     env: gym.Env[Any, Any] = gym.make(
         "UASFault-v0", faults=list(scenario.faults), wind=scenario.turbulence,
-        action_mode=action_mode, max_episode_steps=max(1, round(scenario.duration / DT)))
+        action_mode=action_mode, duration=scenario.duration)
     if detector:
         env = UKFBankObservation(env)
     return env
@@ -313,7 +332,8 @@ def evaluate(controller_factory: ControllerFactory | str, scenarios: Iterable[Sc
             factory's ``__name__``).
 
     Raises:
-        ValueError: if ``workers`` < 1 or a scenario is not a :class:`Scenario`.
+        ValueError: if ``workers`` < 1, a scenario is not a :class:`Scenario`, or the
+            controller needs the detector and ``detector`` is False (:func:`check_detector`).
     """
     if not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be an int >= 1, got {workers!r}")
@@ -324,6 +344,7 @@ def evaluate(controller_factory: ControllerFactory | str, scenarios: Iterable[Sc
     label = name or _factory_name(controller_factory)
     factory = (make_factory(controller_factory) if isinstance(controller_factory, str)
                else controller_factory)
+    check_detector(factory, detector, label)
     if workers == 1 or len(suite) <= 1:
         return [_fly_task(factory, s, detector, label) for s in suite]
     context = multiprocessing.get_context("spawn")

@@ -16,8 +16,8 @@ are deterministic, so they need not be flown again). With two or more controller
 table compares their tracking errors on the scenarios all of them survive
 (:func:`agents.evaluation.compare_on_common`). The JSON holds the command's settings, the
 summaries, that comparison and every per-scenario result (fields in
-:mod:`agents.evaluation`). Exit status 2 when a controller cannot be built or a merged file
-does not match.
+:mod:`agents.evaluation`). Exit status 2 when a controller cannot be built, needs the
+detector under ``--no-detector``, or a merged file does not match.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from typing import Any
 
 from agents.evaluation import (
     ControllerUnavailableError,
+    check_detector,
     common_table,
     compare_on_common,
     evaluate,
@@ -121,6 +122,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"evaluate.py: {err}", file=sys.stderr)
         return 2
     detector = not args.no_detector
+    try:
+        for spec, factory in factories.items():
+            check_detector(factory, detector, spec)
+    except ValueError as err:
+        print(f"evaluate.py: {err}", file=sys.stderr)
+        return 2
     results: list[dict[str, Any]] = []
     timings: dict[str, float] = {}
     names = [s.name for s in suite]
