@@ -166,7 +166,7 @@ class Scenario:
         name: unique, human-readable identifier.
         faults: the faults the flight schedules (``faults=list(scenario.faults)``).
         seed: the seed of ``env.reset`` and ``controller.reset``.
-        duration: flight length, s (``max_episode_steps = round(duration / 0.01)``).
+        duration: flight length, s (the env's ``duration``: the episode ends then).
         turbulence: one of :data:`TURBULENCE` (``"none"``, ``"light"``, ``"moderate"``,
             ``"severe"``; the env's ``wind``).
         recoverable: the recoverability label (module docstring); :func:`make_scenario`

@@ -391,6 +391,13 @@ def test_numpy_numbers_are_accepted_as_numbers(kwargs: dict[str, Any]) -> None:
     obs, _ = envs.reset(seed=0)
     envs.step(obs[:, 15:])
     assert isinstance(env.unwrapped.sim.substeps, int) and isinstance(env.unwrapped.dt, float)
+    base = env.unwrapped  # the episode: the fewest steps that last its duration
+    assert (base.episode_steps - 1) * base.dt < base.duration
+    assert base.duration <= base.episode_steps * base.dt * (1.0 + 1e-6)
+
+
+def test_a_float32_step_still_makes_10_000_steps_of_100_s() -> None:
+    assert gym.make("UASFault-v0", dt=np.float32(0.01)).unwrapped.episode_steps == 10_000
 
 
 WRONG_TYPES = [

@@ -183,10 +183,11 @@ def resolve_faults(spec: FaultSpec, sampler: FaultSampler, duration: float,
 
 def episode_steps(duration: float, step: float) -> int:
     """Control steps of ``step`` seconds in an episode of ``duration`` seconds: the nearest
-    whole number when ``duration`` is one (to 1e-9 relative), else rounded up (at least 1)."""
+    whole number when ``duration`` is one to 1e-6 relative (so that a step given in float32,
+    ``np.float32(0.01)``, still makes 10,000 steps of 100 s), else rounded up (at least 1)."""
     n = duration / step
     k = round(n)
-    if abs(n - k) <= 1e-9 * max(1.0, n):
+    if abs(n - k) <= 1e-6 * max(1.0, n):
         return max(1, k)
     return max(1, math.ceil(n))
 
@@ -644,8 +645,10 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     bit-identical trajectories.
 
     Version history: v0 (0.1.0) first release; since then ``plant_uncertainty``,
-    ``manoeuvres`` and the ``*_healthy`` info, with the default episode unchanged (the same
-    trajectories bit for bit).
+    ``manoeuvres`` and the ``*_healthy`` info; episodes that end at ``duration`` seconds
+    (the env's own truncation instead of the registration's 10,000 steps), :attr:`dt`,
+    and checked argument types; with the default episode unchanged (the same trajectories
+    bit for bit).
     """
 
     # Gymnasium declares metadata as a plain attribute, so it cannot be a ClassVar here.
