@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from uasfault_env.render import Renderer
+from uasfault_env.render import HeadlessRenderWarning, Renderer
 
 D = math.radians
 
@@ -251,7 +251,8 @@ def test_show_under_agg_does_not_raise() -> None:
     r = Renderer(320, 240)
     try:
         n_before = len(plt.get_fignums())
-        r.show(make_snapshot())
+        with pytest.warns(HeadlessRenderWarning, match="rgb_array"):  # once: nothing shown
+            r.show(make_snapshot())
         snap = make_snapshot()
         snap["true_state"]["phi"] = D(20.0)
         r.show(snap)
@@ -266,7 +267,8 @@ def test_show_recreates_window_after_user_closed_it() -> None:
 
     r = Renderer(320, 240)
     try:
-        r.show(make_snapshot())
+        with pytest.warns(HeadlessRenderWarning):
+            r.show(make_snapshot())
         plt.close("all")
         r.show(make_snapshot())
         assert plt.get_fignums()
@@ -278,7 +280,8 @@ def test_close_twice_is_safe_and_renderer_reusable() -> None:
     r = Renderer(320, 240)
     r.close()  # before anything was built
     r.frame(make_snapshot())
-    r.show(make_snapshot())
+    with pytest.warns(HeadlessRenderWarning):
+        r.show(make_snapshot())
     r.close()
     r.close()
     img = r.frame(make_snapshot())  # lazily rebuilt
