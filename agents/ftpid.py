@@ -15,8 +15,8 @@ no fault                   the PID autopilot, unchanged
 ``loss_of_effectiveness``  the command is divided by the estimated effectiveness
                            (least-squares slope of estimate on healthy replica, >= 0.3)
 ``lock_in_place``,         the surface is *lost*. Its estimated position is trim that the
-``hard_over``,             other effectors work around (below); its loop's integrator is
-``floating``               frozen so that it does not wind up meanwhile
+``hard_over``,             other effectors work around (below); the elevator's loop
+``floating``               integrator is frozen so that it does not wind up meanwhile
 =========================  =================================================================
 
 **Elevator lost or short of authority** (effective elevator lost, or in ``"surfaces"`` mode
@@ -35,9 +35,12 @@ reference (+4 deg trims at 36 m/s with the throttle at 0.98: no margin to climb 
 
 **Aileron lost** (effective aileron, or both sides): there is no other roll effector in
 this plant (no rudder; the elevator enters the aerodynamics only as the effective
-elevator). The controller freezes the roll integrator (no wind-up, so no transient when the
-surface frees) and can back off the pitch command to ``backoff_pitch`` above the take-over
-pitch, stopping the altitude integrator, to accept altitude loss rather than pull in a bank.
+elevator). The roll loop integrates on (its anti-windup stops it at the travel limit): a
+verdict of "lost" can be wrong for the aileron's loop (a hard-over of one side looks like
+floating while it runs, and the other side still rolls the aircraft; holding the
+integrator then lost a scenario the fault-blind PID survives). The controller can back
+off the pitch command to ``backoff_pitch`` above the take-over pitch, stopping the
+altitude integrator, to accept altitude loss rather than pull in a bank.
 Measured (effective aileron locked at +2 deg from 10 s, permanent, seed 0): nothing saves
 the aircraft; it spirals in, the PID at 34.0 s, the FTPID at 34.0 s without the pitch
 back-off and at 32.1 s / 31.5 s with it limited to 5 / 2 deg; so the default is no pitch
@@ -338,7 +341,10 @@ class FaultTolerantPID(PIDAutopilot):
             throttle = self._altitude_throttle(obs)
         else:
             throttle = self.airspeed_loop(obs)
-        aileron = self.lateral_loops_ft(obs, integrate=not aileron_lost)
+        # The roll integrator runs on while the aileron is lost (its anti-windup bounds it):
+        # no other effector rolls the aircraft, and a verdict of "lost" may be wrong (one
+        # side still works, or a hard-over still runs), when holding it loses the aircraft.
+        aileron = self.lateral_loops(obs)
         # Feed forward bias and effectiveness.
         for name, s in (("aileron", ail), ("elevator", ele)):
             lim = self.aileron_limit if name == "aileron" else self.elevator_limit
@@ -352,15 +358,6 @@ class FaultTolerantPID(PIDAutopilot):
             else:
                 elevator = value
         return aileron, elevator, throttle
-
-    def lateral_loops_ft(self, obs: np.ndarray, integrate: bool) -> float:
-        """The nominal lateral loops; with ``integrate=False`` the roll integrator holds."""
-        if integrate:
-            return self.lateral_loops(obs)
-        held = self._i_roll
-        out = self.lateral_loops(obs)
-        self._i_roll = held
-        return out
 
     def _altitude_throttle(self, obs: np.ndarray) -> float:
         """Altitude -> throttle (PID with climb-rate damping from the air data)."""

@@ -96,7 +96,7 @@ CONDITIONS = tuple(Condition(t, u) for t in TURBULENCE_LEVELS for u in UNCERTAIN
 class CampaignSpec:
     """Sizes of the campaign (counts, s) and its seed.
 
-    The default: per condition, 720 fault-free flights (10 armed flight hours at a 10 s
+    The default: per condition, 720 fault-free flights (11 armed flight hours at the 5 s
     warm-up) and 480 fault flights, each of 60 s, flown as one batch.
     """
 

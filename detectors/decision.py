@@ -52,8 +52,9 @@ turbulence and with a detector model that is only nominal:
    reference is still, floating if the estimate moves, else no new verdict: the kind
    found while the reference moved is kept (a lock, a bias and a loss of effectiveness
    cannot be told apart while the command is still), or lock-in-place with confidence
-   0.3 if none was. "Moving" is judged against the estimate's own noise. The kind is
-   "none" for the first five samples after a flag is raised. The confidence is a margin
+   0.3 if none was. "Moving" is judged against the estimate's own noise. The history
+   keeps every second sample. The kind is "none" for the first five samples of it after
+   a flag is raised. The confidence is a margin
    score in [0, 1].
 """
 
@@ -159,8 +160,10 @@ def _recent_spread(hist: np.ndarray, count: int, recent: int) -> float:
 
 @njit(cache=True)
 def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: float,
-              still: float, limit_fraction: float, moving: float) -> tuple[int, float]:
-    """Kind code and confidence from the newest ``count`` samples of a ring buffer.
+              still: float, limit_fraction: float, moving: float,
+              recent: int) -> tuple[int, float]:
+    """Kind code and confidence from the newest ``count`` samples of a ring buffer, the
+    newest ``recent`` of which span the last half second.
 
     ``still`` is the spread (rad) below which a signal counts as not moving: the larger
     of ``still_std`` and twice the estimate's own standard deviation, so that estimation
@@ -195,8 +198,8 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     # Spreads of the newest half second: a lock holds still (moves less than a quarter as
     # much, or within its noise) after its servo has reached the angle while the command
     # goes on moving, even if the window still holds that travel.
-    sd_recent = _recent_spread(hist_hat, count, min(n, 50))
-    sd_ref_recent = _recent_spread(hist_ref, count, min(n, 50))
+    sd_recent = _recent_spread(hist_hat, count, min(n, recent))
+    sd_ref_recent = _recent_spread(hist_ref, count, min(n, recent))
     if sd_ref_recent > 2.0 * still and sd_recent < max(still, 0.25 * sd_ref_recent):
         return 1, min(1.0, (sd_ref_recent - sd_recent) / sd_ref_recent)  # still, command not
     if sd_ref > 2.0 * still:
@@ -219,6 +222,9 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     return 0, 0.0
 
 
+#: The kind's history keeps every HISTORY_STRIDE-th sample (at 0.01 s, 50 Hz: the
+#: surfaces' motion is far slower; half the memory of the vector env's largest array).
+HISTORY_STRIDE = 2
 #: From this many aircraft on, the decision runs in parallel threads.
 PARALLEL_MIN_AIRCRAFT = 64
 #: Regressors of the calibration: 1, alpha - alpha0.
@@ -308,6 +314,7 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
                 hist_count: np.ndarray) -> None:
     """:func:`decide` for aircraft ``i``."""
     w = hist.shape[3]
+    recent = max(5, round(0.5 / (dt * HISTORY_STRIDE)))  # samples in half a second
     steps[i] += 1
     ti = steps[i] * dt
     armed = ti >= const[_WARMUP]
@@ -362,12 +369,13 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
             st[SUSPECT] = 1.0
         elif st[CALM] >= const[_CLEAR_TIME]:
             st[SUSPECT] = 0.0
-        k = hist_count[i, j] % w
-        # The kind is judged on the estimate less the offset held at the flag's rise: the
-        # calibration's alpha term would move with a faulty surface's consequences.
-        hist[i, j, 0, k] = delta_hat[i, j] - (st[HELD] if flag[i, j] else offset)
-        hist[i, j, 1, k] = ref
-        hist_count[i, j] += 1
+        if steps[i] % HISTORY_STRIDE == 0:
+            k = hist_count[i, j] % w
+            # The kind is judged on the estimate less the offset held at the flag's rise:
+            # the calibration's alpha term would move with a faulty surface's consequences.
+            hist[i, j, 0, k] = delta_hat[i, j] - (st[HELD] if flag[i, j] else offset)
+            hist[i, j, 1, k] = ref
+            hist_count[i, j] += 1
         threshold = const[_THRESHOLD]
         if not flag[i, j]:
             if st[G_POS] > threshold or st[G_NEG] > threshold:
@@ -382,7 +390,7 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
             still = max(const[_STILL], 2.0 * delta_std[i, j])
             code, conf = _classify(hist[i, j, 0], hist[i, j, 1], hist_count[i, j],
                                    const[_AIL_LIMIT + j], still, const[_LIMIT_FRACTION],
-                                   max(2.0 * still, const[_MIN_FAULT] / 3.0))
+                                   max(2.0 * still, const[_MIN_FAULT] / 3.0), recent)
             if code == 0 and hist_count[i, j] >= 5:
                 if kind[i, j] == 0:  # uninformative from the start: most common kind
                     kind[i, j], st[CONFIDENCE] = 1, 0.3
@@ -469,7 +477,7 @@ class FaultDecision:
         self._servo[:, 5:] = np.concatenate((servo_gains(tau, self.dt), rate, lo, hi))
         parallel = num >= PARALLEL_MIN_AIRCRAFT and get_num_threads() > 1
         self._decide = decide_parallel if parallel else decide
-        w = max(5, round(p.window / self.dt))
+        w = max(5, round(p.window / (self.dt * HISTORY_STRIDE)))
         self._steps = np.zeros(num, dtype=np.int64)
         self.state = np.zeros((num, 2, WIDTH))
         self.flag = np.zeros((num, 2), dtype=np.bool_)

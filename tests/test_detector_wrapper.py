@@ -22,7 +22,7 @@ import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents import PIDAutopilot
 from agents.pid import PIDGains
 from detectors import BankParams, DecisionParams, FaultDecision, UKFBank, UKFBankObservation
-from detectors.decision import KIND_NAMES
+from detectors.decision import HISTORY_STRIDE, KIND_NAMES
 from detectors.wrappers import DETECTOR_OBSERVATION
 from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.params import AerosondeParams
@@ -143,7 +143,7 @@ def test_detector_info_keys_types_and_units(
             flagged_for[a] = flagged_for[a] + 1 if det["fault"][a] else 0
             if not det["fault"][a]:
                 assert det["fault_kind"][a] == "none"
-            elif flagged_for[a] > 5:  # the kind needs 5 samples of history after the rise
+            elif flagged_for[a] > 5 * HISTORY_STRIDE:  # 5 samples of history after the rise
                 assert det["fault_kind"][a] != "none"
             assert 0.0 <= det["kind_confidence"][a] <= 1.0
             assert det["delta_std"][a] > 0.0

@@ -16,7 +16,9 @@ import numpy as np
 import pytest
 
 from agents import Controller, PIDAutopilot
+from agents.evaluation import fly as fly_scenario
 from agents.ftpid import FaultTolerantPID, MissingDetectorError
+from agents.suites import standard_suite
 from detectors.wrappers import UKFBankObservation
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.faults import Fault
@@ -134,3 +136,43 @@ def test_ftpid_identifies_and_tracks_a_floating_right_elevator() -> None:
     assert_survived(pid)
     assert pilot.status["elevator"] == ("lost", "right")
     assert np.abs(ft["altitude"]).max() < np.abs(pid["altitude"]).max()
+
+
+def test_the_roll_loop_integrates_while_the_aileron_is_lost() -> None:
+    """No other effector rolls the aircraft, and "lost" may be a wrong verdict (a
+    hard-over of one side looks like floating while it runs): the roll integrator runs on
+    (the PID's anti-windup bounds it), as the fault-blind PID's does."""
+    env = UKFBankObservation(UASFaultEnv(faults="none"))
+    obs, info = env.reset(seed=0)
+    pilot, pid = FaultTolerantPID(), PIDAutopilot()
+    pilot.reset(0)
+    pid.reset(0)
+    obs = obs.copy()
+    obs[6] += math.radians(10.0)  # phi: banked 10 deg right of the reference
+    det = dict(info["detector"])
+    det["fault"] = {**det["fault"], "aileron": True}
+    det["fault_kind"] = {**det["fault_kind"], "aileron": "floating"}
+    ft_info = {**info, "detector": det}
+    pilot.act(obs, ft_info)
+    pid.act(obs, info)
+    taken_over = pilot._i_roll
+    for _ in range(20):
+        pilot.act(obs, ft_info)
+        pid.act(obs, info)
+    assert pilot.status["aileron"][0] == "lost"
+    assert pilot._i_roll < taken_over  # banked right: the integrator rolls left
+    assert pilot._i_roll == pytest.approx(pid._i_roll, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_ftpid_keeps_a_turbulent_scenario_the_pid_survives() -> None:
+    """Standard suite: the right aileron runs hard over (down) at 30 s in moderate
+    turbulence. The detector's first verdict is floating (the surface still runs to its
+    limit), then a loss of effectiveness (the left side still rolls the aircraft, at its
+    limit). Holding the roll loop's integrator while the aileron was lost, the FTPID hit
+    the ground at 95.6 s; the fault-blind PID flies the 100 s (measured 2026-12-16)."""
+    name = "aileron_right:hard_over:down@30s|moderate|seed1468635829"
+    scenario = next(s for s in standard_suite() if s.name == name)
+    assert fly_scenario(PIDAutopilot(), scenario)["survived"]
+    result = fly_scenario(FaultTolerantPID(), scenario)
+    assert result["survived"], result["termination"]
