@@ -19,15 +19,12 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 import uasfault_env  # noqa: F401  (registers the env)
 from agents import PIDAutopilot
 from detectors import BankParams, UKFBankObservation
+from detectors.figures import draw_surface, save, subplots
 from detectors.metrics import STATES, RunRecorder, evaluate
 
 SCENARIOS = {"paper-floating": ("FL", 3, 4), "paper-lock-in-place": ("LIP", 5, 6)}
@@ -63,27 +60,21 @@ def _to_display(name: str, values: np.ndarray) -> np.ndarray:
 
 
 def figure_surfaces(data: dict[str, np.ndarray], label: str, number: int, path: Path) -> None:
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    """The paper's Fig. 3 or 5: true and estimated surfaces, the detector's flags."""
+    fig, axes = subplots(2, 1, figsize=(9, 5.5))
     t = data["time"]
-    for j, (ax, name) in enumerate(zip(axes, ("Ail. (deg)", "Ele. (deg)"), strict=True)):
-        ax.plot(t, np.degrees(data["true"][:, j]), "k-", lw=1.2, label="True")
-        ax.plot(t, np.degrees(data["hat"][:, j]), "r--", lw=1.0, label="Estimated")
-        flag = data["flag"][:, j].astype(bool)
-        if flag.any():
-            ax.fill_between(t, 0, 1, where=flag, color="orange", alpha=0.2,
-                            transform=ax.get_xaxis_transform(), label="Fault flag")
+    for j, (ax, name) in enumerate(zip(axes[:, 0], ("Ail. (deg)", "Ele. (deg)"), strict=True)):
+        draw_surface(ax, t, data["true"][:, j], data["hat"][:, j], data["flag"][:, j])
         ax.set_ylabel(name)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[1].set_xlabel("Time (s)")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[1, 0].set_xlabel("Time (s)")
     fig.suptitle(f"Fig. {number}. Actuator fault detection for {label} faults")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def figure_states(data: dict[str, np.ndarray], label: str, number: int, path: Path) -> None:
-    fig, axes = plt.subplots(4, 2, figsize=(11, 9), sharex=True)
+    """The paper's Fig. 4 or 6: measured, true and estimated states."""
+    fig, axes = subplots(4, 2, figsize=(11, 9))
     t = data["time"]
     for k, (ax, name) in enumerate(zip(axes.T.ravel(), STATES, strict=True)):
         ax.plot(t, _to_display(name, data["x_meas"][:, k]), color="0.75", lw=0.5,
@@ -96,9 +87,7 @@ def figure_states(data: dict[str, np.ndarray], label: str, number: int, path: Pa
     for ax in axes[-1]:
         ax.set_xlabel("Time (s)")
     fig.suptitle(f"Fig. {number}. Estimate of states, {label} faults")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def print_table(results: dict[str, dict[str, Any]]) -> None:
