@@ -39,3 +39,15 @@ def test_readme_conditions_example_runs() -> None:
     info = namespace["info"]
     assert isinstance(info, dict) and "elevator_healthy" in info["actuators"]
     assert namespace["vec"].num_envs == 3  # type: ignore[attr-defined]
+
+
+@pytest.mark.slow
+def test_readme_video_example_runs(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """The recording example, shortened to 1 s of flight, writes its mp4."""
+    pytest.importorskip("moviepy", reason="the video extra is not installed")
+    code = _usage_block(2)
+    assert "duration=30.0" in code
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code.replace("duration=30.0", "duration=1.0"), "README.md", "exec"), {})
+    video = tmp_path / "results" / "video" / "paper-lock-in-place-episode-0.mp4"
+    assert video.is_file() and video.stat().st_size > 10_000
