@@ -43,19 +43,27 @@ turbulence and with a detector model that is only nominal:
    estimate is the last time the alarming statistic was zero (the CUSUM change-point
    estimate).
 5. **Kind.** While flagged, the last ``window`` seconds (at most) of the estimate since
-   the flag, less the calibration's offset at the flag, against ``delta_h`` are fitted as
-   ``a delta_h + b`` and
-   classified: hard-over (at a travel limit, far from the healthy surface), then, when
-   the reference moves, lock-in-place (slope below 0.2: the surface ignores the command,
-   or moved against it to its position), bias (slope near 1, offset), loss of
-   effectiveness (slope below 1) or floating (motion the fit does not explain); when the
-   reference is still, floating if the estimate moves, else no new verdict: the kind
-   found while the reference moved is kept (a lock, a bias and a loss of effectiveness
-   cannot be told apart while the command is still), or lock-in-place with confidence
-   0.3 if none was. "Moving" is judged against the estimate's own noise. The history
-   keeps every second sample. The kind is "none" for the first five samples of it after
-   a flag is raised. The confidence is a margin
-   score in [0, 1].
+   the flag, less the calibration's offset at the flag, against ``delta_h`` are
+   classified (the first quarter second after the flag, and what remains then of the
+   surface's run to its fault, left out of the fits): hard-over (at a travel limit, far from the healthy
+   surface); lock-in-place if the estimate holds still over the newest half second while
+   the command moves; then, when the reference moves, a fit ``a delta_h + b``: floating
+   (motion the fit does not explain), lock-in-place (slope below 0.2: the surface
+   ignores the command, or moved against it to its position), loss of effectiveness
+   (slope below 0.8, or near 1 and the proportional fit ``a delta_h`` as good as the
+   offset one: a control power some per cent off blurs the slope, but a loss of
+   effectiveness scales the command about zero where a bias shifts it) or bias; when
+   the reference is still, floating if the estimate's offset from it moves, lock if the
+   command rests at a travel limit with the surface far from it (it does not follow),
+   else no new verdict (a lock, a bias and a loss of effectiveness cannot be told apart
+   while the command is still). Until the fits can leave the run out, only a hard-over
+   or a lock is called. A verdict stands until a window that moved the command at
+   least 0.7 times as much judges again, so the kind is that of the most telling
+   stretch since the flag; a flag raised with no verdict at all (neither the command
+   nor the surface moved: the surface stepped by itself) is a bias with confidence 0.3.
+   "Moving" is judged against the estimate's own noise. The history keeps every second
+   sample. The kind is "none" until the first verdict, at most about 0.75 s after a
+   flag is raised. The confidence is a margin score in [0, 1].
 """
 
 from __future__ import annotations
@@ -110,7 +118,7 @@ class DecisionParams:
     suspect_level: float = 10.0
     window: float = 4.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
-    limit_fraction: float = 0.9  #: of the travel limit, counts as at the limit
+    limit_fraction: float = 0.8  #: of the travel limit, counts as at the limit
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -128,9 +136,10 @@ class DecisionParams:
 
     def constants(self, actuators: ActuatorParams) -> np.ndarray:
         """The kernel's constants: the fields of :data:`CONSTANTS`, then the aileron and
-        elevator travel limits (rad)."""
+        elevator travel limits (rad) and the surfaces' rate limit (rad/s)."""
         return np.array([getattr(self, name) for name in CONSTANTS]
-                        + [actuators.aileron_limit, actuators.elevator_limit])
+                        + [actuators.aileron_limit, actuators.elevator_limit,
+                           actuators.rate_surface])
 
 
 #: The fields the kernel reads, in the order of :meth:`DecisionParams.constants`.
@@ -143,6 +152,12 @@ CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup", "calibr
  _SPREAD_TIME, _SLOW_TIME, _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _SUSPECT_LEVEL,
  _STILL, _LIMIT_FRACTION) = range(len(CONSTANTS))
 _AIL_LIMIT = len(CONSTANTS)  # then the elevator's
+_RATE = _AIL_LIMIT + 2
+#: A kind verdict replaces the standing one if its window's excitation is at least this
+#: share of the largest since the flag.
+_EXCITATION_SHARE = 0.7
+#: s after a flag's rise that the kind's fits leave out (the surface's run to its fault).
+_SETTLE = 0.25
 
 @njit(cache=True)
 def _recent_spread(hist: np.ndarray, count: int, recent: int) -> float:
@@ -160,66 +175,97 @@ def _recent_spread(hist: np.ndarray, count: int, recent: int) -> float:
 
 @njit(cache=True)
 def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: float,
-              still: float, limit_fraction: float, moving: float,
-              recent: int) -> tuple[int, float]:
-    """Kind code and confidence from the newest ``count`` samples of a ring buffer, the
-    newest ``recent`` of which span the last half second.
+              still: float, limit_fraction: float, moving: float, recent: int,
+              settle: int, run_step: float) -> tuple[int, float, float]:
+    """Kind code, confidence and the window's excitation (the healthy surface's spread,
+    rad) from the newest ``count`` samples of a ring buffer, the newest ``recent`` of
+    which span the last half second.
 
     ``still`` is the spread (rad) below which a signal counts as not moving: the larger
     of ``still_std`` and twice the estimate's own standard deviation, so that estimation
-    noise is not mistaken for motion; ``moving`` (rad) the spread above which an estimate
-    moves on its own (a floating surface), beyond what the reference explains: the larger
-    of twice ``still`` and a third of the minimum fault size.
+    noise is not mistaken for motion; ``moving`` (rad) the spread, beyond what the
+    reference explains, above which an estimate moves on its own (a floating surface).
+    The fits leave out the first ``settle`` samples after the flag, and then those of the
+    next ``settle`` in which the estimate still moves by more than ``run_step`` (rad) a
+    sample, while at least ``recent`` remain: the surface's run to its fault (a
+    hard-over, a bias, a lock elsewhere) is not motion of its own. Until ``settle +
+    recent`` samples are in, only a hard-over or a lock can be called.
     """
-    n = min(count, hist_hat.shape[0])
+    w = hist_hat.shape[0]
+    n = min(count, w)
     if n < 5:
-        return 0, 0.0
-    mh = mr = 0.0
-    for k in range(n):
-        mh += hist_hat[k]
-        mr += hist_ref[k]
-    mh /= n
-    mr /= n
-    shh = srr = shr = 0.0
-    for k in range(n):
-        dh = hist_hat[k] - mh
-        dr = hist_ref[k] - mr
-        shh += dh * dh
-        srr += dr * dr
-        shr += dh * dr
-    sd_hat = math.sqrt(shh / n)
-    sd_ref = math.sqrt(srr / n)
-    offset = mh - mr
-    last = hist_hat[(count - 1) % hist_hat.shape[0]]
-    last_ref = hist_ref[(count - 1) % hist_ref.shape[0]]
-    # Hard-over: at a travel limit, far from where the healthy surface is.
-    if abs(last) > limit_fraction * limit and abs(last - last_ref) > 0.2 * limit:
-        return 3, min(1.0, abs(last - last_ref) / (0.4 * limit))
+        return 0, 0.0, 0.0
+    last = hist_hat[(count - 1) % w]
+    last_ref = hist_ref[(count - 1) % w]
     # Spreads of the newest half second: a lock holds still (moves less than a quarter as
     # much, or within its noise) after its servo has reached the angle while the command
     # goes on moving, even if the window still holds that travel.
     sd_recent = _recent_spread(hist_hat, count, min(n, recent))
     sd_ref_recent = _recent_spread(hist_ref, count, min(n, recent))
+    early = count < settle + recent  # the run to the fault may fill the window
+    first = count - n if early else count - n + max(0, settle - (count - n))  # oldest fitted
+    while (count - n < first < min(2 * settle, count - recent)
+           and abs(hist_hat[first % w] - hist_hat[(first - 1) % w]) > run_step):
+        first += 1
+    m = count - first
+    mh = mr = 0.0
+    for q in range(first, count):
+        mh += hist_hat[q % w]
+        mr += hist_ref[q % w]
+    mh /= m
+    mr /= m
+    shh = srr = shr = sdd = hh = rr = hr = 0.0
+    for q in range(first, count):
+        h, r = hist_hat[q % w], hist_ref[q % w]
+        dh = h - mh
+        dr = r - mr
+        shh += dh * dh
+        srr += dr * dr
+        shr += dh * dr
+        sdd += (dh - dr) ** 2
+        hh += h * h
+        rr += r * r
+        hr += h * r
+    sd_hat = math.sqrt(shh / m)
+    sd_ref = math.sqrt(srr / m)
+    sd_offset = math.sqrt(sdd / m)  # spread of the estimate less the healthy surface
+    # Hard-over: at a travel limit, far from where the healthy surface is.
+    if abs(last) > limit_fraction * limit and abs(last - last_ref) > 0.2 * limit:
+        return 3, min(1.0, abs(last - last_ref) / (0.4 * limit)), sd_ref
     if sd_ref_recent > 2.0 * still and sd_recent < max(still, 0.25 * sd_ref_recent):
-        return 1, min(1.0, (sd_ref_recent - sd_recent) / sd_ref_recent)  # still, command not
+        # still while the command is not
+        return 1, min(1.0, (sd_ref_recent - sd_recent) / sd_ref_recent), sd_ref
+    if early:
+        return 0, 0.0, sd_ref
     if sd_ref > 2.0 * still:
         # The healthy surface moves: regress the estimate on it.
         slope = shr / srr
-        resid = math.sqrt(max(shh - slope * shr, 0.0) / n)
-        if resid > max(0.5 * sd_hat, moving):
-            return 2, min(1.0, resid / max(sd_hat, 1e-12))  # unexplained motion: floating
+        resid = math.sqrt(max(shh - slope * shr, 0.0) / m)
+        if resid > max(0.25 * sd_hat, moving):
+            return 2, min(1.0, resid / max(sd_hat, 1e-12)), sd_ref  # unexplained motion: floating
         if slope < 0.2:  # ignores the command, or went against it to its position: lock
-            return 1, min(1.0, abs(sd_ref - sd_hat) / sd_ref)
-        if abs(slope - 1.0) < 0.2:
-            return 5, min(1.0, abs(offset) / (5.0 * still))  # follows it, offset: bias
+            return 1, min(1.0, abs(sd_ref - sd_hat) / sd_ref), sd_ref
         if slope < 0.8:
-            return 4, min(1.0, (1.0 - slope) / 0.4)  # follows a fraction of it: LoE
-        return 2, 0.3
-    if sd_recent > moving:
-        return 2, min(1.0, sd_recent / (2.0 * moving))  # moves on its own: floating
+            return 4, min(1.0, (1.0 - slope) / 0.4), sd_ref  # follows a fraction of it: LoE
+        if slope < 1.2:
+            # Near 1 (a control power off by some per cent blurs the slope): a loss of
+            # effectiveness scales the command about zero, a bias shifts it. The better
+            # of the fits a delta_h and delta_h + b decides.
+            proportional = max(hh - hr * hr / max(rr, 1e-30), 0.0) / m
+            if proportional < sd_offset * sd_offset:
+                return 4, min(1.0, 1.0 - math.sqrt(proportional) / max(sd_offset, 1e-12)), \
+                    sd_ref
+            return 5, min(1.0, abs(mh - mr) / (5.0 * still)), sd_ref  # follows it, offset: bias
+        return 2, 0.3, sd_ref
+    if sd_offset > moving:
+        return 2, min(1.0, sd_offset / (2.0 * moving)), sd_ref  # moves on its own: floating
+    if abs(mr) > limit_fraction * limit and abs(mh - mr) > 0.2 * limit:
+        # The command ran to a travel limit and the surface stays far from it: it does not
+        # follow its command (a bias would keep it within the bias of the limit).
+        return 1, min(1.0, abs(mh - mr) / (0.4 * limit)), sd_ref
     # Both still: a lock, a bias and a loss of effectiveness look alike until the
-    # command moves. No verdict (the caller keeps its last one, else calls it a lock).
-    return 0, 0.0
+    # command moves. No verdict (the caller keeps its last one, else calls it a bias).
+    return 0, 0.0, sd_ref
 
 
 #: The kind's history keeps every HISTORY_STRIDE-th sample (at 0.01 s, 50 Hz: the
@@ -234,10 +280,11 @@ N_REGRESSORS = 2
 # onset times, the normalised residual, the kind confidence, the healthy surface, its
 # running mean, the residual's mean square about its slow part, the calibration's offset,
 # whether the surface is suspect (1.0), the residual's slow part, the offset held since the
-# flag rose, then the calibration's coefficients and covariance.
+# flag rose, the largest excitation of a kind verdict since then, then the calibration's
+# coefficients and covariance.
 (G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE, TRIM,
- SPREAD2, OFFSET, SUSPECT, SLOW, HELD) = range(16)
-THETA = 16
+ SPREAD2, OFFSET, SUSPECT, SLOW, HELD, EXCITATION) = range(17)
+THETA = 17
 COVARIANCE = THETA + N_REGRESSORS
 WIDTH = COVARIANCE + N_REGRESSORS * N_REGRESSORS
 #: Initial calibration covariance (diagonal) and the bound on its trace (against wind-up
@@ -315,6 +362,9 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
     """:func:`decide` for aircraft ``i``."""
     w = hist.shape[3]
     recent = max(5, round(0.5 / (dt * HISTORY_STRIDE)))  # samples in half a second
+    settle = round(_SETTLE / (dt * HISTORY_STRIDE))
+    # a quarter of the servos' rate limit, per history sample
+    run_step = 0.25 * const[_RATE] * dt * HISTORY_STRIDE
     steps[i] += 1
     ti = steps[i] * dt
     armed = ti >= const[_WARMUP]
@@ -383,20 +433,28 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
                 st[DETECT] = ti
                 st[ONSET] = st[ZERO_POS] if st[G_POS] > threshold else st[ZERO_NEG]
                 st[HELD] = offset
+                st[EXCITATION] = 0.0
                 hist_count[i, j] = 0
         elif st[CALM] >= const[_CLEAR_TIME]:
             flag[i, j] = False
         if flag[i, j]:
             still = max(const[_STILL], 2.0 * delta_std[i, j])
-            code, conf = _classify(hist[i, j, 0], hist[i, j, 1], hist_count[i, j],
-                                   const[_AIL_LIMIT + j], still, const[_LIMIT_FRACTION],
-                                   max(2.0 * still, const[_MIN_FAULT] / 3.0), recent)
-            if code == 0 and hist_count[i, j] >= 5:
-                if kind[i, j] == 0:  # uninformative from the start: most common kind
-                    kind[i, j], st[CONFIDENCE] = 1, 0.3
-            else:
+            code, conf, excitation = _classify(
+                hist[i, j, 0], hist[i, j, 1], hist_count[i, j], const[_AIL_LIMIT + j],
+                still, const[_LIMIT_FRACTION], max(still, const[_MIN_FAULT] / 6.0),
+                recent, settle, run_step)
+            # A verdict stands until a window that moved the command at least about as
+            # much (or a hard-over) judges again: the kind is that of the most telling
+            # stretch since the flag, not of the last seconds of cruise.
+            if code != 0 and (code == 3 or kind[i, j] == 0
+                              or excitation >= _EXCITATION_SHARE * st[EXCITATION]):
                 kind[i, j] = code
                 st[CONFIDENCE] = conf
+                st[EXCITATION] = max(st[EXCITATION], excitation)
+            elif code == 0 and hist_count[i, j] >= settle + recent and kind[i, j] == 0:
+                # Uninformative from the start: flagged while neither the command nor the
+                # surface moved, the surface stepped by itself: a bias.
+                kind[i, j], st[CONFIDENCE] = 5, 0.3
         else:
             kind[i, j] = 0
             st[CONFIDENCE] = 0.0

@@ -295,7 +295,13 @@ def test_calibration_learns_a_model_error_and_still_flags_a_fault():
 
 
 # ------------------------------------------------------------------ 3. kinds
-CASES = ("lock_in_place", "hard_over", "bias", "loss_of_effectiveness", "floating")
+#: (case, the kind it must be called): the five kinds, then what the effective surface
+#: shows when one side of a pair runs hard over (half the command plus an offset: a loss
+#: of effectiveness), and a bias seen through a control power 10 % low (a slope near 1
+#: alone would not tell it from a loss of effectiveness).
+CASES = (("lock_in_place", "lock_in_place"), ("hard_over", "hard_over"), ("bias", "bias"),
+         ("loss_of_effectiveness", "loss_of_effectiveness"), ("floating", "floating"),
+         ("one_side_hard_over", "loss_of_effectiveness"), ("bias_low_gain", "bias"))
 
 
 @pytest.mark.parametrize("actuator", [0, 1])
@@ -342,6 +348,9 @@ def test_kinds_of_synthetic_histories(actuator: int):
             col[2] = ref[2, actuator] + 3.0 * DEG
             col[3] = 0.4 * ref[3, actuator]
             col[4] = floating[k]
+            side = min(limit, ref[5, actuator] + (k - on + 1) * act.rate_surface * DT)
+            col[5] = 0.5 * (ref[5, actuator] + side)
+            col[6] = 0.9 * (ref[6, actuator] + 3.0 * DEG)
         fd.healthy(cmd_k)
         np.testing.assert_allclose(fd.reference, ref, rtol=0, atol=1e-15)
         fd.step(samples, hat, std)
@@ -353,13 +362,13 @@ def test_kinds_of_synthetic_histories(actuator: int):
     assert (other == "none").all()
     assert not flags_arr[:on].any(), "flag before any fault"
     late = slice(on + 100, off)  # the 1 s window is full of faulty history
-    for i, case in enumerate(CASES):
+    for i, (case, expected) in enumerate(CASES):
         assert flags_arr[on:on + 50, i].any(), f"{case}: not detected within 0.5 s"
         assert flags_arr[late, i].all(), f"{case}: flag dropped during the fault"
-        share = float(np.mean(kinds_arr[late, i] == case))
+        share = float(np.mean(kinds_arr[late, i] == expected))
         values, counts = np.unique(kinds_arr[late, i], return_counts=True)
         assert share >= 0.9, f"{case}: classified as {dict(zip(values, counts, strict=True))}"
-    assert set(KIND_NAMES) >= set(CASES)
+    assert set(KIND_NAMES) >= {expected for _, expected in CASES}
 
 
 # ------------------------------------------------------------------ 4. healthy replica

@@ -151,16 +151,9 @@ def test_nominal_flight_raises_no_flag(nominal: dict[str, Any]):
 
 
 # ------------------------------------------------------------------ beyond the paper presets
-@pytest.mark.xfail(strict=True, reason=(
-    "known limitation: in steady cruise the elevator command barely moves during the "
-    "classification window, so a constant bias or a loss of effectiveness cannot be told "
-    "from a lock (they differ only in how the surface follows a moving command)"))
-@pytest.mark.parametrize(("kind", "parameters"), [
-    ("bias", {"bias": math.radians(3.0)}),
-    ("loss_of_effectiveness", {"effectiveness": 0.5}),
-])
-def test_kind_of_other_faults_in_cruise(kind: str, parameters: dict[str, float]):
-    """An elevator fault over [10 s, 20 s) in cruise: most flagged samples name its kind."""
+def named_kinds_in_cruise(kind: str, parameters: dict[str, float]) -> list[str]:
+    """The elevator's kinds while flagged after 11 s, for an elevator fault over
+    [10 s, 20 s) in cruise."""
     faults = [Fault("elevator", kind, 10.0, 20.0, **parameters)]
     env = UKFBankObservation(gym.make("UASFault-v0", faults=faults))
     pilot = PIDAutopilot()
@@ -174,4 +167,21 @@ def test_kind_of_other_faults_in_cruise(kind: str, parameters: dict[str, float])
         if info["time"] > 11.0 and det["fault"]["elevator"]:
             named.append(det["fault_kind"]["elevator"])
     assert len(named) > 500, "the fault was not flagged"
-    assert named.count(kind) > 0.5 * len(named), {k: named.count(k) for k in set(named)}
+    return named
+
+
+def test_bias_in_cruise_is_named():
+    """Flagged while neither the command nor the surface moved, the surface stepped by
+    itself: most flagged samples name a bias."""
+    named = named_kinds_in_cruise("bias", {"bias": math.radians(3.0)})
+    assert named.count("bias") > 0.5 * len(named), {k: named.count(k) for k in set(named)}
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known limitation: in steady cruise the elevator command barely moves during the "
+    "classification window, so a loss of effectiveness cannot be told from a bias or a "
+    "lock (they differ only in how the surface follows a moving command)"))
+def test_loss_of_effectiveness_in_cruise_is_named():
+    named = named_kinds_in_cruise("loss_of_effectiveness", {"effectiveness": 0.5})
+    assert named.count("loss_of_effectiveness") > 0.5 * len(named), \
+        {k: named.count(k) for k in set(named)}
