@@ -27,9 +27,11 @@ import numba
 import numpy as np
 
 from detectors.bank_kernel import (
+    PARALLEL_MIN_AIRCRAFT,
     PRE_STEP,
     bank_parallel,
-    bank_serial,
+    bank_range,
+    group_widths,
     gust_variances,
     input_noise,
     pack_constants,
@@ -43,6 +45,7 @@ from detectors.process_model import (
     DIM_Z,
     SAMPLE_FIRST,
     measure,
+    order_key,
     propagate,
 )
 from detectors.ukf import merwe_weights
@@ -53,8 +56,6 @@ if TYPE_CHECKING:
     from filterpy.kalman import UnscentedKalmanFilter
 
 ENGINES = ("batched", "filterpy")
-#: From this many aircraft on, the batched engine runs in parallel threads.
-PARALLEL_MIN_AIRCRAFT = 64
 #: Process-model discretisations and their order.
 INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
 #: Column of thrust and altitude in a sensor sample (``MEASUREMENT_NAMES`` then altitude).
@@ -209,7 +210,8 @@ class UKFBank:
         self.params = params or BankParams()
         self.kernel_params: KernelParams = (airframe or AerosondeParams()).kernel()
         self._kernel_record = kernel_record(self.kernel_params)
-        self._order = INTEGRATORS[self.params.integrator]
+        self._order = order_key(INTEGRATORS[self.params.integrator])
+        self._widths = group_widths(num)
         self._own_is_aileron = np.tile(np.array([True, False]), num)
         # Each filter's key channel: roll rate p for UKF1, pitch rate q for UKF2.
         self._key = np.tile(np.array([0, 1]), num)
@@ -244,7 +246,7 @@ class UKFBank:
         self._no_inputs = np.zeros((num, 4))
         parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
         self._kernel = None if engine == "filterpy" else (bank_parallel if parallel
-                                                          else bank_serial)
+                                                          else bank_range)
 
     # --- models ------------------------------------------------------------------------
     def _filterpy_filter(self, r: np.ndarray, own_is_aileron: bool) -> UnscentedKalmanFilter:
@@ -340,19 +342,22 @@ class UKFBank:
                                  f"elevator increments and suspect flags per aircraft), got "
                                  f"{inc.shape}")
         if self._kernel is not None:
-            self._kernel(meas, inc, self._order, self._kernel_record, self._consts, self._r,
-                         self._store, self._repairs)
+            self._kernel(0, self.num, meas, inc, self._order, *self._widths,
+                         self._kernel_record, self._consts, self._r, self._store,
+                         self._repairs)
         else:
             self._step_filterpy(meas, inc)
             self._read_out()
 
     def kernel_state(self) -> tuple[Any, ...]:
-        """The arguments of :func:`detectors.bank_kernel.bank_serial` after the samples and
-        inputs, for compiled callers that step the bank among other work (the batched
-        engine only; the arrays are the bank's own, updated in place)."""
+        """The arguments of :func:`detectors.bank_kernel.bank_range` (and of
+        :func:`~detectors.bank_kernel.group_step`) after the samples and inputs, for
+        compiled callers that step the bank among other work (the batched engine only; the
+        arrays are the bank's own, updated in place)."""
         if self._kernel is None:
             raise ValueError("kernel_state needs the batched engine")
-        return self._order, self._kernel_record, self._consts, self._r, self._store, self._repairs
+        return (self._order, *self._widths, self._kernel_record, self._consts, self._r,
+                self._store, self._repairs)
 
     def _step_filterpy(self, meas: np.ndarray, inc: np.ndarray) -> None:
         rho = [isa(h)[2] for h in meas[:, ALTITUDE]]

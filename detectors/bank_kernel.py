@@ -6,6 +6,13 @@ update; the filters of several aircraft side by side in SIMD lanes) with the pro
 measurement models of :mod:`detectors.process_model`, so no Python runs between the stages
 and the per-step cost is that of the arithmetic. Filters ``2i`` and ``2i + 1`` belong to
 aircraft ``i``; chunks of aircraft can run in parallel threads.
+
+Compilation: the group sizes, the integrator and the threaded kernel each compile apart,
+and a bank compiles only those it uses: its :func:`group_widths` (a size given as None is
+pruned before typing), its :func:`detectors.process_model.order_key`, and
+:func:`bank_parallel` only from two chunks on. Each caller links the compiled code of its
+callees and optimises it again, so the call chain is kept short: a single aircraft's
+step calls :func:`group_step` directly.
 """
 
 from __future__ import annotations
@@ -44,16 +51,16 @@ from uasfault_env.params import KernelParams
 _THRUST, _ALTITUDE = 11, 12
 #: Aircraft per parallel work item.
 _CHUNK = 128
-#: Aircraft whose filters share SIMD lanes: large groups, then small ones, then one by one,
-#: and their lane-count tuples (see :mod:`detectors.ukf_lanes`). The lane loops of a large
-#: group compile to vector loops, those of a small group or one aircraft are unrolled.
-#: Measured on a 1024-aircraft bank step, one thread: groups of 32 cost 3.4 us per
-#: aircraft, of 8 4.7 us, one by one 7.0 us.
+#: From this many aircraft on (two work items), the bank runs in parallel threads.
+PARALLEL_MIN_AIRCRAFT = _CHUNK + 1
+#: Aircraft whose filters share SIMD lanes: large groups, then small ones, then one by one
+#: (see :mod:`detectors.ukf_lanes`). The lane loops of a large group compile to vector
+#: loops, those of a small group or one aircraft are unrolled; each size compiles apart,
+#: so a bank compiles only the sizes its groups have (:func:`group_widths`).
 _LARGE, _SMALL = 32, 8
-_LARGE_WIDTH = (0,) * (2 * _LARGE)
-_SMALL_WIDTH = (0,) * (2 * _SMALL)
-_PAIR_WIDTH = (0, 0)
-assert NS * len(_LARGE_WIDTH) <= POINTS, "a large group's sigma points fill a point buffer"
+assert NS * 2 * _LARGE <= POINTS, "a large group's sigma points fill a point buffer"
+#: Lane-count tuples of the group sizes, or None for a size that no group has.
+Widths = tuple[tuple[int, ...] | None, tuple[int, ...] | None, tuple[int, ...] | None]
 #: Rows of the per-filter inputs of the process model (see :func:`_propagate_sigmas`).
 _NEAR_ROWS = 15
 #: States whose random walk acts at the start of a step, before the sigma points are
@@ -137,46 +144,48 @@ def gust_variances(z: np.ndarray, x_prior: np.ndarray, x_start: np.ndarray, lane
     q[0] = q[1] = q[2] = pooled
 
 
-@njit(cache=True, inline="always")
-def _carve(flat: np.ndarray, at: int, shape: tuple[int, ...]) -> tuple[Any, int]:
-    """The view of ``flat`` from ``at`` with ``shape``, and the offset after it."""
+@njit(cache=True, forceinline=True)
+def _carve(flat: np.ndarray, shape: tuple[int, ...]) -> tuple[Any, Any]:
+    """The view of the start of ``flat`` with ``shape``, and the rest of ``flat``."""
     size = 1
     for extent in shape:
         size *= extent
-    return flat[at:at + size].reshape(shape), at + size
+    return flat[:size].reshape(shape), flat[size:]
 
 
 @njit(cache=True)
-def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
-    """Lane buffers for up to ``B`` filters (filter index last): states, covariances,
-    factors, sigma points and the update's scratch, as views of one allocation (not
-    initialised: every kernel writes what it reads, the factors' upper triangles are never
-    read). Straight-line code: a list of views costs a microsecond, a bank step's share
-    for one aircraft."""
-    t = AIR_CHANNELS
+def group_buffers(B: int) -> tuple[Any, ...]:
+    """Lane buffers of :func:`group_step` for up to ``B`` filters (filter index last):
+    states, covariances, factors, sigma points and the update's scratch, as views of one
+    allocation (not initialised: every kernel writes what it reads, the factors' upper
+    triangles are never read). Straight-line code: a list of views costs a microsecond, a
+    bank step's share for one aircraft."""
+    # int(): plain integers rather than literals, so that _carve compiles once per rank.
+    n, ns, m, t, B = int(DIM_X), int(NS), int(DIM_Z), int(AIR_CHANNELS), int(B)
+    rows = int(_NEAR_ROWS)
     flat = np.empty(B * (3 * n + 3 * n * n + 3 * m + 2 * m * m + m * n + ns * (3 * n + 2 * t)
-                         + t * n + m + 1 + _NEAR_ROWS))
-    xl, at = _carve(flat, 0, (n, B))
-    x_prior, at = _carve(flat, at, (n, B))
-    zp, at = _carve(flat, at, (m, B))
-    z, at = _carve(flat, at, (m, B))
-    y, at = _carve(flat, at, (m, B))
-    Pl, at = _carve(flat, at, (n, n, B))
-    P_prior, at = _carve(flat, at, (n, n, B))
-    Ql, at = _carve(flat, at, (n, B))
-    Lx, at = _carve(flat, at, (n, n, B))
-    S, at = _carve(flat, at, (m, m, B))
-    sig, at = _carve(flat, at, (ns, n, B))
-    sig_f, at = _carve(flat, at, (ns, n, B))
-    sig_air, at = _carve(flat, at, (ns, t, B))
-    d, at = _carve(flat, at, (n, ns, B))
-    dz, at = _carve(flat, at, (t, ns, B))
-    dd, at = _carve(flat, at, (t, n, B))
-    pxzT, at = _carve(flat, at, (m, n, B))
-    L, at = _carve(flat, at, (m, m, B))
-    u, at = _carve(flat, at, (m, B))
-    s, at = _carve(flat, at, (B,))
-    near, at = _carve(flat, at, (_NEAR_ROWS, B))
+                         + t * n + m + 1 + rows))
+    xl, rest = _carve(flat, (n, B))
+    x_prior, rest = _carve(rest, (n, B))
+    zp, rest = _carve(rest, (m, B))
+    z, rest = _carve(rest, (m, B))
+    y, rest = _carve(rest, (m, B))
+    Pl, rest = _carve(rest, (n, n, B))
+    P_prior, rest = _carve(rest, (n, n, B))
+    Ql, rest = _carve(rest, (n, B))
+    Lx, rest = _carve(rest, (n, n, B))
+    S, rest = _carve(rest, (m, m, B))
+    sig, rest = _carve(rest, (ns, n, B))
+    sig_f, rest = _carve(rest, (ns, n, B))
+    sig_air, rest = _carve(rest, (ns, t, B))
+    d, rest = _carve(rest, (n, ns, B))
+    dz, rest = _carve(rest, (t, ns, B))
+    dd, rest = _carve(rest, (t, n, B))
+    pxzT, rest = _carve(rest, (m, n, B))
+    L, rest = _carve(rest, (m, m, B))
+    u, rest = _carve(rest, (m, B))
+    s, rest = _carve(rest, (B,))
+    near, _ = _carve(rest, (rows, B))
     return (xl, x_prior, zp, z, y, Pl, P_prior, Ql, Lx, S, sig, sig_f, sig_air, d,
             (dz, dd, pxzT, L, u), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_), s,
             near, np.empty(POINT_FIELDS * POINTS))
@@ -184,7 +193,7 @@ def _buffers(n: int, ns: int, m: int, B: int) -> tuple[Any, ...]:
 
 @njit(cache=True)
 def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.ndarray,
-                      dt: float, order: int, kp: KernelParams, xl: np.ndarray,
+                      dt: float, order: tuple[int, ...], kp: KernelParams, xl: np.ndarray,
                       sig: np.ndarray, sig_f: np.ndarray, near: np.ndarray,
                       pts: np.ndarray) -> None:
     """The process model of the group's sigma points ``sig`` into ``sig_f`` (both (S, n,
@@ -240,13 +249,16 @@ def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, input
 
 
 @njit(cache=True)
-def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.ndarray,
-                dt: float, order: int, kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray,
-                scale: float, adapt: np.ndarray, gust: np.ndarray, x: np.ndarray,
-                P: np.ndarray, Q: np.ndarray, gusts: np.ndarray, R0: np.ndarray,
-                repairs: np.ndarray, hat: np.ndarray, std: np.ndarray,
-                buffers: tuple[Any, ...]) -> int:
-    """One sample for the ``len(width)`` filters from aircraft ``g_lo`` on, in lanes."""
+def group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.ndarray,
+               order: tuple[int, ...], kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray,
+               store: np.ndarray, repairs: np.ndarray, buffers: tuple[Any, ...]) -> int:
+    """One sample for the ``len(width)`` filters from aircraft ``g_lo`` on, in lanes
+    (``buffers``: :func:`group_buffers` of at least as many); returns the repairs made.
+    The other arguments are :func:`bank_range`'s."""
+    dt, scale, adapt, gust, Wm, Wc = _constants(consts)
+    x, P, Q, gusts, hat, std = store_views(store, meas.shape[0])
+    kp = kp_record[0]
+    R0 = R[0]
     (xl, x_prior, zp, z, y, Pl, P_prior, Ql, Lx, S, sig, sig_f, sig_air, d, scratch, reps,
      failed, s, near, pts) = buffers
     nl = len(width)
@@ -319,6 +331,16 @@ def _group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.
     return total
 
 
+def group_widths(num: int) -> Widths:
+    """The lane-count tuples (``len``: filters per group) of the large groups, the small
+    ones and the lone aircraft that :func:`bank_range` steps ``num`` aircraft in, over
+    all of them or in chunks of :data:`_CHUNK` (a multiple of :data:`_LARGE`, itself one
+    of :data:`_SMALL`, so the chunks have no other sizes); None for a size no group has."""
+    return ((0,) * (2 * _LARGE) if num >= _LARGE else None,
+            (0,) * (2 * _SMALL) if num % _LARGE >= _SMALL else None,
+            (0, 0) if num % _SMALL else None)
+
+
 def store_size(num: int) -> int:
     """Length of the buffer of :func:`store_views` for ``num`` aircraft."""
     return 2 * num * (2 * DIM_X + DIM_X * DIM_X + GUST_WIDTH) + 4 * num
@@ -356,83 +378,63 @@ def _constants(consts: np.ndarray) -> tuple[float, float, Any, Any, Any, Any]:
 
 
 @njit(cache=True)
-def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, dt: float, order: int,
-               kp: KernelParams, Wm: np.ndarray, Wc: np.ndarray, scale: float,
-               adapt: np.ndarray, gust: np.ndarray, x: np.ndarray, P: np.ndarray,
-               Q: np.ndarray, gusts: np.ndarray, R: np.ndarray, repairs: np.ndarray,
-               hat: np.ndarray, std: np.ndarray) -> int:
-    """Advance the filters of aircraft ``lo..hi-1`` by one sample; returns repairs made.
+def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, order: tuple[int, ...],
+               large: tuple[int, ...] | None, small: tuple[int, ...] | None,
+               pair: tuple[int, ...] | None, kp_record: np.ndarray, consts: np.ndarray,
+               R: np.ndarray, store: np.ndarray, repairs: np.ndarray) -> int:
+    """Advance the filters of aircraft ``lo..hi-1`` by one sample, in this thread; returns
+    the repairs made. The bank's serial kernel (``lo, hi = 0, N``).
 
     Args:
         meas: (N, 13) sensor samples. inputs: (N, 4) the surfaces' increments over the step
             (rad: effective aileron, elevator), then whether each is suspect (1.0: its
-            random walk's floor is the suspect one). dt: step (s). order: integrator
-            order (1, 2 or 4). kp: airframe constants. Wm, Wc: sigma weights. scale:
-            ``n + lambda``.
-        adapt: (5,) ``q_min^2, q_max^2, nis_low, nis_high, q_suspect^2`` of the adaptive
-            surface noise.
-        gust: (2,) gain per sample and floor (m^2/s^2) of the adaptive air-velocity noise.
-        x, P, Q, gusts: (2N, 9), (2N, 9, 9), (2N, 9), (2N, 4) filter states, covariances,
-            process noise (its diagonal) and gust state (updated in place). R: (1, 8, 8)
-            measurement noise. repairs: (2N,) counts.
-        hat, std: (N, 2) outputs, each aircraft's effective aileron and elevator estimates
-            and their standard deviations (rad).
+            random walk's floor is the suspect one).
+        order: the integrator (:func:`detectors.process_model.order_key`).
+        large, small, pair: :func:`group_widths` of the bank. The aircraft go in groups
+            of :data:`_LARGE` while they fill one, then of :data:`_SMALL`, then one by
+            one, each size only if its width is given (a size that is None does not
+            compile).
+        kp_record: the airframe as :func:`uasfault_env.params.kernel_record`.
+        consts: :func:`pack_constants`. R: (1, 8, 8) measurement noise.
+        store: the filters and read-outs (:func:`store_views`), updated in place.
+        repairs: (2N,) counts of covariance repairs.
 
-    The aircraft go in groups of :data:`_LARGE`, then :data:`_SMALL`, then one by one; a
-    group's filters are copied into SIMD lanes (:mod:`detectors.ukf_lanes`) and back. The
-    sigma points and the other per-step quantities live only in this call (one set of
+    A group's filters are copied into SIMD lanes (:mod:`detectors.ukf_lanes`) and back.
+    The sigma points and the other per-step quantities live only in this call (one set of
     buffers for all groups), so the memory kept per aircraft is its filters' state.
     """
-    buffers = _buffers(x.shape[1], Wm.shape[0], R.shape[1], 2 * min(_LARGE, hi - lo))
+    buffers = group_buffers(2 * min(_LARGE, hi - lo))
     total = 0
     g_lo = lo
-    while g_lo + _LARGE <= hi:
-        total += _group_step(g_lo, _LARGE_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale,
-                             adapt, gust, x, P, Q, gusts, R[0], repairs, hat, std, buffers)
-        g_lo += _LARGE
-    while g_lo + _SMALL <= hi:
-        total += _group_step(g_lo, _SMALL_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale,
-                             adapt, gust, x, P, Q, gusts, R[0], repairs, hat, std, buffers)
-        g_lo += _SMALL
-    for i in range(g_lo, hi):
-        total += _group_step(i, _PAIR_WIDTH, meas, inputs, dt, order, kp, Wm, Wc, scale, adapt,
-                             gust, x, P, Q, gusts, R[0], repairs, hat, std, buffers)
+    if large is not None:
+        while g_lo + _LARGE <= hi:
+            total += group_step(g_lo, large, meas, inputs, order, kp_record, consts, R, store,
+                                repairs, buffers)
+            g_lo += _LARGE
+    if small is not None:
+        while g_lo + _SMALL <= hi:
+            total += group_step(g_lo, small, meas, inputs, order, kp_record, consts, R, store,
+                                repairs, buffers)
+            g_lo += _SMALL
+    if pair is not None:
+        for i in range(g_lo, hi):
+            total += group_step(i, pair, meas, inputs, order, kp_record, consts, R, store,
+                                repairs, buffers)
     return total
 
 
-@njit(cache=True)
-def bank_serial(meas: np.ndarray, inputs: np.ndarray, order: int, kp_record: np.ndarray,
-                consts: np.ndarray, R: np.ndarray, store: np.ndarray,
-                repairs: np.ndarray) -> int:
-    """:func:`bank_range` over all aircraft, in this thread.
-
-    ``kp_record``: the airframe as :func:`uasfault_env.params.kernel_record`; ``consts``:
-    :func:`pack_constants`; ``store``: the filters and read-outs (:func:`store_views`).
-    """
-    dt, scale, adapt, gust, Wm, Wc = _constants(consts)
-    num = meas.shape[0]
-    x, P, Q, gusts, hat, std = store_views(store, num)
-    return bank_range(0, num, meas, inputs, dt, order, kp_record[0], Wm, Wc, scale, adapt, gust,
-                      x, P, Q, gusts, R, repairs, hat, std)
-
-
 @njit(cache=True, parallel=True)
-def bank_parallel(meas: np.ndarray, inputs: np.ndarray, order: int, kp_record: np.ndarray,
-                  consts: np.ndarray, R: np.ndarray, store: np.ndarray,
+def bank_parallel(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray,
+                  order: tuple[int, ...], large: tuple[int, ...] | None,
+                  small: tuple[int, ...] | None, pair: tuple[int, ...] | None,
+                  kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray, store: np.ndarray,
                   repairs: np.ndarray) -> int:
-    """:func:`bank_serial` over chunks of aircraft in parallel threads (same results).
-
-    (``kp_record`` is read inside the loop: numba 0.68 cannot hand a record variable to a
-    parallel loop's body.)
-    """
-    dt, scale, adapt, gust, Wm, Wc = _constants(consts)
-    num = meas.shape[0]
-    x, P, Q, gusts, hat, std = store_views(store, num)
-    chunks = (num + _CHUNK - 1) // _CHUNK
+    """:func:`bank_range` over chunks of :data:`_CHUNK` aircraft in parallel threads (same
+    results)."""
+    chunks = (hi - lo + _CHUNK - 1) // _CHUNK
     total = 0
     for c in prange(chunks):
-        lo = c * _CHUNK
-        hi = min(num, lo + _CHUNK)
-        total += bank_range(lo, hi, meas, inputs, dt, order, kp_record[0], Wm, Wc, scale, adapt,
-                            gust, x, P, Q, gusts, R, repairs, hat, std)
+        start = lo + c * _CHUNK
+        total += bank_range(start, min(hi, start + _CHUNK), meas, inputs, order, large, small,
+                            pair, kp_record, consts, R, store, repairs)
     return total

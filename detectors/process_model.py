@@ -26,6 +26,12 @@ The measurement model (eq. 47) takes the states measured directly, ``p q r phi t
 and the air data the paper lists as filter inputs, airspeed, angle of attack and
 sideslip, of the state's velocity. The ground-velocity sensors ``u v w`` are not used: they
 differ from the air velocity by the unknown wind.
+
+Compilation: the integrator is a compile-time choice (:func:`order_key`), so a kernel
+compiles only the one it flies. The helpers are inlined by LLVM (``forceinline``), not by
+numba (``inline="always"``): numba would type a copy of a body at every call site, and an
+integrator calls the rigid-body rates once per stage; LLVM inlines the compiled body, so
+the vector loop of :func:`propagate_points` still sees straight-line code.
 """
 
 from __future__ import annotations
@@ -75,13 +81,13 @@ _T3, _T5, _T7, _T9, _T11 = 1.0 / 3.0, 1.0 / 5.0, 1.0 / 7.0, 1.0 / 9.0, 1.0 / 11.
 _A3, _A5, _A7, _A9, _A11 = 1.0 / 6.0, 3.0 / 40.0, 5.0 / 112.0, 35.0 / 1152.0, 63.0 / 2816.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def trig(phi: float, theta: float) -> Trig:
     """:data:`Trig` of roll ``phi`` and pitch ``theta`` (rad)."""
     return math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _turn(c: float, s: float, step: float, near: bool) -> tuple[float, float, bool]:
     """Cosine and sine of ``x + step`` from those of ``x`` (angle addition), and whether
     ``|step| <= SMALL_ANGLE``. Small steps take the series; larger ones the library,
@@ -96,7 +102,7 @@ def _turn(c: float, s: float, step: float, near: bool) -> tuple[float, float, bo
     return c * cs - s * ss, s * cs + c * ss, small
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def turned(t: Trig, d_phi: float, d_theta: float, near: bool) -> tuple[Trig, bool]:
     """:data:`Trig` of roll and pitch ``d_phi``, ``d_theta`` (rad) beyond those of ``t``:
     states near each other (a sigma point and its mean, an integrator's stage and its
@@ -108,7 +114,7 @@ def turned(t: Trig, d_phi: float, d_theta: float, near: bool) -> tuple[Trig, boo
     return (cf, sf, ct, st), (small_phi and small_theta) or not near
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def air_terms_near(ur: float, vr: float, wr: float, u0: float, w0: float, alpha0: float,
                    beta0: float, cb0: float, sb0: float, rho: float, kp: KernelParams,
                    ) -> tuple[AirTerms, bool]:
@@ -131,7 +137,7 @@ def air_terms_near(ur: float, vr: float, wr: float, u0: float, w0: float, alpha0
     return (alpha, beta, ca, sa, cb, sb, qbar_s, c2v, b2v), ok
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _rate(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, t: Trig,
           air: AirTerms, aileron: float, elevator: float, thrust: float,
           kp: KernelParams) -> Rigid:
@@ -143,7 +149,7 @@ def _rate(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, t: T
     return d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _stage_air(y0: float, y1: float, y2: float, x0: float, x2: float, air: AirTerms,
                rho: float, kp: KernelParams, near: bool) -> tuple[AirTerms, bool]:
     """Air terms of an integrator stage's ``y0, y1, y2`` (m/s): from the start's ``x0, x2,
@@ -153,10 +159,19 @@ def _stage_air(y0: float, y1: float, y2: float, x0: float, x2: float, air: AirTe
     return air_terms(y0, y1, y2, rho, kp), True
 
 
+def order_key(order: int) -> tuple[int, ...]:
+    """The integrator of ``order`` (1 Euler, 2 Heun, 4 RK4) as the kernels take it: a tuple
+    of ``order`` zeros, whose length the compiler knows, so that a kernel compiles only
+    the integrator it is given (numba prunes the others' branches before typing them)."""
+    if order not in (1, 2, 4):
+        raise ValueError(f"order must be 1, 2 or 4, got {order!r}")
+    return (0,) * order
+
+
 @njit(cache=True)
 def propagate(xa: np.ndarray, own_is_aileron: bool, increment: float, other: float,
-              thrust: float, rho: float, dt: float, order: int, kp: KernelParams,
-              out: np.ndarray) -> None:
+              thrust: float, rho: float, dt: float, order: tuple[int, ...],
+              kp: KernelParams, out: np.ndarray) -> None:
     """One step of one augmented state ``xa`` (9,) into ``out`` (9,).
 
     The own surface moves by ``increment`` (rad) at the start of the step, as the
@@ -169,7 +184,8 @@ def propagate(xa: np.ndarray, own_is_aileron: bool, increment: float, other: flo
         other: the other effective surface over the step (rad): the other filter's
             estimate plus its increment.
         thrust: measured thrust (N). rho: air density (kg/m^3). dt: step (s).
-        order: 1 Euler (the paper's eq. 27), 2 Heun (explicit trapezoid), 4 classical RK4.
+        order: the integrator as :func:`order_key` of its order: 1 Euler (the paper's
+            eq. 27), 2 Heun (explicit trapezoid), 4 classical RK4.
     """
     own = xa[8] + increment
     ail, ele = (own, other) if own_is_aileron else (other, own)
@@ -182,15 +198,15 @@ def propagate(xa: np.ndarray, own_is_aileron: bool, increment: float, other: flo
 @njit(cache=True)
 def step_exact(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float, x6: float,
                x7: float, ail: float, ele: float, thrust: float, rho: float, dt: float,
-               order: int, kp: KernelParams) -> Rigid:
+               order: tuple[int, ...], kp: KernelParams) -> Rigid:
     """``u v w p q r phi theta`` one step ``dt`` (s) later by the integrator of ``order``
-    (1, 2 or 4), with effective aileron ``ail`` and elevator ``ele`` (rad) held: the
-    start's trig and air terms from the library, later stages' by :func:`turned` and the
-    library (see :func:`euler_step`)."""
+    (:func:`order_key`), with effective aileron ``ail`` and elevator ``ele`` (rad) held:
+    the start's trig and air terms from the library, later stages' by :func:`turned` and
+    the library (see :func:`euler_step`)."""
     x, t, air = (x0, x1, x2, x3, x4, x5, x6, x7), trig(x6, x7), air_terms(x0, x1, x2, rho, kp)
-    if order == 1:
+    if len(order) == 1:
         return euler_step(x, t, air, ail, ele, thrust, dt, kp)
-    if order == 2:
+    if len(order) == 2:
         return heun_step(x, t, air, ail, ele, thrust, rho, dt, kp, False)[0]
     return rk4_step(x, t, air, ail, ele, thrust, rho, dt, kp, False)[0]
 
@@ -201,9 +217,9 @@ def step_exact(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
 # turn ``t`` (:func:`turned`) and take their air terms from the library, or, if ``near``,
 # from the start's by :func:`air_terms_near`; the flag returned says whether the series
 # held (always True unless ``near``). One function per method, so that a caller compiles
-# only the methods it calls.
+# only the method of its ``order`` (:func:`order_key`).
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def euler_step(x: Rigid, t: Trig, air: AirTerms, ail: float, ele: float, thrust: float,
                dt: float, kp: KernelParams) -> Rigid:
     """Euler's method (the paper's eq. 27): ``x`` (``u .. theta``) one step ``dt`` (s)
@@ -213,7 +229,7 @@ def euler_step(x: Rigid, t: Trig, air: AirTerms, ail: float, ele: float, thrust:
             x[4] + dt * a[4], x[5] + dt * a[5], x[6] + dt * a[6], x[7] + dt * a[7])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _stage(x: Rigid, t: Trig, air: AirTerms, k: Rigid, c: float, ail: float, ele: float,
            thrust: float, rho: float, kp: KernelParams, near: bool) -> tuple[Rigid, bool]:
     """Rates at a later stage ``x + c k`` of an integrator started at ``x`` (whose trig and
@@ -225,7 +241,7 @@ def _stage(x: Rigid, t: Trig, air: AirTerms, k: Rigid, c: float, ail: float, ele
                  ele, thrust, kp), ok_t & ok_a
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def heun_step(x: Rigid, t: Trig, air: AirTerms, ail: float, ele: float, thrust: float,
               rho: float, dt: float, kp: KernelParams, near: bool) -> tuple[Rigid, bool]:
     """Heun's method (explicit trapezoid), as :func:`euler_step`."""
@@ -238,7 +254,7 @@ def heun_step(x: Rigid, t: Trig, air: AirTerms, ail: float, ele: float, thrust: 
             x6 + h * (a[6] + b[6]), x7 + h * (a[7] + b[7])), ok
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def rk4_step(x: Rigid, t: Trig, air: AirTerms, ail: float, ele: float, thrust: float,
              rho: float, dt: float, kp: KernelParams, near: bool) -> tuple[Rigid, bool]:
     """The classical fourth-order Runge-Kutta method, as :func:`euler_step`."""
@@ -274,7 +290,7 @@ PT_OUT, PT_HELD = 24, 32
 POINT_FIELDS = 33
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _near_start(pts: np.ndarray, p: int, kp: KernelParams,
                 ) -> tuple[Rigid, Trig, AirTerms, float, float, float, float, bool]:
     """Point ``p``'s state, its trig and air terms by the series from its nearby state's
@@ -294,7 +310,7 @@ def _near_start(pts: np.ndarray, p: int, kp: KernelParams,
             pts[PT_RHO * n + p], ok_air & ok_trig)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _store(pts: np.ndarray, p: int, y: Rigid, held: bool) -> None:
     """Point ``p``'s result ``y`` and whether its series held."""
     n = POINTS
@@ -305,7 +321,7 @@ def _store(pts: np.ndarray, p: int, y: Rigid, held: bool) -> None:
 
 
 @njit(cache=True, error_model="numpy")
-def propagate_points(pts: np.ndarray, npt: int, dt: float, order: int,
+def propagate_points(pts: np.ndarray, npt: int, dt: float, order: tuple[int, ...],
                      kp: KernelParams) -> int:
     """:func:`step_exact` of the first ``npt`` points (at most :data:`POINTS`) of the point
     buffer ``pts`` (``POINT_FIELDS * POINTS``,): row ``f`` of the ``PT_*`` fields is
@@ -315,13 +331,13 @@ def propagate_points(pts: np.ndarray, npt: int, dt: float, order: int,
     series (:func:`turned`, :func:`air_terms_near`): branch-free arithmetic whose loop over
     the points compiles to vector instructions (the rows' offsets are constants, so the
     compiler sees that they do not overlap). Points where a series did not hold are redone
-    by :func:`step_exact`; returns how many.
+    by :func:`step_exact`; returns how many. ``order``: :func:`order_key`.
     """
-    if order == 1:
+    if len(order) == 1:
         for p in range(npt):
             x, t, air, ail, ele, thrust, _, held = _near_start(pts, p, kp)
             _store(pts, p, euler_step(x, t, air, ail, ele, thrust, dt, kp), held)
-    elif order == 2:
+    elif len(order) == 2:
         for p in range(npt):
             x, t, air, ail, ele, thrust, rho, held = _near_start(pts, p, kp)
             y, ok = heun_step(x, t, air, ail, ele, thrust, rho, dt, kp, True)

@@ -11,7 +11,7 @@ from gymnasium.utils import RecordConstructorArgs
 from numba import njit
 
 from detectors.bank import ENGINES, FROM_UKF1, BankParams, UKFBank, state_estimate
-from detectors.bank_kernel import bank_serial, store_views
+from detectors.bank_kernel import group_buffers, group_step, store_views
 from detectors.decision import (
     CONFIDENCE,
     DETECT,
@@ -85,7 +85,8 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
 
 @njit(cache=True)
 def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, replace: bool,
-                 out: np.ndarray, row: np.ndarray, x_hat: np.ndarray, order: int,
+                 out: np.ndarray, row: np.ndarray, x_hat: np.ndarray,
+                 order: tuple[int, ...], large: None, small: None, pair: tuple[int, ...],
                  kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray, store: np.ndarray,
                  repairs: np.ndarray, servo: np.ndarray, inputs: np.ndarray,
                  steps: np.ndarray, dt: float, const: np.ndarray, decided: np.ndarray,
@@ -93,15 +94,18 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
                  hist_count: np.ndarray) -> None:
     """One env step of a single aircraft's detector in one compiled call: per sensor sample
     of ``samples`` (sub-steps, 13), the healthy servos with the ``commands`` (1, 5)
-    applied over the step, the bank and the decision logic; then :func:`_single_outputs`.
-    The arguments after ``x_hat`` are :meth:`UKFBank.kernel_state` and
-    :meth:`FaultDecision.kernel_state`.
+    applied over the step, the bank (its one group, the aircraft's ``pair`` of filters)
+    and the decision logic; then :func:`_single_outputs`. The arguments after ``x_hat``
+    are :meth:`UKFBank.kernel_state` (of one aircraft: ``large`` and ``small`` are None)
+    and :meth:`FaultDecision.kernel_state`.
     """
     states, _, _, _, hat, std = store_views(store, 1)
+    buffers = group_buffers(2)
     for k in range(samples.shape[0]):
         sample = samples[k:k + 1]
         healthy_step(dt, commands, servo, decided, const, inputs)
-        bank_serial(sample, inputs, order, kp_record, consts, R, store, repairs)
+        group_step(0, pair, sample, inputs, order, kp_record, consts, R, store, repairs,
+                   buffers)
         decide(steps, dt, hat, std, sample, const, decided, flag, kind, hist, hist_count)
     _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
 

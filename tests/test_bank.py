@@ -266,14 +266,42 @@ def test_reset_starts_at_the_measurement_with_sensor_spread(lock_flight: dict[st
     np.testing.assert_allclose(bank.delta_std[0], BankParams().initial_surface_std, rtol=1e-15)
 
 
+def _group_sizes(lo: int, hi: int) -> set[int]:
+    """The aircraft per group of ``bank_range(lo, hi)`` with every width given."""
+    sizes, at = set(), lo
+    for size in (bank_kernel._LARGE, bank_kernel._SMALL, 1):
+        if (hi - at) // size:
+            sizes.add(size)
+        at += (hi - at) // size * size
+    return sizes
+
+
+@pytest.mark.parametrize("num", [*range(1, 80), 127, 128, 129, 255, 256, 300, 1000, 1024])
+def test_group_widths_are_those_of_the_groups(num: int):
+    """The bank compiles a group size only if one of its groups has it, serial over all
+    aircraft or in parallel chunks, and every group's size has its width."""
+    chunk = bank_kernel._CHUNK
+    serial = _group_sizes(0, num)
+    chunks = set().union(*(_group_sizes(lo, min(num, lo + chunk))
+                           for lo in range(0, num, chunk)))
+    assert serial == chunks
+    widths = bank_kernel.group_widths(num)
+    sizes = (bank_kernel._LARGE, bank_kernel._SMALL, 1)
+    assert {size for size, w in zip(sizes, widths, strict=True) if w is not None} == serial
+    for size, w in zip(sizes, widths, strict=True):
+        assert w is None or len(w) == 2 * size
+
+
 def test_parallel_bank_equals_single_aircraft_banks(lock_flight: dict[str, Any]):
     """N >= PARALLEL_MIN_AIRCRAFT runs the threaded kernel (with 2+ numba threads), here
     with aircraft in large and small SIMD groups and alone: each aircraft's filters equal
     a one-aircraft bank's fed the same samples, bit for bit."""
     meas, cmd, std = lock_flight["meas"], lock_flight["cmd"], lock_flight["sensor_std"]
-    n = max(PARALLEL_MIN_AIRCRAFT, 2 * bank_kernel._LARGE) + bank_kernel._SMALL + 3
-    assert n <= bank_kernel._CHUNK  # one work item: every group width in one range
-    offsets = np.arange(n) * 20  # n different stretches of flight
+    chunk = bank_kernel._CHUNK
+    n = chunk + 2 * bank_kernel._LARGE + bank_kernel._SMALL + 3
+    # Two work items, the second with every group width.
+    assert PARALLEL_MIN_AIRCRAFT <= n <= 2 * chunk
+    offsets = np.arange(n) * 11  # n different stretches of flight
     many = UKFBank(n, DT, std)
     singles = [UKFBank(1, DT, std) for _ in range(n)]
     for i in range(n):

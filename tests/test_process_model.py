@@ -92,7 +92,7 @@ def test_propagate_integrates_the_plant_derivative(order: int):
         inc = rng.normal(0.0, 0.01)
         xa = np.r_[x8, ail]
         out = np.empty(9)
-        propagate(xa, True, inc, ele, thrust, rho, dt, order, kp, out)
+        propagate(xa, True, inc, ele, thrust, rho, dt, pm.order_key(order), kp, out)
 
         def f(y: np.ndarray, a: float = float(ail + inc), e: float = float(ele)) -> np.ndarray:
             return _plant_rate(y, a, e, thrust)
@@ -141,13 +141,14 @@ def test_propagate_points_equals_propagate(order: int, lanes: int):
             row(pm.PT_THRUST)[p], row(pm.PT_RHO)[p] = thrust, rho
             for r, value in enumerate(near):
                 row(pm.PT_NEAR_AIR + r)[p] = value
-    redone = pm.propagate_points(pts, npt, dt, order, kp)
+    redone = pm.propagate_points(pts, npt, dt, pm.order_key(order), kp)
     held = row(pm.PT_HELD)[:npt] == 1.0
     assert redone == np.count_nonzero(~held)
     assert 0 < redone < npt  # both paths exercised
     out = np.empty(9)
     for p in range(npt):
-        propagate(states[p], True, 0.0, -0.02, thrust, rho, dt, order, kp, out)
+        propagate(states[p], True, 0.0, -0.02, thrust, rho, dt, pm.order_key(order), kp,
+                  out)
         got = np.array([row(pm.PT_OUT + j)[p] for j in range(8)])
         if held[p]:
             np.testing.assert_allclose(got, out[:8], rtol=1e-14, atol=1e-14)
