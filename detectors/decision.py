@@ -45,25 +45,26 @@ turbulence and with a detector model that is only nominal:
 5. **Kind.** While flagged, the last ``window`` seconds (at most) of the estimate since
    the flag, less the calibration's offset at the flag, against ``delta_h`` are
    classified (the first quarter second after the flag, and what remains then of the
-   surface's run to its fault, left out of the fits): hard-over (at a travel limit, far from the healthy
-   surface); lock-in-place if the estimate holds still over the newest half second while
-   the command moves; then, when the reference moves, a fit ``a delta_h + b``: floating
-   (motion the fit does not explain), lock-in-place (slope below 0.2: the surface
-   ignores the command, or moved against it to its position), loss of effectiveness
-   (slope below 0.8, or near 1 and the proportional fit ``a delta_h`` as good as the
-   offset one: a control power some per cent off blurs the slope, but a loss of
-   effectiveness scales the command about zero where a bias shifts it) or bias; when
+   surface's run to its fault, left out of the fits): hard-over (at a travel limit, far
+   from the healthy surface); lock-in-place if the estimate holds still over the newest
+   half second while the command moves; then, when the reference moves, a fit
+   ``a delta_h + b``: floating (motion the fit does not explain), lock-in-place (slope
+   below 0.2: the surface ignores the command, or moved against it to its position),
+   hard-over of one side (half the command plus half a travel limit), loss of
+   effectiveness (slope below 0.8, or near 1 and the proportional fit ``a delta_h`` as
+   good as the offset one: a control power some per cent off blurs the slope, but a loss
+   of effectiveness scales the command about zero where a bias shifts it) or bias; when
    the reference is still, floating if the estimate's offset from it moves, lock if the
    command rests at a travel limit with the surface far from it (it does not follow),
    else no new verdict (a lock, a bias and a loss of effectiveness cannot be told apart
-   while the command is still). Until the fits can leave the run out, only a hard-over
-   or a lock is called. A verdict stands until a window that moved the command at
-   least 0.7 times as much judges again, so the kind is that of the most telling
-   stretch since the flag; a flag raised with no verdict at all (neither the command
-   nor the surface moved: the surface stepped by itself) is a bias with confidence 0.3.
-   "Moving" is judged against the estimate's own noise. The history keeps every second
-   sample. The kind is "none" until the first verdict, at most about 0.75 s after a
-   flag is raised. The confidence is a margin score in [0, 1].
+   while the command is still). Until the fits can leave the run out, only a hard-over or
+   a lock is called. A verdict stands until a window that moved the command at least 0.7
+   times as much judges again, so the kind is that of the most telling stretch since the
+   flag; a flag raised with no verdict at all (neither the command nor the surface moved:
+   the surface stepped by itself) is a bias with confidence 0.3. "Moving" is judged
+   against the estimate's own noise. The history keeps every second sample. The kind is
+   "none" until the first verdict, at most about 0.75 s after a flag is raised. The
+   confidence is a margin score in [0, 1].
 """
 
 from __future__ import annotations
@@ -246,6 +247,12 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
         if slope < 0.2:  # ignores the command, or went against it to its position: lock
             return 1, min(1.0, abs(sd_ref - sd_hat) / sd_ref), sd_ref
         if slope < 0.8:
+            if (abs(slope - 0.5) < 0.15
+                    and abs(abs(mh - slope * mr) - 0.5 * limit) < 0.1 * limit):
+                # Half the command plus half a travel limit: one side of the pair is hard
+                # over (its effective surface would pass for a loss of effectiveness).
+                return 3, min(1.0, 1.0 - abs(abs(mh - slope * mr) - 0.5 * limit)
+                              / (0.1 * limit)), sd_ref
             return 4, min(1.0, (1.0 - slope) / 0.4), sd_ref  # follows a fraction of it: LoE
         if slope < 1.2:
             # Near 1 (a control power off by some per cent blurs the slope): a loss of
@@ -271,8 +278,10 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
 #: The kind's history keeps every HISTORY_STRIDE-th sample (at 0.01 s, 50 Hz: the
 #: surfaces' motion is far slower; half the memory of the vector env's largest array).
 HISTORY_STRIDE = 2
-#: From this many aircraft on, the decision runs in parallel threads.
-PARALLEL_MIN_AIRCRAFT = 64
+#: From this many aircraft on, the decision runs in parallel threads (as the bank,
+#: :data:`detectors.bank_kernel.PARALLEL_MIN_AIRCRAFT`: below it, waking the threads costs
+#: more than the work).
+PARALLEL_MIN_AIRCRAFT = 129
 #: Regressors of the calibration: 1, alpha - alpha0.
 N_REGRESSORS = 2
 # Columns of the packed per-actuator float state (N, 2, WIDTH): the CUSUM statistics, the

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from numba import get_num_threads
 
 from detectors import decision as decision_module
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
@@ -295,13 +296,13 @@ def test_calibration_learns_a_model_error_and_still_flags_a_fault():
 
 
 # ------------------------------------------------------------------ 3. kinds
-#: (case, the kind it must be called): the five kinds, then what the effective surface
-#: shows when one side of a pair runs hard over (half the command plus an offset: a loss
-#: of effectiveness), and a bias seen through a control power 10 % low (a slope near 1
-#: alone would not tell it from a loss of effectiveness).
+#: (case, the kind it must be called): the five kinds, then one side of a pair running
+#: hard over (its effective surface follows half the command plus half a travel limit),
+#: and a bias seen through a control power 10 % low (a slope near 1 alone would not tell
+#: it from a loss of effectiveness).
 CASES = (("lock_in_place", "lock_in_place"), ("hard_over", "hard_over"), ("bias", "bias"),
          ("loss_of_effectiveness", "loss_of_effectiveness"), ("floating", "floating"),
-         ("one_side_hard_over", "loss_of_effectiveness"), ("bias_low_gain", "bias"))
+         ("one_side_hard_over", "hard_over"), ("bias_low_gain", "bias"))
 
 
 @pytest.mark.parametrize("actuator", [0, 1])
@@ -369,6 +370,32 @@ def test_kinds_of_synthetic_histories(actuator: int):
         values, counts = np.unique(kinds_arr[late, i], return_counts=True)
         assert share >= 0.9, f"{case}: classified as {dict(zip(values, counts, strict=True))}"
     assert set(KIND_NAMES) >= {expected for _, expected in CASES}
+
+
+def test_parallel_decision_equals_the_serial_one():
+    """From PARALLEL_MIN_AIRCRAFT aircraft on the threaded kernel runs (with 2+ numba
+    threads); its flags, kinds and state equal the serial kernel's bit for bit."""
+    num, steps = decision_module.PARALLEL_MIN_AIRCRAFT, 700
+    rng = np.random.default_rng(7)
+    runs = [FaultDecision(num, DT, params=DecisionParams(warmup=1.0)) for _ in range(2)]
+    assert runs[0]._decide is decision_module.decide_parallel or get_num_threads() == 1
+    runs[1]._decide = decision_module.decide
+    size = rng.uniform(1.0, 6.0, num) * DEG  # a step fault of each aircraft's size
+    samples = np.tile(SAMPLE, (num, 1))
+    std = np.full((num, 2), 0.1 * DEG)
+    for k in range(steps):
+        cmd = channels(np.full(num, 4.0 * DEG * math.sin(0.02 * k)), np.full(num, -0.05))
+        noise = 0.05 * DEG * rng.standard_normal((num, 2))
+        for fd in runs:
+            fd.healthy(cmd)
+            hat = fd.reference + noise
+            if k >= 300:
+                hat[::2, 0] += size[::2]
+                hat[1::2, 1] += size[1::2] * math.sin(0.05 * k)
+            fd.step(samples, hat, std)
+    assert runs[0].flag.any() and (runs[0].kind > 0).any()
+    for name in ("flag", "kind", "state"):
+        np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name))
 
 
 # ------------------------------------------------------------------ 4. healthy replica
