@@ -1,22 +1,43 @@
 """Frozen benchmark suites of fault scenarios, each with a computed recoverability label.
 
 A :class:`Scenario` is one flight of ``UASFault-v0``: the faults it schedules, the seed,
-the length and the turbulence. :func:`standard_suite` is the frozen fault benchmark
-(:data:`STANDARD_SIZE` scenarios, enumerated, sizes, signs, onsets, seeds and turbulence
-drawn from ``np.random.default_rng(STANDARD_SEED)``); :func:`nominal_suite` flies without
-faults; :func:`load_suite` takes either name or a JSON file.
+the length and the condition (turbulence and plant uncertainty). Three frozen suites serve
+the protocol of learned control (issue 14):
 
-Standard suite (every scenario 100 s, faults permanent)
+=================  ========================================================================
+suite              use
+=================  ========================================================================
+``train``          not a list: the random fault sampler :func:`train_sampler` (every target
+                   and kind of the suites, sizes and onsets covering theirs) in the
+                   conditions :data:`TRAIN_TURBULENCE` x :data:`TRAIN_PLANT_UNCERTAINTY`
+``validation``     :func:`validation_suite`: selection of recipes, checkpoints and
+                   hyper-parameters; the families of the test suite with other seeds
+                   (:data:`VALIDATION_SEED`), sizes (:data:`VALIDATION_SIZES`) and onsets
+                   (:data:`VALIDATION_ONSETS`); no scenario in common with ``test``
+``test``           :func:`test_suite`: what README reports
+=================  ========================================================================
+
+Both lists fly in the two :data:`CONDITIONS`, reported apart: still air with the nominal
+plant, and moderate turbulence with 10 % plant uncertainty. ``standard``
+(:func:`standard_suite`, the benchmark before issue 14) is the test suite's draws with
+its turbulent half on the nominal plant; it stays accepted so that earlier commands and
+result files work. :func:`nominal_suite` flies without faults; :func:`load_suite` takes a
+name of :data:`SUITES` or a JSON file.
+
+Test and validation suites (every scenario 100 s, faults permanent; :data:`STANDARD_SIZE`
+scenarios, enumerated; sizes, signs, onsets, seeds and conditions drawn from
+``np.random.default_rng(seed)``)
     * 60 single faults: each of the 5 kinds on each of the 6 targets (effective
       ``aileron``/``elevator`` and the four physical sides) at two sizes; of the two sizes
-      of a (target, kind), one flies in still air and the other in moderate turbulence.
+      of a (target, kind), one flies in each condition.
     * 25 simultaneous effective faults: every (aileron kind, elevator kind) pair.
     * 20 simultaneous physical-side faults: one aileron side and one elevator side.
 
-    Onsets are drawn from :data:`ONSETS`; in a simultaneous pair the elevator fault starts
-    0 or 5 s after the aileron fault. Sizes (:data:`SIZES`): lock at 2 or 8 deg, or at the
-    onset position (``position=None``); floating with standard deviation 2 or 6 deg at
-    0.5 Hz; hard-over up or down; loss of effectiveness leaving 60 % or 20 %; bias 2 or 6 deg.
+    Onsets are drawn from :data:`ONSETS` (test; validation :data:`VALIDATION_ONSETS`); in a
+    simultaneous pair the elevator fault starts 0 or 5 s after the aileron fault. Test
+    sizes (:data:`SIZES`): lock at 2 or 8 deg, or at the onset position
+    (``position=None``); floating with standard deviation 2 or 6 deg at 0.5 Hz; hard-over
+    up or down; loss of effectiveness leaving 60 % or 20 %; bias 2 or 6 deg.
 
 Recoverability label
     A scenario is **recoverable** when, for every set of faults active together (checked at
@@ -62,9 +83,9 @@ Recoverability label
     margins, so those scenarios are unrecoverable.
 
 Example:
-    >>> suite = standard_suite()
-    >>> len(suite), suite == standard_suite()
-    (105, True)
+    >>> suite = test_suite()
+    >>> len(suite), suite == test_suite(), sorted({s.condition for s in suite})
+    (105, True, ['moderate/10%', 'none/0%'])
     >>> Scenario.from_dict(suite[0].to_dict()) == suite[0]
     True
 """
@@ -74,7 +95,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -98,7 +119,13 @@ from uasfault_env.dynamics import (
     W,
     plant_derivatives,
 )
-from uasfault_env.faults import FAULT_KINDS, PHYSICAL_SURFACES, Fault, compile_faults
+from uasfault_env.faults import (
+    FAULT_KINDS,
+    PHYSICAL_SURFACES,
+    Fault,
+    FaultSampler,
+    compile_faults,
+)
 from uasfault_env.params import AerosondeParams, KernelParams
 from uasfault_env.simulator import FAULT_CAPACITY
 from uasfault_env.task import TaskParams
@@ -106,15 +133,23 @@ from uasfault_env.trim import TrimPoint, trim
 from uasfault_env.wind import TURBULENCE_LEVELS
 
 __all__ = [
+    "CONDITIONS",
     "ONSETS",
     "SIZES",
     "STANDARD_SEED",
     "STANDARD_SIZE",
-    "STANDARD_TURBULENCE",
+    "SUITES",
+    "TARGETS",
+    "TRAIN_PLANT_UNCERTAINTY",
+    "TRAIN_TURBULENCE",
     "TURBULENCE",
+    "VALIDATION_ONSETS",
+    "VALIDATION_SEED",
+    "VALIDATION_SIZES",
     "RecoveryMargins",
     "Scenario",
     "SteadyFlight",
+    "condition_name",
     "load_suite",
     "make_scenario",
     "nominal_suite",
@@ -122,17 +157,28 @@ __all__ = [
     "standard_suite",
     "steady_flight",
     "surface_ranges",
+    "test_suite",
+    "train_sampler",
+    "validation_suite",
 ]
 
 TURBULENCE: tuple[str, ...] = TURBULENCE_LEVELS
 """Turbulence levels a scenario may fly in (``UASFault-v0``'s ``wind``): every level of
 :data:`uasfault_env.wind.TURBULENCE_LEVELS`."""
-STANDARD_TURBULENCE: tuple[str, ...] = ("none", "moderate")
-"""The levels the standard and nominal suites fly in (frozen with them)."""
+TARGETS: tuple[str, ...] = ("aileron", "elevator", *PHYSICAL_SURFACES)
+"""Fault targets of the suites (effective surfaces, then physical sides), and of the
+training sampler (:func:`train_sampler`)."""
 STANDARD_SEED = 20_130_528
-"""Seed of the generator that draws the standard suite (fixed: the suite is frozen)."""
+"""Seed of the generator that draws the test (and standard) suite (fixed: frozen)."""
+VALIDATION_SEED = 20_261_217
+"""Seed of the generator that draws the validation suite (fixed: frozen)."""
 STANDARD_SIZE = 105
-"""Number of scenarios in :func:`standard_suite`."""
+"""Number of scenarios in :func:`test_suite`, :func:`validation_suite` and
+:func:`standard_suite`."""
+CONDITIONS: tuple[tuple[str, float], tuple[str, float]] = (("none", 0.0), ("moderate", 0.1))
+"""The two conditions of the test and validation suites, (turbulence, plant uncertainty):
+still air with the nominal plant, and moderate turbulence with a plant 10 % off
+(``UASFault-v0``'s ``wind`` and ``plant_uncertainty``)."""
 DURATION = 100.0
 """Length of a standard or nominal scenario, s (the seed paper's runs)."""
 ONSETS: tuple[float, ...] = (10.0, 30.0, 50.0)
@@ -146,8 +192,25 @@ SIZES: dict[str, tuple[dict[str, float | int | None], ...]] = {
     "loss_of_effectiveness": ({"effectiveness": 0.6}, {"effectiveness": 0.2}),
     "bias": ({"bias": 2.0 * _DEG}, {"bias": 6.0 * _DEG}),
 }
-"""The two sizes of each kind in the standard suite (angles in rad; a drawn sign is applied
+"""The two sizes of each kind in the test suite (angles in rad; a drawn sign is applied
 to lock positions and biases; a lock is at the onset position with probability 1/4)."""
+VALIDATION_ONSETS: tuple[float, ...] = (20.0, 40.0, 60.0)
+"""Fault onset times of the validation suite, s."""
+VALIDATION_SIZES: dict[str, tuple[dict[str, float | int | None], ...]] = {
+    "lock_in_place": ({"position": 4.0 * _DEG}, {"position": 6.0 * _DEG}),
+    "floating": ({"amplitude": 3.0 * _DEG, "bandwidth": 0.3},
+                 {"amplitude": 5.0 * _DEG, "bandwidth": 0.8}),
+    "hard_over": ({"direction": 1}, {"direction": -1}),
+    "loss_of_effectiveness": ({"effectiveness": 0.4}, {"effectiveness": 0.1}),
+    "bias": ({"bias": 3.0 * _DEG}, {"bias": 5.0 * _DEG}),
+}
+"""The two sizes of each kind in the validation suite (as :data:`SIZES`; a hard-over has
+only its two directions, so its validation scenarios differ from the test's by onset)."""
+TRAIN_TURBULENCE: tuple[str, ...] = ("none", "moderate")
+"""Turbulence of the training environments, cycled over them (env i flies entry
+``i % 2``)."""
+TRAIN_PLANT_UNCERTAINTY = 0.1
+"""Plant uncertainty of every training environment (relative spread)."""
 _SIGNED = {"lock_in_place": "position", "bias": "bias"}
 _SIDES = {"aileron": ("aileron_left", "aileron_right"),
           "elevator": ("elevator_left", "elevator_right")}
@@ -172,6 +235,8 @@ class Scenario:
         recoverable: the recoverability label (module docstring); :func:`make_scenario`
             computes it.
         recoverability: a one-line justification of the label.
+        plant_uncertainty: relative spread of the plant each flight draws from its seed
+            (the env's ``plant_uncertainty``; 0: the nominal Aerosonde), in [0, 0.5].
     """
 
     name: str
@@ -181,6 +246,7 @@ class Scenario:
     turbulence: str
     recoverable: bool
     recoverability: str = ""
+    plant_uncertainty: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -208,6 +274,17 @@ class Scenario:
         if not isinstance(self.recoverable, bool):
             raise ValueError(f"Scenario {self.name!r}: 'recoverable' must be a bool, "
                              f"got {self.recoverable!r}")
+        u = self.plant_uncertainty
+        if not (isinstance(u, (int, float)) and not isinstance(u, bool) and 0.0 <= u <= 0.5):
+            raise ValueError(f"Scenario {self.name!r}: 'plant_uncertainty' must be a relative "
+                             f"spread in [0, 0.5], got {u!r}")
+        object.__setattr__(self, "plant_uncertainty", float(u))
+
+    @property
+    def condition(self) -> str:
+        """The flight's condition, ``"<turbulence>/<plant uncertainty>"``, e.g.
+        ``"none/0%"`` or ``"moderate/10%"``."""
+        return condition_name(self.turbulence, self.plant_uncertainty)
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -229,6 +306,7 @@ class Scenario:
             "turbulence": self.turbulence,
             "recoverable": self.recoverable,
             "recoverability": self.recoverability,
+            "plant_uncertainty": self.plant_uncertainty,
         }
 
     @classmethod
@@ -236,8 +314,9 @@ class Scenario:
         """Build a scenario from a dict such as :meth:`to_dict` returns.
 
         Required: ``faults`` (list of :class:`Fault` keyword dicts), ``seed``, ``duration``
-        (s) and ``turbulence``. Optional: ``name`` (default ``"scenario-<index>"``) and
-        ``recoverable`` with ``recoverability``; the label is computed when absent.
+        (s) and ``turbulence``. Optional: ``name`` (default ``"scenario-<index>"``),
+        ``plant_uncertainty`` (default 0) and ``recoverable`` with ``recoverability``; the
+        label is computed when absent.
 
         Raises:
             ValueError: on a missing or unknown key or an invalid value.
@@ -249,7 +328,7 @@ class Scenario:
         if missing:
             raise ValueError(f"scenario {index}: missing required field(s) {missing}")
         allowed = {"name", "faults", "seed", "duration", "turbulence", "recoverable",
-                   "recoverability"}
+                   "recoverability", "plant_uncertainty"}
         unknown = sorted(set(data) - allowed)
         if unknown:
             raise ValueError(f"scenario {index}: unknown field(s) {unknown}; allowed: "
@@ -261,25 +340,35 @@ class Scenario:
         except (TypeError, ValueError) as err:
             raise ValueError(f"scenario {index}: {err}") from None
         name = data.get("name") or f"scenario-{index}"
+        spread = data.get("plant_uncertainty", 0.0)
         if "recoverable" in data:
             return cls(name, faults, data["seed"], data["duration"], data["turbulence"],
-                       data["recoverable"], str(data.get("recoverability", "")))
+                       data["recoverable"], str(data.get("recoverability", "")), spread)
         return make_scenario(faults, data["seed"], data["duration"], data["turbulence"],
-                             name=name)
+                             name=name, plant_uncertainty=spread)
+
+
+def condition_name(turbulence: str, plant_uncertainty: float) -> str:
+    """``"<turbulence>/<plant uncertainty in %>"``, e.g. ``"moderate/10%"``."""
+    return f"{turbulence}/{plant_uncertainty:.0%}"
 
 
 def make_scenario(faults: Iterable[Fault], seed: int, duration: float = DURATION,
-                  turbulence: str = "none", name: str | None = None) -> Scenario:
+                  turbulence: str = "none", name: str | None = None,
+                  plant_uncertainty: float = 0.0) -> Scenario:
     """A :class:`Scenario` with its recoverability label computed (:func:`recoverability`).
 
-    ``name`` defaults to a description of the faults and the turbulence.
+    ``name`` defaults to a description of the faults and the condition (the turbulence,
+    followed by ``+<spread>%`` when the plant is uncertain).
     """
     faults = tuple(faults)
     ok, note = recoverability(faults)
     if name is None:
         what = "+".join(_describe(f) for f in faults) or "nominal"
-        name = f"{what}|{turbulence}|seed{seed}"
-    return Scenario(name, faults, seed, duration, turbulence, ok, note)
+        where = (turbulence if not plant_uncertainty
+                 else f"{turbulence}+{plant_uncertainty:.0%}")
+        name = f"{what}|{where}|seed{seed}"
+    return Scenario(name, faults, seed, duration, turbulence, ok, note, plant_uncertainty)
 
 
 def _describe(fault: Fault) -> str:
@@ -303,9 +392,9 @@ def _describe(fault: Fault) -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def _fault(rng: np.random.Generator, surface: str, kind: str, level: int,
+def _fault(rng: np.random.Generator, r: _Recipe, surface: str, kind: str, level: int,
            start: float) -> Fault:
-    params = dict(SIZES[kind][level])
+    params = dict(r.sizes[kind][level])
     if kind in _SIGNED:
         key = _SIGNED[kind]
         sign = 1.0 if rng.random() < 0.5 else -1.0
@@ -315,84 +404,132 @@ def _fault(rng: np.random.Generator, surface: str, kind: str, level: int,
     return Fault(surface, kind, start, **params)
 
 
-def _onset(rng: np.random.Generator) -> float:
-    return float(ONSETS[int(rng.integers(len(ONSETS)))])
+def _onset(rng: np.random.Generator, r: _Recipe) -> float:
+    return float(r.onsets[int(rng.integers(len(r.onsets)))])
 
 
 def _seed(rng: np.random.Generator) -> int:
     return int(rng.integers(2**31 - 1))
 
 
-@lru_cache(maxsize=1)
-def _standard() -> tuple[Scenario, ...]:
-    rng = np.random.default_rng(STANDARD_SEED)
+@dataclass(frozen=True)
+class _Recipe:
+    """How a frozen fault suite is drawn: its generator's seed, the two sizes of each kind,
+    the onsets (s) and the two conditions ((turbulence, plant uncertainty) pairs)."""
+
+    seed: int
+    sizes: Mapping[str, tuple[dict[str, float | int | None], ...]]
+    onsets: tuple[float, ...]
+    conditions: tuple[tuple[str, float], tuple[str, float]]
+
+
+_RECIPES = {
+    "standard": _Recipe(STANDARD_SEED, SIZES, ONSETS, (("none", 0.0), ("moderate", 0.0))),
+    "test": _Recipe(STANDARD_SEED, SIZES, ONSETS, CONDITIONS),
+    "validation": _Recipe(VALIDATION_SEED, VALIDATION_SIZES, VALIDATION_ONSETS, CONDITIONS),
+}
+
+
+@lru_cache(maxsize=len(_RECIPES))
+def _drawn(recipe: str) -> tuple[Scenario, ...]:
+    """The scenarios of a recipe of :data:`_RECIPES` (module docstring), labels computed."""
+    r = _RECIPES[recipe]
+    rng = np.random.default_rng(r.seed)
     out: list[Scenario] = []
-    targets = ("aileron", "elevator", *PHYSICAL_SURFACES)
-    for surface in targets:
+    for surface in TARGETS:
         for kind in FAULT_KINDS:
             calm_level = int(rng.integers(2))
             for level in (0, 1):
-                turbulence = "none" if level == calm_level else "moderate"
-                fault = _fault(rng, surface, kind, level, _onset(rng))
-                out.append(make_scenario((fault,), _seed(rng), DURATION, turbulence))
+                turbulence, spread = r.conditions[0 if level == calm_level else 1]
+                fault = _fault(rng, r, surface, kind, level, _onset(rng, r))
+                out.append(make_scenario((fault,), _seed(rng), DURATION, turbulence,
+                                         plant_uncertainty=spread))
     for kind_a in FAULT_KINDS:
         for kind_e in FAULT_KINDS:
-            out.append(_pair(rng, "aileron", kind_a, "elevator", kind_e))
+            out.append(_pair(rng, r, "aileron", kind_a, "elevator", kind_e))
     for _ in range(20):
         side_a = _SIDES["aileron"][int(rng.integers(2))]
         side_e = _SIDES["elevator"][int(rng.integers(2))]
         kind_a = FAULT_KINDS[int(rng.integers(len(FAULT_KINDS)))]
         kind_e = FAULT_KINDS[int(rng.integers(len(FAULT_KINDS)))]
-        out.append(_pair(rng, side_a, kind_a, side_e, kind_e))
+        out.append(_pair(rng, r, side_a, kind_a, side_e, kind_e))
     assert len(out) == STANDARD_SIZE
     return tuple(out)
 
 
-def _pair(rng: np.random.Generator, surface_a: str, kind_a: str, surface_e: str,
-          kind_e: str) -> Scenario:
-    start = _onset(rng)
+def _pair(rng: np.random.Generator, r: _Recipe, surface_a: str, kind_a: str,
+          surface_e: str, kind_e: str) -> Scenario:
+    start = _onset(rng, r)
     lag = 5.0 * float(rng.integers(2))
-    first = _fault(rng, surface_a, kind_a, int(rng.integers(2)), start)
-    second = _fault(rng, surface_e, kind_e, int(rng.integers(2)), start + lag)
-    turbulence = STANDARD_TURBULENCE[int(rng.integers(2))]
-    return make_scenario((first, second), _seed(rng), DURATION, turbulence)
+    first = _fault(rng, r, surface_a, kind_a, int(rng.integers(2)), start)
+    second = _fault(rng, r, surface_e, kind_e, int(rng.integers(2)), start + lag)
+    turbulence, spread = r.conditions[int(rng.integers(2))]
+    return make_scenario((first, second), _seed(rng), DURATION, turbulence,
+                         plant_uncertainty=spread)
 
 
-def standard_suite() -> list[Scenario]:
-    """The frozen fault benchmark (module docstring): :data:`STANDARD_SIZE` scenarios.
+def test_suite() -> list[Scenario]:
+    """The frozen test suite (module docstring): :data:`STANDARD_SIZE` scenarios, the
+    standard draws in the two :data:`CONDITIONS`. README reports this suite.
 
     Deterministic: enumerated, with every random choice drawn from
     ``np.random.default_rng(STANDARD_SEED)``; the labels are computed once per process.
     """
-    return list(_standard())
+    return list(_drawn("test"))
+
+
+# Not a pytest test, although its name starts with "test".
+test_suite.__test__ = False  # type: ignore[attr-defined]
+
+
+def validation_suite() -> list[Scenario]:
+    """The frozen validation suite (module docstring): the families of the test suite drawn
+    from ``np.random.default_rng(VALIDATION_SEED)`` with :data:`VALIDATION_SIZES` and
+    :data:`VALIDATION_ONSETS`; shares no scenario with :func:`test_suite`. Selection of
+    recipes, checkpoints and hyper-parameters uses this suite only."""
+    return list(_drawn("validation"))
+
+
+def standard_suite() -> list[Scenario]:
+    """The suite before issue 14 (module docstring): the draws of :func:`test_suite`, its
+    turbulent half without plant uncertainty. Kept so that earlier commands and results
+    (``--suite standard``, ``--merge``) still work; new results use :func:`test_suite`."""
+    return list(_drawn("standard"))
 
 
 def nominal_suite(seeds: Sequence[int] = (0, 1, 2, 3, 4)) -> list[Scenario]:
-    """Fault-free flights: each seed in still air and in moderate turbulence (100 s)."""
-    return [make_scenario((), int(seed), DURATION, turbulence, name=f"nominal|{turbulence}|"
-                          f"seed{seed}")
-            for turbulence in STANDARD_TURBULENCE for seed in seeds]
+    """Fault-free flights: each seed in each of the :data:`CONDITIONS` (100 s)."""
+    return [make_scenario((), int(seed), DURATION, turbulence,
+                          name=f"nominal|{condition_name(turbulence, spread)}|seed{seed}",
+                          plant_uncertainty=spread)
+            for turbulence, spread in CONDITIONS for seed in seeds]
+
+
+SUITES: dict[str, Callable[[], list[Scenario]]] = {
+    "test": test_suite, "validation": validation_suite, "standard": standard_suite,
+    "nominal": nominal_suite}
+"""The named suites :func:`load_suite` knows."""
 
 
 def load_suite(path_or_name: str | Path) -> list[Scenario]:
-    """``"standard"``, ``"nominal"``, or a JSON file listing scenarios.
+    """A named suite (:data:`SUITES`: ``"test"``, ``"validation"``, ``"standard"``,
+    ``"nominal"``) or a JSON file listing scenarios.
 
     The file holds a list of scenario objects (or ``{"scenarios": [...]}``), each as
     :meth:`Scenario.from_dict` reads it, for example::
 
         [{"faults": [{"surface": "elevator", "kind": "bias", "start": 5.0,
-                      "bias": 0.05}], "seed": 3, "duration": 20, "turbulence": "none"}]
+                      "bias": 0.05}], "seed": 3, "duration": 20, "turbulence": "moderate",
+          "plant_uncertainty": 0.1}]
 
     Raises:
         ValueError: on an unknown name, unreadable JSON or an invalid scenario.
     """
-    if str(path_or_name) == "standard":
-        return standard_suite()
-    if str(path_or_name) == "nominal":
-        return nominal_suite()
+    if str(path_or_name) in SUITES:
+        return SUITES[str(path_or_name)]()
     path = Path(path_or_name)
     if not path.is_file():
-        raise ValueError(f"suite must be 'standard', 'nominal' or a JSON file; "
+        raise ValueError(f"suite must be one of {sorted(SUITES)} or a JSON file; "
                          f"{str(path)!r} is none of them")
     try:
         data = json.loads(path.read_text())
@@ -407,6 +544,25 @@ def load_suite(path_or_name: str | Path) -> list[Scenario]:
     if len(set(names)) != len(names):
         raise ValueError(f"suite file {str(path)!r}: scenario names must be unique")
     return suite
+
+
+def train_sampler(episode_seconds: float = DURATION) -> FaultSampler:
+    """The training suite's fault sampler for episodes of ``episode_seconds`` (s).
+
+    Every target (the six of the test suite) and kind, up to two simultaneous faults, a
+    fifth of the episodes nominal; its ranges hold every size of :data:`SIZES` and
+    :data:`VALIDATION_SIZES` (locks up to 8 deg) and onsets in ``[1, T - 5]`` s, so that a
+    fault leaves at least 5 s to fly. The training conditions are
+    :data:`TRAIN_TURBULENCE` and :data:`TRAIN_PLANT_UNCERTAINTY`.
+
+    Raises:
+        ValueError: if ``episode_seconds`` is 6 s or shorter.
+    """
+    if not episode_seconds > 6.0:
+        raise ValueError(f"train_sampler: episode_seconds must be > 6 s (onsets in "
+                         f"[1, T - 5] s), got {episode_seconds!r}")
+    return FaultSampler(onset_range=(1.0, episode_seconds - 5.0), surfaces=TARGETS,
+                        kinds=FAULT_KINDS, lock_position_max=8.0 * _DEG)
 
 
 # --------------------------------------------------------------------------------------------

@@ -10,8 +10,13 @@ SB3 (:class:`agents.sb3_vec.SB3VecEnv`), monitored (``VecMonitor``) and normalis
 environments; SAC, off-policy with one gradient step per vector step, 1-4.
 
 Training episodes are ``--episode-seconds`` long (``max_episode_steps``); with
-``--faults random`` the fault sampler's onsets are drawn in ``[1, T - 5]`` s, so that
-faults happen inside the episode with at least 5 s left to fly them.
+``--faults train`` (the training suite's sampler, :func:`agents.suites.train_sampler`:
+every target, kind and size of the validation and test suites) or ``--faults random``
+(the env's default sampler) the onsets are drawn in ``[1, T - 5]`` s, so that faults
+happen inside the episode with at least 5 s left to fly them. ``--turbulence`` takes one
+level or a list cycled over the environments, ``--plant-uncertainty`` a relative spread
+of every episode's plant; the training suite's conditions are ``--faults train
+--turbulence none,moderate --plant-uncertainty 0.1``.
 
 Written to ``--out DIR`` at the end, together: ``model.zip`` (the SB3 model),
 ``vecnormalize.pkl`` (the ``VecNormalize`` statistics) and ``config.json`` (the exact
@@ -72,6 +77,7 @@ from agents.residual import (
     check_residual_scale,
 )
 from agents.sb3_vec import SB3VecEnv
+from agents.suites import TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, train_sampler
 from detectors import UKFBankVectorObservation
 from uasfault_env.faults import PRESETS, FaultSampler
 from uasfault_env.wind import TURBULENCE_LEVELS
@@ -167,8 +173,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--residual-scale", type=float, default=RESIDUAL_SCALE,
                         help="authority of the residual (normalised action units)")
     parser.add_argument("--faults", default="random",
-                        help=f"random | none | a preset: {', '.join(sorted(PRESETS))}")
-    parser.add_argument("--turbulence", choices=TURBULENCE_LEVELS, default="none")
+                        help="train (the training suite's sampler, agents.suites."
+                             "train_sampler: every target, kind and size of the suites) | "
+                             f"random (the env's default sampler) | none | a preset: "
+                             f"{', '.join(sorted(PRESETS))}")
+    parser.add_argument("--turbulence", type=_levels, default=("none",),
+                        metavar="LEVEL[,LEVEL...]",
+                        help=f"turbulence, one of {', '.join(TURBULENCE_LEVELS)}; a list is "
+                             "cycled over the environments (env i flies entry i mod k); "
+                             "the training suite's: " + ",".join(TRAIN_TURBULENCE))
+    parser.add_argument("--plant-uncertainty", type=float, default=0.0,
+                        help="relative spread of each episode's plant (0: nominal); the "
+                             f"training suite's: {TRAIN_PLANT_UNCERTAINTY}")
     parser.add_argument("--num-envs", type=int, default=None,
                         help="parallel environments (default: 16 for PPO, 2 for SAC)")
     parser.add_argument("--timesteps", type=int, default=300_000,
@@ -190,19 +206,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _levels(text: str) -> tuple[str, ...]:
+    """``--turbulence``: comma-separated turbulence levels."""
+    levels = tuple(t.strip() for t in text.split(","))
+    bad = [t for t in levels if t not in TURBULENCE_LEVELS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown level(s) {bad}; allowed: "
+                                         f"{', '.join(TURBULENCE_LEVELS)}")
+    return levels
+
+
 def validate(args: argparse.Namespace) -> None:
     """Raise ``ValueError`` on inconsistent arguments (argparse checks the choices)."""
-    if args.faults not in ("random", "none", *PRESETS):
-        raise ValueError(f"--faults must be random, none or one of {sorted(PRESETS)}, "
-                         f"got {args.faults!r}")
+    if args.faults not in ("train", "random", "none", *PRESETS):
+        raise ValueError(f"--faults must be train, random, none or one of "
+                         f"{sorted(PRESETS)}, got {args.faults!r}")
+    if not 0.0 <= args.plant_uncertainty <= 0.5:
+        raise ValueError(f"--plant-uncertainty must be a relative spread in [0, 0.5], "
+                         f"got {args.plant_uncertainty}")
     if args.num_envs is not None and args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
     if args.timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {args.timesteps}")
     if not args.episode_seconds > 0.0:
         raise ValueError(f"--episode-seconds must be > 0, got {args.episode_seconds}")
-    if args.faults == "random" and args.episode_seconds <= 6.0:
-        raise ValueError("--faults random needs --episode-seconds > 6 (onsets in [1, T - 5] s)")
+    if args.faults in ("train", "random") and args.episode_seconds <= 6.0:
+        raise ValueError(f"--faults {args.faults} needs --episode-seconds > 6 (onsets in "
+                         f"[1, T - 5] s)")
     if args.torch_threads < 1:
         raise ValueError(f"--torch-threads must be >= 1, got {args.torch_threads}")
     if args.checkpoint_every < 0:
@@ -215,14 +245,20 @@ def validate(args: argparse.Namespace) -> None:
 def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
     """The environment part of the configuration (JSON-serialisable)."""
     steps = max(1, round(args.episode_seconds / DT))
-    sampler = (dataclasses.asdict(FaultSampler(onset_range=(1.0, args.episode_seconds - 5.0)))
-               if args.faults == "random" else None)
+    sampler: dict[str, Any] | None = None
+    if args.faults == "train":
+        sampler = dataclasses.asdict(train_sampler(args.episode_seconds))
+    elif args.faults == "random":
+        sampler = dataclasses.asdict(FaultSampler(onset_range=(1.0, args.episode_seconds - 5.0)))
+    levels = list(args.turbulence)
     return {
         "id": "UASFault-v0",
         "num_envs": num_envs,
         "action_mode": "effective",
-        "faults": args.faults,
-        "turbulence": args.turbulence,
+        "faults": "random" if args.faults == "train" else args.faults,
+        "fault_sampler": args.faults if sampler is not None else None,
+        "turbulence": levels[0] if len(levels) == 1 else levels,
+        "plant_uncertainty": float(args.plant_uncertainty),
         "duration": float(args.episode_seconds),
         "max_episode_steps": steps,
         "sampler": sampler,
@@ -236,11 +272,13 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
 def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> VecNormalize:
     """The training pipeline: vector env -> [detector] -> [residual] -> SB3 -> monitor ->
     normalisation."""
+    n, levels = env_cfg["num_envs"], env_cfg["turbulence"]
+    wind = levels if isinstance(levels, str) else [levels[i % len(levels)] for i in range(n)]
     kwargs: dict[str, Any] = {
-        "num_envs": env_cfg["num_envs"], "faults": env_cfg["faults"],
-        "wind": env_cfg["turbulence"], "duration": env_cfg["duration"],
-        "max_episode_steps": env_cfg["max_episode_steps"],
+        "num_envs": n, "faults": env_cfg["faults"], "wind": wind,
+        "duration": env_cfg["duration"], "max_episode_steps": env_cfg["max_episode_steps"],
         "action_mode": env_cfg["action_mode"],
+        "plant_uncertainty": env_cfg.get("plant_uncertainty") or None,
     }
     if env_cfg["sampler"] is not None:
         sampler: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 
@@ -9,7 +10,11 @@ import numpy as np
 import pytest
 
 from agents.suites import (
+    CONDITIONS,
+    SIZES,
     STANDARD_SIZE,
+    TARGETS,
+    VALIDATION_SIZES,
     RecoveryMargins,
     Scenario,
     load_suite,
@@ -19,6 +24,9 @@ from agents.suites import (
     standard_suite,
     steady_flight,
     surface_ranges,
+    test_suite,
+    train_sampler,
+    validation_suite,
 )
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.aerodynamics import aero_forces
@@ -76,8 +84,141 @@ def test_standard_suite_is_deterministic(suite: list[Scenario]) -> None:
 def test_nominal_suite() -> None:
     nominal = nominal_suite()
     assert all(s.faults == () and s.recoverable for s in nominal)
-    assert {s.turbulence for s in nominal} == {"none", "moderate"}
+    assert {(s.turbulence, s.plant_uncertainty) for s in nominal} == set(CONDITIONS)
     assert len({s.seed for s in nominal}) >= 3
+
+
+# --- the protocol's suites: train, validation, test ----------------------------------------
+
+
+def _content_hash(suite: list[Scenario]) -> str:
+    """sha256 of the suite's content: faults, seeds, durations, conditions, labels (not the
+    labels' one-line notes, whose digits come from a numerical solver)."""
+    rows = [{k: v for k, v in s.to_dict().items() if k != "recoverability"} for s in suite]
+    return hashlib.sha256(json.dumps(rows, sort_keys=True).encode()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def frozen_test() -> list[Scenario]:
+    return test_suite()
+
+
+@pytest.fixture(scope="module")
+def frozen_validation() -> list[Scenario]:
+    return validation_suite()
+
+
+def test_suites_are_frozen(frozen_test: list[Scenario],
+                           frozen_validation: list[Scenario]) -> None:
+    """The pinned contents: a change of a draw, a size, a seed or a label fails here."""
+    assert _content_hash(frozen_test) == TEST_HASH
+    assert _content_hash(frozen_validation) == VALIDATION_HASH
+    assert load_suite("test") == frozen_test
+    assert load_suite("validation") == frozen_validation
+
+
+TEST_HASH = "461f308baaae93605af816e87fe909ce7d87df4bcfb5c6f8c966cdd529bb5db2"
+VALIDATION_HASH = "af169f569dcb93e167ff17b10ad5fb98fa30a599cc022f943ca5e3cabfb1373a"
+
+
+@pytest.mark.parametrize("which", ["test", "validation"])
+def test_protocol_suites_cover_every_target_kind_pair_and_both_conditions(
+        which: str, frozen_test: list[Scenario],
+        frozen_validation: list[Scenario]) -> None:
+    suite = frozen_test if which == "test" else frozen_validation
+    sizes = SIZES if which == "test" else VALIDATION_SIZES
+    assert len(suite) == STANDARD_SIZE and len({s.name for s in suite}) == len(suite)
+    assert all(s.duration == 100.0 for s in suite)
+    assert {(s.turbulence, s.plant_uncertainty) for s in suite} == set(CONDITIONS)
+    singles = [s for s in suite if len(s.faults) == 1]
+    assert len(singles) == 60
+    for surface in TARGETS:
+        for kind in FAULT_KINDS:
+            hits = [s for s in singles if (s.faults[0].surface, s.faults[0].kind)
+                    == (surface, kind)]
+            # Two sizes, one in each condition.
+            assert {(s.turbulence, s.plant_uncertainty) for s in hits} == set(CONDITIONS)
+            assert len(hits) == 2
+    pairs = [s for s in suite if len(s.faults) == 2]
+    assert len(pairs) == 45
+    assert len({tuple(f.kind for f in s.faults) for s in pairs
+                if {f.surface for f in s.faults} == {"aileron", "elevator"}}) == 25
+    # Every fault's size is one of the suite's own two sizes of its kind.
+    for s in suite:
+        for f in s.faults:
+            allowed = [{k: (abs(v) if isinstance(v, float) else v) for k, v in d.items()}
+                       for d in sizes[f.kind]]
+            got = {k: (abs(v) if isinstance(v, float) else v) for k, v in f.params}
+            assert got in allowed or (f.kind == "lock_in_place" and got["position"] is None)
+    assert {s.recoverable for s in suite} == {True, False}
+
+
+def test_validation_and_test_share_no_scenario(frozen_test: list[Scenario],
+                                               frozen_validation: list[Scenario]) -> None:
+    def key(s: Scenario) -> tuple:
+        return (s.faults, s.seed, s.duration, s.turbulence, s.plant_uncertainty)
+
+    assert not {key(s) for s in frozen_test} & {key(s) for s in frozen_validation}
+    assert not {s.name for s in frozen_test} & {s.name for s in frozen_validation}
+    assert not {s.seed for s in frozen_test} & {s.seed for s in frozen_validation}
+    # Not even one fault (target, kind, onset and size) in common.
+    faults = {f for s in frozen_test for f in s.faults}
+    assert not faults & {f for s in frozen_validation for f in s.faults}
+
+
+def test_test_suite_is_the_standard_draws_with_the_protocol_conditions(
+        frozen_test: list[Scenario]) -> None:
+    """``standard`` (before issue 14) = the test suite's draws, turbulent half on the
+    nominal plant: same faults, seeds and labels; names differ only in the condition."""
+    standard = standard_suite()
+    assert [(s.faults, s.seed, s.recoverable) for s in standard] == [
+        (s.faults, s.seed, s.recoverable) for s in frozen_test]
+    for old, new in zip(standard, frozen_test, strict=True):
+        assert old.plant_uncertainty == 0.0
+        if old.turbulence == "none":
+            assert new == old
+        else:
+            assert (new.turbulence, new.plant_uncertainty) == ("moderate", 0.1)
+            assert new.name == old.name.replace("|moderate|", "|moderate+10%|")
+
+
+def test_train_sampler_covers_every_target_kind_size_and_onset_of_the_suites(
+        frozen_test: list[Scenario], frozen_validation: list[Scenario]) -> None:
+    sampler = train_sampler(100.0)
+    lo, hi = sampler.onset_range
+    for s in frozen_test + frozen_validation:
+        for f in s.faults:
+            assert f.surface in sampler.surfaces and f.kind in sampler.kinds
+            assert lo <= f.start <= hi
+            p = f.parameters
+            if f.kind == "lock_in_place" and p["position"] is not None:
+                assert abs(float(p["position"])) <= sampler.lock_position_max + 1e-12
+            elif f.kind == "floating":
+                a0, a1 = sampler.floating_amplitude_range
+                b0, b1 = sampler.floating_bandwidth_range
+                assert a0 <= p["amplitude"] <= a1 and b0 <= p["bandwidth"] <= b1
+            elif f.kind == "loss_of_effectiveness":
+                e0, e1 = sampler.effectiveness_range
+                assert e0 <= p["effectiveness"] <= e1
+            elif f.kind == "bias":
+                c0, c1 = sampler.bias_range
+                assert c0 <= abs(float(p["bias"])) <= c1
+    assert sampler.max_faults >= 2  # simultaneous pairs
+    with pytest.raises(ValueError, match="episode_seconds"):
+        train_sampler(6.0)
+
+
+def test_plant_uncertainty_in_json_and_its_check(tmp_path) -> None:
+    path = tmp_path / "rough.json"
+    path.write_text(json.dumps([{"faults": [], "seed": 1, "duration": 2.0,
+                                 "turbulence": "moderate", "plant_uncertainty": 0.1}]))
+    (scenario,) = load_suite(path)
+    assert scenario.plant_uncertainty == 0.1 and scenario.condition == "moderate/10%"
+    assert Scenario.from_dict(scenario.to_dict()) == scenario
+    path.write_text(json.dumps([{"faults": [], "seed": 1, "duration": 2.0,
+                                 "turbulence": "none", "plant_uncertainty": 2}]))
+    with pytest.raises(ValueError, match="plant_uncertainty"):
+        load_suite(path)
 
 
 def test_json_round_trip(suite: list[Scenario], tmp_path) -> None:
@@ -128,7 +269,7 @@ def test_load_suite_rejects_bad_files(tmp_path, bad: object, match: str) -> None
     path.write_text(json.dumps(bad))
     with pytest.raises(ValueError, match=match):
         load_suite(path)
-    with pytest.raises(ValueError, match="standard"):
+    with pytest.raises(ValueError, match="'test'"):
         load_suite(tmp_path / "missing.json")
 
 
