@@ -1,8 +1,11 @@
 """Fly controllers through benchmark suites and score them.
 
 :func:`evaluate` flies one controller on a list of :class:`~agents.suites.Scenario` (in
-parallel processes when ``workers > 1``) and returns one result dict per scenario;
-:func:`summarise` condenses the results per controller; :func:`markdown_table` prints the
+parallel processes when ``workers > 1``), one env per flight, and returns one result dict
+per scenario (:func:`agents.vector_evaluation.evaluate_batched` gives the same results on
+the vector env, many controllers and scenarios at once); :func:`summarise` condenses the
+results per controller (:func:`summarise_by_condition`: each condition of the suites
+apart); :func:`markdown_table` prints the
 summaries; :func:`compare_on_common` compares tracking errors on the scenarios that every
 controller survives (a paired comparison: each controller's own means are over the
 flights it survives, which differ between controllers). Every number is deterministic for
@@ -10,7 +13,8 @@ the scenarios' seeds (the environment and the controller are seeded from the sce
 order of the scenarios and the number of workers do not matter).
 
 Each scenario's flight: ``gym.make("UASFault-v0", faults=list(s.faults), wind=s.turbulence,
-action_mode=<the controller's>, duration=s.duration)`` (the episode lasts ``s.duration``),
+action_mode=<the controller's>, duration=s.duration, plant_uncertainty=s.plant_uncertainty
+or None)`` (the episode lasts ``s.duration``),
 wrapped in :class:`detectors.wrappers.UKFBankObservation` when ``detector=True``; then
 ``env.reset(seed=s.seed)``, ``controller.reset(seed=s.seed)`` and one ``controller.act``
 per step until termination or the time limit. The action mode is the controller's
@@ -24,8 +28,9 @@ Per-scenario result fields (:data:`RESULT_FIELDS`)
     ======================  ===============================================================
     field                   meaning
     ======================  ===============================================================
-    controller, scenario    names; ``seed``, ``turbulence``, ``duration`` (s), ``faults``
-                            (Fault keyword dicts), ``kinds`` copied from the scenario
+    controller, scenario    names; ``seed``, ``turbulence``, ``plant_uncertainty``,
+                            ``condition``, ``duration`` (s), ``faults`` (Fault keyword
+                            dicts), ``kinds`` copied from the scenario
     recoverable             the scenario's recoverability label
     survived                no termination before the time limit
     termination             the env's reason ("" when survived): ground, airspeed, alpha,
@@ -61,6 +66,7 @@ import math
 import multiprocessing
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -68,7 +74,7 @@ import numpy as np
 
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents.base import Controller
-from agents.suites import Scenario
+from agents.suites import Scenario, condition_name
 from detectors.metrics import RunRecorder
 from detectors.metrics import evaluate as detector_figures
 from detectors.wrappers import DETECTOR_OBSERVATION, UKFBankObservation
@@ -81,18 +87,21 @@ __all__ = [
     "ControllerUnavailableError",
     "common_table",
     "compare_on_common",
+    "condition_of",
     "evaluate",
     "fly",
     "make_factory",
     "markdown_table",
     "summarise",
+    "summarise_by_condition",
 ]
 
 ControllerFactory = Callable[[], Controller]
 CONTROLLER_SPECS = ("pid", "ftpid", "sb3:PATH")
 """Controller specification strings :func:`make_factory` understands."""
 RESULT_FIELDS = (
-    "controller", "scenario", "seed", "turbulence", "duration", "faults", "kinds",
+    "controller", "scenario", "seed", "turbulence", "plant_uncertainty", "condition",
+    "duration", "faults", "kinds",
     "recoverable", "survived", "termination", "time_flown", "airspeed_error",
     "altitude_error", "roll_error", "effort", "reward", "detector", "detection_delay",
     "detected", "false_alarms", "missed_detections", "hours",
@@ -203,7 +212,8 @@ def check_detector(factory: ControllerFactory, detector: bool, name: str) -> Non
 def _make_env(scenario: Scenario, detector: bool, action_mode: str) -> gym.Env[Any, Any]:
     env: gym.Env[Any, Any] = gym.make(
         "UASFault-v0", faults=list(scenario.faults), wind=scenario.turbulence,
-        action_mode=action_mode, duration=scenario.duration)
+        action_mode=action_mode, duration=scenario.duration,
+        plant_uncertainty=scenario.plant_uncertainty or None)
     if detector:
         env = UKFBankObservation(env)
     return env
@@ -258,37 +268,62 @@ def fly(controller: Controller, scenario: Scenario, detector: bool = True,
         if recorder is not None:
             recorder.add(info)
     env.close()
-    n = max(steps, 1)
-    time_flown = float(info["time"])
+    record = recorder.arrays() if recorder is not None else None
+    return result(name, scenario, detector, Flight(
+        steps, not terminated, str(info["termination"]) if terminated else "",
+        float(info["time"]), err_va, err_h, err_phi, effort, reward), record)
+
+
+@dataclass(frozen=True)
+class Flight:
+    """What one flight accumulated, step by step (sums over its ``steps`` steps)."""
+
+    steps: int
+    survived: bool
+    termination: str  #: the env's reason, "" when survived
+    time_flown: float  #: s
+    airspeed_error: float  #: sum of |Va - Va_ref| / s_airspeed
+    altitude_error: float  #: sum of |h - h_ref| / s_altitude
+    roll_error: float  #: sum of |phi - phi_ref| / s_roll
+    effort: float  #: sum of mean |a_t - a_{t-1}|
+    reward: float  #: the episode return
+
+
+def result(name: str, scenario: Scenario, detector: bool, flight: Flight,
+           record: Mapping[str, np.ndarray] | None) -> dict[str, Any]:
+    """The result dict of the module docstring for one flight; ``record``: the detector's
+    run (:class:`detectors.metrics.RunRecorder` arrays) when it flew."""
+    n = max(flight.steps, 1)
     out: dict[str, Any] = {
         "controller": name,
         "scenario": scenario.name,
         "seed": scenario.seed,
         "turbulence": scenario.turbulence,
+        "plant_uncertainty": scenario.plant_uncertainty,
+        "condition": scenario.condition,
         "duration": scenario.duration,
         "faults": [f.to_dict() for f in scenario.faults],
         "kinds": list(scenario.kinds),
         "recoverable": scenario.recoverable,
-        "survived": not terminated,
-        "termination": str(info["termination"]) if terminated else "",
-        "time_flown": time_flown,
-        "airspeed_error": err_va / n,
-        "altitude_error": err_h / n,
-        "roll_error": err_phi / n,
-        "effort": effort / n,
-        "reward": reward,
+        "survived": flight.survived,
+        "termination": flight.termination,
+        "time_flown": flight.time_flown,
+        "airspeed_error": flight.airspeed_error / n,
+        "altitude_error": flight.altitude_error / n,
+        "roll_error": flight.roll_error / n,
+        "effort": flight.effort / n,
+        "reward": flight.reward,
         "detector": detector,
         "detection_delay": None,
         "detected": None,
         "false_alarms": None,
         "missed_detections": None,
-        "hours": time_flown / 3600.0,
+        "hours": flight.time_flown / 3600.0,
     }
-    if recorder is not None and steps >= 2:
-        record = recorder.arrays()
+    if record is not None and flight.steps >= 2:
         with warnings.catch_warnings():  # empty slices of figures not reported here
             warnings.simplefilter("ignore", RuntimeWarning)
-            figures = detector_figures(record)
+            figures = detector_figures(dict(record))
         out["false_alarms"] = int(sum(figures[a]["false_alarms"] for a in ("aileron",
                                                                           "elevator")))
         out["missed_detections"] = int(sum(figures[a]["missed"] for a in ("aileron",
@@ -417,6 +452,23 @@ def summarise(results: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, Any]]
             "survival_by_kind": {k: _rate(v) for k, v in sorted(by_kind.items())},
         }
     return out
+
+
+def summarise_by_condition(results: Iterable[Mapping[str, Any]],
+                           ) -> dict[str, dict[str, dict[str, Any]]]:
+    """:func:`summarise` of each condition apart (``condition`` of the results, e.g.
+    ``"none/0%"``, ``"moderate/10%"``; results without one count as their turbulence on
+    the nominal plant), conditions sorted by name."""
+    groups: dict[str, list[Mapping[str, Any]]] = {}
+    for r in results:
+        groups.setdefault(condition_of(r), []).append(r)
+    return {c: summarise(rows) for c, rows in sorted(groups.items())}
+
+
+def condition_of(result: Mapping[str, Any]) -> str:
+    """A result's condition (files written before issue 14 lack the field)."""
+    return str(result.get("condition") or condition_name(
+        str(result["turbulence"]), float(result.get("plant_uncertainty", 0.0))))
 
 
 def _tracking(result: Mapping[str, Any]) -> float:

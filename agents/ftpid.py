@@ -85,7 +85,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.pid import _ACTION, _IDX, PIDAutopilot, PIDGains, clip
+from agents.pid import _ACTION, _IDX, BatchPIDAutopilot, PIDAutopilot, PIDGains, clip
 from uasfault_env.actuators import ActuatorParams
 
 #: Detector kinds after which a surface no longer follows its command.
@@ -208,6 +208,17 @@ class FaultTolerantPID(PIDAutopilot):
         self._servo = np.zeros(4)  # per-side servo replica (rad)
         self._prev_cmd = np.zeros(4)  # last per-side commands (rad)
         self._t = 0.0
+
+    def batch(self, num: int) -> BatchFaultTolerantPID:
+        """This controller's batched form for ``num`` environments (fresh beliefs and
+        loops): row i of its actions equals this controller's on environment i.
+
+        Raises:
+            ValueError: unless the action mode is ``"effective"`` (the side identification
+                of ``"surfaces"`` mode has no batched form) and the loops the default.
+        """
+        return BatchFaultTolerantPID(num, self.gains, self.params, self.actuators,
+                                     self.action_mode)
 
     @property
     def status(self) -> dict[str, tuple[str, str | None]]:
@@ -436,3 +447,155 @@ class FaultTolerantPID(PIDAutopilot):
         step = np.clip(gain * (self._prev_cmd - self._servo), -act.rate_surface * dt,
                        act.rate_surface * dt)
         self._servo = self._servo + step
+
+
+#: Belief codes of :class:`BatchFaultTolerantPID` (the ``mode`` of :class:`_Surface`).
+_HEALTHY, _BIAS, _LOE, _LOST = 0, 1, 2, 3
+
+
+class BatchFaultTolerantPID(BatchPIDAutopilot):
+    """:class:`FaultTolerantPID` in ``"effective"`` action mode for N environments at once:
+    row i of :meth:`act` is, bit for bit, what a :class:`FaultTolerantPID` would return on
+    environment i (the same arithmetic in the same order, on arrays; the climb rate's
+    trigonometry through :mod:`math`, as the single controller computes it). For suites
+    flown on the vector environment behind :class:`detectors.UKFBankVectorObservation`.
+
+    Args:
+        num: number of environments N.
+        gains, params, actuators: as :class:`FaultTolerantPID` (the default loops only).
+        action_mode: ``"effective"`` only (``ValueError`` otherwise).
+        dt: the controller's period (s), as :class:`FaultTolerantPID`.
+    """
+
+    def __init__(self, num: int, gains: PIDGains | None = None,
+                 params: FTParams | None = None, actuators: ActuatorParams | None = None,
+                 action_mode: str = "effective", dt: float | None = None) -> None:
+        if action_mode != "effective":
+            raise ValueError(f"BatchFaultTolerantPID flies action_mode='effective' only (the "
+                             f"side identification of 'surfaces' mode is per environment), "
+                             f"got {action_mode!r}")
+        one = FaultTolerantPID(gains, action_mode, params, actuators, dt)  # validates
+        super().__init__(num, one.gains, action_mode, one.aileron_limit, one.elevator_limit)
+        self.params = one.params
+        self.actuators = one.actuators
+        self._mode = np.zeros((2, num), dtype=np.int8)  # aileron, elevator: _HEALTHY...
+        self._bias = np.zeros((2, num))  # filtered estimate - healthy (rad)
+        self._shh = np.zeros((2, num))  # effectiveness regression sums (forgetting)
+        self._sh = np.zeros((2, num))
+        self._effectiveness = np.ones((2, num))
+        self._throttle_for_altitude = np.zeros(num, dtype=np.bool_)
+        self._i_throttle = np.zeros(num)
+        self._va_lp = np.zeros(num)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Clear the beliefs and loops of the environments in ``mask`` (all when None)."""
+        super().reset(mask)
+        rows = slice(None) if mask is None else np.asarray(mask, dtype=np.bool_)
+        self._mode[:, rows] = _HEALTHY
+        self._bias[:, rows] = 0.0
+        self._shh[:, rows] = 0.0
+        self._sh[:, rows] = 0.0
+        self._effectiveness[:, rows] = 1.0
+        self._throttle_for_altitude[rows] = False
+        self._i_throttle[rows] = 0.0
+        self._va_lp[rows] = 0.0
+
+    def act(self, observations: np.ndarray,
+            info: dict[str, Any] | None = None) -> np.ndarray:
+        """The next normalised actions (N, 3), reconfigured from the vector env's
+        ``info["detector"]`` (:class:`MissingDetectorError` without it)."""
+        det = info.get("detector") if isinstance(info, dict) else None
+        if not isinstance(det, dict) or "fault" not in det:
+            raise MissingDetectorError(
+                "BatchFaultTolerantPID needs the fault detector's outputs in "
+                "info['detector']: wrap the vector environment in "
+                "detectors.UKFBankVectorObservation")
+        col = self._take_over(observations, info)
+        self._update_beliefs(det)
+        return self._reconfigured(col)
+
+    def _update_beliefs(self, det: dict[str, Any]) -> None:
+        """:meth:`FaultTolerantPID._update_beliefs` on arrays (effective mode)."""
+        p, dt = self.params, self.gains.dt
+        a = dt / (p.estimate_tau + dt)
+        threshold = (1.0 * _DEG) ** 2
+        for j, name in enumerate(SURFACES):
+            hat = np.asarray(det["delta_calibrated"][name], dtype=np.float64)
+            healthy = np.asarray(det["healthy"][name], dtype=np.float64)
+            flag = np.asarray(det["fault"][name], dtype=np.bool_)
+            kind = det["fault_kind"][name]
+            code = np.zeros(self.num, dtype=np.int8)
+            code[kind == "bias"] = _BIAS
+            code[kind == "loss_of_effectiveness"] = _LOE
+            code[(kind == "lock_in_place") | (kind == "hard_over") | (kind == "floating")] = _LOST
+            mode = np.where(flag, code, _HEALTHY).astype(np.int8)
+            mode[(self._mode[j] == _LOST) & flag] = _LOST  # latched while flagged
+            self._mode[j] = mode
+            bias = mode == _BIAS
+            self._bias[j] = np.where(bias, self._bias[j] + a * ((hat - healthy) - self._bias[j]),
+                                     0.0)
+            loe = mode == _LOE
+            shh = np.where(loe, (1 - a) * self._shh[j] + a * hat * healthy, 0.0)
+            sh = np.where(loe, (1 - a) * self._sh[j] + a * healthy * healthy, 0.0)
+            known = loe & (sh > threshold)
+            ratio = np.divide(shh, sh, out=np.ones(self.num), where=known)
+            estimate = np.minimum(np.maximum(ratio, p.min_effectiveness), 1.0)
+            self._effectiveness[j] = np.where(
+                loe, np.where(known, estimate, self._effectiveness[j]), 1.0)
+            self._shh[j], self._sh[j] = shh, sh
+
+    def _reconfigured(self, col: dict[str, np.ndarray]) -> np.ndarray:
+        """:meth:`FaultTolerantPID._reconfigured_commands` and the allocation, on arrays."""
+        p = self.params
+        aileron_lost = self._mode[0] == _LOST
+        elevator_lost = self._mode[1] == _LOST
+        theta_cmd = self._pitch_command(col, ~(elevator_lost | aileron_lost))
+        theta_cmd = np.where(aileron_lost,
+                             np.minimum(theta_cmd, self._pitch_trim + p.backoff_pitch),
+                             theta_cmd)
+        elevator = self._pitch_loop(col, theta_cmd)
+        tfa = self._throttle_for_altitude
+        enter = elevator_lost & ~tfa
+        self._i_throttle[enter] = self._i_airspeed[enter]
+        self._va_lp[enter] = col["airspeed"][enter]
+        leave = ~elevator_lost & tfa
+        self._i_airspeed[leave] = self._i_throttle[leave]
+        # Re-trim the pitch loop where the aircraft now flies.
+        self._i_altitude[leave] = col["theta"][leave] - self._pitch_trim[leave]
+        self._throttle_for_altitude = tfa = elevator_lost.copy()
+        throttle = self._airspeed_loop(col, ~tfa)
+        if tfa.any():
+            rows = np.flatnonzero(tfa)
+            throttle[rows] = self._altitude_throttle(col, rows)
+        aileron = self._roll_loop(col)
+        commands = []
+        for j, (value, lim) in enumerate(((aileron, self.aileron_limit),
+                                          (elevator, self.elevator_limit))):
+            mode = self._mode[j]
+            biased = np.minimum(np.maximum(value - self._bias[j], -lim), lim)
+            scaled = np.minimum(np.maximum(value / self._effectiveness[j], -lim), lim)
+            commands.append(np.where(mode == _BIAS, biased,
+                                     np.where(mode == _LOE, scaled, value)))
+        return self._allocate(commands[0], commands[1], throttle)
+
+    def _altitude_throttle(self, col: dict[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
+        """:meth:`FaultTolerantPID._altitude_throttle` for ``rows`` (indices)."""
+        p, dt = self.params, self.gains.dt
+        e_alt = -col["altitude_error"][rows]
+        va = col["airspeed"][rows]
+        climb = np.array([
+            v * (math.cos(al) * math.cos(be) * math.sin(th)
+                 - (math.sin(be) * math.sin(phi) + math.sin(al) * math.cos(be) * math.cos(phi))
+                 * math.cos(th))
+            for v, al, be, phi, th in zip(va.tolist(), col["alpha"][rows].tolist(),
+                                          col["beta"][rows].tolist(), col["phi"][rows].tolist(),
+                                          col["theta"][rows].tolist(), strict=True)])
+        va_lp = self._va_lp[rows] + dt / (p.airspeed_tau + dt) * (va - self._va_lp[rows])
+        self._va_lp[rows] = va_lp
+        raw = (self._i_throttle[rows] + p.kp_altitude_throttle * e_alt
+               - p.kd_altitude_throttle * climb - p.kv_airspeed_throttle * (va - va_lp))
+        throttle = np.minimum(np.maximum(raw, 0.0), 1.0)
+        ok = (throttle == raw) | ((throttle > raw) == (e_alt > 0))
+        self._i_throttle[rows] += np.where(ok, p.ki_altitude_throttle * e_alt * dt, 0.0)
+        out: np.ndarray = throttle
+        return out

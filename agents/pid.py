@@ -229,6 +229,13 @@ class PIDAutopilot:
         ``kwargs`` go to the constructor."""
         return cls(PIDGains.preset(name), **kwargs)
 
+    def batch(self, num: int) -> BatchPIDAutopilot:
+        """This autopilot's batched form for ``num`` environments (fresh loops), row i of
+        whose actions equals this autopilot's on environment i; ``ValueError`` unless it
+        flies the ``"default"`` loop structure."""
+        return BatchPIDAutopilot(num, self.gains, self.action_mode, self.aileron_limit,
+                                 self.elevator_limit)
+
     def with_gains(self, **overrides: Any) -> PIDAutopilot:
         """A fresh autopilot of the same kind with some gains replaced."""
         return type(self)(replace(self.gains, **overrides), action_mode=self.action_mode,
@@ -474,6 +481,19 @@ class BatchPIDAutopilot:
             info: dict[str, Any] | None = None) -> np.ndarray:
         """The next normalised actions (N, A) for the observations (N, D) (D as
         :class:`PIDAutopilot` accepts); ``info``, the vector env's, to check the period."""
+        col = self._take_over(observations, info)
+        every = np.ones(self.num, dtype=np.bool_)
+        theta_cmd = self._pitch_command(col, every)
+        elevator = self._pitch_loop(col, theta_cmd)
+        throttle = self._airspeed_loop(col, every)
+        aileron = self._roll_loop(col)
+        return self._allocate(aileron, elevator, throttle)
+
+    # --- the loops of PIDAutopilot on arrays (the same arithmetic, in the same order) ----
+    def _take_over(self, observations: np.ndarray,
+                   info: dict[str, Any] | None) -> dict[str, np.ndarray]:
+        """Check the period and the shape, take over new rows; the observation's columns
+        by name (float64)."""
         if info is not None and not self._period_checked:
             self._check_period(info)
         obs = np.asarray(observations, dtype=np.float64)
@@ -485,31 +505,56 @@ class BatchPIDAutopilot:
         new = ~self._started
         if new.any():
             self._start(obs, new)
+        return {name: obs[:, i] for name, i in _IDX.items()}
+
+    def _pitch_command(self, col: dict[str, np.ndarray], integrate: np.ndarray) -> np.ndarray:
+        """Altitude -> pitch command (PI about the take-over pitch), limited (rad); the
+        integrator runs in the rows of ``integrate``."""
         g = self.gains
-        col = {name: obs[:, i] for name, i in _IDX.items()}
-        # Altitude -> pitch command (PI about the take-over pitch), limited.
         e_alt = -col["altitude_error"]
         raw = self._pitch_trim + self._i_altitude + g.kp_altitude * e_alt
         lim = g.max_pitch_command
         theta_cmd = np.minimum(np.maximum(raw, self._pitch_trim - lim), self._pitch_trim + lim)
-        self._i_altitude += np.where(theta_cmd == raw, g.ki_altitude * e_alt * g.dt, 0.0)
-        # Pitch -> elevator (PD).
+        self._i_altitude += np.where(integrate & (theta_cmd == raw),
+                                     g.ki_altitude * e_alt * g.dt, 0.0)
+        out: np.ndarray = theta_cmd
+        return out
+
+    def _pitch_loop(self, col: dict[str, np.ndarray], theta_cmd: np.ndarray) -> np.ndarray:
+        """Pitch -> effective elevator (PD), limited (rad)."""
+        g = self.gains
         raw = (self._elevator_trim - g.kp_pitch * (theta_cmd - col["theta"])
                + g.kd_pitch * col["q"])
-        elevator = np.minimum(np.maximum(raw, -self.elevator_limit), self.elevator_limit)
-        # Airspeed -> throttle (PI).
+        out: np.ndarray = np.minimum(np.maximum(raw, -self.elevator_limit), self.elevator_limit)
+        return out
+
+    def _airspeed_loop(self, col: dict[str, np.ndarray], integrate: np.ndarray) -> np.ndarray:
+        """Airspeed -> throttle (PI), limited to [0, 1]; integrates in ``integrate``."""
+        g = self.gains
         e_va = -col["airspeed_error"]
         raw = self._i_airspeed + g.kp_airspeed * e_va
         throttle = np.minimum(np.maximum(raw, 0.0), 1.0)
-        ok = (throttle == raw) | ((throttle > raw) == (e_va > 0))
+        ok = integrate & ((throttle == raw) | ((throttle > raw) == (e_va > 0)))
         self._i_airspeed += np.where(ok, g.ki_airspeed * e_va * g.dt, 0.0)
-        # Roll -> aileron (PI + rate damping).
+        out: np.ndarray = throttle
+        return out
+
+    def _roll_loop(self, col: dict[str, np.ndarray]) -> np.ndarray:
+        """Roll -> effective aileron (PI + rate damping) on the task's roll reference."""
+        g = self.gains
         roll_cmd = col["phi"] - col["roll_error"]
         e_roll = roll_cmd - col["phi"]
         raw = self._i_roll + g.kp_roll * e_roll - g.kd_roll * col["p"]
         aileron = np.minimum(np.maximum(raw, -self.aileron_limit), self.aileron_limit)
         ok = (aileron == raw) | ((aileron > raw) == (e_roll > 0))
         self._i_roll += np.where(ok, g.ki_roll * e_roll * g.dt, 0.0)
+        out: np.ndarray = aileron
+        return out
+
+    def _allocate(self, aileron: np.ndarray, elevator: np.ndarray,
+                  throttle: np.ndarray) -> np.ndarray:
+        """Normalised actions (N, A) for effective commands, as
+        :meth:`PIDAutopilot.allocate`."""
         a = aileron / self.aileron_limit
         e = elevator / self.elevator_limit
         t = 2.0 * throttle - 1.0

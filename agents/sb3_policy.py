@@ -16,7 +16,10 @@ The controller rebuilds the observation pipeline of training: the raw observatio
 ``UASFault-v0`` (wrapped in :class:`detectors.wrappers.UKFBankObservation` when the config
 says ``detector``, which the caller does: the detector runs on the environment side) is
 normalised with the saved statistics (``training=False``: frozen), the policy acts
-deterministically (the mean action) and, with ``action = "residual"``, its action is
+deterministically (the mean action, computed by :class:`agents.actor.MLPActor`: SB3's
+network in NumPy with an order of operations that does not depend on the batch, so that
+:meth:`SB3Policy.batch` flies N environments with one forward pass per step and the same
+actions as N single policies) and, with ``action = "residual"``, its action is
 composed with the controller's own base autopilot (config ``base``: ``"pid"``, the
 fault-blind :class:`~agents.pid.PIDAutopilot`, or ``"ftpid"``, the
 :class:`~agents.ftpid.FaultTolerantPID`, which reads ``info["detector"]``) on the raw
@@ -49,7 +52,8 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
-from agents.pid import PIDAutopilot
+from agents.actor import MLPActor
+from agents.pid import BatchPIDAutopilot, PIDAutopilot
 from agents.residual import ACTION_MODE, check_residual_scale, compose, make_base
 
 MODEL_FILE = "model.zip"
@@ -128,6 +132,10 @@ class SB3Policy:
         normalizer.norm_reward = False
         self.model = model
         self.normalizer = normalizer
+        try:
+            self.actor = MLPActor(model.policy, model.action_space)
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from None
 
     @classmethod
     def load(cls, path: str | Path) -> SB3Policy:
@@ -185,9 +193,12 @@ class SB3Policy:
     def policy_action(self, observation: np.ndarray) -> np.ndarray:
         """The network's deterministic action on a raw observation (before any residual
         composition)."""
-        action, _ = self.model.predict(self.normalize(observation)[np.newaxis],
-                                       deterministic=True)
-        return np.asarray(action[0], dtype=np.float32)
+        return self.actor(self.normalize(observation)[np.newaxis])[0]
+
+    def batch(self, num: int) -> BatchSB3Policy:
+        """This policy's batched form for ``num`` environments: one forward pass per step
+        for all of them, row i equal to this policy's action on environment i."""
+        return BatchSB3Policy(self, num)
 
     def _check(self, observation: np.ndarray) -> np.ndarray:
         obs = np.asarray(observation, dtype=np.float32)
@@ -198,3 +209,44 @@ class SB3Policy:
                              f"({self.observation_size},): the policy was trained {hint}; "
                              f"got {obs.shape}")
         return obs
+
+
+class BatchSB3Policy:
+    """:class:`SB3Policy` for N environments: one normalisation and one forward pass of
+    the network per step for all of them, and the residual's base autopilot batched
+    (:meth:`agents.pid.PIDAutopilot.batch`). Row i of :meth:`act` is, bit for bit, the
+    single policy's action on environment i.
+
+    Args:
+        policy: the loaded policy (shared: its network and statistics are read only).
+        num: number of environments N.
+    """
+
+    def __init__(self, policy: SB3Policy, num: int) -> None:
+        if not (isinstance(num, int) and num >= 1):
+            raise ValueError(f"num must be an integer >= 1, got {num!r}")
+        self.policy = policy
+        self.num = num
+        self.action_mode = policy.action_mode
+        self.detector = policy.detector
+        self.pilot: BatchPIDAutopilot | None = (policy.pilot.batch(num)
+                                                if policy.pilot is not None else None)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Start new episodes in the rows of ``mask`` (all when None): resets the base."""
+        if self.pilot is not None:
+            self.pilot.reset(mask)
+
+    def act(self, observations: np.ndarray,
+            info: dict[str, Any] | None = None) -> np.ndarray:
+        """Deterministic normalised actions (N, 3) float32 for observations (N, D)."""
+        p = self.policy
+        obs = np.asarray(observations, dtype=np.float32)
+        if obs.shape != (self.num, p.observation_size):
+            raise ValueError(f"BatchSB3Policy {p.path}: observations must have shape "
+                             f"({self.num}, {p.observation_size}), got {obs.shape}")
+        action = p.actor(np.asarray(p.normalizer.normalize_obs(obs)))
+        if self.pilot is None:
+            return np.clip(action, -1.0, 1.0).astype(np.float32)
+        assert p.residual_scale is not None
+        return compose(self.pilot.act(obs, info), action, p.residual_scale)

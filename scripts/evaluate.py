@@ -1,23 +1,36 @@
-"""Fly controllers through a benchmark suite; print a markdown table, write JSON and a plot.
+"""Fly controllers through a benchmark suite; print markdown tables, write JSON and a plot.
 
 Run, for example::
 
     .venv/bin/python scripts/evaluate.py --controller pid --controller ftpid \\
-        --suite standard --workers 2 --json results/evaluation.json \\
-        --plot results/evaluation.png
+        --suite test --json results/evaluation.json --plot results/evaluation.png
 
 ``--controller`` (repeatable): ``pid`` (:class:`agents.pid.PIDAutopilot`), ``ftpid``
 (:class:`agents.ftpid.FaultTolerantPID`) or ``sb3:PATH`` (``agents.sb3_policy.SB3Policy``).
-``--suite``: ``standard``, ``nominal`` or a JSON file of scenarios (see
-:func:`agents.suites.load_suite`). ``--limit K`` flies only the first K scenarios;
-``--no-detector`` flies without the UKF-bank wrapper (fault-tolerant controllers need it).
+``--suite``: ``test`` (default), ``validation``, ``standard`` (the suite before issue 14),
+``nominal`` or a JSON file of scenarios (see :func:`agents.suites.load_suite`).
+``--limit K`` flies only the first K scenarios; ``--no-detector`` flies without the
+UKF-bank wrapper (fault-tolerant controllers need it).
+
+By default every controller flies the suite in its batched form on the native vector env,
+all controllers together, at most ``--batch`` flights per vector env
+(:func:`agents.vector_evaluation.evaluate_batched`); ``--per-env`` flies one env per
+flight instead, ``--workers`` processes in parallel (:func:`agents.evaluation.evaluate`):
+the same numbers, bit for bit. ``--workers N`` flies the vector envs in N processes (spawned);
+``--backend ray`` flies them as Ray tasks (:mod:`agents.campaign`; an embedded local Ray
+of ``--workers`` CPUs unless ``--address`` names a cluster). numba runs ``--threads``
+threads here (default 1) and one in each worker. The wall time of the flights goes to
+stderr and the JSON.
+
 ``--merge FILE`` adds the results of an earlier ``--json`` run on the same suite (flights
-are deterministic, so they need not be flown again). With two or more controllers a second
-table compares their tracking errors on the scenarios all of them survive
+are deterministic, so they need not be flown again). The tables: every controller on the
+whole suite, then each condition of the suite apart (``none/0%``: still air, nominal plant;
+``moderate/10%``: moderate turbulence, plant 10 % off); with two or more controllers a
+last table compares their tracking errors on the scenarios all of them survive
 (:func:`agents.evaluation.compare_on_common`). The JSON holds the command's settings, the
-summaries, that comparison and every per-scenario result (fields in
-:mod:`agents.evaluation`). Exit status 2 when a controller cannot be built, needs the
-detector under ``--no-detector``, or a merged file does not match.
+summaries (overall and by condition), that comparison and every per-scenario result
+(fields in :mod:`agents.evaluation`). Exit status 2 when a controller cannot be built,
+needs the detector under ``--no-detector``, or a merged file does not match.
 """
 
 from __future__ import annotations
@@ -29,6 +42,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numba
+
+from agents.campaign import BACKENDS, WORKER_THREADS, make_executor
 from agents.evaluation import (
     ControllerUnavailableError,
     check_detector,
@@ -38,19 +54,33 @@ from agents.evaluation import (
     make_factory,
     markdown_table,
     summarise,
+    summarise_by_condition,
 )
-from agents.suites import load_suite
+from agents.suites import SUITES, load_suite
+from agents.vector_evaluation import DEFAULT_BATCH, evaluate_batched
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--controller", action="append", required=True,
                         help="pid | ftpid | sb3:PATH (repeat to compare)")
-    parser.add_argument("--suite", default="standard",
-                        help="standard | nominal | FILE.json (default standard)")
+    parser.add_argument("--suite", default="test",
+                        help=f"{' | '.join(SUITES)} | FILE.json (default test)")
     parser.add_argument("--json", type=Path, default=None, help="write results here")
     parser.add_argument("--plot", type=Path, default=None, help="write a comparison plot")
-    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="processes (default 1: this one), or CPUs of a local Ray")
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="local (this machine's processes) or ray (batched only)")
+    parser.add_argument("--address", default=None,
+                        help="a Ray cluster to join (--backend ray; default: start a local "
+                             "Ray)")
+    parser.add_argument("--threads", type=int, default=WORKER_THREADS,
+                        help="numba threads of this process (default %(default)s)")
+    parser.add_argument("--per-env", action="store_true",
+                        help="fly one env per flight (default: batched on the vector env)")
+    parser.add_argument("--batch", type=int, default=DEFAULT_BATCH,
+                        help=f"most flights per vector env (default {DEFAULT_BATCH})")
     parser.add_argument("--limit", type=int, default=None, help="first K scenarios only")
     parser.add_argument("--no-detector", action="store_true",
                         help="fly without the UKF-bank detector wrapper")
@@ -60,6 +90,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error("--workers must be >= 1")
+    if args.batch < 1:
+        parser.error("--batch must be >= 1")
+    if args.threads < 1:
+        parser.error("--threads must be >= 1")
+    if args.per_env and args.backend != "local":
+        parser.error("--backend ray flies the batched form: drop --per-env")
+    if args.address is not None and args.backend != "ray":
+        parser.error("--address names a Ray cluster: add --backend ray")
     if args.limit is not None and args.limit < 1:
         parser.error("--limit must be >= 1")
     return args
@@ -109,6 +147,7 @@ def plot(summaries: dict[str, dict[str, Any]], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     try:
         suite = load_suite(args.suite)
     except ValueError as err:
@@ -145,14 +184,33 @@ def main(argv: list[str] | None = None) -> int:
                       f"--suite {args.suite}", file=sys.stderr)
                 return 2
         results += merged
-    for spec, factory in factories.items():
-        start = time.perf_counter()
-        results += evaluate(factory, suite, detector=detector, workers=args.workers,
-                            name=spec)
-        timings[spec] = time.perf_counter() - start
-        print(f"{spec}: {len(suite)} scenarios in {timings[spec]:.1f} s", file=sys.stderr)
+    start = time.perf_counter()
+    if args.per_env:
+        for spec, factory in factories.items():
+            t0 = time.perf_counter()
+            results += evaluate(factory, suite, detector=detector, workers=args.workers,
+                                name=spec)
+            timings[spec] = time.perf_counter() - t0
+            print(f"{spec}: {len(suite)} scenarios in {timings[spec]:.1f} s", file=sys.stderr)
+    elif factories:
+        try:
+            executor = make_executor(args.backend, args.workers, args.address)
+            results += evaluate_batched(factories, suite, detector=detector,
+                                        batch=args.batch, executor=executor)
+        except ValueError as err:
+            print(f"evaluate.py: {err}", file=sys.stderr)
+            return 2
+    wall = time.perf_counter() - start
+    print(f"{len(factories)} controller(s) x {len(suite)} scenarios "
+          f"({'per env' if args.per_env else 'batched'}): {wall:.1f} s", file=sys.stderr)
     summaries = summarise(results)
+    by_condition = summarise_by_condition(results)
     print(markdown_table(summaries))
+    for condition, table in by_condition.items():
+        print()
+        print(f"Condition {condition}:")
+        print()
+        print(markdown_table(table))
     common = compare_on_common(results) if len(summaries) > 1 else None
     if common is not None:
         print()
@@ -160,9 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         payload = {"suite": str(args.suite), "limit": args.limit, "detector": detector,
-                   "controllers": args.controller, "seconds": timings,
+                   "controllers": args.controller,
+                   "mode": "per-env" if args.per_env else "batched",
+                   "batch": None if args.per_env else args.batch,
+                   "wall_time_s": round(wall, 2), "seconds": timings,
                    "merged": [str(p) for p in args.merge], "summaries": summaries,
-                   "common": common, "results": results}
+                   "by_condition": by_condition, "common": common, "results": results}
         args.json.write_text(json.dumps(payload, indent=1))
         print(f"results: {args.json}", file=sys.stderr)
     if args.plot is not None:

@@ -107,10 +107,11 @@ def test_round_trip_gives_deterministic_actions(residual_dir: Path, tmp_path: Pa
     np.testing.assert_array_equal(runs[0], runs[2])
     assert runs[0].dtype == np.float32 and runs[0].shape == (len(observations), 3)
     assert np.all(np.abs(runs[0]) <= 1.0)
-    # Deterministic: the network's action is its mean, as SB3's deterministic predict.
+    # Deterministic: the network's action is its mean, as SB3's deterministic predict
+    # (torch) computes it, within float32 rounding (agents.actor).
     norm = a.normalize(observations[5])[np.newaxis]
     mean, _ = a.model.predict(norm, deterministic=True)
-    np.testing.assert_array_equal(a.policy_action(observations[5]), mean[0])
+    np.testing.assert_allclose(a.policy_action(observations[5]), mean[0], rtol=0, atol=1e-5)
 
 
 def test_residual_composes_with_its_own_pid(residual_dir: Path) -> None:
