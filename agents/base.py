@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -30,7 +31,8 @@ class BatchController(Protocol):
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Start new episodes in the rows of ``mask`` ((N,) bool; all when None)."""
 
-    def act(self, observations: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
+    def act(self, observations: np.ndarray,
+            info: Mapping[str, Any] | None = None) -> np.ndarray:
         """The next normalised actions (N, A) for observations (N, D) and the vector
         env's ``info``."""
         ...

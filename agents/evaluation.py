@@ -67,6 +67,7 @@ import multiprocessing
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -178,7 +179,8 @@ def make_factory(spec: str) -> ControllerFactory:
     elif spec == "ftpid":
         factory = _ftpid
     elif spec.startswith("sb3:") and len(spec) > 4:
-        factory = functools.partial(_sb3, spec[4:])
+        # An absolute path: worker processes (Ray's too) may run in another directory.
+        factory = functools.partial(_sb3, str(Path(spec[4:]).resolve()))
     else:
         raise ValueError(f"unknown controller {spec!r}; expected one of {CONTROLLER_SPECS}")
     factory()

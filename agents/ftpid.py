@@ -80,6 +80,7 @@ returns to the nominal loops bumplessly (integrators re-initialised at the curre
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -97,6 +98,16 @@ _DEG = math.pi / 180.0
 
 class MissingDetectorError(ValueError):
     """The controller was given an ``info`` without the detector's ``"detector"`` entry."""
+
+
+def detector_outputs(info: object, who: str, wrap: str) -> Mapping[str, Any]:
+    """``info["detector"]``, or :class:`MissingDetectorError` saying that ``who`` needs
+    it and what to ``wrap``."""
+    det = info.get("detector") if isinstance(info, Mapping) else None
+    if not isinstance(det, Mapping) or "fault" not in det:
+        raise MissingDetectorError(f"{who} needs the fault detector's outputs in "
+                                   f"info['detector']: wrap {wrap}")
+    return det
 
 
 @dataclass(frozen=True)
@@ -228,12 +239,9 @@ class FaultTolerantPID(PIDAutopilot):
     # --- protocol -------------------------------------------------------------------
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """The next normalised action, reconfigured from ``info["detector"]``."""
-        det = info.get("detector") if isinstance(info, dict) else None
-        if not isinstance(det, dict) or "fault" not in det:
-            raise MissingDetectorError(
-                "FaultTolerantPID needs the fault detector's outputs in info['detector']: "
-                "wrap the environment in detectors.wrappers.UKFBankObservation, e.g. "
-                "UKFBankObservation(gym.make('UASFault-v0', ...))")
+        det = detector_outputs(info, "FaultTolerantPID", "the environment in "
+                               "detectors.wrappers.UKFBankObservation, e.g. "
+                               "UKFBankObservation(gym.make('UASFault-v0', ...))")
         if not self._period_checked:
             self.check_period(info)
         obs = self._check(observation)
@@ -248,7 +256,7 @@ class FaultTolerantPID(PIDAutopilot):
         return action
 
     # --- beliefs ----------------------------------------------------------------------
-    def _update_beliefs(self, det: dict[str, Any]) -> None:
+    def _update_beliefs(self, det: Mapping[str, Any]) -> None:
         p, dt = self.params, self.gains.dt
         a = dt / (p.estimate_tau + dt)
         for name, s in self._s.items():
@@ -451,6 +459,9 @@ class FaultTolerantPID(PIDAutopilot):
 
 #: Belief codes of :class:`BatchFaultTolerantPID` (the ``mode`` of :class:`_Surface`).
 _HEALTHY, _BIAS, _LOE, _LOST = 0, 1, 2, 3
+#: The belief a flagged surface of each detector kind takes (as in ``_update_beliefs``).
+_BELIEF = {"none": _HEALTHY, "bias": _BIAS, "loss_of_effectiveness": _LOE,
+           **dict.fromkeys(LOST_KINDS, _LOST)}
 
 
 class BatchFaultTolerantPID(BatchPIDAutopilot):
@@ -501,20 +512,16 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
         self._va_lp[rows] = 0.0
 
     def act(self, observations: np.ndarray,
-            info: dict[str, Any] | None = None) -> np.ndarray:
+            info: Mapping[str, Any] | None = None) -> np.ndarray:
         """The next normalised actions (N, 3), reconfigured from the vector env's
         ``info["detector"]`` (:class:`MissingDetectorError` without it)."""
-        det = info.get("detector") if isinstance(info, dict) else None
-        if not isinstance(det, dict) or "fault" not in det:
-            raise MissingDetectorError(
-                "BatchFaultTolerantPID needs the fault detector's outputs in "
-                "info['detector']: wrap the vector environment in "
-                "detectors.UKFBankVectorObservation")
+        det = detector_outputs(info, "BatchFaultTolerantPID", "the vector environment in "
+                               "detectors.UKFBankVectorObservation")
         col = self._take_over(observations, info)
         self._update_beliefs(det)
         return self._reconfigured(col)
 
-    def _update_beliefs(self, det: dict[str, Any]) -> None:
+    def _update_beliefs(self, det: Mapping[str, Any]) -> None:
         """:meth:`FaultTolerantPID._update_beliefs` on arrays (effective mode)."""
         p, dt = self.params, self.gains.dt
         a = dt / (p.estimate_tau + dt)
@@ -523,11 +530,8 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
             hat = np.asarray(det["delta_calibrated"][name], dtype=np.float64)
             healthy = np.asarray(det["healthy"][name], dtype=np.float64)
             flag = np.asarray(det["fault"][name], dtype=np.bool_)
-            kind = det["fault_kind"][name]
-            code = np.zeros(self.num, dtype=np.int8)
-            code[kind == "bias"] = _BIAS
-            code[kind == "loss_of_effectiveness"] = _LOE
-            code[(kind == "lock_in_place") | (kind == "hard_over") | (kind == "floating")] = _LOST
+            code = np.fromiter(map(_BELIEF.__getitem__, det["fault_kind"][name]),
+                               dtype=np.int8, count=self.num)
             mode = np.where(flag, code, _HEALTHY).astype(np.int8)
             mode[(self._mode[j] == _LOST) & flag] = _LOST  # latched while flagged
             self._mode[j] = mode

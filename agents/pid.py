@@ -75,6 +75,7 @@ paper's own fault scenarios. The tuned ``"default"`` stays the default.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -478,7 +479,7 @@ class BatchPIDAutopilot:
         self._started[rows] = False
 
     def act(self, observations: np.ndarray,
-            info: dict[str, Any] | None = None) -> np.ndarray:
+            info: Mapping[str, Any] | None = None) -> np.ndarray:
         """The next normalised actions (N, A) for the observations (N, D) (D as
         :class:`PIDAutopilot` accepts); ``info``, the vector env's, to check the period."""
         col = self._take_over(observations, info)
@@ -491,7 +492,7 @@ class BatchPIDAutopilot:
 
     # --- the loops of PIDAutopilot on arrays (the same arithmetic, in the same order) ----
     def _take_over(self, observations: np.ndarray,
-                   info: dict[str, Any] | None) -> dict[str, np.ndarray]:
+                   info: Mapping[str, Any] | None) -> dict[str, np.ndarray]:
         """Check the period and the shape, take over new rows; the observation's columns
         by name (float64)."""
         if info is not None and not self._period_checked:
@@ -561,7 +562,7 @@ class BatchPIDAutopilot:
         cols = [a, e, t] if self.action_mode == "effective" else [a, -a, e, e, t]
         return np.clip(np.stack(cols, axis=1).astype(np.float32), -1.0, 1.0)
 
-    def _check_period(self, info: dict[str, Any]) -> None:
+    def _check_period(self, info: Mapping[str, Any]) -> None:
         """:meth:`PIDAutopilot.check_period` on the vector env's (N,) ``info["time"]``:
         checked on the first environments whose time advanced since the previous call."""
         t = info.get("time")

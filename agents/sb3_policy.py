@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import json
 import pickle
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -238,7 +239,7 @@ class BatchSB3Policy:
             self.pilot.reset(mask)
 
     def act(self, observations: np.ndarray,
-            info: dict[str, Any] | None = None) -> np.ndarray:
+            info: Mapping[str, Any] | None = None) -> np.ndarray:
         """Deterministic normalised actions (N, 3) float32 for observations (N, D)."""
         p = self.policy
         obs = np.asarray(observations, dtype=np.float32)

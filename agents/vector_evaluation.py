@@ -24,7 +24,7 @@ only the surfaces, flags and kinds, so the state channels of the record (``std``
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -173,7 +173,7 @@ def fly_chunk(chunk: Chunk) -> list[dict[str, Any]]:
             for rows_c, ctrl, blind in parts:
                 seen: dict[str, Any] = {"time": info["time"][rows_c]}
                 if detector and not blind:
-                    seen["detector"] = _rows(info["detector"], rows_c)
+                    seen["detector"] = _Rows(info["detector"], rows_c)
                 o = obs[rows_c, :-cut] if blind else obs[rows_c]
                 actions[rows_c] = ctrl.act(o, seen)
             actions[~alive] = 0.0
@@ -210,25 +210,43 @@ def fly_chunk(chunk: Chunk) -> list[dict[str, Any]]:
     return out
 
 
-def _rows(tree: Mapping[str, Any], rows: slice) -> dict[str, Any]:
-    """The rows of every array of a (nested) vector info dict, without its ``_key`` masks."""
-    return {k: (_rows(v, rows) if isinstance(v, Mapping) else v[rows])
-            for k, v in tree.items() if not k.startswith("_")}
+class _Rows(Mapping[str, Any]):
+    """The rows of a (nested) vector info dict, without its ``_key`` masks, each array
+    sliced when read (a controller reads a few of the detector's many entries)."""
+
+    def __init__(self, tree: Mapping[str, Any], rows: slice) -> None:
+        self._tree = tree
+        self._rows = rows
+
+    def __getitem__(self, key: str) -> Any:
+        if key.startswith("_"):
+            raise KeyError(key)
+        value = self._tree[key]
+        return _Rows(value, self._rows) if isinstance(value, Mapping) else value[self._rows]
+
+    def __iter__(self) -> Iterator[str]:
+        return (k for k in self._tree if not k.startswith("_"))
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
 
 
 def plan(factories: Mapping[str, ControllerFactory], scenarios: Iterable[Scenario],
-         detector: bool = True, batch: int = DEFAULT_BATCH) -> list[Chunk]:
+         detector: bool = True, batch: int = DEFAULT_BATCH, parallel: int = 1,
+         ) -> list[Chunk]:
     """The vector envs that fly every controller through every scenario (module
-    docstring): flights grouped by action mode, duration and plant uncertainty, at most
-    ``batch`` per chunk, a group split into chunks of equal size.
+    docstring): flights grouped by action mode, duration and plant uncertainty, a group
+    split into chunks of equal size, at most ``batch`` flights each and at least
+    ``parallel`` chunks in all when the groups are fewer (for as many workers).
 
     Raises:
         ValueError: on a bad ``batch``, a scenario that is not a :class:`Scenario`, a
             controller without a batched form, or one that needs the detector when
             ``detector`` is False.
     """
-    if not (isinstance(batch, int) and not isinstance(batch, bool) and batch >= 1):
-        raise ValueError(f"batch must be an int >= 1 (flights per vector env), got {batch!r}")
+    for name, value in (("batch", batch), ("parallel", parallel)):
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
     suite = list(scenarios)
     for s in suite:
         if not isinstance(s, Scenario):
@@ -243,8 +261,9 @@ def plan(factories: Mapping[str, ControllerFactory], scenarios: Iterable[Scenari
             groups.setdefault((mode, s.duration, s.plant_uncertainty), []).append(
                 _Row(name, k, s))
     chunks = []
+    per_group = -(-parallel // max(len(groups), 1))
     for (mode, _, _), rows in groups.items():
-        pieces = -(-len(rows) // batch)
+        pieces = min(max(-(-len(rows) // batch), per_group), len(rows))
         size = -(-len(rows) // pieces)
         chunks += [Chunk(dict(factories), tuple(rows[a:a + size]), detector, mode)
                    for a in range(0, len(rows), size)]
@@ -253,7 +272,8 @@ def plan(factories: Mapping[str, ControllerFactory], scenarios: Iterable[Scenari
 
 def evaluate_batched(factories: Mapping[str, ControllerFactory], scenarios: Iterable[Scenario],
                      detector: bool = True, batch: int = DEFAULT_BATCH,
-                     executor: Executor | None = None) -> list[dict[str, Any]]:
+                     executor: Executor | None = None, parallel: int = 1,
+                     ) -> list[dict[str, Any]]:
     """Fly every controller through every scenario on vector envs (module docstring).
 
     Args:
@@ -266,6 +286,7 @@ def evaluate_batched(factories: Mapping[str, ControllerFactory], scenarios: Iter
         executor: how the chunks (:func:`plan`) are flown, one :func:`fly_chunk` each:
             None in this process, or an :func:`agents.campaign.make_executor` (worker
             processes, Ray); the results do not depend on it.
+        parallel: at least this many chunks (the executor's workers), as :func:`plan`.
 
     Returns:
         :func:`agents.evaluation.evaluate`'s result dicts, controller by controller (in
@@ -275,7 +296,7 @@ def evaluate_batched(factories: Mapping[str, ControllerFactory], scenarios: Iter
         ValueError: as :func:`plan`.
     """
     suite = list(scenarios)
-    chunks = plan(factories, suite, detector, batch)
+    chunks = plan(factories, suite, detector, batch, parallel)
     done: dict[tuple[str, int], dict[str, Any]] = {}
     flown = (executor(fly_chunk, chunks) if executor is not None
              else [fly_chunk(c) for c in chunks])

@@ -196,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             executor = make_executor(args.backend, args.workers, args.address)
             results += evaluate_batched(factories, suite, detector=detector,
-                                        batch=args.batch, executor=executor)
+                                        batch=args.batch, executor=executor,
+                                        parallel=args.workers)
         except ValueError as err:
             print(f"evaluate.py: {err}", file=sys.stderr)
             return 2

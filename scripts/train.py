@@ -32,6 +32,15 @@ Reproducibility: ``--seed`` seeds SB3 (Python, NumPy, torch) and the environment
 model on the same machine and library versions; more threads may change the last bits
 of reductions and so the trajectory of training.
 
+Campaigns over seeds: ``--seeds 0-4`` trains each seed with the same command into
+``OUT/seed-K`` (each directory as above), sequentially, in ``--workers`` processes, or with
+``--backend ray`` as Ray tasks (an embedded local Ray of ``--workers`` CPUs, or the cluster
+at ``--address``; the ``cluster`` extra). A seed's model does not depend on the backend.
+``OUT/summary.json`` lists the seeds, their wall times and returns; ``--evaluate SUITE``
+adds each seed's flights on SUITE (``OUT/seed-K/evaluation-SUITE.json``) and the mean and
+95 % bootstrap interval over the seeds of recoverable survival, tracking error and the
+paired tracking difference to the ``FaultTolerantPID`` (:mod:`agents.statistics`).
+
 Hyper-parameters live in :class:`PPOHyper` and :class:`SACHyper`, apart from the
 environment's parameters; ``--set key=value`` overrides one (repeatable), e.g.
 ``--set n_steps=128 --set net_arch=32,32``.
@@ -70,6 +79,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import uasfault_env
+from agents.campaign import BACKENDS, Executor, make_executor
 from agents.residual import (
     BASES,
     RESIDUAL_SCALE,
@@ -203,6 +213,20 @@ def build_parser() -> argparse.ArgumentParser:
                         help="show SB3's progress bar (tqdm + rich)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a hyper-parameter")
+    parser.add_argument("--seeds", default=None, metavar="0-4",
+                        help="a campaign: train each seed into OUT/seed-K (instead of --seed)"
+                             " and write OUT/summary.json")
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="where the seeds of --seeds train: local (--workers processes)"
+                             " or ray (an embedded local Ray of --workers CPUs, or "
+                             "--address)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="processes (local) or CPUs of an embedded Ray, for --seeds")
+    parser.add_argument("--address", default=None, help="a Ray cluster to join")
+    parser.add_argument("--evaluate", default=None, metavar="SUITE",
+                        help="after --seeds: fly every seed and the FaultTolerantPID on "
+                             "SUITE (e.g. validation) and add the bootstrap report over the "
+                             "seeds to summary.json")
     return parser
 
 
@@ -376,16 +400,107 @@ def train(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     return config
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``--seeds``: ``"0-4"`` (inclusive), ``"0,3,7"`` or a mix, each >= 0."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, sep, hi = part.strip().partition("-")
+            seeds += list(range(int(lo), int(hi) + 1)) if sep else [int(lo)]
+    except ValueError:
+        raise ValueError(f"--seeds must be like 0-4 or 0,3,7, got {text!r}") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds must name distinct seeds >= 0, got {text!r}")
+    return seeds
+
+
+def _seed_argv(argv: Sequence[str], seed: int, out: Path) -> list[str]:
+    """The single-seed command of one seed of a ``--seeds`` campaign: the campaign's
+    arguments without its own options, with ``--seed K --out OUT/seed-K``."""
+    campaign = {"--seeds", "--backend", "--address", "--workers", "--seed", "--out",
+                "--evaluate"}
+    rest: list[str] = []
+    skip = False
+    for item in argv[1:]:
+        if skip:
+            skip = False
+            continue
+        key, eq, _ = item.partition("=")
+        if key in campaign:
+            skip = not eq  # "--key value": drop the value too
+            continue
+        rest.append(item)
+    return [argv[0], *rest, "--seed", str(seed), "--out", str(out / f"seed-{seed}")]
+
+
+def train_one(argv: Sequence[str]) -> dict[str, Any]:
+    """Train one seed from its command line (a campaign task; picklable)."""
+    args = build_parser().parse_args(list(argv[1:]))
+    return train(args, argv)
+
+
+def evaluate_seeds(out: Path, seeds: Sequence[int], suite_name: str, executor: Executor,
+                   parallel: int) -> dict[str, Any]:
+    """Fly each seed's policy and the ``FaultTolerantPID`` on ``suite_name`` (batched, the
+    vector envs run by ``executor``, at least ``parallel`` of them); write
+    ``seed-K/evaluation-SUITE.json`` and return the :func:`agents.statistics.seed_report`
+    against the fault-tolerant PID."""
+    from agents.evaluation import make_factory
+    from agents.statistics import seed_report
+    from agents.suites import load_suite
+    from agents.vector_evaluation import evaluate_batched
+
+    suite = load_suite(suite_name)
+    factories = {f"seed-{k}": make_factory(f"sb3:{out / f'seed-{k}'}") for k in seeds}
+    factories["ftpid"] = make_factory("ftpid")
+    results = evaluate_batched(factories, suite, executor=executor, parallel=parallel)
+    per_seed = {k: [r for r in results if r["controller"] == f"seed-{k}"] for k in seeds}
+    for k, rows in per_seed.items():
+        (out / f"seed-{k}" / f"evaluation-{Path(suite_name).stem}.json").write_text(
+            json.dumps(rows, indent=1) + "\n")
+    reference = [r for r in results if r["controller"] == "ftpid"]
+    return seed_report(per_seed, reference)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv[1:])
+    if args.seeds is None:
+        if args.backend != "local" or args.evaluate is not None:
+            parser.error("--backend and --evaluate go with --seeds")
+        try:
+            config = train(args, argv)
+        except ValueError as err:
+            parser.error(str(err))
+        print(f"trained {config['algo']} for {config['timesteps_done']} steps in "
+              f"{config['wall_time_s']:.0f} s -> {args.out}")
+        return 0
     try:
-        config = train(args, argv)
+        seeds = parse_seeds(args.seeds)
+        validate(args)
+        executor = make_executor(args.backend, args.workers, args.address)
     except ValueError as err:
         parser.error(str(err))
-    print(f"trained {config['algo']} for {config['timesteps_done']} steps in "
-          f"{config['wall_time_s']:.0f} s -> {args.out}")
+    tasks = [_seed_argv(argv, k, args.out) for k in seeds]
+    t0 = time.perf_counter()
+    configs = executor(train_one, tasks)
+    summary: dict[str, Any] = {
+        "seeds": seeds, "backend": args.backend, "command_line": shlex.join(
+            ["python", "scripts/train.py", *argv[1:]]),
+        "wall_time_s": round(time.perf_counter() - t0, 2),
+        "per_seed": {str(k): {"out": str(args.out / f"seed-{k}"),
+                              "wall_time_s": c["wall_time_s"],
+                              "episode_reward_recent_mean": c["episode_reward_recent_mean"]}
+                     for k, c in zip(seeds, configs, strict=True)}}
+    if args.evaluate is not None:
+        summary["evaluation"] = {"suite": args.evaluate,
+                                 "report": evaluate_seeds(args.out, seeds, args.evaluate,
+                                                          executor, args.workers)}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"trained seeds {seeds} ({args.backend}) in {summary['wall_time_s']:.0f} s -> "
+          f"{args.out}/seed-K, {args.out / 'summary.json'}")
     return 0
 
 

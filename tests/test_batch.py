@@ -178,7 +178,7 @@ def test_batched_forms_reject_what_they_cannot_fly() -> None:
     with pytest.raises(MissingDetectorError, match="UKFBankVectorObservation"):
         BatchFaultTolerantPID(2).act(np.zeros((2, 18)), {"time": np.zeros(2)})
     suite = _scenarios(1.0)[:1]
-    with pytest.raises(ValueError, match="batch must be"):
+    with pytest.raises(ValueError, match="batch must be an int >= 1"):
         evaluate_batched({"pid": PIDAutopilot}, suite, batch=0)
 
     class NoBatch(PIDAutopilot):

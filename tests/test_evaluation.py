@@ -201,6 +201,17 @@ def test_script_runs_and_writes_json(tmp_path: Path) -> None:
     assert [r["scenario"] for r in data["results"]] == ["scenario-0", "scenario-1"]
     assert data["summaries"]["pid"]["scenarios"] == 2
     assert plot.stat().st_size > 0
+    # Each condition apart: scenario-0 in still air, scenario-1 in moderate turbulence.
+    assert "Condition none/0%:" in proc.stdout and "Condition moderate/0%:" in proc.stdout
+    assert {c: t["pid"]["scenarios"] for c, t in data["by_condition"].items()} == {
+        "none/0%": 1, "moderate/0%": 1}
+    assert data["mode"] == "batched" and data["wall_time_s"] > 0
+    # One env per flight: the same results.
+    per_env = tmp_path / "per_env.json"
+    proc = _evaluate_script(tmp_path, "--controller", "pid", "--suite", str(suite), "--limit",
+                            "2", "--per-env", "--json", str(per_env))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(per_env.read_text())["results"] == data["results"]
     # A second run merges the first one's results instead of flying the PID again.
     both = tmp_path / "both.json"
     proc = _evaluate_script(tmp_path, "--controller", "ftpid", "--suite", str(suite),

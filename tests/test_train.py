@@ -22,6 +22,7 @@ pytest.importorskip("stable_baselines3")
 import torch
 
 import uasfault_env
+from agents.actor import MLPActor
 from agents.ftpid import FaultTolerantPID, MissingDetectorError
 from agents.pid import PIDAutopilot
 from agents.residual import (
@@ -175,6 +176,12 @@ def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "n_stepz" in proc.stderr
     proc = _run("--base", "ftpid", "--no-detector", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--base ftpid" in proc.stderr and "--detector" in proc.stderr
+    proc = _run("--turbulence", "none,gale", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "gale" in proc.stderr and "moderate" in proc.stderr
+    proc = _run("--plant-uncertainty", "2", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--plant-uncertainty" in proc.stderr
+    proc = _run("--backend", "ray", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--seeds" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 
@@ -235,6 +242,7 @@ def test_short_training_run_learns(tmp_path: Path) -> None:
     torch.manual_seed(0)
     model.policy = model.policy_class(model.observation_space, model.action_space,
                                       lambda _: 0.0, **model.policy_kwargs)
+    policy.actor = MLPActor(model.policy, model.action_space)  # the controller's network
     initial = _mean_return(policy, seeds, 1000)
     assert trained > initial + 20.0, (trained, initial)
 
@@ -254,3 +262,43 @@ def test_training_is_seeded(tmp_path: Path) -> None:
     for key, value in params[0].items():
         assert torch.equal(value, params[1][key]), key
     assert any(not torch.equal(v, params[2][k]) for k, v in params[0].items())
+
+
+@pytest.mark.slow
+@pytest.mark.training
+def test_seed_campaign_writes_per_seed_results_and_the_bootstrap_report(
+        tmp_path: Path) -> None:
+    """``--seeds 0-1 --evaluate SUITE``: a directory per seed (the single-seed command's
+    files and config), each seed's flights on SUITE, and summary.json with the report
+    over the seeds (agents.statistics) against the fault-tolerant PID."""
+    suite = tmp_path / "tiny.json"
+    suite.write_text(json.dumps([
+        {"name": "calm", "faults": [], "seed": 5, "duration": 3.0, "turbulence": "none"},
+        {"name": "rough", "faults": [], "seed": 6, "duration": 3.0,
+         "turbulence": "moderate", "plant_uncertainty": 0.1}]))
+    out = tmp_path / "campaign"
+    proc = _run("--algo", "ppo", "--detector", "--base", "ftpid", "--faults", "train",
+                "--episode-seconds", "8", "--num-envs", "2", "--timesteps", "256",
+                "--set", "n_steps=128", "--checkpoint-every", "0", "--no-progress",
+                "--seeds", "0-1", "--evaluate", str(suite), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    for seed in (0, 1):
+        config = json.loads((out / f"seed-{seed}" / "config.json").read_text())
+        assert config["seed"] == seed and f"--seed {seed}" in config["command_line"]
+        assert "--seeds" not in config["command_line"]
+        flights = json.loads((out / f"seed-{seed}" / "evaluation-tiny.json").read_text())
+        assert [r["scenario"] for r in flights] == ["calm", "rough"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["seeds"] == [0, 1] and summary["evaluation"]["suite"] == str(suite)
+    report = summary["evaluation"]["report"]
+    tracking = report["all"]["tracking_error"]
+    per_seed = [np.mean([r["airspeed_error"] + r["altitude_error"] + r["roll_error"]
+                         for r in json.loads((out / f"seed-{k}" / "evaluation-tiny.json")
+                                             .read_text()) if r["survived"]])
+                for k in (0, 1)]
+    np.testing.assert_allclose(tracking["values"], per_seed, rtol=1e-12)
+    assert tracking["low"] <= tracking["mean"] <= tracking["high"]
+    assert set(report["conditions"]) == {"none/0%", "moderate/10%"}
+    assert report["all"]["paired_scenarios"] in ([2, 2], [1, 2], [2, 1], [1, 1])
+    proc = _run("--seeds", "3-1", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--seeds" in proc.stderr
