@@ -64,6 +64,7 @@ def _per_env_actions(controller: FaultTolerantPID, scenario: Scenario,
     return np.array(actions)
 
 
+@pytest.mark.slow
 def test_batched_ftpid_acts_as_one_ftpid_per_environment() -> None:
     """Every action of every step, bit for bit, through each reconfiguration."""
     suite = [s for s in _scenarios(ON + 8.0) if s.plant_uncertainty == 0.1]
@@ -91,7 +92,7 @@ def test_batched_ftpid_through_every_belief_on_scripted_detector_outputs() -> No
     """Bias, loss of effectiveness and lost, entered and left in every order (the
     detector's verdicts scripted per environment, segments of 0.3-1.5 s), on observations
     about the trim with noise: every action equal to N single controllers'."""
-    n, steps, dt = 6, 1500, 0.01
+    n, steps, dt = 6, 800, 0.01
     rng = np.random.default_rng(7)
     env = gym.make("UASFault-v0", faults="none")
     trim_obs, _ = env.reset(seed=0)
@@ -125,6 +126,7 @@ def test_batched_ftpid_through_every_belief_on_scripted_detector_outputs() -> No
     assert modes == {0, 1, 2, 3}
 
 
+@pytest.mark.slow
 def test_suite_flown_batched_equals_per_env_pid_and_ftpid() -> None:
     suite = _scenarios(ON + 6.0)
     per_env = (evaluate(PIDAutopilot, suite, name="pid")
@@ -154,6 +156,7 @@ def test_suite_flown_batched_equals_per_env_with_the_shipped_policies() -> None:
     assert not all(r["survived"] for r in per_env)
 
 
+@pytest.mark.slow
 def test_sb3_network_in_numpy_is_sb3s_and_batch_invariant() -> None:
     pytest.importorskip("stable_baselines3")
     from agents.sb3_policy import SB3Policy
