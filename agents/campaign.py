@@ -11,7 +11,8 @@ package must be installed on its nodes). Every task is seeded by its own argumen
 the results do not depend on the backend or the number of workers.
 
 numba's threads: each worker runs the compiled kernels in :data:`WORKER_THREADS` thread
-(``NUMBA_NUM_THREADS`` of spawned and Ray workers), because the parallelism is the
+(``numba.set_num_threads`` in a spawned worker, ``NUMBA_NUM_THREADS`` in the runtime
+environment of Ray's; this process is left alone), because the parallelism is the
 workers' and threads that wait on each other on a shared machine cost more than they
 bring (measured: the test suite's vector env with the detector at N = 105 ran 3-4x slower
 with two threads than with one while another process kept a core busy).
@@ -21,7 +22,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import multiprocessing
-import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -39,14 +39,21 @@ def _serial(function: Callable[[Any], Any], tasks: Sequence[Any]) -> list[Any]:
     return [function(t) for t in tasks]
 
 
+def _worker_threads() -> None:
+    """Initializer of a spawned worker: numba's threads (this process's only)."""
+    import numba
+
+    numba.set_num_threads(WORKER_THREADS)  # 1: at most the threads numba launched
+
+
 def _processes(workers: int) -> Executor:
     def run(function: Callable[[Any], Any], tasks: Sequence[Any]) -> list[Any]:
         if len(tasks) <= 1:
             return _serial(function, tasks)
-        os.environ["NUMBA_NUM_THREADS"] = str(WORKER_THREADS)  # read by spawned workers
         context = multiprocessing.get_context("spawn")
         with concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
-                                                    mp_context=context) as pool:
+                                                    mp_context=context,
+                                                    initializer=_worker_threads) as pool:
             return list(pool.map(function, tasks))
 
     return run

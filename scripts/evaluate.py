@@ -192,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
                                 name=spec)
             timings[spec] = time.perf_counter() - t0
             print(f"{spec}: {len(suite)} scenarios in {timings[spec]:.1f} s", file=sys.stderr)
-    elif factories:
+    else:
         try:
             executor = make_executor(args.backend, args.workers, args.address)
             results += evaluate_batched(factories, suite, detector=detector,
