@@ -10,8 +10,13 @@ SB3 (:class:`agents.sb3_vec.SB3VecEnv`), monitored (``VecMonitor``) and normalis
 environments; SAC, off-policy with one gradient step per vector step, 1-4.
 
 Training episodes are ``--episode-seconds`` long (``max_episode_steps``); with
-``--faults random`` the fault sampler's onsets are drawn in ``[1, T - 5]`` s, so that
-faults happen inside the episode with at least 5 s left to fly them.
+``--faults train`` (the training suite's sampler, :func:`agents.suites.train_sampler`:
+every target, kind and size of the validation and test suites) or ``--faults random``
+(the env's default sampler) the onsets are drawn in ``[1, T - 5]`` s, so that faults
+happen inside the episode with at least 5 s left to fly them. ``--turbulence`` takes one
+level or a list cycled over the environments, ``--plant-uncertainty`` a relative spread
+of every episode's plant; the training suite's conditions are ``--faults train
+--turbulence none,moderate --plant-uncertainty 0.1``.
 
 Written to ``--out DIR`` at the end, together: ``model.zip`` (the SB3 model),
 ``vecnormalize.pkl`` (the ``VecNormalize`` statistics) and ``config.json`` (the exact
@@ -26,6 +31,15 @@ Reproducibility: ``--seed`` seeds SB3 (Python, NumPy, torch) and the environment
 ``--torch-threads`` threads (default 1): with one thread the same command gives the same
 model on the same machine and library versions; more threads may change the last bits
 of reductions and so the trajectory of training.
+
+Campaigns over seeds: ``--seeds 0-4`` trains each seed with the same command into
+``OUT/seed-K`` (each directory as above), sequentially, in ``--workers`` processes, or with
+``--backend ray`` as Ray tasks (an embedded local Ray of ``--workers`` CPUs, or the cluster
+at ``--address``; the ``cluster`` extra). A seed's model does not depend on the backend.
+``OUT/summary.json`` lists the seeds, their wall times and returns; ``--evaluate SUITE``
+adds each seed's flights on SUITE (``OUT/seed-K/evaluation-SUITE.json``) and the mean and
+95 % bootstrap interval over the seeds of recoverable survival, tracking error and the
+paired tracking difference to the ``FaultTolerantPID`` (:mod:`agents.statistics`).
 
 Hyper-parameters live in :class:`PPOHyper` and :class:`SACHyper`, apart from the
 environment's parameters; ``--set key=value`` overrides one (repeatable), e.g.
@@ -65,6 +79,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import uasfault_env
+from agents.campaign import BACKENDS, Executor, make_executor
 from agents.residual import (
     BASES,
     RESIDUAL_SCALE,
@@ -72,6 +87,7 @@ from agents.residual import (
     check_residual_scale,
 )
 from agents.sb3_vec import SB3VecEnv
+from agents.suites import TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, train_sampler
 from detectors import UKFBankVectorObservation
 from uasfault_env.faults import PRESETS, FaultSampler
 from uasfault_env.wind import TURBULENCE_LEVELS
@@ -167,8 +183,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--residual-scale", type=float, default=RESIDUAL_SCALE,
                         help="authority of the residual (normalised action units)")
     parser.add_argument("--faults", default="random",
-                        help=f"random | none | a preset: {', '.join(sorted(PRESETS))}")
-    parser.add_argument("--turbulence", choices=TURBULENCE_LEVELS, default="none")
+                        help="train (the training suite's sampler, agents.suites."
+                             "train_sampler: every target, kind and size of the suites) | "
+                             f"random (the env's default sampler) | none | a preset: "
+                             f"{', '.join(sorted(PRESETS))}")
+    parser.add_argument("--turbulence", type=_levels, default=("none",),
+                        metavar="LEVEL[,LEVEL...]",
+                        help=f"turbulence, one of {', '.join(TURBULENCE_LEVELS)}; a list is "
+                             "cycled over the environments (env i flies entry i mod k); "
+                             "the training suite's: " + ",".join(TRAIN_TURBULENCE))
+    parser.add_argument("--plant-uncertainty", type=float, default=0.0,
+                        help="relative spread of each episode's plant (0: nominal); the "
+                             f"training suite's: {TRAIN_PLANT_UNCERTAINTY}")
     parser.add_argument("--num-envs", type=int, default=None,
                         help="parallel environments (default: 16 for PPO, 2 for SAC)")
     parser.add_argument("--timesteps", type=int, default=300_000,
@@ -187,22 +213,50 @@ def build_parser() -> argparse.ArgumentParser:
                         help="show SB3's progress bar (tqdm + rich)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a hyper-parameter")
+    parser.add_argument("--seeds", default=None, metavar="0-4",
+                        help="a campaign: train each seed into OUT/seed-K (instead of --seed)"
+                             " and write OUT/summary.json")
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="where the seeds of --seeds train: local (--workers processes)"
+                             " or ray (an embedded local Ray of --workers CPUs, or "
+                             "--address)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="processes (local) or CPUs of an embedded Ray, for --seeds")
+    parser.add_argument("--address", default=None, help="a Ray cluster to join")
+    parser.add_argument("--evaluate", default=None, metavar="SUITE",
+                        help="after --seeds: fly every seed and the FaultTolerantPID on "
+                             "SUITE (e.g. validation) and add the bootstrap report over the "
+                             "seeds to summary.json")
     return parser
+
+
+def _levels(text: str) -> tuple[str, ...]:
+    """``--turbulence``: comma-separated turbulence levels."""
+    levels = tuple(t.strip() for t in text.split(","))
+    bad = [t for t in levels if t not in TURBULENCE_LEVELS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown level(s) {bad}; allowed: "
+                                         f"{', '.join(TURBULENCE_LEVELS)}")
+    return levels
 
 
 def validate(args: argparse.Namespace) -> None:
     """Raise ``ValueError`` on inconsistent arguments (argparse checks the choices)."""
-    if args.faults not in ("random", "none", *PRESETS):
-        raise ValueError(f"--faults must be random, none or one of {sorted(PRESETS)}, "
-                         f"got {args.faults!r}")
+    if args.faults not in ("train", "random", "none", *PRESETS):
+        raise ValueError(f"--faults must be train, random, none or one of "
+                         f"{sorted(PRESETS)}, got {args.faults!r}")
+    if not 0.0 <= args.plant_uncertainty <= 0.5:
+        raise ValueError(f"--plant-uncertainty must be a relative spread in [0, 0.5], "
+                         f"got {args.plant_uncertainty}")
     if args.num_envs is not None and args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
     if args.timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {args.timesteps}")
     if not args.episode_seconds > 0.0:
         raise ValueError(f"--episode-seconds must be > 0, got {args.episode_seconds}")
-    if args.faults == "random" and args.episode_seconds <= 6.0:
-        raise ValueError("--faults random needs --episode-seconds > 6 (onsets in [1, T - 5] s)")
+    if args.faults in ("train", "random") and args.episode_seconds <= 6.0:
+        raise ValueError(f"--faults {args.faults} needs --episode-seconds > 6 (onsets in "
+                         f"[1, T - 5] s)")
     if args.torch_threads < 1:
         raise ValueError(f"--torch-threads must be >= 1, got {args.torch_threads}")
     if args.checkpoint_every < 0:
@@ -215,14 +269,20 @@ def validate(args: argparse.Namespace) -> None:
 def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
     """The environment part of the configuration (JSON-serialisable)."""
     steps = max(1, round(args.episode_seconds / DT))
-    sampler = (dataclasses.asdict(FaultSampler(onset_range=(1.0, args.episode_seconds - 5.0)))
-               if args.faults == "random" else None)
+    sampler: dict[str, Any] | None = None
+    if args.faults == "train":
+        sampler = dataclasses.asdict(train_sampler(args.episode_seconds))
+    elif args.faults == "random":
+        sampler = dataclasses.asdict(FaultSampler(onset_range=(1.0, args.episode_seconds - 5.0)))
+    levels = list(args.turbulence)
     return {
         "id": "UASFault-v0",
         "num_envs": num_envs,
         "action_mode": "effective",
-        "faults": args.faults,
-        "turbulence": args.turbulence,
+        "faults": "random" if args.faults == "train" else args.faults,
+        "fault_sampler": args.faults if sampler is not None else None,
+        "turbulence": levels[0] if len(levels) == 1 else levels,
+        "plant_uncertainty": float(args.plant_uncertainty),
         "duration": float(args.episode_seconds),
         "max_episode_steps": steps,
         "sampler": sampler,
@@ -236,11 +296,13 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
 def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> VecNormalize:
     """The training pipeline: vector env -> [detector] -> [residual] -> SB3 -> monitor ->
     normalisation."""
+    n, levels = env_cfg["num_envs"], env_cfg["turbulence"]
+    wind = levels if isinstance(levels, str) else [levels[i % len(levels)] for i in range(n)]
     kwargs: dict[str, Any] = {
-        "num_envs": env_cfg["num_envs"], "faults": env_cfg["faults"],
-        "wind": env_cfg["turbulence"], "duration": env_cfg["duration"],
-        "max_episode_steps": env_cfg["max_episode_steps"],
+        "num_envs": n, "faults": env_cfg["faults"], "wind": wind,
+        "duration": env_cfg["duration"], "max_episode_steps": env_cfg["max_episode_steps"],
         "action_mode": env_cfg["action_mode"],
+        "plant_uncertainty": env_cfg.get("plant_uncertainty") or None,
     }
     if env_cfg["sampler"] is not None:
         sampler: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
@@ -338,16 +400,107 @@ def train(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     return config
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``--seeds``: ``"0-4"`` (inclusive), ``"0,3,7"`` or a mix, each >= 0."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, sep, hi = part.strip().partition("-")
+            seeds += list(range(int(lo), int(hi) + 1)) if sep else [int(lo)]
+    except ValueError:
+        raise ValueError(f"--seeds must be like 0-4 or 0,3,7, got {text!r}") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds must name distinct seeds >= 0, got {text!r}")
+    return seeds
+
+
+def _seed_argv(argv: Sequence[str], seed: int, out: Path) -> list[str]:
+    """The single-seed command of one seed of a ``--seeds`` campaign: the campaign's
+    arguments without its own options, with ``--seed K --out OUT/seed-K``."""
+    campaign = {"--seeds", "--backend", "--address", "--workers", "--seed", "--out",
+                "--evaluate"}
+    rest: list[str] = []
+    skip = False
+    for item in argv[1:]:
+        if skip:
+            skip = False
+            continue
+        key, eq, _ = item.partition("=")
+        if key in campaign:
+            skip = not eq  # "--key value": drop the value too
+            continue
+        rest.append(item)
+    return [argv[0], *rest, "--seed", str(seed), "--out", str(out / f"seed-{seed}")]
+
+
+def train_one(argv: Sequence[str]) -> dict[str, Any]:
+    """Train one seed from its command line (a campaign task; picklable)."""
+    args = build_parser().parse_args(list(argv[1:]))
+    return train(args, argv)
+
+
+def evaluate_seeds(out: Path, seeds: Sequence[int], suite_name: str, executor: Executor,
+                   parallel: int) -> dict[str, Any]:
+    """Fly each seed's policy and the ``FaultTolerantPID`` on ``suite_name`` (batched, the
+    vector envs run by ``executor``, at least ``parallel`` of them); write
+    ``seed-K/evaluation-SUITE.json`` and return the :func:`agents.statistics.seed_report`
+    against the fault-tolerant PID."""
+    from agents.evaluation import make_factory
+    from agents.statistics import seed_report
+    from agents.suites import load_suite
+    from agents.vector_evaluation import evaluate_batched
+
+    suite = load_suite(suite_name)
+    factories = {f"seed-{k}": make_factory(f"sb3:{out / f'seed-{k}'}") for k in seeds}
+    factories["ftpid"] = make_factory("ftpid")
+    results = evaluate_batched(factories, suite, executor=executor, parallel=parallel)
+    per_seed = {k: [r for r in results if r["controller"] == f"seed-{k}"] for k in seeds}
+    for k, rows in per_seed.items():
+        (out / f"seed-{k}" / f"evaluation-{Path(suite_name).stem}.json").write_text(
+            json.dumps(rows, indent=1) + "\n")
+    reference = [r for r in results if r["controller"] == "ftpid"]
+    return seed_report(per_seed, reference)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv[1:])
+    if args.seeds is None:
+        if args.backend != "local" or args.evaluate is not None:
+            parser.error("--backend and --evaluate go with --seeds")
+        try:
+            config = train(args, argv)
+        except ValueError as err:
+            parser.error(str(err))
+        print(f"trained {config['algo']} for {config['timesteps_done']} steps in "
+              f"{config['wall_time_s']:.0f} s -> {args.out}")
+        return 0
     try:
-        config = train(args, argv)
+        seeds = parse_seeds(args.seeds)
+        validate(args)
+        executor = make_executor(args.backend, args.workers, args.address)
     except ValueError as err:
         parser.error(str(err))
-    print(f"trained {config['algo']} for {config['timesteps_done']} steps in "
-          f"{config['wall_time_s']:.0f} s -> {args.out}")
+    tasks = [_seed_argv(argv, k, args.out) for k in seeds]
+    t0 = time.perf_counter()
+    configs = executor(train_one, tasks)
+    summary: dict[str, Any] = {
+        "seeds": seeds, "backend": args.backend, "command_line": shlex.join(
+            ["python", "scripts/train.py", *argv[1:]]),
+        "wall_time_s": round(time.perf_counter() - t0, 2),
+        "per_seed": {str(k): {"out": str(args.out / f"seed-{k}"),
+                              "wall_time_s": c["wall_time_s"],
+                              "episode_reward_recent_mean": c["episode_reward_recent_mean"]}
+                     for k, c in zip(seeds, configs, strict=True)}}
+    if args.evaluate is not None:
+        summary["evaluation"] = {"suite": args.evaluate,
+                                 "report": evaluate_seeds(args.out, seeds, args.evaluate,
+                                                          executor, args.workers)}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"trained seeds {seeds} ({args.backend}) in {summary['wall_time_s']:.0f} s -> "
+          f"{args.out}/seed-K, {args.out / 'summary.json'}")
     return 0
 
 
