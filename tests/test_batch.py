@@ -82,7 +82,7 @@ def test_batched_ftpid_acts_as_one_ftpid_per_environment() -> None:
         actions.append(action)
         modes |= {int(m) for m in batch._mode.ravel()}
         obs, _, _, _, info = envs.step(action)
-    assert modes == {0, 3}  # healthy, lost (the detector's first verdicts latch)
+    assert {0, 1, 3} <= modes  # healthy, bias and lost beliefs are all exercised
     for i, scenario in enumerate(suite):
         single = _per_env_actions(FaultTolerantPID(), scenario, steps)
         np.testing.assert_array_equal(np.array(actions)[:len(single), i], single)

@@ -22,6 +22,7 @@ import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents import PIDAutopilot
 from agents.pid import PIDGains
 from detectors import BankParams, DecisionParams, FaultDecision, UKFBank, UKFBankObservation
+from detectors import decision as decision_module
 from detectors.decision import HISTORY_STRIDE, KIND_NAMES
 from detectors.wrappers import DETECTOR_OBSERVATION
 from uasfault_env.actuators import CHANNELS, ActuatorParams
@@ -122,6 +123,12 @@ def test_observation_layout(lock_run: tuple[list[np.ndarray], list[dict[str, Any
 
 
 # ------------------------------------------------------------------ 2. info["detector"]
+#: Steps (0.01 s) after a flag's rise by which a kind is named: once the kind's fits can
+#: leave the surface's run out (``_SETTLE`` s, then half a second of history).
+VERDICT_STEPS = HISTORY_STRIDE * (round(decision_module._SETTLE / (0.01 * HISTORY_STRIDE))
+                                  + max(5, round(0.5 / (0.01 * HISTORY_STRIDE))))
+
+
 def test_detector_info_keys_types_and_units(
         lock_run: tuple[list[np.ndarray], list[dict[str, Any]]]):
     _, infos = lock_run
@@ -143,7 +150,7 @@ def test_detector_info_keys_types_and_units(
             flagged_for[a] = flagged_for[a] + 1 if det["fault"][a] else 0
             if not det["fault"][a]:
                 assert det["fault_kind"][a] == "none"
-            elif flagged_for[a] > 5 * HISTORY_STRIDE:  # 5 samples of history after the rise
+            elif flagged_for[a] > VERDICT_STEPS:
                 assert det["fault_kind"][a] != "none"
             assert 0.0 <= det["kind_confidence"][a] <= 1.0
             assert det["delta_std"][a] > 0.0
