@@ -15,9 +15,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import fly_episode
 
 import uasfault_env
-from agents import PIDAutopilot
 from uasfault_env import Manoeuvres, TaskParams
 from uasfault_env.env import UASFaultEnv
 
@@ -146,18 +146,12 @@ def test_pid_flies_the_default_manoeuvres_in_moderate_turbulence() -> None:
     closed: dict[int, list[float]] = {0: [], 1: []}
     for seed in range(5):
         env = gym.make("UASFault-v0", faults="none", wind="moderate", manoeuvres=True)
-        pilot = PIDAutopilot()
-        obs, info = env.reset(seed=seed)
-        pilot.reset(seed)
+        flight = fly_episode(env, seed=seed, steps=6000)
+        flight.assert_survived(60.0)
         schedule = env.unwrapped.reference_schedule  # type: ignore[attr-defined]
-        rows = []
-        for _ in range(6000):
-            obs, _, terminated, truncated, info = env.step(pilot.act(obs, info))
-            assert not (terminated or truncated), (seed, info["time"], info["termination"])
-            ts = info["true_state"]
-            rows.append((info["time"], ts["airspeed"], -ts["down"], ts["phi"], ts["alpha"],
-                         ts["theta"]))
-        a = np.array(rows)
+        times = np.array([i["time"] for i in flight.infos[1:]])
+        a = np.column_stack([times, flight.true("airspeed"), -flight.true("down"),
+                             flight.true("phi"), flight.true("alpha"), flight.true("theta")])
         assert a[:, 1].min() > 20.0 and a[:, 4].max() < 0.2  # airspeed m/s, alpha rad
         assert np.abs(a[:, 3]).max() < 40 * DEG and np.abs(a[:, 5]).max() < 25 * DEG
         previous = BASE

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import fly_episode
 
 from agents import Controller, PIDAutopilot
 from uasfault_env.env import UASFaultEnv
@@ -35,32 +36,18 @@ ALTITUDE_REF = 200.0  # m
 def fly(env: UASFaultEnv, seed: int, steps: int = STEPS_100_S,
         pilot: PIDAutopilot | None = None) -> dict[str, Any]:
     """Fly the autopilot; return per-step true errors (after 1 s), actions and the end."""
-    pilot = pilot or PIDAutopilot()
-    obs, info = env.reset(seed=seed)
-    pilot.reset(seed)
-    rows, actions = [], []
-    terminated = False
-    for k in range(1, steps + 1):
-        action = pilot.act(obs, info)
-        actions.append(np.array(action, copy=True))
-        obs, _, terminated, truncated, info = env.step(action)
-        assert truncated is (k == env.episode_steps)  # the episode lasts 100 s
-        ts = info["true_state"]
-        if info["time"] > 1.0 + 1e-9:
-            rows.append((ts["airspeed"] - AIRSPEED_REF, -ts["down"] - ALTITUDE_REF,
-                         ts["phi"], ts["theta"]))
-        if terminated:
-            break
-    errors = np.array(rows)
-    return {"airspeed": errors[:, 0], "altitude": errors[:, 1], "roll": errors[:, 2],
-            "pitch": errors[:, 3], "actions": np.array(actions), "terminated": terminated,
-            "termination": info["termination"], "time": info["time"]}
+    flight = fly_episode(env, pilot or PIDAutopilot(), seed=seed, steps=steps)
+    # The episode lasts 100 s: truncated exactly at its last step, and not before.
+    assert flight.truncated is (flight.steps == env.episode_steps)
+    after = np.array([i["time"] > 1.0 + 1e-9 for i in flight.infos[1:]])
+    return {"airspeed": flight.true("airspeed")[after] - AIRSPEED_REF,
+            "altitude": -flight.true("down")[after] - ALTITUDE_REF,
+            "roll": flight.true("phi")[after], "pitch": flight.true("theta")[after],
+            "actions": np.array(flight.actions), "flight": flight}
 
 
 def assert_survived(result: dict[str, Any]) -> None:
-    assert not result["terminated"], (
-        f"terminated at {result['time']:.2f} s: {result['termination']}")
-    assert result["time"] == pytest.approx(100.0, abs=1e-6)
+    result["flight"].assert_survived(100.0)
 
 
 def assert_valid_actions(result: dict[str, Any], env: UASFaultEnv) -> None:
@@ -188,8 +175,9 @@ def test_paper_preset_loses_the_aircraft_where_the_default_does_not() -> None:
     86 deg); the tuned default survives (roll up to 53 deg, altitude within 29 m)."""
     env = UASFaultEnv(faults="paper-floating", noise=True)
     paper = fly(env, seed=1, pilot=PIDAutopilot.preset("paper"))
-    assert paper["terminated"] and paper["termination"] == "ground"
-    assert 60.0 < paper["time"] < 90.0
+    flight = paper["flight"]
+    assert flight.terminated and flight.info["termination"] == "ground"
+    assert 60.0 < flight.time < 90.0
     default = fly(env, seed=1, pilot=PIDAutopilot.preset("default"))
     assert_survived(default)
     assert np.abs(default["altitude"]).max() < 40.0
@@ -201,8 +189,9 @@ def test_paper_gains_on_the_literal_error_sign_diverge() -> None:
     env = UASFaultEnv(faults="none", noise=True)
     pilot = PIDAutopilot.preset("paper").with_gains(paper_literal_sign=True)
     result = fly(env, seed=0, pilot=pilot)
-    assert result["terminated"] and result["termination"] == "pitch"
-    assert result["time"] < 30.0
+    flight = result["flight"]
+    assert flight.terminated and flight.info["termination"] == "pitch"
+    assert flight.time < 30.0
 
 
 def test_preset_names_are_checked() -> None:
