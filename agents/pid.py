@@ -46,8 +46,8 @@ Presets (:meth:`PIDAutopilot.preset`):
   negatively; the derivative is taken on the airspeed error through a first-order filter
   (``paper_derivative_tau`` = 0.1 s, our choice: the paper does not say).
 
-Measured on our model, 100 s, sensor noise on, calm air (``tests/test_pid.py`` pins the
-first three rows):
+Measured on our model, 100 s, sensor noise on, calm air unless said (2026-12-17;
+``tests/test_pid.py`` checks every row within bounds):
 
 ==============================  =====================================  ====================
 flight                          ``"paper"``                            ``"default"``
@@ -62,7 +62,7 @@ measured``), nominal
                                 132 m low, airspeed 19 m/s off         altitude within 29 m
 ``paper-lock-in-place``, 0/1    flies, roll up to 78 deg, altitude     flies, roll <= 80 deg,
                                 98 m low at 100 s                      back within 3 m
-moderate turbulence, seed 1     flies, altitude off by up to 31 m      up to 9 m
+moderate turbulence, seed 1     flies, altitude off by up to 34 m      up to 9 m
 ==============================  =====================================  ====================
 
 So the paper's gains stabilise the nominal cruise of our model (it starts at trim, and the

@@ -183,6 +183,33 @@ def test_paper_preset_loses_the_aircraft_where_the_default_does_not() -> None:
     assert np.abs(default["altitude"]).max() < 40.0
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("faults, seed, wind", [
+    ("paper-floating", 0, None), ("paper-lock-in-place", 0, None),
+    ("paper-lock-in-place", 1, None), ("none", 1, "moderate")])
+def test_paper_and_default_presets_in_the_paper_scenarios(faults: str, seed: int,
+                                                          wind: str | None) -> None:
+    """The rest of agents/pid.py's table: both presets fly these 100 s; the paper's, with
+    no altitude loop, ends far below the reference after a surface fault (measured 96-98 m
+    low) where the default comes back (within 3 m), and in turbulence it drifts 34 m where
+    the default stays within 10 m."""
+    env = UASFaultEnv(faults=faults, noise=True, wind=wind)
+    paper = fly(env, seed, pilot=PIDAutopilot.preset("paper"))
+    default = fly(env, seed, pilot=PIDAutopilot.preset("default"))
+    assert_survived(paper)
+    assert_survived(default)
+    if faults == "none":
+        assert 20.0 < np.abs(paper["altitude"]).max() < 40.0  # measured 34.1 m
+        assert np.abs(default["altitude"]).max() < 12.0  # measured 9.1 m
+        return
+    assert paper["altitude"][-1] < -80.0  # measured -96 to -98 m
+    assert np.abs(default["roll"]).max() < 85.0 * DEG  # measured 62.8-79.6 deg
+    if faults == "paper-floating":
+        assert np.abs(default["altitude"]).max() < 35.0  # measured 29.3 m
+    else:
+        assert abs(default["altitude"][-1]) < 5.0  # measured 2.6-2.7 m
+
+
 def test_paper_gains_on_the_literal_error_sign_diverge() -> None:
     """On ``error = reference - measured`` the gains feed back positively: the nose rises,
     the aircraft slows and pitches past 60 deg (measured: 14.7 s with noise)."""
