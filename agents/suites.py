@@ -44,8 +44,9 @@ Recoverability label
     each fault onset), a *steady level flight* of the plant exists with every failed surface
     held where the fault leaves it and the healthy controls within their travel. Steady
     level flight means: constant body velocities and rates, zero climb rate, wings level or
-    a steady turn, solved with :func:`uasfault_env.dynamics.plant_derivatives` (all 7
-    dynamic derivatives ``u' v' w' p' q' r' omega'`` zero) for airspeed, angle of attack,
+    a steady turn, solved by the flight mechanics' :func:`uasfault_env.steady.level_flight`
+    (all 7 dynamic derivatives ``u' v' w' p' q' r' omega'`` of
+    :func:`uasfault_env.dynamics.plant_derivatives` zero) for airspeed, angle of attack,
     sideslip, bank, turn rate, the free effective surfaces, throttle and shaft speed, inside
     the safety margins of :class:`RecoveryMargins` (airspeed 17-48 m/s, alpha -0.08..0.28
     rad, |beta| <= 0.4 rad, |bank| <= 45 deg: the termination box shrunk by a margin).
@@ -102,23 +103,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from uasfault_env.actuators import ActuatorParams
-from uasfault_env.dynamics import (
-    DOWN,
-    OMEGA,
-    PHI,
-    PLANT_STATES,
-    THETA,
-    P,
-    Q,
-    R,
-    U,
-    V,
-    W,
-    plant_derivatives,
-)
+from uasfault_env.dynamics import OMEGA, U
 from uasfault_env.faults import (
     FAULT_KINDS,
     PHYSICAL_SURFACES,
@@ -126,8 +113,9 @@ from uasfault_env.faults import (
     FaultSampler,
     compile_faults,
 )
-from uasfault_env.params import AerosondeParams, KernelParams
+from uasfault_env.params import AerosondeParams
 from uasfault_env.simulator import FAULT_CAPACITY
+from uasfault_env.steady import SteadyFlight, level_flight
 from uasfault_env.task import TaskParams
 from uasfault_env.trim import TrimPoint, trim
 from uasfault_env.wind import TURBULENCE_LEVELS
@@ -590,26 +578,6 @@ class RecoveryMargins:
     floating_sigmas: float = 1.0
 
 
-@dataclass(frozen=True)
-class SteadyFlight:
-    """The outcome of :func:`steady_flight` (SI, rad).
-
-    ``found`` says whether a steady level flight exists within the margins; the other
-    fields describe the best point found (the one with the smallest residual).
-    """
-
-    found: bool
-    airspeed: float
-    alpha: float
-    beta: float
-    bank: float
-    turn_rate: float
-    aileron: float
-    elevator: float
-    throttle: float
-    residual: float
-
-
 @lru_cache(maxsize=1)
 def _cruise_trim() -> TrimPoint:
     task = TaskParams()
@@ -674,136 +642,17 @@ def surface_ranges(active: Sequence[Fault], actuators: ActuatorParams | None = N
     return ((l0 - h1) / 2.0, (h0 - l1) / 2.0), ((l2 + l3) / 2.0, (h2 + h3) / 2.0)
 
 
-@njit(cache=True)
-def _level_state(v: np.ndarray, altitude: float, x: np.ndarray) -> None:
-    """Plant state of a steady level (zero climb) turn in still air (Stevens & Lewis).
-
-    ``v``: airspeed, alpha, beta, bank, turn rate, aileron, elevator, throttle, shaft speed.
-    """
-    airspeed, alpha, beta, bank, turn_rate, omega = v[0], v[1], v[2], v[3], v[4], v[8]
-    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
-    cf, sf = math.cos(bank), math.sin(bank)
-    # Zero climb rate: -u sin(theta) + (v sin(phi) + w cos(phi)) cos(theta) = 0.
-    theta = math.atan2(sf * sb + cf * sa * cb, ca * cb)
-    ct, st = math.cos(theta), math.sin(theta)
-    x[:] = 0.0
-    x[DOWN] = -altitude
-    x[U] = airspeed * ca * cb
-    x[V] = airspeed * sb
-    x[W] = airspeed * sa * cb
-    x[PHI] = bank
-    x[THETA] = theta
-    x[P] = -turn_rate * st
-    x[Q] = turn_rate * sf * ct
-    x[R] = turn_rate * cf * ct
-    x[OMEGA] = omega
-
-
-@njit(cache=True)
-def _residual(v: np.ndarray, altitude: float, kp: KernelParams, f: np.ndarray) -> None:
-    """The 7 dynamic derivatives (u' v' w' p' q' r', omega' / 100) of the steady flight ``v``."""
-    x = np.empty(PLANT_STATES)
-    out = np.empty(PLANT_STATES)
-    zero = np.zeros(3)
-    _level_state(v, altitude, x)
-    plant_derivatives(x, v[5], v[6], v[7], zero, zero, kp, out)
-    f[0], f[1], f[2] = out[U], out[V], out[W]
-    f[3], f[4], f[5] = out[P], out[Q], out[R]
-    f[6] = 0.01 * out[OMEGA]
-
-
-@njit(cache=True)
-def _jacobian(v: np.ndarray, scale: np.ndarray, altitude: float, kp: KernelParams,
-              jac: np.ndarray) -> None:
-    """Central-difference Jacobian of :func:`_residual` in scaled unknowns ``v / scale``."""
-    fp = np.empty(7)
-    fm = np.empty(7)
-    w = v.copy()
-    for j in range(v.size):
-        h = 1e-7 * scale[j]
-        w[j] = v[j] + h
-        _residual(w, altitude, kp, fp)
-        w[j] = v[j] - h
-        _residual(w, altitude, kp, fm)
-        w[j] = v[j]
-        for i in range(7):
-            jac[i, j] = (fp[i] - fm[i]) / 2e-7
-
-
-_MAX_ITERATIONS = 200
-
-
-def _solve(v0: np.ndarray, lower: np.ndarray, upper: np.ndarray, scale: np.ndarray,
-           altitude: float, kp: KernelParams, tol: float) -> tuple[np.ndarray, float]:
-    """Projected Levenberg-Marquardt on the box ``[lower, upper]`` from ``v0``.
-
-    Returns the best point and its largest absolute residual. Unknowns whose bounds
-    coincide stay fixed; an unknown on a bound whose descent direction leaves the box is
-    held there for the step.
-    """
-    n = v0.size
-    fixed = upper - lower <= 1e-12
-    v = np.clip(v0, lower, upper)
-    f = np.empty(7)
-    trial_f = np.empty(7)
-    jac = np.empty((7, n))
-    _residual(v, altitude, kp, f)
-    cost = float(f @ f)
-    mu = 1e-3
-    for _ in range(_MAX_ITERATIONS):
-        if float(np.max(np.abs(f))) < tol:
-            break
-        _jacobian(v, scale, altitude, kp, jac)
-        grad = jac.T @ f
-        at_lo = (v <= lower + 1e-12 * scale) & (grad > 0.0)
-        at_hi = (v >= upper - 1e-12 * scale) & (grad < 0.0)
-        active = ~(fixed | at_lo | at_hi)
-        if not active.any():
-            break
-        ja = jac[:, active]
-        normal = ja.T @ ja
-        rhs = -ja.T @ f
-        improved = False
-        while mu < 1e10:
-            step = np.linalg.solve(normal + mu * np.eye(normal.shape[0]), rhs)
-            trial = v.copy()
-            trial[active] += step * scale[active]
-            np.clip(trial, lower, upper, out=trial)
-            _residual(trial, altitude, kp, trial_f)
-            trial_cost = float(trial_f @ trial_f)
-            if trial_cost < cost:
-                improved = True
-                break
-            mu *= 4.0
-        if not improved:
-            break
-        gain = (cost - trial_cost) / cost
-        v, cost = trial, trial_cost
-        f[:] = trial_f
-        mu = max(mu / 5.0, 1e-12)
-        if gain < 1e-10:
-            break
-    return v, float(np.max(np.abs(f)))
-
-
-#: Starting points (airspeed m/s (0: cruise), bank rad, turn rate rad/s, throttle).
-_STARTS = ((0.0, 0.0, 0.0, 0.8), (22.0, 0.0, 0.0, 0.5), (35.0, 0.0, 0.0, 1.0),
-           (25.0, 0.4, 0.2, 0.6), (25.0, -0.4, -0.2, 0.6), (22.0, 0.3, -0.3, 0.7),
-           (22.0, -0.3, 0.3, 0.7))
-_SCALE = np.array([10.0, 0.1, 0.1, 0.5, 0.2, 0.1, 0.1, 0.5, 100.0])
-
-
 @lru_cache(maxsize=4096)
 def steady_flight(aileron: tuple[float, float], elevator: tuple[float, float],
                   margins: RecoveryMargins | None = None,
                   airframe: AerosondeParams | None = None) -> SteadyFlight:
     """Search a steady level flight with the effective surfaces in the given ranges.
 
-    Projected Levenberg-Marquardt (box-constrained least squares, compiled residual and
-    central-difference Jacobian) on the 7 dynamic derivatives of the plant, from a few
-    starting points (the cruise trim first), over airspeed, alpha, beta, bank, turn rate,
-    the effective aileron and elevator (those whose range is not a single point),
-    throttle and shaft speed, all within ``margins``. Cached.
+    :func:`uasfault_env.steady.level_flight` (projected Levenberg-Marquardt, box-constrained
+    least squares on the 7 dynamic derivatives of the plant) from a few starting points (the
+    cruise trim first), over airspeed, alpha, beta, bank, turn rate, the effective aileron
+    and elevator (those whose range is not a single point), throttle and shaft speed, all
+    within ``margins``. Cached.
 
     Args:
         aileron, elevator: (lo, hi) ranges of the effective surfaces, rad; lo == hi fixes it.
@@ -814,31 +663,15 @@ def steady_flight(aileron: tuple[float, float], elevator: tuple[float, float],
         ValueError: if a range is empty (lo > hi).
     """
     m = margins or RecoveryMargins()
-    kp = (airframe or AerosondeParams()).kernel()
     tp = _cruise_trim()
-    altitude = TaskParams().altitude
-    lower = np.array([m.airspeed[0], m.alpha[0], -m.beta, -m.bank, -m.turn_rate,
-                      aileron[0], elevator[0], 0.0, 50.0])
-    upper = np.array([m.airspeed[1], m.alpha[1], m.beta, m.bank, m.turn_rate,
-                      aileron[1], elevator[1], 1.0, 2000.0])
-    if np.any(lower > upper + 1e-12):
-        raise ValueError(f"steady_flight: empty range aileron={aileron}, elevator={elevator}")
-    upper = np.maximum(upper, lower)
-    best: tuple[float, np.ndarray] | None = None
-    for va, bank, turn, throttle in _STARTS:
-        v0 = np.array([va or tp.state[U], tp.alpha, 0.0, bank, turn, tp.aileron,
-                       tp.elevator, throttle, tp.state[OMEGA]])
-        v, worst = _solve(v0, lower, upper, _SCALE, altitude, kp, m.tolerance)
-        if best is None or worst < best[0]:
-            best = (worst, v)
-        if worst < m.tolerance:
-            break
-    assert best is not None
-    worst, v = best
-    va, alpha, beta, bank, turn, da, de, throttle, _ = v.tolist()
-    return SteadyFlight(found=worst < m.tolerance, airspeed=va, alpha=alpha, beta=beta,
-                        bank=bank, turn_rate=turn, aileron=da, elevator=de,
-                        throttle=throttle, residual=worst)
+    # The cruise trim starts the search, its body-axis u (a hair below its airspeed) as the
+    # airspeed.
+    start = np.array([tp.state[U], tp.alpha, 0.0, 0.0, 0.0, tp.aileron, tp.elevator,
+                      tp.throttle, tp.state[OMEGA]])
+    return level_flight(aileron, elevator, airspeed=m.airspeed, alpha=m.alpha, beta=m.beta,
+                        bank=m.bank, turn_rate=m.turn_rate, tolerance=m.tolerance,
+                        start=start, kp=(airframe or AerosondeParams()).kernel(),
+                        altitude=TaskParams().altitude)
 
 
 def _configurations(faults: Sequence[Fault]) -> list[tuple[Fault, ...]]:

@@ -17,6 +17,7 @@ from agents.suites import (
     VALIDATION_SIZES,
     RecoveryMargins,
     Scenario,
+    SteadyFlight,
     load_suite,
     make_scenario,
     nominal_suite,
@@ -28,6 +29,7 @@ from agents.suites import (
     train_sampler,
     validation_suite,
 )
+from uasfault_env import steady
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.aerodynamics import aero_forces
 from uasfault_env.faults import FAULT_KINDS, Fault
@@ -401,3 +403,16 @@ def test_level_turn_balance_uses_gravity() -> None:
     assert sf.found and abs(sf.bank) > 10 * DEG
     coordinated = math.atan(sf.airspeed * sf.turn_rate / GRAVITY)
     assert sf.bank == pytest.approx(coordinated, abs=5 * DEG)
+
+
+def test_steady_flight_is_the_flight_mechanics_search() -> None:
+    """The search lives with the flight mechanics (uasfault_env.steady); suites re-export it."""
+    assert SteadyFlight is steady.SteadyFlight
+    sf = steady_flight((0.0, 0.0), (-25 * DEG, 25 * DEG))
+    assert isinstance(sf, steady.SteadyFlight) and sf.found
+    # Ailerons held centred: the wings-level cruise trim, bank and turn exactly zero.
+    assert (sf.bank, sf.beta, sf.turn_rate) == (0.0, 0.0, 0.0)
+    assert sf.elevator == pytest.approx(trim(sf.airspeed, TaskParams().altitude).elevator,
+                                        abs=1e-6)
+    with pytest.raises(ValueError, match="empty range"):
+        steady_flight((1.0, 0.0), (0.0, 0.0))

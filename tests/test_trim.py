@@ -1,8 +1,11 @@
-"""Trim against the independent reference model of ``test_dynamics.py``.
+"""Trim and steady flight against the independent reference model of ``test_dynamics.py``.
 
 The reference (plain NumPy, numbers transcribed from ``shared/reference/aerosonde.md``)
 checks that the package's trim really is an equilibrium; an independent trim solved here
 with :func:`scipy.optimize.root` on the reference model checks that it is the same one.
+The shared steady-flight equations and solvers (:mod:`uasfault_env.steady`) are checked the
+same way: the state of a climbing turn against its kinematics, and a steady turn found by
+the level-flight search against the reference's derivatives and a force balance by hand.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from test_dynamics import (
     PROP_RADIUS,
     SHAFT_INERTIA,
     S,
+    ref_aero,
     ref_derivatives,
     ref_engine_power,
     ref_isa,
@@ -32,6 +36,7 @@ from test_dynamics import (
 )
 
 import uasfault_env
+from uasfault_env import steady
 from uasfault_env.dynamics import plant_derivatives
 
 DYNAMIC = slice(3, 12)  # u, v, w, phi, theta, psi, p, q, r (the Euler rates vanish too)
@@ -193,3 +198,109 @@ def test_infeasible_climb_raises_runtime_error() -> None:
 def test_bad_inputs_raise(kwargs: dict[str, float], name: str) -> None:
     with pytest.raises(ValueError, match=name):
         uasfault_env.trim(**{"airspeed": 27.5, "altitude": ALTITUDE, **kwargs})
+
+
+# --- the shared steady-flight equations and solvers (uasfault_env.steady) -------------------
+
+
+def _unknowns(airspeed: float, alpha: float, beta: float, bank: float, turn_rate: float,
+              omega: float = 600.0) -> np.ndarray:
+    v = np.zeros(steady.UNKNOWNS)
+    v[steady.AIRSPEED], v[steady.ALPHA], v[steady.BETA] = airspeed, alpha, beta
+    v[steady.BANK], v[steady.TURN_RATE], v[steady.SHAFT_SPEED] = bank, turn_rate, omega
+    return v
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.08, -0.05])
+def test_steady_state_is_a_steady_climbing_turn(gamma: float) -> None:
+    """The reference's kinematics (3-2-1 Euler angles, NED velocity) of the state: airspeed,
+    alpha and beta as asked, climb rate V sin(gamma), phi' = theta' = 0, psi' = Omega."""
+    va, alpha, beta, bank, turn = 24.0, 0.07, 0.03, -0.5, -0.35
+    x = np.empty(13)
+    steady.steady_state(_unknowns(va, alpha, beta, bank, turn), ALTITUDE, gamma, 0.4, x)
+    u, v, w = x[3:6]
+    assert math.sqrt(u * u + v * v + w * w) == pytest.approx(va, rel=1e-12)
+    assert math.atan2(w, u) == pytest.approx(alpha, abs=1e-12)
+    assert math.asin(v / va) == pytest.approx(beta, abs=1e-12)
+    assert (x[6], x[8], -x[2]) == (bank, 0.4, ALTITUDE)
+    xdot, _ = ref_derivatives(x[:12], 0.0, 0.0, 0.0)
+    assert -xdot[2] == pytest.approx(va * math.sin(gamma), abs=1e-12)
+    np.testing.assert_allclose(xdot[6:9], [0.0, 0.0, turn], atol=1e-12)
+
+
+def test_steady_state_wings_level_pitch_is_alpha_plus_gamma() -> None:
+    x = np.empty(13)
+    steady.steady_state(_unknowns(27.0, 0.06, 0.0, 0.0, 0.0), ALTITUDE, 0.03, 0.0, x)
+    assert x[7] == 0.06 + 0.03
+    assert not np.signbit(x[9:12]).any() and not x[9:12].any()  # +0 rates, no turn
+
+
+def test_newton_on_a_box_against_closed_forms() -> None:
+    """z0^2 = 2, z1 = z0 from (0.2, 0), z1 boxed in [0, 1.42]: the root (sqrt 2, sqrt 2),
+    every trial inside the box (the Jacobian's 1e-7 probes aside); unboxed, the iteration
+    overshoots to z1 = 1.455."""
+    seen: list[float] = []
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        seen.append(float(z[1]))
+        return np.array([z[0] ** 2 - 2.0, z[0] - z[1]])
+
+    z, f = steady.newton(residual, np.array([0.2, 0.0]), np.array([-np.inf, 0.0]),
+                         np.array([np.inf, 1.42]))
+    np.testing.assert_allclose(z, math.sqrt(2.0), atol=1e-12)
+    assert np.max(np.abs(f)) < 1e-12
+    assert -1e-6 < min(seen) and max(seen) < 1.42 + 1e-6
+
+
+def test_level_flight_finds_a_steady_turn_of_the_reference() -> None:
+    """With the aileron held 0.5 deg off centre (no rudder) the only steady level flight is
+    a turn. Checked against the reference model: every dynamic derivative ~0, psi' = the
+    turn rate; and by hand: the aerodynamic force and thrust (NED) hold the weight and
+    supply the centripetal force m V Omega, perpendicular to the horizontal velocity."""
+    tp = trimmed(27.5, 0.0)
+    start = np.array([27.5, tp.alpha, 0.0, 0.0, 0.0, 0.0, tp.elevator, tp.throttle,
+                      tp.state[12]])
+    held = math.radians(0.5)
+    sf = steady.level_flight((held, held), (-0.4, 0.4), airspeed=(17.0, 48.0),
+                             alpha=(-0.08, 0.28), beta=0.4, bank=0.8, turn_rate=1.0,
+                             tolerance=1e-7, start=start, kp=KP, altitude=ALTITUDE)
+    assert sf.found and sf.aileron == held and abs(sf.turn_rate) > 0.05
+    # The shaft speed where the reference's engine and propeller balance at this throttle
+    # (bisection: the propeller's load grows faster with speed than the engine's power).
+    x = np.empty(13)
+    lo, hi = 200.0, 1500.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        steady.steady_state(_unknowns(sf.airspeed, sf.alpha, sf.beta, sf.bank,
+                                      sf.turn_rate, mid), ALTITUDE, 0.0, 0.0, x)
+        lo, hi = (mid, hi) if ref_shaft_acceleration(x, sf.throttle) > 0.0 else (lo, mid)
+    rho = ref_isa(ALTITUDE)[2]
+    thrust, _ = ref_propeller(sf.airspeed, x[12], rho)
+    xdot, _ = ref_derivatives(x[:12], sf.aileron, sf.elevator, thrust)
+    np.testing.assert_allclose(xdot[3:6], 0.0, atol=1e-5)  # u' v' w', m/s^2
+    np.testing.assert_allclose(xdot[9:12], 0.0, atol=1e-5)  # p' q' r', rad/s^2
+    np.testing.assert_allclose(xdot[6:9], [0.0, 0.0, sf.turn_rate], atol=1e-9)
+    assert abs(xdot[2]) < 1e-9  # level
+    # By hand: F_ned = m a, a = Omega x v_ned (the velocity turns at Omega), no climb.
+    force, _ = ref_aero(x[3:6], x[9:12], 0.0, sf.aileron, sf.elevator, rho, True)
+    phi, theta, psi = x[6:9]
+    cf, sf_, ct, st, cp, sp = (math.cos(phi), math.sin(phi), math.cos(theta),
+                               math.sin(theta), math.cos(psi), math.sin(psi))
+    ned_from_body = np.array([
+        [ct * cp, sf_ * st * cp - cf * sp, cf * st * cp + sf_ * sp],
+        [ct * sp, sf_ * st * sp + cf * cp, cf * st * sp - sf_ * cp],
+        [-st, sf_ * ct, cf * ct]])
+    f_ned = ned_from_body @ (force + np.array([thrust, 0.0, 0.0]))
+    v_ned = ned_from_body @ x[3:6]
+    assert f_ned[2] == pytest.approx(-MASS * G0, abs=1e-3)  # N
+    centripetal = MASS * sf.turn_rate * np.array([-v_ned[1], v_ned[0]])
+    np.testing.assert_allclose(f_ned[:2], centripetal, atol=1e-3)
+    assert np.linalg.norm(centripetal) > 20.0  # a real turn: tens of newtons
+
+
+def test_level_flight_refuses_an_empty_range() -> None:
+    with pytest.raises(ValueError, match="empty range aileron"):
+        steady.level_flight((0.1, 0.0), (0.0, 0.0), airspeed=(17.0, 48.0),
+                            alpha=(-0.08, 0.28), beta=0.4, bank=0.8, turn_rate=1.0,
+                            tolerance=1e-6, start=np.zeros(steady.UNKNOWNS), kp=KP,
+                            altitude=ALTITUDE)
