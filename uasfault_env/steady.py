@@ -5,10 +5,10 @@ A steady flight in still air is fixed by nine unknowns, indexed by :data:`AIRSPE
 (heading rate, rad/s), the effective aileron and elevator (rad), throttle (0-1) and shaft
 speed (rad/s); a flight path angle (rad), an altitude (m) and a heading (rad) place it.
 :func:`steady_state` builds the plant state of that flight (Stevens & Lewis, *Aircraft
-Control and Simulation*, sec. 3.6: the rate-of-climb constraint fixes the pitch angle, a
-turn at heading rate ``Omega`` has body rates ``p = -Omega sin(theta)``, ``q = Omega
-sin(phi) cos(theta)``, ``r = Omega cos(phi) cos(theta)``), :func:`steady_derivatives` its
-13 derivatives (:func:`~uasfault_env.dynamics.plant_derivatives`). The flight is steady
+Control and Simulation*, steady-state flight: the rate-of-climb constraint fixes the pitch
+angle, a turn at heading rate ``Omega`` has body rates ``p = -Omega sin(theta)``, ``q =
+Omega sin(phi) cos(theta)``, ``r = Omega cos(phi) cos(theta)``), :func:`steady_derivatives`
+its 13 derivatives (:func:`~uasfault_env.dynamics.plant_derivatives`). The flight is steady
 when the dynamic derivatives ``u' v' w' p' q' r' omega'`` vanish.
 
 Two searches solve these equations:
@@ -22,14 +22,14 @@ Two searches solve these equations:
   within margins) zero all seven derivatives of a level (zero climb) flight, wings level
   or turning, solved by :func:`levenberg_marquardt` (projected Levenberg-Marquardt).
 
-Why two solvers. Every episode starts at the trim and the suites' labels and notes are
-frozen, so each search must keep its numbers bit for bit. Measured (2026-12-17, the
-trims of ``tests/test_trim.py``'s grid and every scenario of the four suites):
-:func:`newton` on the box in the recoverability search changes labels and notes (the
-search's system is underdetermined when surfaces are free, and the two iterations stop at
-different points of the solution set), and :func:`levenberg_marquardt` in the trim changes
-the trims in their last digits. What the two share is the flight: the unknowns, the state,
-the equations, the box clipping.
+Why two solvers: every episode starts at the trim, so the trim keeps its numbers bit for
+bit, and the suites' labels and notes are frozen; neither algorithm does the other's job
+so. :func:`newton` in the recoverability search keeps every label
+but not the notes (where surfaces are free the system is underdetermined, and the two
+iterations stop at different points of the solution set or, where none exists, at
+different best residuals); :func:`levenberg_marquardt` in the trim moves most trims in
+their last digits (up to 1e-10). What the two share is the flight: the unknowns, the
+state, the equations, and clipping to a box.
 """
 
 from __future__ import annotations
