@@ -9,8 +9,9 @@ with the measured thrust and altitude as inputs (:mod:`detectors.process_model`)
 Two engines run the same bank:
 
 * ``"batched"``: all 2N filters (filter ``2i`` is aircraft i's UKF1, ``2i + 1`` its UKF2)
-  advanced in one compiled call (:mod:`detectors.bank_kernel`) built from the kernels of
-  the UKF engine :mod:`detectors.ukf` and the compiled process and measurement models;
+  advanced in one compiled call (:mod:`detectors.bank_kernel`) built from the lane-wise
+  UKF kernels of :mod:`detectors.ukf_lanes` (with the covariance repair and sigma weights
+  of :mod:`detectors.ukf`) and the compiled process and measurement models;
 * ``"filterpy"``: one :class:`filterpy.kalman.UnscentedKalmanFilter` object per filter, the
   reference a user trusts (slow: Python calls per sigma point).
 
@@ -157,7 +158,7 @@ def air_velocity(airspeed: float, alpha: float, beta: float) -> np.ndarray:
 @numba.njit(cache=True)
 def _surface_readout(x: np.ndarray, P: np.ndarray, hat: np.ndarray, std: np.ndarray) -> None:
     """Each aircraft's two surface estimates and standard deviations (rad) from its filters
-    (one compiled call: four numpy slice assignments cost 2 us for one aircraft)."""
+    (one compiled call in place of four NumPy slice assignments)."""
     for i in range(hat.shape[0]):
         for j in range(2):
             hat[i, j] = x[2 * i + j, DELTA]
@@ -350,10 +351,11 @@ class UKFBank:
             self._read_out()
 
     def kernel_state(self) -> tuple[Any, ...]:
-        """The arguments of :func:`detectors.bank_kernel.bank_range` (and of
-        :func:`~detectors.bank_kernel.group_step`) after the samples and inputs, for
+        """The arguments of :func:`detectors.bank_kernel.bank_range` after the samples and
+        inputs (``order, large, small, pair, kp_record, consts, R, store, repairs``), for
         compiled callers that step the bank among other work (the batched engine only; the
-        arrays are the bank's own, updated in place)."""
+        arrays are the bank's own, updated in place). :func:`~detectors.bank_kernel.group_step`
+        takes the same with one group's width in place of the three widths."""
         if self._kernel is None:
             raise ValueError("kernel_state needs the batched engine")
         return (self._order, *self._widths, self._kernel_record, self._consts, self._r,

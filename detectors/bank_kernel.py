@@ -158,8 +158,8 @@ def group_buffers(B: int) -> tuple[Any, ...]:
     """Lane buffers of :func:`group_step` for up to ``B`` filters (filter index last):
     states, covariances, factors, sigma points and the update's scratch, as views of one
     allocation (not initialised: every kernel writes what it reads, the factors' upper
-    triangles are never read). Straight-line code: a list of views costs a microsecond, a
-    bank step's share for one aircraft."""
+    triangles are never read). Straight-line code rather than a typed list of views, which
+    would be built anew at every call."""
     # int(): plain integers rather than literals, so that _carve compiles once per rank.
     n, ns, m, t, B = int(DIM_X), int(NS), int(DIM_Z), int(AIR_CHANNELS), int(B)
     rows = int(_NEAR_ROWS)

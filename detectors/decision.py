@@ -276,7 +276,7 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
 
 
 #: The kind's history keeps every HISTORY_STRIDE-th sample (at 0.01 s, 50 Hz: the
-#: surfaces' motion is far slower; half the memory of the vector env's largest array).
+#: surfaces' motion is far slower; half the memory of keeping every sample).
 HISTORY_STRIDE = 2
 #: From this many aircraft on, the decision runs in parallel threads (as the bank,
 #: :data:`detectors.bank_kernel.PARALLEL_MIN_AIRCRAFT`: below it, waking the threads costs

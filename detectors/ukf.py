@@ -1,6 +1,11 @@
-"""Batched unscented Kalman filter engine.
+"""A general batched unscented Kalman filter, equivalent to filterpy's, for any model.
 
-`BatchUKF` runs ``batch`` independent unscented Kalman filters in lock-step. It implements
+`BatchUKF` is public: ``batch`` independent unscented Kalman filters of a user's process
+and measurement models (``fx``, ``hx``, Python callables on all sigma points at once),
+advanced in lock-step. The product's bank does not run it: its ``"batched"`` engine is
+:mod:`detectors.bank_kernel` on the lane-wise kernels of :mod:`detectors.ukf_lanes`,
+which share this module's covariance repair (:func:`_factor_or_repair`, the
+``REPAIR_*`` floors) and sigma weights (:func:`merwe_weights`). `BatchUKF` implements
 the same algorithm as filterpy 2.0's :class:`filterpy.kalman.UnscentedKalmanFilter` with
 :class:`filterpy.kalman.MerweScaledSigmaPoints` (additive process and measurement noise,
 Van der Merwe's scaled sigma points):
@@ -580,8 +585,9 @@ def _as_cov_stack(value: ArrayLike, name: str, k: int, batch: int) -> FloatArray
 # the filter bank
 # --------------------------------------------------------------------------------------
 class BatchUKF:
-    """``batch`` independent unscented Kalman filters advanced together.
+    """``batch`` independent unscented Kalman filters of any model, advanced together.
 
+    A public, general engine (the bank's own kernels are :mod:`detectors.ukf_lanes`).
     Same algorithm and conventions as filterpy 2.0's ``UnscentedKalmanFilter`` with
     ``MerweScaledSigmaPoints(dim_x, alpha, beta, kappa)``; see the module docstring.
 
