@@ -40,6 +40,15 @@ from detectors.bank_kernel import (
     store_views,
     surface_variance,
 )
+from detectors.layout import (
+    AIRSPEED,
+    ALPHA,
+    ALTITUDE,
+    BETA,
+    INPUT_INCREMENT,
+    INPUT_SUSPECT,
+    THRUST,
+)
 from detectors.process_model import (
     DELTA,
     DIM_X,
@@ -59,11 +68,7 @@ if TYPE_CHECKING:
 ENGINES = ("batched", "filterpy")
 #: Process-model discretisations and their order.
 INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
-#: Column of thrust and altitude in a sensor sample (``MEASUREMENT_NAMES`` then altitude).
-THRUST, ALTITUDE = 11, 12
 _DEG = math.pi / 180.0
-#: Columns of the air data in a sensor sample.
-AIRSPEED, ALPHA, BETA = 8, 9, 10
 #: Rigid-body states taken from UKF1 (v, p, r, phi); the others from UKF2 (see x_hat).
 FROM_UKF1 = np.array([False, True, False, True, False, True, True, False])
 
@@ -366,7 +371,8 @@ class UKFBank:
         z = meas[:, SAMPLE_FIRST:SAMPLE_FIRST + DIM_Z]
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1),
         # moved by its healthy increment.
-        other = [self._x[b ^ 1, DELTA] + inc[b // 2, 1 - b % 2] for b in range(2 * self.num)]
+        other = [self._x[b ^ 1, DELTA] + inc[b // 2, INPUT_INCREMENT + 1 - b % 2]
+                 for b in range(2 * self.num)]
         noise = np.where(self._pre, 0.0, self._q)
         for b in range(2 * self.num):
             x = self._x[b]
@@ -377,12 +383,13 @@ class UKFBank:
             q = self._q[b]
             f.P = f.P + np.diag(np.where(self._pre, q, 0.0))
             f.Q = np.diag(noise[b])
-            f.predict(increment=inc[i, b % 2], other=other[b], thrust=meas[i, THRUST],
+            f.predict(increment=inc[i, INPUT_INCREMENT + b % 2], other=other[b],
+                      thrust=meas[i, THRUST],
                       rho=rho[i])
             f.update(z[i])
             key = self._key[b]
             q[DELTA] = surface_variance(float(f.y[key] ** 2 / f.S[key, key]), self._adapt,
-                                        inc[i, 2 + b % 2] != 0.0)
+                                        inc[i, INPUT_SUSPECT + b % 2] != 0.0)
             gust_variances(z[i][:, np.newaxis].copy(), f.x_prior[:, np.newaxis].copy(),
                            self._x[b], 0, self._r[0], q, self._gust_state[b], self._gust[0],
                            self._gust[1])

@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from detectors import ukf_lanes as lanes
+from detectors.layout import ALTITUDE, INPUT_INCREMENT, INPUT_SUSPECT, THRUST
 from detectors.process_model import (
     AIR_CHANNELS,
     DELTA,
@@ -47,8 +48,6 @@ from uasfault_env.aerodynamics import air_data, air_terms
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import KernelParams
 
-#: Columns of a sensor sample (``MEASUREMENT_NAMES`` then altitude) used as inputs.
-_THRUST, _ALTITUDE = 11, 12
 #: Aircraft per parallel work item.
 _CHUNK = 128
 #: From this many aircraft on (two work items), the bank runs in parallel threads.
@@ -202,15 +201,15 @@ def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, input
     Each filter's mean (sigma point 0) is the nearby state whose trig and air terms (from
     the library) the others' are turned from; its other surface is the other filter's
     latest estimate (paper Fig. 1). Both surfaces move by their increments (``inputs``
-    (N, 4), columns 0-1: aileron, elevator) at the start of the step (see
+    (N, 4), :data:`detectors.layout.SURFACE_INPUTS`) at the start of the step (see
     :func:`detectors.process_model.propagate`). ``near`` (15, B) and ``pts`` are scratch.
     """
     nl = len(width)
     n = POINTS
     for f in range(0, nl, 2):
         i = g_lo + f // 2
-        thrust = meas[i, _THRUST]
-        rho = isa(meas[i, _ALTITUDE])[2]
+        thrust = meas[i, THRUST]
+        rho = isa(meas[i, ALTITUDE])[2]
         for lane in (f, f + 1):
             u0, v0, w0 = sig[0, 0, lane], sig[0, 1, lane], sig[0, 2, lane]
             air0 = air_terms(u0, v0, w0, rho, kp)
@@ -220,9 +219,9 @@ def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, input
             (near[0, lane], near[1, lane], near[2, lane], near[3, lane], near[4, lane],
              near[5, lane], near[6, lane], near[7, lane], near[8, lane], near[9, lane],
              near[10, lane], near[11, lane], near[12, lane], near[13, lane],
-             near[14, lane]) = (xl[DELTA, other] + inputs[i, other - f], thrust, rho, u0, w0,
-                                air0[0], air0[1], air0[4], air0[5], phi0, theta0, cf0, sf0,
-                                ct0, st0)
+             near[14, lane]) = (xl[DELTA, other] + inputs[i, INPUT_INCREMENT + other - f],
+                                thrust, rho, u0, w0, air0[0], air0[1], air0[4], air0[5],
+                                phi0, theta0, cf0, sf0, ct0, st0)
     # Lanes innermost: these copies compile to vector loops.
     for k in range(NS):
         b = k * nl
@@ -230,7 +229,7 @@ def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, input
             for lane in range(nl):
                 pts[(PT_X + j) * n + b + lane] = sig[k, j, lane]
         for lane in range(nl):
-            own = sig[k, DELTA, lane] + inputs[g_lo + lane // 2, lane % 2]
+            own = sig[k, DELTA, lane] + inputs[g_lo + lane // 2, INPUT_INCREMENT + lane % 2]
             other = near[0, lane]
             first = lane % 2 == 0  # UKF1: its own surface is the aileron
             pts[PT_AIL * n + b + lane] = own if first else other
@@ -245,7 +244,8 @@ def _propagate_sigmas(g_lo: int, width: tuple[int, ...], meas: np.ndarray, input
             for lane in range(nl):
                 sig_f[k, j, lane] = pts[(PT_OUT + j) * n + b + lane]
         for lane in range(nl):
-            sig_f[k, DELTA, lane] = sig[k, DELTA, lane] + inputs[g_lo + lane // 2, lane % 2]
+            sig_f[k, DELTA, lane] = (sig[k, DELTA, lane]
+                                     + inputs[g_lo + lane // 2, INPUT_INCREMENT + lane % 2])
 
 
 @njit(cache=True)
@@ -318,7 +318,7 @@ def group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.n
         # rate (roll rate, channel 0, for UKF1; pitch rate, channel 1, for UKF2), the air
         # velocity's from the air data.
         key = lane % 2
-        suspect = inputs[g_lo + lane // 2, 2 + lane % 2] != 0.0
+        suspect = inputs[g_lo + lane // 2, INPUT_SUSPECT + lane % 2] != 0.0
         Q[b, DELTA] = surface_variance(y[key, lane] ** 2 / S[key, key, lane], adapt, suspect)
         gust_variances(z, x_prior, x[b], lane, R0, Q[b], gusts[b], gust[0], gust[1])
         repairs[b] += reps[lane]
@@ -388,7 +388,7 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, order: tu
     Args:
         meas: (N, 13) sensor samples. inputs: (N, 4) the surfaces' increments over the step
             (rad: effective aileron, elevator), then whether each is suspect (1.0: its
-            random walk's floor is the suspect one).
+            random walk's floor is the suspect one): :data:`detectors.layout.SURFACE_INPUTS`.
         order: the integrator (:func:`detectors.process_model.order_key`).
         large, small, pair: :func:`group_widths` of the bank. The aircraft go in groups
             of :data:`_LARGE` while they fill one, then of :data:`_SMALL`, then one by

@@ -76,13 +76,31 @@ from typing import Any
 import numpy as np
 from numba import get_num_threads, njit, prange
 
-from uasfault_env.actuators import ActuatorParams, servo_gains, servo_step
-from uasfault_env.faults import FAULT_KINDS
+from detectors.layout import ALPHA, INPUT_INCREMENT, INPUT_SUSPECT
+from uasfault_env.actuators import CHANNELS, N_CHANNELS, ActuatorParams, servo_gains, servo_step
+from uasfault_env.faults import (
+    FAULT_KINDS,
+    KIND_BIAS,
+    KIND_FLOATING,
+    KIND_HARD_OVER,
+    KIND_LOCK_IN_PLACE,
+    KIND_LOSS_OF_EFFECTIVENESS,
+    KIND_NONE,
+)
 
 KIND_NAMES = ("none", *FAULT_KINDS)
 _DEG = math.pi / 180.0
-#: Column of the angle of attack in a sensor sample (the env's ``MEASUREMENT_NAMES``).
-_ALPHA = 9
+#: The servo replicas' packed table (N, SERVO_WIDTH): per field, one column per channel
+#: (:data:`uasfault_env.actuators.CHANNELS`) from ``field * N_CHANNELS``: positions (rad),
+#: lag gains per step (:func:`uasfault_env.actuators.servo_gains`), rate limits (rad/s;
+#: throttle 1/s), lower and upper travel limits (rad; throttle fraction).
+SERVO_FIELDS = ("position", "gain", "rate", "lower", "upper")
+S_POSITION, S_GAIN, S_RATE, S_LOWER, S_UPPER = (
+    N_CHANNELS * SERVO_FIELDS.index(name) for name in SERVO_FIELDS)
+SERVO_WIDTH = N_CHANNELS * len(SERVO_FIELDS)
+#: Channels of the surfaces in a command or servo row.
+_AIL_L, _AIL_R, _ELE_L, _ELE_R = (CHANNELS.index(name) for name in (
+    "aileron_left", "aileron_right", "elevator_left", "elevator_right"))
 
 
 @dataclass(frozen=True)
@@ -195,7 +213,7 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     w = hist_hat.shape[0]
     n = min(count, w)
     if n < 5:
-        return 0, 0.0, 0.0
+        return KIND_NONE, 0.0, 0.0
     last = hist_hat[(count - 1) % w]
     last_ref = hist_ref[(count - 1) % w]
     # Spreads of the newest half second: a lock holds still (moves less than a quarter as
@@ -232,52 +250,59 @@ def _classify(hist_hat: np.ndarray, hist_ref: np.ndarray, count: int, limit: flo
     sd_offset = math.sqrt(sdd / m)  # spread of the estimate less the healthy surface
     # Hard-over: at a travel limit, far from where the healthy surface is.
     if abs(last) > limit_fraction * limit and abs(last - last_ref) > 0.2 * limit:
-        return 3, min(1.0, abs(last - last_ref) / (0.4 * limit)), sd_ref
+        return KIND_HARD_OVER, min(1.0, abs(last - last_ref) / (0.4 * limit)), sd_ref
     if sd_ref_recent > 2.0 * still and sd_recent < max(still, 0.25 * sd_ref_recent):
         # still while the command is not
-        return 1, min(1.0, (sd_ref_recent - sd_recent) / sd_ref_recent), sd_ref
+        return KIND_LOCK_IN_PLACE, min(1.0, (sd_ref_recent - sd_recent) / sd_ref_recent), sd_ref
     if early:
-        return 0, 0.0, sd_ref
+        return KIND_NONE, 0.0, sd_ref
     if sd_ref > 2.0 * still:
         # The healthy surface moves: regress the estimate on it.
         slope = shr / srr
         resid = math.sqrt(max(shh - slope * shr, 0.0) / m)
         if resid > max(0.25 * sd_hat, moving):
-            return 2, min(1.0, resid / max(sd_hat, 1e-12)), sd_ref  # unexplained motion: floating
+            # unexplained motion: floating
+            return KIND_FLOATING, min(1.0, resid / max(sd_hat, 1e-12)), sd_ref
         if slope < 0.2:  # ignores the command, or went against it to its position: lock
-            return 1, min(1.0, abs(sd_ref - sd_hat) / sd_ref), sd_ref
+            return KIND_LOCK_IN_PLACE, min(1.0, abs(sd_ref - sd_hat) / sd_ref), sd_ref
         if slope < 0.8:
             if (abs(slope - 0.5) < 0.15
                     and abs(abs(mh - slope * mr) - 0.5 * limit) < 0.1 * limit):
                 # Half the command plus half a travel limit: one side of the pair is hard
                 # over (its effective surface would pass for a loss of effectiveness).
-                return 3, min(1.0, 1.0 - abs(abs(mh - slope * mr) - 0.5 * limit)
+                return KIND_HARD_OVER, min(1.0, 1.0 - abs(abs(mh - slope * mr) - 0.5 * limit)
                               / (0.1 * limit)), sd_ref
-            return 4, min(1.0, (1.0 - slope) / 0.4), sd_ref  # follows a fraction of it: LoE
+            # follows a fraction of it: loss of effectiveness
+            return KIND_LOSS_OF_EFFECTIVENESS, min(1.0, (1.0 - slope) / 0.4), sd_ref
         if slope < 1.2:
             # Near 1 (a control power off by some per cent blurs the slope): a loss of
             # effectiveness scales the command about zero, a bias shifts it. The better
             # of the fits a delta_h and delta_h + b decides.
             proportional = max(hh - hr * hr / max(rr, 1e-30), 0.0) / m
             if proportional < sd_offset * sd_offset:
-                return 4, min(1.0, 1.0 - math.sqrt(proportional) / max(sd_offset, 1e-12)), \
-                    sd_ref
-            return 5, min(1.0, abs(mh - mr) / (5.0 * still)), sd_ref  # follows it, offset: bias
-        return 2, 0.3, sd_ref
+                return (KIND_LOSS_OF_EFFECTIVENESS,
+                        min(1.0, 1.0 - math.sqrt(proportional) / max(sd_offset, 1e-12)), sd_ref)
+            # follows it, offset: bias
+            return KIND_BIAS, min(1.0, abs(mh - mr) / (5.0 * still)), sd_ref
+        return KIND_FLOATING, 0.3, sd_ref
     if sd_offset > moving:
-        return 2, min(1.0, sd_offset / (2.0 * moving)), sd_ref  # moves on its own: floating
+        # moves on its own: floating
+        return KIND_FLOATING, min(1.0, sd_offset / (2.0 * moving)), sd_ref
     if abs(mr) > limit_fraction * limit and abs(mh - mr) > 0.2 * limit:
         # The command ran to a travel limit and the surface stays far from it: it does not
         # follow its command (a bias would keep it within the bias of the limit).
-        return 1, min(1.0, abs(mh - mr) / (0.4 * limit)), sd_ref
+        return KIND_LOCK_IN_PLACE, min(1.0, abs(mh - mr) / (0.4 * limit)), sd_ref
     # Both still: a lock, a bias and a loss of effectiveness look alike until the
     # command moves. No verdict (the caller keeps its last one, else calls it a bias).
-    return 0, 0.0, sd_ref
+    return KIND_NONE, 0.0, sd_ref
 
 
 #: The kind's history keeps every HISTORY_STRIDE-th sample (at 0.01 s, 50 Hz: the
 #: surfaces' motion is far slower; half the memory of keeping every sample).
 HISTORY_STRIDE = 2
+#: Rows of an actuator's kind history (N, 2, 2, W): the estimate less the calibration's
+#: offset (rad), and the healthy surface (rad).
+H_ESTIMATE, H_REFERENCE = 0, 1
 #: From this many aircraft on, the decision runs in parallel threads (as the bank,
 #: :data:`detectors.bank_kernel.PARALLEL_MIN_AIRCRAFT`: below it, waking the threads costs
 #: more than the work).
@@ -312,22 +337,23 @@ def healthy_step(dt: float, commands: np.ndarray, servo: np.ndarray, state: np.n
     A surface is suspect from the moment a CUSUM statistic passes ``suspect_level`` until
     both have been 0 for ``clear_time``: it may not follow its commands, so the bank's
     filter tracks it without them.
-    ``servo`` (N, 5 + 4 * 5): positions, then lag gains per step
-    (:func:`uasfault_env.actuators.servo_gains`), rate limits (rad/s), lo, hi (5 each).
+    ``servo`` (N, SERVO_WIDTH): the replicas' table (:data:`SERVO_FIELDS`); ``inputs``:
+    :data:`detectors.layout.SURFACE_INPUTS`.
     """
     for i in range(commands.shape[0]):
-        for c in range(5):
-            gain, rate, lo, hi = servo[i, 5 + c], servo[i, 10 + c], servo[i, 15 + c], \
-                servo[i, 20 + c]
-            servo[i, c] = servo_step(servo[i, c], min(max(commands[i, c], lo), hi), gain,
-                                     rate * dt, lo, hi)
-        aileron = 0.5 * (servo[i, 0] - servo[i, 1])
-        elevator = 0.5 * (servo[i, 2] + servo[i, 3])
+        for c in range(N_CHANNELS):
+            gain, rate = servo[i, S_GAIN + c], servo[i, S_RATE + c]
+            lo, hi = servo[i, S_LOWER + c], servo[i, S_UPPER + c]
+            servo[i, S_POSITION + c] = servo_step(servo[i, S_POSITION + c],
+                                                  min(max(commands[i, c], lo), hi), gain,
+                                                  rate * dt, lo, hi)
+        aileron = 0.5 * (servo[i, S_POSITION + _AIL_L] - servo[i, S_POSITION + _AIL_R])
+        elevator = 0.5 * (servo[i, S_POSITION + _ELE_L] + servo[i, S_POSITION + _ELE_R])
         for j, value in ((0, aileron), (1, elevator)):
             st = state[i, j]
             suspect = st[SUSPECT] != 0.0
-            inputs[i, j] = 0.0 if suspect else value - st[REFERENCE]
-            inputs[i, 2 + j] = 1.0 if suspect else 0.0
+            inputs[i, INPUT_INCREMENT + j] = 0.0 if suspect else value - st[REFERENCE]
+            inputs[i, INPUT_SUSPECT + j] = 1.0 if suspect else 0.0
             st[REFERENCE] = value
 
 
@@ -386,7 +412,7 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         st = state[i, j]
         ref = st[REFERENCE]
         st[TRIM] += min(dt / const[_TRIM_TIME], 1.0) * (ref - st[TRIM])
-        phi[0], phi[1] = 1.0, samples[i, _ALPHA] - const[_CAL_ALPHA]
+        phi[0], phi[1] = 1.0, samples[i, ALPHA] - const[_CAL_ALPHA]
         offset = 0.0
         for a in range(N_REGRESSORS):
             offset += st[THETA + a] * phi[a]
@@ -432,8 +458,8 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
             k = hist_count[i, j] % w
             # The kind is judged on the estimate less the offset held at the flag's rise:
             # the calibration's alpha term would move with a faulty surface's consequences.
-            hist[i, j, 0, k] = delta_hat[i, j] - (st[HELD] if flag[i, j] else offset)
-            hist[i, j, 1, k] = ref
+            hist[i, j, H_ESTIMATE, k] = delta_hat[i, j] - (st[HELD] if flag[i, j] else offset)
+            hist[i, j, H_REFERENCE, k] = ref
             hist_count[i, j] += 1
         threshold = const[_THRESHOLD]
         if not flag[i, j]:
@@ -449,23 +475,24 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         if flag[i, j]:
             still = max(const[_STILL], 2.0 * delta_std[i, j])
             code, conf, excitation = _classify(
-                hist[i, j, 0], hist[i, j, 1], hist_count[i, j], const[_AIL_LIMIT + j],
-                still, const[_LIMIT_FRACTION], max(still, const[_MIN_FAULT] / 6.0),
-                recent, settle, run_step)
+                hist[i, j, H_ESTIMATE], hist[i, j, H_REFERENCE], hist_count[i, j],
+                const[_AIL_LIMIT + j], still, const[_LIMIT_FRACTION],
+                max(still, const[_MIN_FAULT] / 6.0), recent, settle, run_step)
             # A verdict stands until a window that moved the command at least about as
             # much (or a hard-over) judges again: the kind is that of the most telling
             # stretch since the flag, not of the last seconds of cruise.
-            if code != 0 and (code == 3 or kind[i, j] == 0
+            if code != KIND_NONE and (code == KIND_HARD_OVER or kind[i, j] == KIND_NONE
                               or excitation >= _EXCITATION_SHARE * st[EXCITATION]):
                 kind[i, j] = code
                 st[CONFIDENCE] = conf
                 st[EXCITATION] = max(st[EXCITATION], excitation)
-            elif code == 0 and hist_count[i, j] >= settle + recent and kind[i, j] == 0:
+            elif (code == KIND_NONE and hist_count[i, j] >= settle + recent
+                  and kind[i, j] == KIND_NONE):
                 # Uninformative from the start: flagged while neither the command nor the
                 # surface moved, the surface stepped by itself: a bias.
-                kind[i, j], st[CONFIDENCE] = 5, 0.3
+                kind[i, j], st[CONFIDENCE] = KIND_BIAS, 0.3
         else:
-            kind[i, j] = 0
+            kind[i, j] = KIND_NONE
             st[CONFIDENCE] = 0.0
 
 
@@ -483,7 +510,8 @@ def decide(steps: np.ndarray, dt: float, delta_hat: np.ndarray, delta_std: np.nd
         const: :meth:`DecisionParams.constants`.
         state: (N, 2, WIDTH) packed float state (columns ``G_POS`` ..).
         flag: (N, 2) bool. kind: (N, 2) int64. hist: (N, 2, 2, W) calibrated estimate and
-            reference histories (ring buffers). hist_count: (N, 2) int64 samples in them.
+            reference histories (ring buffers; rows ``H_ESTIMATE``, ``H_REFERENCE``).
+            hist_count: (N, 2) int64 samples in them.
     """
     for i in range(delta_hat.shape[0]):
         _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind,
@@ -539,9 +567,11 @@ class FaultDecision:
         self.dt = float(dt)
         p = self.params
         self._const = p.constants(act)
-        self._servo = np.zeros((num, 25))
+        self._servo = np.zeros((num, SERVO_WIDTH))
         tau, rate, lo, hi = act.arrays()
-        self._servo[:, 5:] = np.concatenate((servo_gains(tau, self.dt), rate, lo, hi))
+        for start, column in ((S_GAIN, servo_gains(tau, self.dt)), (S_RATE, rate),
+                              (S_LOWER, lo), (S_UPPER, hi)):
+            self._servo[:, start:start + N_CHANNELS] = column
         parallel = num >= PARALLEL_MIN_AIRCRAFT and get_num_threads() > 1
         self._decide = decide_parallel if parallel else decide
         w = max(5, round(p.window / (self.dt * HISTORY_STRIDE)))
@@ -566,20 +596,20 @@ class FaultDecision:
     def reset(self, index: int, positions: np.ndarray) -> None:
         """Clear aircraft ``index``'s state; its servo replica starts at ``positions`` (5,)."""
         pos = np.asarray(positions, dtype=np.float64)
-        self._servo[index, :5] = pos
+        self._servo[index, S_POSITION:S_POSITION + N_CHANNELS] = pos
         self._steps[index] = 0
         st = self.state[index]
         st[:] = 0.0
         st[:, DETECT] = np.nan
         st[:, ONSET] = np.nan
-        st[0, REFERENCE] = 0.5 * (pos[0] - pos[1])
-        st[1, REFERENCE] = 0.5 * (pos[2] + pos[3])
+        st[0, REFERENCE] = 0.5 * (pos[_AIL_L] - pos[_AIL_R])
+        st[1, REFERENCE] = 0.5 * (pos[_ELE_L] + pos[_ELE_R])
         st[:, TRIM] = st[:, REFERENCE]
         st[:, SPREAD2] = self.params.spread_floor**2
         for a in range(N_REGRESSORS):
             st[:, COVARIANCE + a * (N_REGRESSORS + 1)] = _COV0
         self.flag[index] = False
-        self.kind[index] = 0
+        self.kind[index] = KIND_NONE
         self._hist_count[index] = 0
         self.inputs[index] = 0.0
         st[:, CALM] = self.params.clear_time  # quiet: trusted from the start

@@ -19,12 +19,16 @@ from gymnasium.vector.utils import batch_space
 
 from detectors.bank import BankParams, UKFBank
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
-from detectors.wrappers import DETECTOR_OBSERVATION, check_wrapper_args, detector_observations
+from detectors.wrappers import (
+    ACTUATORS,
+    DETECTOR_OBSERVATION,
+    check_wrapper_args,
+    detector_observations,
+)
 from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.params import AerosondeParams
 from uasfault_env.vector_env import UASFaultVectorEnv, with_masks
 
-ACTUATORS = ("aileron", "elevator")
 _KIND_NAMES = np.array(KIND_NAMES, dtype=object)
 _CMD_KEYS = tuple(f"{c}_cmd" for c in CHANNELS)
 

@@ -35,10 +35,22 @@ from uasfault_env.validation import check_bool, check_choice, check_optional
 # kernels' arguments): copies of a wrapper (pickle, deepcopy) must keep them attached.
 keep_views(UKFBank, FaultDecision)
 
+#: The actuators the detector estimates, in the order of its (N, 2) arrays.
+ACTUATORS = ("aileron", "elevator")
 #: Entries appended to the observation, in order.
 DETECTOR_OBSERVATION = ("aileron_hat", "elevator_hat", "aileron_std", "elevator_std",
                         "aileron_residual", "elevator_residual", "aileron_fault",
                         "elevator_fault")
+#: The numbers of ``info["detector"]`` that :func:`_single_outputs` packs into a row,
+#: an (aileron, elevator) pair each, in this order: entry ``name`` of actuator j (0
+#: aileron, 1 elevator) is at ``INFO_AT[name] + j``.
+INFO_ROW = ("delta_hat", "delta_std", "residual", "fault", "detection_time", "onset_time",
+            "kind_confidence", "healthy", "fault_kind", "delta_calibrated")
+INFO_AT = {name: 2 * k for k, name in enumerate(INFO_ROW)}
+(_HAT, _STD, _RESIDUAL, _FAULT, _DETECTION, _ONSET, _CONFIDENCE, _HEALTHY, _KIND,
+ _CALIBRATED) = (INFO_AT[name] for name in INFO_ROW)
+#: Length of the packed row.
+INFO_WIDTH = 2 * len(INFO_ROW)
 
 
 @njit(cache=True)
@@ -64,11 +76,10 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
     """Aircraft 0's outputs in one compiled call: its observation ``obs`` (n,) with the
     detector's entries into ``out`` (n + 8,) (the state estimate in place of the first 8
     if ``replace``), its state estimate (:attr:`UKFBank.x_hat`) from the filters'
-    ``states`` into ``x_hat`` (1, 8), and its info numbers into ``row`` (20,): the
-    (aileron, elevator) pairs of the estimates ``hat``, ``std``, the residual, flag,
-    detection and onset times, confidence and reference (columns of the decision's packed
-    state ``decided``, :attr:`FaultDecision.state`), kind and the calibrated estimate, in
-    that order."""
+    ``states`` into ``x_hat`` (1, 8), and its info numbers into ``row`` (``INFO_WIDTH``,),
+    laid out as :data:`INFO_ROW`: the estimates ``hat``, ``std``, columns of the decision's
+    packed state ``decided`` (:attr:`FaultDecision.state`), the flags ``flag``, the kinds
+    ``kind`` and the calibrated estimate."""
     state_estimate(states[:2], FROM_UKF1, x_hat)
     detector_observations(obs.reshape((1, obs.shape[0])), hat, std, decided[:, :, Z], flag,
                           out.reshape((1, out.shape[0])))
@@ -77,10 +88,12 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
             out[j] = x_hat[0, j]
     for j in range(2):
         d = decided[0, j]
-        row[j], row[2 + j], row[4 + j], row[6 + j] = hat[0, j], std[0, j], d[Z], flag[0, j]
-        row[8 + j], row[10 + j], row[12 + j] = d[DETECT], d[ONSET], d[CONFIDENCE]
-        row[14 + j], row[16 + j] = d[REFERENCE], kind[0, j]
-        row[18 + j] = hat[0, j] - d[OFFSET]
+        row[_HAT + j], row[_STD + j] = hat[0, j], std[0, j]
+        row[_RESIDUAL + j], row[_FAULT + j] = d[Z], flag[0, j]
+        row[_DETECTION + j], row[_ONSET + j] = d[DETECT], d[ONSET]
+        row[_CONFIDENCE + j], row[_HEALTHY + j] = d[CONFIDENCE], d[REFERENCE]
+        row[_KIND + j] = kind[0, j]
+        row[_CALIBRATED + j] = hat[0, j] - d[OFFSET]
 
 
 @njit(cache=True)
@@ -191,7 +204,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
         self._size = n
         self._sim = sim
-        self._row = np.zeros(20)  # the info's numbers (see _single_outputs)
+        self._row = np.zeros(INFO_WIDTH)  # the info's numbers (INFO_ROW)
         # The compiled step's state arguments (batched engine: bank and decision in one call).
         self._kernel_state = (self.bank.kernel_state() + self.decision.kernel_state()
                               if engine == "batched" else None)
@@ -250,21 +263,21 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     def _info(self, x_hat: np.ndarray) -> dict[str, Any]:
         """``info["detector"]`` from the numbers :func:`_single_outputs` packed."""
         v = self._row.tolist()
-        fa, fe = v[6] != 0.0, v[7] != 0.0
+        fa, fe = v[_FAULT] != 0.0, v[_FAULT + 1] != 0.0
         return {
-            "delta_hat": {"aileron": v[0], "elevator": v[1]},
-            "delta_std": {"aileron": v[2], "elevator": v[3]},
+            "delta_hat": {"aileron": v[_HAT], "elevator": v[_HAT + 1]},
+            "delta_std": {"aileron": v[_STD], "elevator": v[_STD + 1]},
             "x_hat": x_hat[0],
-            "residual": {"aileron": v[4], "elevator": v[5]},
+            "residual": {"aileron": v[_RESIDUAL], "elevator": v[_RESIDUAL + 1]},
             "fault": {"aileron": fa, "elevator": fe},
-            "fault_kind": {"aileron": KIND_NAMES[int(v[16])],
-                           "elevator": KIND_NAMES[int(v[17])]},
-            "kind_confidence": {"aileron": v[12], "elevator": v[13]},
-            "detection_time": {"aileron": v[8] if fa else None,
-                               "elevator": v[9] if fe else None},
-            "onset_time": {"aileron": v[10] if fa else None,
-                           "elevator": v[11] if fe else None},
-            "healthy": {"aileron": v[14], "elevator": v[15]},
-            "delta_calibrated": {"aileron": v[18], "elevator": v[19]},
+            "fault_kind": {"aileron": KIND_NAMES[int(v[_KIND])],
+                           "elevator": KIND_NAMES[int(v[_KIND + 1])]},
+            "kind_confidence": {"aileron": v[_CONFIDENCE], "elevator": v[_CONFIDENCE + 1]},
+            "detection_time": {"aileron": v[_DETECTION] if fa else None,
+                               "elevator": v[_DETECTION + 1] if fe else None},
+            "onset_time": {"aileron": v[_ONSET] if fa else None,
+                           "elevator": v[_ONSET + 1] if fe else None},
+            "healthy": {"aileron": v[_HEALTHY], "elevator": v[_HEALTHY + 1]},
+            "delta_calibrated": {"aileron": v[_CALIBRATED], "elevator": v[_CALIBRATED + 1]},
             "covariance_repairs": int(self._repairs.sum()),
         }
