@@ -22,15 +22,15 @@ from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
 from detectors.wrappers import (
     ACTUATORS,
     DETECTOR_OBSERVATION,
+    EnvFeed,
     check_wrapper_args,
     detector_observations,
 )
-from uasfault_env.actuators import CHANNELS, ActuatorParams
+from uasfault_env.actuators import ActuatorParams
 from uasfault_env.params import AerosondeParams
 from uasfault_env.vector_env import UASFaultVectorEnv, with_masks
 
 _KIND_NAMES = np.array(KIND_NAMES, dtype=object)
-_CMD_KEYS = tuple(f"{c}_cmd" for c in CHANNELS)
 
 
 class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, np.ndarray,
@@ -97,12 +97,13 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
                 f"wrappers=[detectors.UKFBankObservation]) (or 'async')")
         VectorObservationWrapper.__init__(self, env)
         n = env.num_envs
-        sim = base.sim
+        feed = EnvFeed(base)
+        self._feed = feed
         self.engine = engine
         self.replace_measurements = replace_measurements
-        self.bank = UKFBank(n, sim.dt, base.sensor_params.std(), airframe=airframe,
+        self.bank = UKFBank(n, feed.dt, feed.sensor_std, airframe=airframe,
                             params=bank_params, engine=engine)
-        self.decision = FaultDecision(n, sim.dt, actuators, decision_params)
+        self.decision = FaultDecision(n, feed.dt, actuators, decision_params)
         inner = env.single_observation_space
         assert isinstance(inner, spaces.Box)
         self._n_inner = inner.shape[0]
@@ -111,7 +112,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
                                                    dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, n)
         self._ended = np.zeros(n, dtype=np.bool_)
-        self._last = np.zeros((n, sim.meas_sub.shape[2]))  # last finite sample per env
+        self._last = np.zeros((n, feed.sensor_std.shape[0]))  # last finite sample per env
         # The bank's per-filter repair counts (2N,), its kernel state's last entry.
         self._repairs = (self.bank.kernel_state()[-1] if engine == "batched"
                          else np.zeros(2 * n, dtype=np.int64))
@@ -125,7 +126,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         if mask is None:
             mask = np.ones(self.num_envs, dtype=np.bool_)
         rows = np.flatnonzero(mask)
-        self._reset_filters(rows, info)
+        self._reset_filters(rows)
         self._ended[rows] = False
         info["detector"] = with_masks(self._detector_info(), mask)
         info["_detector"] = np.array(mask, dtype=np.bool_)
@@ -135,8 +136,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
                                                    np.ndarray, dict[str, Any]]:
         """Step the environments, then run every filter over the step's sub-steps."""
         obs, rewards, terminated, truncated, info = self.env.step(actions)
-        cmd = self._commands(info)
-        samples = info["measurement_substeps"]
+        cmd, samples = self._feed.commands(), self._feed.samples()
         for k in range(samples.shape[1]):
             sample = self._finite(samples[:, k])
             self.bank.step(sample, self.decision.healthy(cmd))
@@ -144,7 +144,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         if self.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP and self._ended.any():
             # These environments returned their reset observation this step: the filters
             # start over (their step above, on the reset sample, is discarded).
-            self._reset_filters(np.flatnonzero(self._ended), info)
+            self._reset_filters(np.flatnonzero(self._ended))
         self._ended = np.logical_or(terminated, truncated)
         info["detector"] = with_masks(self._detector_info(),
                                       np.ones(self.num_envs, dtype=np.bool_))
@@ -166,18 +166,10 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         return out
 
     # --- helpers ----------------------------------------------------------------------
-    @staticmethod
-    def _commands(info: dict[str, Any]) -> np.ndarray:
-        """(N, 5) channel commands applied over the step, from ``info["actuators"]``."""
-        act = info["actuators"]
-        return np.stack([act[key] for key in _CMD_KEYS], axis=1)
-
-    def _reset_filters(self, rows: np.ndarray, info: dict[str, Any]) -> None:
-        """Start the filters and decision logic of ``rows`` from their reset info."""
-        cmd = self._commands(info)
-        act = info["actuators"]
-        sample = info["measurement_substeps"][:, -1]
-        surfaces = np.stack([act["aileron_cmd"], act["elevator_cmd"]], axis=1)
+    def _reset_filters(self, rows: np.ndarray) -> None:
+        """Start the filters and decision logic of ``rows`` from their reset
+        (:meth:`EnvFeed.start`)."""
+        sample, surfaces, cmd = self._feed.start()
         for i in rows.tolist():
             self.bank.reset(i, sample[i], surfaces[i])
             self.decision.reset(i, cmd[i])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, SupportsFloat
+from typing import Any, Protocol, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -26,15 +26,20 @@ from detectors.decision import (
     healthy_step,
 )
 from uasfault_env._pickling import keep_views
-from uasfault_env.actuators import ActuatorParams
+from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.params import AerosondeParams
+from uasfault_env.sensors import SensorParams
+from uasfault_env.simulator import Simulator
 from uasfault_env.validation import check_bool, check_choice, check_optional
 
 # The bank and the decision logic keep named views of packed buffers (their compiled
 # kernels' arguments): copies of a wrapper (pickle, deepcopy) must keep them attached.
 keep_views(UKFBank, FaultDecision)
 
+#: Channels of the surfaces in a command row (:data:`uasfault_env.actuators.CHANNELS`).
+_AIL_L, _AIL_R, _ELE_L, _ELE_R = (CHANNELS.index(name) for name in (
+    "aileron_left", "aileron_right", "elevator_left", "elevator_right"))
 #: The actuators the detector estimates, in the order of its (N, 2) arrays.
 ACTUATORS = ("aileron", "elevator")
 #: Entries appended to the observation, in order.
@@ -123,6 +128,60 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
     _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
 
 
+class FlyingEnv(Protocol):
+    """What :class:`EnvFeed` needs of an unwrapped env (both ``UASFault-v0`` envs have it)."""
+
+    sim: Simulator
+    sensor_params: SensorParams
+
+
+class EnvFeed:
+    """What the detector wrappers read from a ``UASFault-v0`` env: the one contract between
+    the env (single, :class:`~uasfault_env.env.UASFaultEnv`, or native vector,
+    :class:`~uasfault_env.vector_env.UASFaultVectorEnv`) and the detector.
+
+    Row i is environment i (one row for the single env). The numbers are those of the env's
+    ``info``, read from its simulator's arrays (views, valid until the env's next step or
+    reset), which spares the detector a dict lookup per channel and sub-step:
+
+    * :attr:`dt` (s): the simulation step, the filters' step (the control step, the env's
+      ``dt``, spans ``substeps`` of them);
+    * :attr:`sensor_std` (13,): the sensors' standard deviations, ``SensorParams.std()``
+      (their data sheet, not the episode's realised sensors);
+    * :meth:`samples` (N, substeps, 13): the sensor samples of the last step's sub-steps
+      (``info["measurement_substeps"]``), or the reset's;
+    * :meth:`commands` (N, 5): the channel commands applied over the last step
+      (``info["actuators"]["<channel>_cmd"]``), or the reset's trim commands;
+    * :meth:`start` (a reset's): the last sample, the effective aileron and elevator
+      commands (``info["actuators"]["aileron_cmd"]``, ``"elevator_cmd"``) and the channel
+      commands of each row, from which the filters and the healthy servos start.
+
+    Args:
+        base: the unwrapped env (``env.unwrapped``).
+    """
+
+    def __init__(self, base: FlyingEnv) -> None:
+        self._sim = base.sim
+        self.dt: float = self._sim.dt
+        self.sensor_std: np.ndarray = base.sensor_params.std()
+
+    def samples(self) -> np.ndarray:
+        """(N, substeps, 13) sensor samples of the last step's sub-steps (a view)."""
+        return self._sim.meas_sub
+
+    def commands(self) -> np.ndarray:
+        """(N, 5) channel commands applied over the last step (a view)."""
+        return self._sim.cmd
+
+    def start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """After a reset: per row the last sensor sample (N, 13), the effective aileron and
+        elevator commands (N, 2; rad) and the channel commands (N, 5) (copies)."""
+        cmd = self._sim.cmd
+        surfaces = np.stack([0.5 * (cmd[:, _AIL_L] - cmd[:, _AIL_R]),
+                             0.5 * (cmd[:, _ELE_L] + cmd[:, _ELE_R])], axis=1)
+        return self._sim.meas_sub[:, -1].copy(), surfaces, cmd.copy()
+
+
 def check_wrapper_args(engine: str, replace_measurements: object, airframe: object,
                        actuators: object, bank_params: object = None,
                        decision_params: object = None) -> None:
@@ -192,18 +251,18 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         if not isinstance(base, UASFaultEnv):
             raise ValueError("UKFBankObservation needs a UASFault-v0 environment "
                              f"(got {type(base).__name__})")
-        sim = base.sim
+        feed = EnvFeed(base)
         self.engine = engine
         self.replace_measurements = replace_measurements
-        self.bank = UKFBank(1, sim.dt, base.sensor_params.std(), airframe=airframe,
+        self.bank = UKFBank(1, feed.dt, feed.sensor_std, airframe=airframe,
                             params=bank_params, engine=engine)
-        self.decision = FaultDecision(1, sim.dt, actuators, decision_params)
+        self.decision = FaultDecision(1, feed.dt, actuators, decision_params)
         inner = env.observation_space
         assert isinstance(inner, spaces.Box)
         n = inner.shape[0] + len(DETECTOR_OBSERVATION)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
         self._size = n
-        self._sim = sim
+        self._feed = feed
         self._row = np.zeros(INFO_WIDTH)  # the info's numbers (INFO_ROW)
         # The compiled step's state arguments (batched engine: bank and decision in one call).
         self._kernel_state = (self.bank.kernel_state() + self.decision.kernel_state()
@@ -215,29 +274,26 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
-        act = info["actuators"]
-        self.bank.reset(0, info["measurement_substeps"][-1],
-                        np.array([act["aileron_cmd"], act["elevator_cmd"]]))
-        self.decision.reset(0, self._sim.cmd[0])
+        sample, surfaces, commands = self._feed.start()
+        self.bank.reset(0, sample[0], surfaces[0])
+        self.decision.reset(0, commands[0])
         out, info["detector"] = self._outputs(obs)
         return out, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
                                                   dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        # The simulator's own arrays (the same numbers as info["actuators"] and
-        # info["measurement_substeps"]) spare a dict lookup per channel and sub-step.
-        sim = self._sim
+        samples, commands = self._feed.samples(), self._feed.commands()
         if self._kernel_state is None:
-            for k in range(sim.substeps):
-                sample = sim.meas_sub[:, k]
-                self.bank.step(sample, self.decision.healthy(sim.cmd))
+            for k in range(samples.shape[1]):
+                sample = samples[:, k]
+                self.bank.step(sample, self.decision.healthy(commands))
                 self.decision.step(sample, self.bank.delta_hat, self.bank.delta_std)
             out, info["detector"] = self._outputs(obs)
         else:
             out = np.empty(self._size, dtype=np.float32)
             x_hat = np.empty((1, 8))
-            _single_step(sim.meas_sub[0], sim.cmd, obs, self.replace_measurements, out,
+            _single_step(samples[0], commands, obs, self.replace_measurements, out,
                          self._row, x_hat, *self._kernel_state)
             info["detector"] = self._info(x_hat)
         return out, reward, terminated, truncated, info
