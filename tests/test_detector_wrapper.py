@@ -355,3 +355,42 @@ def test_observation_of_a_wrong_shape_raises():
     obs, _ = env.reset(seed=0)
     with pytest.raises(ValueError, match="observation must have shape"):
         env.observation(obs)  # the wrapper's own (longer) observation, not the env's
+
+
+@pytest.mark.parametrize("vector", [False, True])
+def test_env_feed_reads_what_the_env_reports(vector: bool):
+    """EnvFeed, the wrappers' one way of reading the env, gives the numbers of the env's own
+    info: sub-step samples, commands, reset samples and effective trim commands, dt and the
+    sensors' data sheet."""
+    from detectors.wrappers import EnvFeed
+    from uasfault_env.sensors import SensorParams
+
+    kwargs: dict[str, Any] = {"substeps": 2, "dt": 0.005}
+    env: Any = (gym.make_vec("UASFault-v0", num_envs=3, **kwargs) if vector
+                else gym.make("UASFault-v0", **kwargs))
+    feed = EnvFeed(env.unwrapped)
+    assert feed.dt == 0.005
+    np.testing.assert_array_equal(feed.sensor_std, SensorParams().std())
+
+    def rows(value: Any) -> np.ndarray:  # the single env's info has no leading N axis
+        return np.asarray(value) if vector else np.asarray(value)[np.newaxis]
+
+    def check(info: dict[str, Any]) -> None:
+        act = info["actuators"]
+        np.testing.assert_array_equal(feed.samples(), rows(info["measurement_substeps"]))
+        assert feed.samples().shape[1] == 2
+        np.testing.assert_array_equal(
+            feed.commands(), np.stack([rows(act[f"{c}_cmd"]) for c in CHANNELS], axis=1))
+        sample, surfaces, commands = feed.start()
+        np.testing.assert_array_equal(sample, rows(info["measurement_substeps"])[:, -1])
+        np.testing.assert_array_equal(
+            surfaces, np.stack([rows(act["aileron_cmd"]), rows(act["elevator_cmd"])], axis=1))
+        np.testing.assert_array_equal(commands, feed.commands())
+
+    _, info = env.reset(seed=4)
+    check(info)
+    action = env.action_space.sample()
+    for _ in range(3):
+        *_, info = env.step(0.3 * np.ones_like(action))
+        check(info)
+    env.close()
