@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
@@ -71,6 +71,25 @@ INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
 _DEG = math.pi / 180.0
 #: Rigid-body states taken from UKF1 (v, p, r, phi); the others from UKF2 (see x_hat).
 FROM_UKF1 = np.array([False, True, False, True, False, True, True, False])
+
+
+class BankKernelState(NamedTuple):
+    """A batched bank's arguments of :func:`detectors.bank_kernel.bank_range` after the
+    samples and inputs (:meth:`UKFBank.kernel_state`; the arrays are the bank's own,
+    updated in place). Compiled callers take it as a plain tuple (``tuple(state)``: numba
+    types a NamedTuple argument on a slow path, about 10 us a call) and unpack it by
+    these names."""
+
+    order: tuple[int, ...]  #: the integrator (:func:`detectors.process_model.order_key`)
+    #: the group widths (:func:`detectors.bank_kernel.group_widths`)
+    large: tuple[int, ...] | None
+    small: tuple[int, ...] | None
+    pair: tuple[int, ...] | None
+    kp_record: np.ndarray  #: the airframe (:func:`uasfault_env.params.kernel_record`)
+    consts: np.ndarray  #: :func:`detectors.bank_kernel.pack_constants`
+    R: np.ndarray  #: (1, 8, 8) measurement noise
+    store: np.ndarray  #: filters and read-outs (:func:`detectors.bank_kernel.store_views`)
+    repairs: np.ndarray  #: (2N,) covariance repairs per filter
 
 
 @dataclass(frozen=True)
@@ -355,16 +374,15 @@ class UKFBank:
             self._step_filterpy(meas, inc)
             self._read_out()
 
-    def kernel_state(self) -> tuple[Any, ...]:
+    def kernel_state(self) -> BankKernelState:
         """The arguments of :func:`detectors.bank_kernel.bank_range` after the samples and
-        inputs (``order, large, small, pair, kp_record, consts, R, store, repairs``), for
-        compiled callers that step the bank among other work (the batched engine only; the
-        arrays are the bank's own, updated in place). :func:`~detectors.bank_kernel.group_step`
-        takes the same with one group's width in place of the three widths."""
+        inputs, for compiled callers that step the bank among other work (the batched
+        engine only). :func:`~detectors.bank_kernel.group_step` takes the same with one
+        group's width in place of the three widths."""
         if self._kernel is None:
             raise ValueError("kernel_state needs the batched engine")
-        return (self._order, *self._widths, self._kernel_record, self._consts, self._r,
-                self._store, self._repairs)
+        return BankKernelState(self._order, *self._widths, self._kernel_record, self._consts,
+                               self._r, self._store, self._repairs)
 
     def _step_filterpy(self, meas: np.ndarray, inc: np.ndarray) -> None:
         rho = [isa(h)[2] for h in meas[:, ALTITUDE]]

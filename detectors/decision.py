@@ -71,7 +71,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 from numba import get_num_threads, njit, prange
@@ -529,6 +529,24 @@ def decide_parallel(steps: np.ndarray, dt: float, delta_hat: np.ndarray,
                     hist, hist_count)
 
 
+class DecisionKernelState(NamedTuple):
+    """A decision's state arguments of :func:`healthy_step` and :func:`decide`
+    (:meth:`FaultDecision.kernel_state`; the arrays are updated in place). Compiled callers
+    take it as a plain tuple (``tuple(state)``, as :class:`detectors.bank.BankKernelState`)
+    and unpack it by these names."""
+
+    servo: np.ndarray  #: (N, SERVO_WIDTH) the healthy servo replicas (:data:`SERVO_FIELDS`)
+    inputs: np.ndarray  #: (N, 4) the bank's surface inputs
+    steps: np.ndarray  #: (N,) samples since reset
+    dt: float  #: s, the sample interval
+    const: np.ndarray  #: :meth:`DecisionParams.constants`
+    state: np.ndarray  #: (N, 2, WIDTH) the packed float state
+    flag: np.ndarray  #: (N, 2) bool
+    kind: np.ndarray  #: (N, 2) int64 kind codes
+    hist: np.ndarray  #: (N, 2, 2, W) kind histories
+    hist_count: np.ndarray  #: (N, 2) int64 samples in them
+
+
 class FaultDecision:
     """Per-actuator flags, detection/onset times and kinds for N aircraft.
 
@@ -626,12 +644,12 @@ class FaultDecision:
         self._decide(self._steps, self.dt, delta_hat, delta_std, samples, self._const,
                      self.state, self.flag, self.kind, self._hist, self._hist_count)
 
-    def kernel_state(self) -> tuple[Any, ...]:
+    def kernel_state(self) -> DecisionKernelState:
         """The state arguments of :func:`healthy_step` and :func:`decide` for compiled
-        callers that run them among other work (the arrays are updated in place):
-        ``servo, inputs, steps, dt, const, state, flag, kind, hist, hist_count``."""
-        return (self._servo, self.inputs, self._steps, self.dt, self._const, self.state,
-                self.flag, self.kind, self._hist, self._hist_count)
+        callers that run them among other work."""
+        return DecisionKernelState(self._servo, self.inputs, self._steps, self.dt,
+                                   self._const, self.state, self.flag, self.kind, self._hist,
+                                   self._hist_count)
 
     def kind_names(self, index: int) -> tuple[str, str]:
         """Kind names of aircraft ``index``'s aileron and elevator."""

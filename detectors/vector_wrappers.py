@@ -113,8 +113,8 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         self.observation_space = batch_space(self.single_observation_space, n)
         self._ended = np.zeros(n, dtype=np.bool_)
         self._last = np.zeros((n, feed.sensor_std.shape[0]))  # last finite sample per env
-        # The bank's per-filter repair counts (2N,), its kernel state's last entry.
-        self._repairs = (self.bank.kernel_state()[-1] if engine == "batched"
+        # The bank's per-filter repair counts (2N,).
+        self._repairs = (self.bank.kernel_state().repairs if engine == "batched"
                          else np.zeros(2 * n, dtype=np.int64))
 
     def reset(self, *, seed: int | list[int | None] | None = None,

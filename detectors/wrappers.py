@@ -103,20 +103,18 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
 
 @njit(cache=True)
 def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, replace: bool,
-                 out: np.ndarray, row: np.ndarray, x_hat: np.ndarray,
-                 order: tuple[int, ...], large: None, small: None, pair: tuple[int, ...],
-                 kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray, store: np.ndarray,
-                 repairs: np.ndarray, servo: np.ndarray, inputs: np.ndarray,
-                 steps: np.ndarray, dt: float, const: np.ndarray, decided: np.ndarray,
-                 flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
-                 hist_count: np.ndarray) -> None:
+                 out: np.ndarray, row: np.ndarray, x_hat: np.ndarray, bank: tuple[Any, ...],
+                 decision: tuple[Any, ...]) -> None:
     """One env step of a single aircraft's detector in one compiled call: per sensor sample
     of ``samples`` (sub-steps, 13), the healthy servos with the ``commands`` (1, 5)
     applied over the step, the bank (its one group, the aircraft's ``pair`` of filters)
-    and the decision logic; then :func:`_single_outputs`. The arguments after ``x_hat``
-    are :meth:`UKFBank.kernel_state` (of one aircraft: ``large`` and ``small`` are None)
-    and :meth:`FaultDecision.kernel_state`.
+    and the decision logic; then :func:`_single_outputs`. ``bank`` and ``decision`` are
+    :class:`~detectors.bank.BankKernelState` (of one aircraft: ``large`` and ``small`` are
+    None) and :class:`~detectors.decision.DecisionKernelState` as plain tuples.
     """
+    order, _, _, pair, kp_record, consts, R, store, repairs = bank  # BankKernelState
+    (servo, inputs, steps, dt, const, decided, flag, kind, hist,
+     hist_count) = decision  # DecisionKernelState
     states, _, _, _, hat, std = store_views(store, 1)
     buffers = group_buffers(2)
     for k in range(samples.shape[0]):
@@ -265,10 +263,12 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         self._feed = feed
         self._row = np.zeros(INFO_WIDTH)  # the info's numbers (INFO_ROW)
         # The compiled step's state arguments (batched engine: bank and decision in one call).
-        self._kernel_state = (self.bank.kernel_state() + self.decision.kernel_state()
+        # (plain tuples: see BankKernelState).
+        self._kernel_state = ((tuple(self.bank.kernel_state()),
+                               tuple(self.decision.kernel_state()))
                               if engine == "batched" else None)
-        # The bank's per-filter repair counts (its kernel state's last entry).
-        self._repairs = (self.bank.kernel_state()[-1] if engine == "batched"
+        # The bank's per-filter repair counts.
+        self._repairs = (self.bank.kernel_state().repairs if engine == "batched"
                          else np.zeros(2, dtype=np.int64))
 
     def reset(self, *, seed: int | None = None,
