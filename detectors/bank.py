@@ -9,8 +9,9 @@ with the measured thrust and altitude as inputs (:mod:`detectors.process_model`)
 Two engines run the same bank:
 
 * ``"batched"``: all 2N filters (filter ``2i`` is aircraft i's UKF1, ``2i + 1`` its UKF2)
-  advanced in one compiled call (:mod:`detectors.bank_kernel`) built from the kernels of
-  the UKF engine :mod:`detectors.ukf` and the compiled process and measurement models;
+  advanced in one compiled call (:mod:`detectors.bank_kernel`) built from the lane-wise
+  UKF kernels of :mod:`detectors.ukf_lanes` (with the covariance repair and sigma weights
+  of :mod:`detectors.ukf`) and the compiled process and measurement models;
 * ``"filterpy"``: one :class:`filterpy.kalman.UnscentedKalmanFilter` object per filter, the
   reference a user trusts (slow: Python calls per sigma point).
 
@@ -21,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
@@ -38,6 +39,15 @@ from detectors.bank_kernel import (
     store_size,
     store_views,
     surface_variance,
+)
+from detectors.layout import (
+    AIRSPEED,
+    ALPHA,
+    ALTITUDE,
+    BETA,
+    INPUT_INCREMENT,
+    INPUT_SUSPECT,
+    THRUST,
 )
 from detectors.process_model import (
     DELTA,
@@ -58,13 +68,28 @@ if TYPE_CHECKING:
 ENGINES = ("batched", "filterpy")
 #: Process-model discretisations and their order.
 INTEGRATORS = {"euler": 1, "heun": 2, "rk4": 4}
-#: Column of thrust and altitude in a sensor sample (``MEASUREMENT_NAMES`` then altitude).
-THRUST, ALTITUDE = 11, 12
 _DEG = math.pi / 180.0
-#: Columns of the air data in a sensor sample.
-AIRSPEED, ALPHA, BETA = 8, 9, 10
 #: Rigid-body states taken from UKF1 (v, p, r, phi); the others from UKF2 (see x_hat).
 FROM_UKF1 = np.array([False, True, False, True, False, True, True, False])
+
+
+class BankKernelState(NamedTuple):
+    """A batched bank's arguments of :func:`detectors.bank_kernel.bank_range` after the
+    samples and inputs (:meth:`UKFBank.kernel_state`; the arrays are the bank's own,
+    updated in place). Compiled callers take it as a plain tuple (``tuple(state)``: numba
+    types a NamedTuple argument on a slow path, about 10 us a call) and unpack it by
+    these names."""
+
+    order: tuple[int, ...]  #: the integrator (:func:`detectors.process_model.order_key`)
+    #: the group widths (:func:`detectors.bank_kernel.group_widths`)
+    large: tuple[int, ...] | None
+    small: tuple[int, ...] | None
+    pair: tuple[int, ...] | None
+    kp_record: np.ndarray  #: the airframe (:func:`uasfault_env.params.kernel_record`)
+    consts: np.ndarray  #: :func:`detectors.bank_kernel.pack_constants`
+    R: np.ndarray  #: (1, 8, 8) measurement noise
+    store: np.ndarray  #: filters and read-outs (:func:`detectors.bank_kernel.store_views`)
+    repairs: np.ndarray  #: (2N,) covariance repairs per filter
 
 
 @dataclass(frozen=True)
@@ -157,7 +182,7 @@ def air_velocity(airspeed: float, alpha: float, beta: float) -> np.ndarray:
 @numba.njit(cache=True)
 def _surface_readout(x: np.ndarray, P: np.ndarray, hat: np.ndarray, std: np.ndarray) -> None:
     """Each aircraft's two surface estimates and standard deviations (rad) from its filters
-    (one compiled call: four numpy slice assignments cost 2 us for one aircraft)."""
+    (one compiled call in place of four NumPy slice assignments)."""
     for i in range(hat.shape[0]):
         for j in range(2):
             hat[i, j] = x[2 * i + j, DELTA]
@@ -349,22 +374,23 @@ class UKFBank:
             self._step_filterpy(meas, inc)
             self._read_out()
 
-    def kernel_state(self) -> tuple[Any, ...]:
-        """The arguments of :func:`detectors.bank_kernel.bank_range` (and of
-        :func:`~detectors.bank_kernel.group_step`) after the samples and inputs, for
-        compiled callers that step the bank among other work (the batched engine only; the
-        arrays are the bank's own, updated in place)."""
+    def kernel_state(self) -> BankKernelState:
+        """The arguments of :func:`detectors.bank_kernel.bank_range` after the samples and
+        inputs, for compiled callers that step the bank among other work (the batched
+        engine only). :func:`~detectors.bank_kernel.group_step` takes the same with one
+        group's width in place of the three widths."""
         if self._kernel is None:
             raise ValueError("kernel_state needs the batched engine")
-        return (self._order, *self._widths, self._kernel_record, self._consts, self._r,
-                self._store, self._repairs)
+        return BankKernelState(self._order, *self._widths, self._kernel_record, self._consts,
+                               self._r, self._store, self._repairs)
 
     def _step_filterpy(self, meas: np.ndarray, inc: np.ndarray) -> None:
         rho = [isa(h)[2] for h in meas[:, ALTITUDE]]
         z = meas[:, SAMPLE_FIRST:SAMPLE_FIRST + DIM_Z]
         # Each filter's other surface: the other filter's latest estimate (paper Fig. 1),
         # moved by its healthy increment.
-        other = [self._x[b ^ 1, DELTA] + inc[b // 2, 1 - b % 2] for b in range(2 * self.num)]
+        other = [self._x[b ^ 1, DELTA] + inc[b // 2, INPUT_INCREMENT + 1 - b % 2]
+                 for b in range(2 * self.num)]
         noise = np.where(self._pre, 0.0, self._q)
         for b in range(2 * self.num):
             x = self._x[b]
@@ -375,12 +401,13 @@ class UKFBank:
             q = self._q[b]
             f.P = f.P + np.diag(np.where(self._pre, q, 0.0))
             f.Q = np.diag(noise[b])
-            f.predict(increment=inc[i, b % 2], other=other[b], thrust=meas[i, THRUST],
+            f.predict(increment=inc[i, INPUT_INCREMENT + b % 2], other=other[b],
+                      thrust=meas[i, THRUST],
                       rho=rho[i])
             f.update(z[i])
             key = self._key[b]
             q[DELTA] = surface_variance(float(f.y[key] ** 2 / f.S[key, key]), self._adapt,
-                                        inc[i, 2 + b % 2] != 0.0)
+                                        inc[i, INPUT_SUSPECT + b % 2] != 0.0)
             gust_variances(z[i][:, np.newaxis].copy(), f.x_prior[:, np.newaxis].copy(),
                            self._x[b], 0, self._r[0], q, self._gust_state[b], self._gust[0],
                            self._gust[1])

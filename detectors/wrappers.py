@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, SupportsFloat
+from typing import Any, Protocol, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -26,19 +26,36 @@ from detectors.decision import (
     healthy_step,
 )
 from uasfault_env._pickling import keep_views
-from uasfault_env.actuators import ActuatorParams
+from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.params import AerosondeParams
+from uasfault_env.sensors import SensorParams
+from uasfault_env.simulator import Simulator
 from uasfault_env.validation import check_bool, check_choice, check_optional
 
 # The bank and the decision logic keep named views of packed buffers (their compiled
 # kernels' arguments): copies of a wrapper (pickle, deepcopy) must keep them attached.
 keep_views(UKFBank, FaultDecision)
 
+#: Channels of the surfaces in a command row (:data:`uasfault_env.actuators.CHANNELS`).
+_AIL_L, _AIL_R, _ELE_L, _ELE_R = (CHANNELS.index(name) for name in (
+    "aileron_left", "aileron_right", "elevator_left", "elevator_right"))
+#: The actuators the detector estimates, in the order of its (N, 2) arrays.
+ACTUATORS = ("aileron", "elevator")
 #: Entries appended to the observation, in order.
 DETECTOR_OBSERVATION = ("aileron_hat", "elevator_hat", "aileron_std", "elevator_std",
                         "aileron_residual", "elevator_residual", "aileron_fault",
                         "elevator_fault")
+#: The numbers of ``info["detector"]`` that :func:`_single_outputs` packs into a row,
+#: an (aileron, elevator) pair each, in this order: entry ``name`` of actuator j (0
+#: aileron, 1 elevator) is at ``INFO_AT[name] + j``.
+INFO_ROW = ("delta_hat", "delta_std", "residual", "fault", "detection_time", "onset_time",
+            "kind_confidence", "healthy", "fault_kind", "delta_calibrated")
+INFO_AT = {name: 2 * k for k, name in enumerate(INFO_ROW)}
+(_HAT, _STD, _RESIDUAL, _FAULT, _DETECTION, _ONSET, _CONFIDENCE, _HEALTHY, _KIND,
+ _CALIBRATED) = (INFO_AT[name] for name in INFO_ROW)
+#: Length of the packed row.
+INFO_WIDTH = 2 * len(INFO_ROW)
 
 
 @njit(cache=True)
@@ -64,11 +81,10 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
     """Aircraft 0's outputs in one compiled call: its observation ``obs`` (n,) with the
     detector's entries into ``out`` (n + 8,) (the state estimate in place of the first 8
     if ``replace``), its state estimate (:attr:`UKFBank.x_hat`) from the filters'
-    ``states`` into ``x_hat`` (1, 8), and its info numbers into ``row`` (20,): the
-    (aileron, elevator) pairs of the estimates ``hat``, ``std``, the residual, flag,
-    detection and onset times, confidence and reference (columns of the decision's packed
-    state ``decided``, :attr:`FaultDecision.state`), kind and the calibrated estimate, in
-    that order."""
+    ``states`` into ``x_hat`` (1, 8), and its info numbers into ``row`` (``INFO_WIDTH``,),
+    laid out as :data:`INFO_ROW`: the estimates ``hat``, ``std``, columns of the decision's
+    packed state ``decided`` (:attr:`FaultDecision.state`), the flags ``flag``, the kinds
+    ``kind`` and the calibrated estimate."""
     state_estimate(states[:2], FROM_UKF1, x_hat)
     detector_observations(obs.reshape((1, obs.shape[0])), hat, std, decided[:, :, Z], flag,
                           out.reshape((1, out.shape[0])))
@@ -77,28 +93,28 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
             out[j] = x_hat[0, j]
     for j in range(2):
         d = decided[0, j]
-        row[j], row[2 + j], row[4 + j], row[6 + j] = hat[0, j], std[0, j], d[Z], flag[0, j]
-        row[8 + j], row[10 + j], row[12 + j] = d[DETECT], d[ONSET], d[CONFIDENCE]
-        row[14 + j], row[16 + j] = d[REFERENCE], kind[0, j]
-        row[18 + j] = hat[0, j] - d[OFFSET]
+        row[_HAT + j], row[_STD + j] = hat[0, j], std[0, j]
+        row[_RESIDUAL + j], row[_FAULT + j] = d[Z], flag[0, j]
+        row[_DETECTION + j], row[_ONSET + j] = d[DETECT], d[ONSET]
+        row[_CONFIDENCE + j], row[_HEALTHY + j] = d[CONFIDENCE], d[REFERENCE]
+        row[_KIND + j] = kind[0, j]
+        row[_CALIBRATED + j] = hat[0, j] - d[OFFSET]
 
 
 @njit(cache=True)
 def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, replace: bool,
-                 out: np.ndarray, row: np.ndarray, x_hat: np.ndarray,
-                 order: tuple[int, ...], large: None, small: None, pair: tuple[int, ...],
-                 kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray, store: np.ndarray,
-                 repairs: np.ndarray, servo: np.ndarray, inputs: np.ndarray,
-                 steps: np.ndarray, dt: float, const: np.ndarray, decided: np.ndarray,
-                 flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
-                 hist_count: np.ndarray) -> None:
+                 out: np.ndarray, row: np.ndarray, x_hat: np.ndarray, bank: tuple[Any, ...],
+                 decision: tuple[Any, ...]) -> None:
     """One env step of a single aircraft's detector in one compiled call: per sensor sample
     of ``samples`` (sub-steps, 13), the healthy servos with the ``commands`` (1, 5)
     applied over the step, the bank (its one group, the aircraft's ``pair`` of filters)
-    and the decision logic; then :func:`_single_outputs`. The arguments after ``x_hat``
-    are :meth:`UKFBank.kernel_state` (of one aircraft: ``large`` and ``small`` are None)
-    and :meth:`FaultDecision.kernel_state`.
+    and the decision logic; then :func:`_single_outputs`. ``bank`` and ``decision`` are
+    :class:`~detectors.bank.BankKernelState` (of one aircraft: ``large`` and ``small`` are
+    None) and :class:`~detectors.decision.DecisionKernelState` as plain tuples.
     """
+    order, _, _, pair, kp_record, consts, R, store, repairs = bank  # BankKernelState
+    (servo, inputs, steps, dt, const, decided, flag, kind, hist,
+     hist_count) = decision  # DecisionKernelState
     states, _, _, _, hat, std = store_views(store, 1)
     buffers = group_buffers(2)
     for k in range(samples.shape[0]):
@@ -108,6 +124,60 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
                    buffers)
         decide(steps, dt, hat, std, sample, const, decided, flag, kind, hist, hist_count)
     _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
+
+
+class FlyingEnv(Protocol):
+    """What :class:`EnvFeed` needs of an unwrapped env (both ``UASFault-v0`` envs have it)."""
+
+    sim: Simulator
+    sensor_params: SensorParams
+
+
+class EnvFeed:
+    """What the detector wrappers read from a ``UASFault-v0`` env: the one contract between
+    the env (single, :class:`~uasfault_env.env.UASFaultEnv`, or native vector,
+    :class:`~uasfault_env.vector_env.UASFaultVectorEnv`) and the detector.
+
+    Row i is environment i (one row for the single env). The numbers are those of the env's
+    ``info``, read from its simulator's arrays (views, valid until the env's next step or
+    reset), which spares the detector a dict lookup per channel and sub-step:
+
+    * :attr:`dt` (s): the simulation step, the filters' step (the control step, the env's
+      ``dt``, spans ``substeps`` of them);
+    * :attr:`sensor_std` (13,): the sensors' standard deviations, ``SensorParams.std()``
+      (their data sheet, not the episode's realised sensors);
+    * :meth:`samples` (N, substeps, 13): the sensor samples of the last step's sub-steps
+      (``info["measurement_substeps"]``), or the reset's;
+    * :meth:`commands` (N, 5): the channel commands applied over the last step
+      (``info["actuators"]["<channel>_cmd"]``), or the reset's trim commands;
+    * :meth:`start` (a reset's): the last sample, the effective aileron and elevator
+      commands (``info["actuators"]["aileron_cmd"]``, ``"elevator_cmd"``) and the channel
+      commands of each row, from which the filters and the healthy servos start.
+
+    Args:
+        base: the unwrapped env (``env.unwrapped``).
+    """
+
+    def __init__(self, base: FlyingEnv) -> None:
+        self._sim = base.sim
+        self.dt: float = self._sim.dt
+        self.sensor_std: np.ndarray = base.sensor_params.std()
+
+    def samples(self) -> np.ndarray:
+        """(N, substeps, 13) sensor samples of the last step's sub-steps (a view)."""
+        return self._sim.meas_sub
+
+    def commands(self) -> np.ndarray:
+        """(N, 5) channel commands applied over the last step (a view)."""
+        return self._sim.cmd
+
+    def start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """After a reset: per row the last sensor sample (N, 13), the effective aileron and
+        elevator commands (N, 2; rad) and the channel commands (N, 5) (copies)."""
+        cmd = self._sim.cmd
+        surfaces = np.stack([0.5 * (cmd[:, _AIL_L] - cmd[:, _AIL_R]),
+                             0.5 * (cmd[:, _ELE_L] + cmd[:, _ELE_R])], axis=1)
+        return self._sim.meas_sub[:, -1].copy(), surfaces, cmd.copy()
 
 
 def check_wrapper_args(engine: str, replace_measurements: object, airframe: object,
@@ -179,52 +249,51 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         if not isinstance(base, UASFaultEnv):
             raise ValueError("UKFBankObservation needs a UASFault-v0 environment "
                              f"(got {type(base).__name__})")
-        sim = base.sim
+        feed = EnvFeed(base)
         self.engine = engine
         self.replace_measurements = replace_measurements
-        self.bank = UKFBank(1, sim.dt, base.sensor_params.std(), airframe=airframe,
+        self.bank = UKFBank(1, feed.dt, feed.sensor_std, airframe=airframe,
                             params=bank_params, engine=engine)
-        self.decision = FaultDecision(1, sim.dt, actuators, decision_params)
+        self.decision = FaultDecision(1, feed.dt, actuators, decision_params)
         inner = env.observation_space
         assert isinstance(inner, spaces.Box)
         n = inner.shape[0] + len(DETECTOR_OBSERVATION)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
         self._size = n
-        self._sim = sim
-        self._row = np.zeros(20)  # the info's numbers (see _single_outputs)
+        self._feed = feed
+        self._row = np.zeros(INFO_WIDTH)  # the info's numbers (INFO_ROW)
         # The compiled step's state arguments (batched engine: bank and decision in one call).
-        self._kernel_state = (self.bank.kernel_state() + self.decision.kernel_state()
+        # (plain tuples: see BankKernelState).
+        self._kernel_state = ((tuple(self.bank.kernel_state()),
+                               tuple(self.decision.kernel_state()))
                               if engine == "batched" else None)
-        # The bank's per-filter repair counts (its kernel state's last entry).
-        self._repairs = (self.bank.kernel_state()[-1] if engine == "batched"
+        # The bank's per-filter repair counts.
+        self._repairs = (self.bank.kernel_state().repairs if engine == "batched"
                          else np.zeros(2, dtype=np.int64))
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
-        act = info["actuators"]
-        self.bank.reset(0, info["measurement_substeps"][-1],
-                        np.array([act["aileron_cmd"], act["elevator_cmd"]]))
-        self.decision.reset(0, self._sim.cmd[0])
+        sample, surfaces, commands = self._feed.start()
+        self.bank.reset(0, sample[0], surfaces[0])
+        self.decision.reset(0, commands[0])
         out, info["detector"] = self._outputs(obs)
         return out, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, SupportsFloat, bool, bool,
                                                   dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        # The simulator's own arrays (the same numbers as info["actuators"] and
-        # info["measurement_substeps"]) spare a dict lookup per channel and sub-step.
-        sim = self._sim
+        samples, commands = self._feed.samples(), self._feed.commands()
         if self._kernel_state is None:
-            for k in range(sim.substeps):
-                sample = sim.meas_sub[:, k]
-                self.bank.step(sample, self.decision.healthy(sim.cmd))
+            for k in range(samples.shape[1]):
+                sample = samples[:, k]
+                self.bank.step(sample, self.decision.healthy(commands))
                 self.decision.step(sample, self.bank.delta_hat, self.bank.delta_std)
             out, info["detector"] = self._outputs(obs)
         else:
             out = np.empty(self._size, dtype=np.float32)
             x_hat = np.empty((1, 8))
-            _single_step(sim.meas_sub[0], sim.cmd, obs, self.replace_measurements, out,
+            _single_step(samples[0], commands, obs, self.replace_measurements, out,
                          self._row, x_hat, *self._kernel_state)
             info["detector"] = self._info(x_hat)
         return out, reward, terminated, truncated, info
@@ -250,21 +319,21 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     def _info(self, x_hat: np.ndarray) -> dict[str, Any]:
         """``info["detector"]`` from the numbers :func:`_single_outputs` packed."""
         v = self._row.tolist()
-        fa, fe = v[6] != 0.0, v[7] != 0.0
+        fa, fe = v[_FAULT] != 0.0, v[_FAULT + 1] != 0.0
         return {
-            "delta_hat": {"aileron": v[0], "elevator": v[1]},
-            "delta_std": {"aileron": v[2], "elevator": v[3]},
+            "delta_hat": {"aileron": v[_HAT], "elevator": v[_HAT + 1]},
+            "delta_std": {"aileron": v[_STD], "elevator": v[_STD + 1]},
             "x_hat": x_hat[0],
-            "residual": {"aileron": v[4], "elevator": v[5]},
+            "residual": {"aileron": v[_RESIDUAL], "elevator": v[_RESIDUAL + 1]},
             "fault": {"aileron": fa, "elevator": fe},
-            "fault_kind": {"aileron": KIND_NAMES[int(v[16])],
-                           "elevator": KIND_NAMES[int(v[17])]},
-            "kind_confidence": {"aileron": v[12], "elevator": v[13]},
-            "detection_time": {"aileron": v[8] if fa else None,
-                               "elevator": v[9] if fe else None},
-            "onset_time": {"aileron": v[10] if fa else None,
-                           "elevator": v[11] if fe else None},
-            "healthy": {"aileron": v[14], "elevator": v[15]},
-            "delta_calibrated": {"aileron": v[18], "elevator": v[19]},
+            "fault_kind": {"aileron": KIND_NAMES[int(v[_KIND])],
+                           "elevator": KIND_NAMES[int(v[_KIND + 1])]},
+            "kind_confidence": {"aileron": v[_CONFIDENCE], "elevator": v[_CONFIDENCE + 1]},
+            "detection_time": {"aileron": v[_DETECTION] if fa else None,
+                               "elevator": v[_DETECTION + 1] if fe else None},
+            "onset_time": {"aileron": v[_ONSET] if fa else None,
+                           "elevator": v[_ONSET + 1] if fe else None},
+            "healthy": {"aileron": v[_HEALTHY], "elevator": v[_HEALTHY + 1]},
+            "delta_calibrated": {"aileron": v[_CALIBRATED], "elevator": v[_CALIBRATED + 1]},
             "covariance_repairs": int(self._repairs.sum()),
         }
