@@ -26,6 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import fly_episode
 
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents import PIDAutopilot
@@ -48,25 +49,14 @@ def fly(faults: str, steps: int, *, noise: bool = True, seed: int = 0,
         wind: str = "none") -> dict[str, Any]:
     """Fly ``steps`` env steps under the PID autopilot; record sensor samples and truth."""
     env = gym.make("UASFault-v0", faults=faults, noise=noise, wind=wind)
-    pilot = PIDAutopilot()
-    obs, info = env.reset(seed=seed)
-    pilot.reset(seed=seed)
-    rec: dict[str, list[Any]] = {"meas": [], "cmd": [], "true": [], "time": []}
-
-    def add(info: dict[str, Any]) -> None:
-        act = info["actuators"]
-        rec["meas"].append(info["measurement_substeps"][-1].copy())
-        rec["cmd"].append([act["aileron_cmd"], act["elevator_cmd"]])
-        rec["true"].append([act["aileron"], act["elevator"]])
-        rec["time"].append(info["time"])
-
-    add(info)
-    for _ in range(steps):
-        obs, _, terminated, truncated, info = env.step(pilot.act(obs, info))
-        assert not (terminated or truncated)
-        add(info)
+    flight = fly_episode(env, seed=seed, steps=steps)
+    assert not (flight.terminated or flight.truncated), flight.info["termination"]
     env.close()
-    out = {k: np.asarray(v) for k, v in rec.items()}
+    acts = [info["actuators"] for info in flight.infos]
+    out = {"meas": np.array([info["measurement_substeps"][-1] for info in flight.infos]),
+           "cmd": np.array([[a["aileron_cmd"], a["elevator_cmd"]] for a in acts]),
+           "true": np.array([[a["aileron"], a["elevator"]] for a in acts]),
+           "time": np.array([info["time"] for info in flight.infos])}
     out["sensor_std"] = env.unwrapped.sensor_params.std()
     # The bank's surface inputs: the true surfaces' moves over each step as the expected
     # increments, but for the aileron from its lock (15 s) on, which is suspect then.

@@ -16,6 +16,7 @@ from typing import Any
 
 import gymnasium as gym
 import pytest
+from conftest import fly_episode
 
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents import PIDAutopilot
@@ -43,15 +44,11 @@ def to_paper_units(state: str, value: float) -> float:
 
 def fly(faults: str, seed: int = 0) -> dict[str, Any]:
     env = UKFBankObservation(gym.make("UASFault-v0", faults=faults), engine="batched")
-    pilot = PIDAutopilot()
-    obs, info = env.reset(seed=seed)
-    pilot.reset(seed=seed)
+    flight = fly_episode(env, seed=seed)
+    flight.assert_survived()
     recorder = RunRecorder()
-    terminated = truncated = False
-    while not (terminated or truncated):
-        obs, _, terminated, truncated, info = env.step(pilot.act(obs, info))
+    for info in flight.infos[1:]:
         recorder.add(info)
-    assert not terminated, info["termination"]
     data = recorder.arrays()
     assert data["time"][-1] == pytest.approx(DURATION)
     return data

@@ -16,6 +16,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import fly_episode
 from gymnasium.utils.env_checker import check_env
 
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
@@ -47,16 +48,9 @@ def make(faults: str = "paper-lock-in-place", **kwargs: Any) -> UKFBankObservati
 def fly(env: gym.Env, steps: int, seed: int, dt: float = 0.01
         ) -> tuple[list[np.ndarray], list[dict[str, Any]]]:
     """Reset with ``seed`` and fly ``steps`` under the PID autopilot; the step outputs."""
-    pilot = PIDAutopilot(PIDGains(dt=dt))
-    obs, info = env.reset(seed=seed)
-    pilot.reset(seed=seed)
-    observations, infos = [obs], [info]
-    for _ in range(steps):
-        obs, _, terminated, truncated, info = env.step(pilot.act(obs, info))
-        assert not (terminated or truncated)
-        observations.append(obs)
-        infos.append(info)
-    return observations, infos
+    flight = fly_episode(env, PIDAutopilot(PIDGains(dt=dt)), seed=seed, steps=steps)
+    assert not (flight.terminated or flight.truncated), flight.info["termination"]
+    return flight.observations, flight.infos
 
 
 def detector_equal(a: dict[str, Any], b: dict[str, Any]) -> bool:
