@@ -17,11 +17,9 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from uasfault_env.actuators import CHANNELS, ActuatorParams
-from uasfault_env.dynamics import STATE_NAMES
+from uasfault_env import info_layout as layout
+from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import (
-    FAULT_KINDS,
-    PHYSICAL_SURFACES,
     PRESETS,
     Fault,
     FaultSampler,
@@ -38,7 +36,7 @@ from uasfault_env.references import (
 )
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
 from uasfault_env.simulator import FAULT_CAPACITY, Simulator
-from uasfault_env.task import REWARD_TERMS, TERMINATION_REASONS, TaskParams, evaluate, observe
+from uasfault_env.task import REWARD_TERMS, TaskParams, evaluate, observe
 from uasfault_env.trim import TrimPoint, trim
 from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant, as_uncertainty
 from uasfault_env.validation import (
@@ -60,16 +58,7 @@ OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "ro
 MAX_EPISODE_STEPS = 10_000
 __all__ = ["MAX_EPISODE_STEPS", "FlightBatch", "UASFaultEnv", "check_actions",
            "check_faults", "episode_steps", "info_row", "render_snapshot", "resolve_wind"]
-_KIND_LIST = ("none", *FAULT_KINDS)
-_KIND_NAMES = np.array(_KIND_LIST, dtype=object)
-_CMD_NAMES = tuple(f"{name}_cmd" for name in CHANNELS)
-_HEALTHY_NAMES = tuple(f"{name}_healthy" for name in PHYSICAL_SURFACES)
-#: Key order of ``info["true_state"]`` and ``info["actuators"]`` (``FlightBatch.info``,
-#: ``_pack_row``; ``FlightBatch.row_info`` writes the same keys out).
-_TRUE_STATE_KEYS = (*STATE_NAMES, "airspeed", "alpha", "beta")
-_ACTUATOR_KEYS = (*CHANNELS, *_CMD_NAMES, "aileron", "elevator", "aileron_cmd",
-                  "elevator_cmd", *_HEALTHY_NAMES, "aileron_healthy", "elevator_healthy")
-_REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
+_read_row = layout.row_reader()
 
 FaultSpec = str | Sequence[Fault]
 WindSpec = WindParams | str | None
@@ -114,38 +103,41 @@ def _apply(actions: np.ndarray, action: np.ndarray, prev_action: np.ndarray, m: 
     return True
 
 
-#: Numbers :func:`_pack_row` writes before the reward terms.
-_ROW_HEAD = 36
-
-
 @njit(cache=True)
-def _pack_row(i: int, t: np.ndarray, x: np.ndarray, air: np.ndarray, pos: np.ndarray,
-              cmd: np.ndarray, healthy: np.ndarray, terms: np.ndarray, refs: np.ndarray,
-              out: np.ndarray) -> None:
-    """Row ``i``'s info numbers into ``out`` (36 + reward terms + references), in
-    :meth:`FlightBatch.row_info`'s order: time, 12 states, air data, 5 positions, 5
-    commands, effective aileron, elevator and their commands, 4 healthy surfaces and the
-    effective healthy aileron and elevator, reward terms, references."""
-    out[0] = t[i]
-    for j in range(12):
-        out[1 + j] = x[i, j]
-    for j in range(3):
-        out[13 + j] = air[i, j]
-    for j in range(5):
-        out[16 + j] = pos[i, j]
-        out[21 + j] = cmd[i, j]
-    out[26] = 0.5 * (pos[i, 0] - pos[i, 1])
-    out[27] = 0.5 * (pos[i, 2] + pos[i, 3])
-    out[28] = 0.5 * (cmd[i, 0] - cmd[i, 1])
-    out[29] = 0.5 * (cmd[i, 2] + cmd[i, 3])
-    for j in range(4):
-        out[30 + j] = healthy[i, j]
-    out[34] = 0.5 * (healthy[i, 0] - healthy[i, 1])
-    out[35] = 0.5 * (healthy[i, 2] + healthy[i, 3])
-    for j in range(terms.shape[1]):
-        out[_ROW_HEAD + j] = terms[i, j]
-    for j in range(refs.shape[1]):
-        out[_ROW_HEAD + terms.shape[1] + j] = refs[i, j]
+def _pack_rows(start: int, stop: int, t: np.ndarray, x: np.ndarray, air: np.ndarray,
+               pos: np.ndarray, cmd: np.ndarray, healthy: np.ndarray, kinds: np.ndarray,
+               terms: np.ndarray, refs: np.ndarray, reason: np.ndarray,
+               out: np.ndarray) -> None:
+    """Rows ``start:stop``'s info numbers into the same rows of ``out`` (N,
+    :data:`~uasfault_env.info_layout.ROW_WIDTH`), at the offsets of
+    :data:`~uasfault_env.info_layout.INFO_LAYOUT`: time, 12 states, air data, 5 positions,
+    5 commands, the effective aileron and elevator and their commands, 4 healthy surfaces
+    and the effective healthy aileron and elevator, fault kind codes, reward terms,
+    references, the termination code."""
+    for i in range(start, stop):
+        row = out[i]
+        row[layout.TIME] = t[i]
+        for j in range(12):
+            row[layout.STATE + j] = x[i, j]
+        for j in range(3):
+            row[layout.AIR + j] = air[i, j]
+        for j in range(5):
+            row[layout.POSITION + j] = pos[i, j]
+            row[layout.COMMAND + j] = cmd[i, j]
+        row[layout.EFFECTIVE] = 0.5 * (pos[i, 0] - pos[i, 1])
+        row[layout.EFFECTIVE + 1] = 0.5 * (pos[i, 2] + pos[i, 3])
+        row[layout.EFFECTIVE + 2] = 0.5 * (cmd[i, 0] - cmd[i, 1])
+        row[layout.EFFECTIVE + 3] = 0.5 * (cmd[i, 2] + cmd[i, 3])
+        for j in range(4):
+            row[layout.HEALTHY + j] = healthy[i, j]
+            row[layout.FAULTS + j] = kinds[i, j]
+        row[layout.EFFECTIVE_HEALTHY] = 0.5 * (healthy[i, 0] - healthy[i, 1])
+        row[layout.EFFECTIVE_HEALTHY + 1] = 0.5 * (healthy[i, 2] + healthy[i, 3])
+        for j in range(terms.shape[1]):
+            row[layout.TERMS + j] = terms[i, j]
+        for j in range(refs.shape[1]):
+            row[layout.REFERENCES + j] = refs[i, j]
+        row[layout.TERMINATION] = reason[i]
 
 
 # --- fault specifications ---------------------------------------------------------------
@@ -307,7 +299,7 @@ class FlightBatch:
         self.reward = np.zeros(num)
         self.reason = np.zeros(num, dtype=np.int64)
         self.obs = np.zeros((num, 15 + self.n_actions), dtype=np.float32)
-        self._row = np.zeros(_ROW_HEAD + len(REWARD_TERMS) + len(REFERENCE_NAMES))  # row_info's
+        self._rows = np.zeros((num, layout.ROW_WIDTH))  # packed info rows
         self.schedules: list[ReferenceSchedule | None] = [None] * num
         capacity = 0
         if self.manoeuvres is not None:
@@ -441,78 +433,37 @@ class FlightBatch:
         """(N,) rewards: the sum of each row's terms."""
         return self.reward.copy()
 
+    def _pack(self, start: int, stop: int) -> None:
+        """Pack rows ``start:stop`` of the info numbers into :attr:`_rows`."""
+        sim = self.sim
+        _pack_rows(start, stop, sim.t, sim.x, sim.air, sim.pos, sim.cmd, sim.healthy,
+                   sim.kinds, self.terms, self.refs, self.reason, self._rows)
+
     def info(self) -> dict[str, Any]:
         """Every aircraft's info as arrays (row i = aircraft i), fresh copies.
 
         The keys of :class:`UASFaultEnv`'s info; each scalar becomes an (N,) array (names
-        an object array of str) and each array gains a leading N axis.
+        an object array of str) and each array gains a leading N axis. Read from the
+        packed rows by :func:`~uasfault_env.info_layout.read_batch`.
         """
         sim = self.sim
-        x = sim.x[:, :12].T.copy()
-        air = sim.air[:, :3].T.copy()
-        true_state = dict(zip(_TRUE_STATE_KEYS, [*x, *air], strict=True))
-        pos = sim.pos.T.copy()
-        cmd = sim.cmd.T.copy()
-        healthy = sim.healthy.T.copy()
-        actuators = dict(zip(_ACTUATOR_KEYS, [*pos, *cmd, 0.5 * (pos[0] - pos[1]),
-                                              0.5 * (pos[2] + pos[3]), 0.5 * (cmd[0] - cmd[1]),
-                                              0.5 * (cmd[2] + cmd[3]), *healthy,
-                                              0.5 * (healthy[0] - healthy[1]),
-                                              0.5 * (healthy[2] + healthy[3])], strict=True))
-        kinds = _KIND_NAMES[sim.kinds.T]
-        return {
-            "time": sim.t.copy(),
-            "true_state": true_state,
+        self._pack(0, self.num)
+        return layout.read_batch(self._rows, {
             "measurement": sim.meas[:, :len(MEASUREMENT_NAMES)].copy(),
-            "measurement_substeps": sim.meas_sub.copy(),
-            "actuators": actuators,
-            "faults": dict(zip(PHYSICAL_SURFACES, kinds, strict=True)),
-            "reward_terms": dict(zip(REWARD_TERMS, self.terms.T.copy(), strict=True)),
-            "references": dict(zip(REFERENCE_NAMES, self.refs.T.copy(), strict=True)),
-            "termination": _REASON_NAMES[self.reason],
-        }
+            "measurement_substeps": sim.meas_sub.copy()})
 
     def row_info(self, index: int) -> dict[str, Any]:
         """Aircraft ``index``'s info as one environment's (Python scalars, fresh arrays).
 
-        The same content as ``info_row(self.info(), index)``, built directly: the single
-        environment calls this every step. The keys are written out (a dict display builds
-        in a third of the time of ``dict(zip(...))``); a test holds them to
-        :meth:`info`'s.
+        The same content as ``info_row(self.info(), index)``, built directly (the single
+        environment calls this every step): row ``index`` packed, then read by the reader
+        :func:`~uasfault_env.info_layout.row_reader` wrote from the same table.
         """
         sim = self.sim
-        _pack_row(index, sim.t, sim.x, sim.air, sim.pos, sim.cmd, sim.healthy, self.terms,
-                  self.refs, self._row)
-        (t, north, east, down, u, v, w, phi, theta, psi, p, q, r, airspeed, alpha, beta,
-         al, ar, el, er, thr, al_cmd, ar_cmd, el_cmd, er_cmd, thr_cmd, ail, ele, ail_cmd,
-         ele_cmd, al_h, ar_h, el_h, er_h, ail_h, ele_h, alive, e_airspeed, e_altitude,
-         e_roll, effort, ref_airspeed, ref_altitude, ref_roll) = self._row.tolist()
-        kal, kar, kel, ker = sim.kinds[index].tolist()
-        kind = _KIND_LIST
-        return {
-            "time": t,
-            "true_state": {"north": north, "east": east, "down": down, "u": u, "v": v,
-                           "w": w, "phi": phi, "theta": theta, "psi": psi, "p": p, "q": q,
-                           "r": r, "airspeed": airspeed, "alpha": alpha, "beta": beta},
-            "measurement": sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
-            "measurement_substeps": sim.meas_sub[index].copy(),
-            "actuators": {"aileron_left": al, "aileron_right": ar, "elevator_left": el,
-                          "elevator_right": er, "throttle": thr, "aileron_left_cmd": al_cmd,
-                          "aileron_right_cmd": ar_cmd, "elevator_left_cmd": el_cmd,
-                          "elevator_right_cmd": er_cmd, "throttle_cmd": thr_cmd,
-                          "aileron": ail, "elevator": ele, "aileron_cmd": ail_cmd,
-                          "elevator_cmd": ele_cmd, "aileron_left_healthy": al_h,
-                          "aileron_right_healthy": ar_h, "elevator_left_healthy": el_h,
-                          "elevator_right_healthy": er_h, "aileron_healthy": ail_h,
-                          "elevator_healthy": ele_h},
-            "faults": {"aileron_left": kind[kal], "aileron_right": kind[kar],
-                       "elevator_left": kind[kel], "elevator_right": kind[ker]},
-            "reward_terms": {"alive": alive, "airspeed": e_airspeed, "altitude": e_altitude,
-                             "roll": e_roll, "effort": effort},
-            "references": {"airspeed": ref_airspeed, "altitude": ref_altitude,
-                           "roll": ref_roll},
-            "termination": TERMINATION_REASONS[int(self.reason[index])],
-        }
+        self._pack(index, index + 1)
+        return _read_row(self._rows[index].tolist(),
+                         sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
+                         sim.meas_sub[index].copy())
 
 
 def info_row(info: dict[str, Any], index: int) -> dict[str, Any]:

@@ -22,14 +22,69 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from uasfault_env.dynamics import DOWN, PHI, THETA
 
-REWARD_TERMS = ("alive", "airspeed", "altitude", "roll", "effort")
-TERMINATION_REASONS = ("", "ground", "airspeed", "alpha", "beta", "roll", "pitch", "non_finite")
+
+class RewardTerm(IntEnum):
+    """Column of each reward term in the (N, 5) terms (``info["reward_terms"]`` order)."""
+
+    ALIVE = 0
+    AIRSPEED = 1
+    ALTITUDE = 2
+    ROLL = 3
+    EFFORT = 4
+
+
+class Termination(IntEnum):
+    """Termination reason codes (0 = flying on), checked in this order after the state's
+    finiteness; ``info["termination"]`` is the name in :data:`TERMINATION_REASONS`."""
+
+    FLYING = 0
+    GROUND = 1  #: below the ground (down > 0)
+    AIRSPEED = 2  #: airspeed outside the airframe's validity box
+    ALPHA = 3
+    BETA = 4
+    ROLL = 5  #: |roll| beyond TaskParams.max_roll
+    PITCH = 6  #: |pitch| beyond TaskParams.max_pitch
+    NON_FINITE = 7  #: a NaN or inf in the plant state
+
+
+REWARD_TERMS = tuple(term.name.lower() for term in RewardTerm)
+#: ``info["termination"]`` by code: "" while flying, else the reason's name.
+TERMINATION_REASONS = tuple("" if reason is Termination.FLYING else reason.name.lower()
+                            for reason in Termination)
+
+
+class RewardWeights(NamedTuple):
+    """The reward's constants as :func:`evaluate` reads them (see :class:`TaskParams`)."""
+
+    alive_bonus: float
+    w_airspeed: float
+    w_altitude: float
+    w_roll: float
+    w_effort: float
+    s_airspeed: float  #: m/s
+    s_altitude: float  #: m
+    s_roll: float  #: rad
+
+
+class Envelope(NamedTuple):
+    """Termination bounds: the airframe's validity box and the roll/pitch envelope."""
+
+    airspeed_min: float  #: m/s
+    airspeed_max: float  #: m/s
+    alpha_min: float  #: rad
+    alpha_max: float  #: rad
+    beta_min: float  #: rad
+    beta_max: float  #: rad
+    max_roll: float  #: rad
+    max_pitch: float  #: rad
 
 
 @dataclass(frozen=True)
@@ -79,21 +134,21 @@ class TaskParams:
             return base
         return base + spread * rng.uniform(-1.0, 1.0, size=3)
 
-    def weights(self) -> np.ndarray:
-        """Reward constants in the order the kernel reads them."""
-        return np.array([self.alive_bonus, self.w_airspeed, self.w_altitude, self.w_roll,
-                         self.w_effort, self.s_airspeed, self.s_altitude, self.s_roll])
+    def weights(self) -> RewardWeights:
+        """The reward's constants, for :func:`evaluate`."""
+        return RewardWeights(*(float(getattr(self, f)) for f in RewardWeights._fields))
 
     def envelope(self, airspeed_range: tuple[float, float], alpha_range: tuple[float, float],
-                 beta_range: tuple[float, float]) -> np.ndarray:
-        """Termination bounds: airframe validity box, then the roll/pitch envelope."""
-        return np.array([*airspeed_range, *alpha_range, *beta_range, self.max_roll,
-                         self.max_pitch])
+                 beta_range: tuple[float, float]) -> Envelope:
+        """Termination bounds: the airframe's validity box (m/s, rad, rad), then this
+        task's roll and pitch limits."""
+        bounds = (*airspeed_range, *alpha_range, *beta_range, self.max_roll, self.max_pitch)
+        return Envelope(*(float(b) for b in bounds))
 
 
 @njit(cache=True)
 def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarray,
-             prev_action: np.ndarray, weights: np.ndarray, envelope: np.ndarray,
+             prev_action: np.ndarray, weights: RewardWeights, envelope: Envelope,
              terms: np.ndarray, reward: np.ndarray, reason: np.ndarray) -> None:
     """Reward terms (N, 5), rewards (N,) and termination reason codes (N,) (0 = flying on).
 
@@ -103,13 +158,13 @@ def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarra
         weights: from :meth:`TaskParams.weights`. envelope: from :meth:`TaskParams.envelope`.
         terms: (N, 5) output, ordered as :data:`REWARD_TERMS`. reward: (N,) output, the
             terms summed in that order.
-        reason: (N,) int64 output, index into :data:`TERMINATION_REASONS`.
+        reason: (N,) int64 output, a :class:`Termination` code.
     """
     n, a = action.shape
     for i in range(n):
-        e_va = (air[i, 0] - refs[i, 0]) / weights[5]
-        e_h = (-x[i, DOWN] - refs[i, 1]) / weights[6]
-        e_phi = (x[i, PHI] - refs[i, 2]) / weights[7]
+        e_va = (air[i, 0] - refs[i, 0]) / weights.s_airspeed
+        e_h = (-x[i, DOWN] - refs[i, 1]) / weights.s_altitude
+        e_phi = (x[i, PHI] - refs[i, 2]) / weights.s_roll
         effort = 0.0
         for j in range(a):
             effort += (action[i, j] - prev_action[i, j]) ** 2
@@ -119,30 +174,30 @@ def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarra
                 finite = False
         if not finite:  # worst tracking penalty instead of NaN
             e_va = e_h = e_phi = 1.0
-        terms[i, 0] = weights[0]
-        terms[i, 1] = -weights[1] * min(e_va * e_va, 1.0)
-        terms[i, 2] = -weights[2] * min(e_h * e_h, 1.0)
-        terms[i, 3] = -weights[3] * min(e_phi * e_phi, 1.0)
-        terms[i, 4] = -weights[4] * effort / a
+        terms[i, RewardTerm.ALIVE] = weights.alive_bonus
+        terms[i, RewardTerm.AIRSPEED] = -weights.w_airspeed * min(e_va * e_va, 1.0)
+        terms[i, RewardTerm.ALTITUDE] = -weights.w_altitude * min(e_h * e_h, 1.0)
+        terms[i, RewardTerm.ROLL] = -weights.w_roll * min(e_phi * e_phi, 1.0)
+        terms[i, RewardTerm.EFFORT] = -weights.w_effort * effort / a
         total = 0.0
         for j in range(terms.shape[1]):
             total += terms[i, j]
         reward[i] = total
-        code = 0
+        code = Termination.FLYING
         if not finite:
-            code = 7
+            code = Termination.NON_FINITE
         elif x[i, DOWN] > 0.0:
-            code = 1
-        elif not envelope[0] <= air[i, 0] <= envelope[1]:
-            code = 2
-        elif not envelope[2] <= air[i, 1] <= envelope[3]:
-            code = 3
-        elif not envelope[4] <= air[i, 2] <= envelope[5]:
-            code = 4
-        elif abs(x[i, PHI]) > envelope[6]:
-            code = 5
-        elif abs(x[i, THETA]) > envelope[7]:
-            code = 6
+            code = Termination.GROUND
+        elif not envelope.airspeed_min <= air[i, 0] <= envelope.airspeed_max:
+            code = Termination.AIRSPEED
+        elif not envelope.alpha_min <= air[i, 1] <= envelope.alpha_max:
+            code = Termination.ALPHA
+        elif not envelope.beta_min <= air[i, 2] <= envelope.beta_max:
+            code = Termination.BETA
+        elif abs(x[i, PHI]) > envelope.max_roll:
+            code = Termination.ROLL
+        elif abs(x[i, THETA]) > envelope.max_pitch:
+            code = Termination.PITCH
         reason[i] = code
 
 
