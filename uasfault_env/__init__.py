@@ -19,6 +19,7 @@ from uasfault_env import _numba_cache  # noqa: F401  (first: keys numba's cache 
 
 import gymnasium as gym
 
+from uasfault_env.config import EnvConfig
 from uasfault_env.dynamics import STATE_NAMES, derivatives
 from uasfault_env.env import MAX_EPISODE_STEPS, UASFaultEnv
 from uasfault_env.faults import Fault, FaultSampler, preset
@@ -36,6 +37,7 @@ __all__ = [
     "MEASUREMENT_NAMES",
     "STATE_NAMES",
     "AerosondeParams",
+    "EnvConfig",
     "Fault",
     "FaultSampler",
     "Manoeuvres",

@@ -9,7 +9,6 @@ itself, :class:`FlightBatch`, works on N aircraft at once, so that this single e
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -19,49 +18,41 @@ from numba import njit
 
 from uasfault_env import info_layout as layout
 from uasfault_env.actuators import ActuatorParams
-from uasfault_env.faults import (
-    PRESETS,
-    Fault,
-    FaultSampler,
-    compile_faults,
-    preset,
+from uasfault_env.config import (
+    ACTION_MODES,
+    EnvConfig,
+    FaultSpec,
+    WindSpec,
+    check_faults,
+    per_env_specs,
+    resolve_wind,
 )
+from uasfault_env.faults import Fault, FaultSampler, preset
 from uasfault_env.params import AerosondeParams
 from uasfault_env.references import (
     REFERENCE_NAMES,
     Manoeuvres,
     ReferenceSchedule,
-    as_manoeuvres,
     follow_schedules,
 )
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
-from uasfault_env.simulator import FAULT_CAPACITY, Simulator
+from uasfault_env.simulator import Simulator
 from uasfault_env.task import REWARD_TERMS, TaskParams, evaluate, observe
 from uasfault_env.trim import TrimPoint, trim
-from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant, as_uncertainty
-from uasfault_env.validation import (
-    check_actions,
-    check_bool,
-    check_choice,
-    check_int,
-    check_optional,
-    check_real,
-)
+from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
+from uasfault_env.validation import check_actions
 from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 
-ACTION_MODES = ("effective", "surfaces")
 OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
 #: Episode length in steps at the defaults (``duration`` 100 s, a control step of 0.01 s):
 #: the paper's 100 s runs. The environments end an episode at ``duration`` seconds
 #: themselves (:func:`episode_steps`), whatever the step; this is only that number at the
 #: defaults (the registration has no ``max_episode_steps`` of its own).
 MAX_EPISODE_STEPS = 10_000
-__all__ = ["MAX_EPISODE_STEPS", "FlightBatch", "UASFaultEnv", "check_actions",
-           "check_faults", "episode_steps", "info_row", "render_snapshot", "resolve_wind"]
+__all__ = ["ACTION_MODES", "MAX_EPISODE_STEPS", "EnvConfig", "FaultSpec", "FlightBatch",
+           "UASFaultEnv", "WindSpec", "check_actions", "check_faults", "episode_steps",
+           "info_row", "render_snapshot", "resolve_wind"]
 _read_row = layout.row_reader()
-
-FaultSpec = str | Sequence[Fault]
-WindSpec = WindParams | str | None
 
 
 def action_matrix(mode: str, actuators: ActuatorParams) -> tuple[np.ndarray, np.ndarray]:
@@ -141,26 +132,6 @@ def _pack_rows(start: int, stop: int, t: np.ndarray, x: np.ndarray, air: np.ndar
 
 
 # --- fault specifications ---------------------------------------------------------------
-def check_faults(spec: object, field: str) -> None:
-    """Raise ``ValueError`` (naming ``field``) unless ``spec`` is a valid fault spec.
-
-    Valid: ``"random"``, ``"none"``, a preset name, or a sequence of :class:`Fault` that
-    fits the fault table.
-    """
-    if isinstance(spec, str):
-        if spec not in ("random", "none", *PRESETS):
-            raise ValueError(f"{field}: unknown preset {spec!r}; known presets: "
-                             f"{sorted(PRESETS)}, or 'random', 'none', a sequence of Fault")
-        return
-    if not (isinstance(spec, Sequence) and all(isinstance(f, Fault) for f in spec)):
-        raise ValueError(f"{field} must be 'random', 'none', a preset name or a sequence "
-                         f"of Fault, got {spec!r}")
-    try:
-        compile_faults(spec, FAULT_CAPACITY)
-    except ValueError as err:
-        raise ValueError(f"{field}: {err}") from None
-
-
 def resolve_faults(spec: FaultSpec, sampler: FaultSampler, duration: float,
                    rng: np.random.Generator) -> tuple[Fault, ...]:
     """The faults of one episode: sampled (``"random"``, from ``rng``), a preset or as given."""
@@ -184,29 +155,78 @@ def episode_steps(duration: float, step: float) -> int:
     return max(1, math.ceil(n))
 
 
-def resolve_wind(spec: object, field: str) -> WindParams:
-    """``spec`` (None, a :class:`WindParams` or a turbulence level name) as WindParams, or
-    ``ValueError`` naming ``field``."""
-    if spec is None:
-        return WindParams()
-    if isinstance(spec, WindParams):
-        return spec
-    if isinstance(spec, str) and spec in TURBULENCE_LEVELS:
-        return WindParams(turbulence=spec)
-    raise ValueError(f"{field} must be a WindParams or one of {TURBULENCE_LEVELS}, "
-                     f"got {spec!r}")
-
-
 # --- the composition ----------------------------------------------------------------------
-class FlightBatch:
+class Configured:
+    """The configuration's fields as read-only attributes, under the names the
+    environments have always had: one definition for :class:`FlightBatch` and both
+    environments, which set :attr:`config`."""
+
+    config: EnvConfig
+
+    @property
+    def action_mode(self) -> str:
+        """``"effective"`` or ``"surfaces"``."""
+        return self.config.action_mode
+
+    @property
+    def airframe(self) -> AerosondeParams:
+        """The nominal airframe."""
+        return self.config.airframe
+
+    @property
+    def actuator_params(self) -> ActuatorParams:
+        """The nominal servos and the travel limits."""
+        return self.config.actuators
+
+    @property
+    def sensor_params(self) -> SensorParams:
+        """The sensors' noise levels."""
+        return self.config.sensor_params
+
+    @property
+    def wind_params(self) -> WindParams | tuple[WindParams, ...]:
+        """The wind as configured: one :class:`~uasfault_env.wind.WindParams`, or a tuple
+        of N (one per environment)."""
+        return self.config.wind
+
+    @property
+    def task(self) -> TaskParams:
+        """References, reward weights and the safe envelope."""
+        return self.config.task
+
+    @property
+    def sampler(self) -> FaultSampler:
+        """The sampler of ``faults="random"``."""
+        return self.config.sampler
+
+    @property
+    def plant_uncertainty(self) -> PlantUncertainty:
+        """The spreads of the plant drawn each episode (disabled: the nominal plant)."""
+        return self.config.plant_uncertainty
+
+    @property
+    def manoeuvres(self) -> Manoeuvres | None:
+        """The reference steps, or None."""
+        return self.config.manoeuvres
+
+    @property
+    def duration(self) -> float:
+        """Episode length (s)."""
+        return self.config.duration
+
+
+class FlightBatch(Configured):
     """N aircraft flying the cruise task: the simulator composed with the task kernels.
 
-    Validates the environment's constructor arguments (see :class:`UASFaultEnv`) and holds
-    the per-aircraft arrays (row i = aircraft i). Every method but :meth:`reset_aircraft`
-    works on all N rows at once; row i's results do not depend on N. ``wind`` may also be
-    a list of N specs (one per aircraft).
+    Configured by an :class:`~uasfault_env.config.EnvConfig` (``config``, keywords
+    replacing its fields, or the keywords alone: those of :class:`UASFaultEnv`), trims the
+    plant and holds the per-aircraft arrays (row i = aircraft i). Every method but
+    :meth:`reset_aircraft` works on all N rows at once; row i's results do not depend on
+    N. ``wind`` may also be a list of N specs (one per aircraft).
 
     Attributes:
+        config: the :class:`~uasfault_env.config.EnvConfig`; its fields are also read as
+            attributes (:class:`Configured`).
         sim: the :class:`~uasfault_env.simulator.Simulator`.
         refs: (N, 3) current references. action, prev_action: (N, A) normalised actions.
         terms: (N, 5) reward terms. reason: (N,) termination codes. obs: (N, 15 + A) float32.
@@ -219,67 +239,23 @@ class FlightBatch:
             in ``duration`` (:func:`episode_steps`).
     """
 
-    def __init__(
-        self,
-        num: int,
-        *,
-        action_mode: str = "effective",
-        faults: FaultSpec = "random",
-        noise: bool = True,
-        sensors: SensorParams | None = None,
-        wind: WindSpec | Sequence[WindSpec] = None,
-        airframe: AerosondeParams | None = None,
-        actuators: ActuatorParams | None = None,
-        task: TaskParams | None = None,
-        sampler: FaultSampler | None = None,
-        plant_uncertainty: float | PlantUncertainty | None = None,
-        manoeuvres: bool | Manoeuvres | None = None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        duration: float = 100.0,
-    ) -> None:
-        dt = check_real(dt, "dt", low=0.0, high=0.1, unit="s")
-        substeps = check_int(substeps, "substeps")
-        duration = check_real(duration, "duration", low=0.0, unit="s")
-        check_choice(action_mode, "action_mode", ACTION_MODES)
-        noise = check_bool(noise, "noise")
-        check_optional(sensors, SensorParams, "sensors", "the paper's noise, or none with "
-                       "noise=False")
-        check_optional(airframe, AerosondeParams, "airframe", "the nominal Aerosonde")
-        check_optional(actuators, ActuatorParams, "actuators", "the nominal servos")
-        check_optional(task, TaskParams, "task", "the paper's cruise")
-        check_optional(sampler, FaultSampler, "sampler", "the default fault sampler")
+    def __init__(self, num: int, config: EnvConfig | None = None, /, **kwargs: Any) -> None:
+        self.config = config = EnvConfig.build(config, **kwargs)
         self.num = num
-        self.action_mode = action_mode
-        self.airframe = AerosondeParams() if airframe is None else airframe
-        self.actuator_params = ActuatorParams() if actuators is None else actuators
-        self.sensor_params = (sensors if sensors is not None
-                              else SensorParams() if noise else SensorParams.noiseless())
-        self.wind_params: WindParams | tuple[WindParams, ...]
-        if isinstance(wind, (list, tuple)):
-            if len(wind) != num:
+        if isinstance(config.wind, tuple):
+            if len(config.wind) != num:
                 raise ValueError(f"wind: a per-environment list needs num_envs={num} "
-                                 f"entries, got {len(wind)}")
-            self.winds = tuple(resolve_wind(w, f"wind[{k}]") for k, w in enumerate(wind))
-            self.wind_params = self.winds
+                                 f"entries, got {len(config.wind)}")
+            self.winds = config.wind
         else:
-            self.wind_params = resolve_wind(wind, "wind")
-            self.winds = (self.wind_params,) * num
-        self.task = TaskParams() if task is None else task
-        self.sampler = FaultSampler() if sampler is None else sampler
-        self.duration = duration
-        self.control_dt = dt * substeps
-        self.episode_steps = episode_steps(duration, self.control_dt)
-        self.faults = faults
-        check_faults(faults, "faults")
-        self.plant_uncertainty = as_uncertainty(plant_uncertainty)
-        if self.plant_uncertainty.enabled:
-            self.plant_uncertainty.check_airframe(self.airframe)
-        self.manoeuvres = as_manoeuvres(manoeuvres)
-        self.map, self.offset = action_matrix(action_mode, self.actuator_params)
+            self.winds = (config.wind,) * num
+        self.control_dt = config.control_dt
+        self.episode_steps = episode_steps(config.duration, self.control_dt)
+        self.faults = config.faults
+        self.map, self.offset = action_matrix(config.action_mode, self.actuator_params)
         self.n_actions = self.map.shape[1]
         self.sim = Simulator(num, self.airframe, self.actuator_params, self.sensor_params,
-                             self.winds, dt, substeps)
+                             self.winds, config.dt, config.substeps)
         try:
             self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
                                               params=self.airframe,
@@ -485,7 +461,45 @@ def info_row(info: dict[str, Any], index: int) -> dict[str, Any]:
     return out
 
 
-class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
+def _refuse_per_env(wind: object, faults: object) -> None:
+    """``ValueError`` for the lists of one spec per environment (for ``gym.make_vec``)."""
+    if isinstance(wind, (list, tuple)):
+        raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS} (a "
+                         f"list, one per environment, is for gym.make_vec), got {wind!r}")
+    if per_env_specs(faults):
+        check_faults(faults, "faults")  # raises: a list of specs is not a spec
+
+
+class FlightEnv(Configured):
+    """What both environments read from their :class:`FlightBatch` (``flight``), as
+    read-only attributes."""
+
+    flight: FlightBatch
+
+    @property
+    def dt(self) -> float:
+        """The control step (s): ``dt * substeps`` of the configuration, what one step
+        advances (a controller's period)."""
+        return self.flight.control_dt
+
+    @property
+    def sim(self) -> Simulator:
+        """The :class:`~uasfault_env.simulator.Simulator`."""
+        return self.flight.sim
+
+    @property
+    def trim_point(self) -> TrimPoint:
+        """The nominal plant's trim at the task's cruise (the start of every episode
+        without plant uncertainty)."""
+        return self.flight.trim_point
+
+    @property
+    def episode_steps(self) -> int:
+        """Control steps in ``duration`` (:func:`episode_steps`)."""
+        return self.flight.episode_steps
+
+
+class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     """Fly the Aerosonde at the paper's cruise while its ailerons and elevators fail.
 
     The aircraft starts trimmed at the reference cruise (27.5 m/s, 200 m, wings level). Each
@@ -502,6 +516,12 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     **Actions** (``Box(-1, 1)``, float32). Values outside [-1, 1] are clipped: they command
     a surface past its travel, which saturates as a real servo does. NaN, inf or a wrong
     shape raise ``ValueError``, an action that is not numbers (strings, bools) ``TypeError``.
+
+    **Configuration**: the keywords below make an :class:`~uasfault_env.config.EnvConfig`
+    (:attr:`config`; its fields are also this env's attributes: :attr:`airframe`,
+    :attr:`task`, :attr:`duration`, ...). A ready one can be given instead,
+    ``UASFaultEnv(config=cfg)`` or ``gym.make("UASFault-v0", config=cfg)``; keywords given
+    with it replace its fields (``config=cfg, dt=0.005``).
 
     **Arguments** are checked on construction: a wrong type (``sensors="noisy"``,
     ``task={...}``, ``actuators={}``, ``noise="no"``) raises ``TypeError`` (also a
@@ -606,52 +626,17 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"],  # noqa: RUF012
                                 "render_fps": 25}
 
-    def __init__(
-        self,
-        render_mode: str | None = None,
-        *,
-        action_mode: str = "effective",
-        faults: FaultSpec = "random",
-        noise: bool = True,
-        sensors: SensorParams | None = None,
-        wind: WindSpec = None,
-        airframe: AerosondeParams | None = None,
-        actuators: ActuatorParams | None = None,
-        task: TaskParams | None = None,
-        sampler: FaultSampler | None = None,
-        plant_uncertainty: float | PlantUncertainty | None = None,
-        manoeuvres: bool | Manoeuvres | None = None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        duration: float = 100.0,
-    ) -> None:
+    def __init__(self, render_mode: str | None = None, *, config: EnvConfig | None = None,
+                 **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
-        if isinstance(wind, (list, tuple)):
-            raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS} (a "
-                             f"list, one per environment, is for gym.make_vec), got {wind!r}")
+        _refuse_per_env(kwargs.get("wind"), kwargs.get("faults"))  # as given
+        config = EnvConfig.build(config, **kwargs)
+        _refuse_per_env(config.wind, config.faults)
         self.render_mode = render_mode
-        self.flight = FlightBatch(1, action_mode=action_mode, faults=faults, noise=noise,
-                                  sensors=sensors, wind=wind, airframe=airframe,
-                                  actuators=actuators, task=task, sampler=sampler,
-                                  plant_uncertainty=plant_uncertainty,
-                                  manoeuvres=manoeuvres, dt=dt, substeps=substeps,
-                                  duration=duration)
-        fl = self.flight
-        self.action_mode = action_mode
-        self.airframe = fl.airframe
-        self.actuator_params = fl.actuator_params
-        self.sensor_params = fl.sensor_params
-        self.wind_params = fl.winds[0]
-        self.task = fl.task
-        self.sampler = fl.sampler
-        self.plant_uncertainty = fl.plant_uncertainty
-        self.manoeuvres = fl.manoeuvres
-        self.duration = fl.duration
-        self.sim = fl.sim
-        self.trim_point: TrimPoint = fl.trim_point
-        self.episode_steps = fl.episode_steps
+        self.config = config
+        self.flight = fl = FlightBatch(1, config)
         self._limit = fl.episode_steps * fl.sim.substeps  # simulation steps per episode
         n_act = fl.n_actions
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
@@ -660,12 +645,6 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         self._scheduled: tuple[Fault, ...] = ()
         self._renderer: Any = None
         self._last_info: dict[str, Any] = {}
-
-    @property
-    def dt(self) -> float:
-        """The control step (s): ``dt * substeps`` of the constructor, what one
-        :meth:`step` advances (a controller's period)."""
-        return self.flight.control_dt
 
     @property
     def plant(self) -> RealisedPlant:

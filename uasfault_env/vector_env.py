@@ -31,21 +31,13 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from uasfault_env.actuators import CHANNELS, ActuatorParams
-from uasfault_env.env import (
-    FaultSpec,
-    FlightBatch,
-    WindSpec,
-    check_faults,
-    info_row,
-    render_snapshot,
-)
-from uasfault_env.faults import Fault, FaultSampler
-from uasfault_env.params import AerosondeParams
-from uasfault_env.references import Manoeuvres, ReferenceSchedule
-from uasfault_env.sensors import SENSOR_CHANNELS, SensorParams
-from uasfault_env.task import TaskParams
-from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
+from uasfault_env.actuators import CHANNELS
+from uasfault_env.config import EnvConfig, FaultSpec, check_faults, per_env_specs
+from uasfault_env.env import FlightBatch, FlightEnv, info_row, render_snapshot
+from uasfault_env.faults import Fault
+from uasfault_env.references import ReferenceSchedule
+from uasfault_env.sensors import SENSOR_CHANNELS
+from uasfault_env.uncertainty import RealisedPlant
 from uasfault_env.validation import check_actions, check_int
 
 #: ``reset`` options the vector environment accepts.
@@ -65,12 +57,13 @@ def with_masks(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
     return out
 
 
-class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """N independent ``UASFault-v0`` environments stepped as one batch.
 
     Every keyword of :class:`~uasfault_env.env.UASFaultEnv` is accepted with the same
-    meaning and validation; ``faults`` (and ``reset(options={"faults": ...})``) and
-    ``wind`` may also be lists of N specs, one per environment. Spaces:
+    meaning and validation, and so is ``config`` (an :class:`~uasfault_env.config.
+    EnvConfig`, the keywords replacing its fields); ``faults`` (and ``reset(options=
+    {"faults": ...})``) and ``wind`` may also be lists of N specs, one per environment. Spaces:
     ``single_observation_space`` and ``single_action_space`` are the single env's;
     ``observation_space`` (N, 15 + A) and ``action_space`` (N, A) their batches.
 
@@ -112,9 +105,11 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         autoreset_mode: an :class:`~gymnasium.vector.AutoresetMode` or its value.
         max_episode_steps: steps before truncation if fewer than ``duration`` lasts, or
             None (the episode lasts ``duration``).
-        **kwargs of :class:`~uasfault_env.env.UASFaultEnv`: action_mode, faults, noise,
-        sensors, wind, airframe, actuators, task, sampler, plant_uncertainty, manoeuvres,
-        dt, substeps, duration.
+        config: an :class:`~uasfault_env.config.EnvConfig`, or None (the defaults).
+        **kwargs: the fields of :class:`~uasfault_env.config.EnvConfig` (the keywords of
+            :class:`~uasfault_env.env.UASFaultEnv`): action_mode, faults, noise, sensors,
+            wind, airframe, actuators, task, sampler, plant_uncertainty, manoeuvres, dt,
+            substeps, duration.
 
     Attributes:
         plants: each environment's plant of its current episode.
@@ -134,20 +129,8 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         *,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_episode_steps: int | None = None,
-        action_mode: str = "effective",
-        faults: FaultSpec | Sequence[FaultSpec] = "random",
-        noise: bool = True,
-        sensors: SensorParams | None = None,
-        wind: WindSpec | Sequence[WindSpec] = None,
-        airframe: AerosondeParams | None = None,
-        actuators: ActuatorParams | None = None,
-        task: TaskParams | None = None,
-        sampler: FaultSampler | None = None,
-        plant_uncertainty: float | PlantUncertainty | None = None,
-        manoeuvres: bool | Manoeuvres | None = None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        duration: float = 100.0,
+        config: EnvConfig | None = None,
+        **kwargs: Any,
     ) -> None:
         num_envs = check_int(num_envs, "num_envs")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -165,27 +148,9 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
-        self.flight = FlightBatch(num_envs, action_mode=action_mode, faults="none",
-                                  noise=noise, sensors=sensors, wind=wind,
-                                  airframe=airframe, actuators=actuators, task=task,
-                                  sampler=sampler, plant_uncertainty=plant_uncertainty,
-                                  manoeuvres=manoeuvres, dt=dt, substeps=substeps,
-                                  duration=duration)
-        self._faults = self._per_env_faults(faults, "faults")
-        fl = self.flight
-        self.action_mode = action_mode
-        self.airframe = fl.airframe
-        self.actuator_params = fl.actuator_params
-        self.sensor_params = fl.sensor_params
-        self.wind_params = fl.wind_params
-        self.task = fl.task
-        self.sampler = fl.sampler
-        self.plant_uncertainty = fl.plant_uncertainty
-        self.manoeuvres = fl.manoeuvres
-        self.duration = fl.duration
-        self.sim = fl.sim
-        self.trim_point = fl.trim_point
-        self.episode_steps = fl.episode_steps
+        self.flight = fl = FlightBatch(num_envs, config, **kwargs)
+        self.config = fl.config
+        self._faults = self._per_env_faults(fl.config.faults, "faults")
         self.max_episode_steps = (fl.episode_steps if max_episode_steps is None
                                   else min(max_episode_steps, fl.episode_steps))
         n_act = fl.n_actions
@@ -206,8 +171,7 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     # --- fault specifications ---------------------------------------------------------
     def _per_env_faults(self, spec: object, field: str) -> list[FaultSpec]:
         """One validated fault spec per environment from a shared spec or a list of N."""
-        if (isinstance(spec, (list, tuple)) and len(spec) > 0
-                and not any(isinstance(s, Fault) for s in spec)):
+        if per_env_specs(spec):
             if len(spec) != self.num_envs:
                 raise ValueError(f"{field}: a per-environment list needs num_envs="
                                  f"{self.num_envs} specs, got {len(spec)}")
@@ -216,12 +180,6 @@ class UASFaultVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             return list(spec)
         check_faults(spec, field)
         return [spec] * self.num_envs  # type: ignore[list-item]
-
-    @property
-    def dt(self) -> float:
-        """The control step (s): ``dt * substeps`` of the constructor, what one
-        :meth:`step` advances."""
-        return self.flight.control_dt
 
     @property
     def scheduled_faults(self) -> tuple[tuple[Fault, ...], ...]:
