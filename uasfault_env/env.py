@@ -9,7 +9,6 @@ itself, :class:`FlightBatch`, works on N aircraft at once, so that this single e
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -17,62 +16,43 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from uasfault_env.actuators import CHANNELS, ActuatorParams
-from uasfault_env.dynamics import STATE_NAMES
-from uasfault_env.faults import (
-    FAULT_KINDS,
-    PHYSICAL_SURFACES,
-    PRESETS,
-    Fault,
-    FaultSampler,
-    compile_faults,
-    preset,
+from uasfault_env import info_layout as layout
+from uasfault_env.actuators import ActuatorParams
+from uasfault_env.config import (
+    ACTION_MODES,
+    EnvConfig,
+    FaultSpec,
+    WindSpec,
+    check_faults,
+    per_env_specs,
+    resolve_wind,
 )
+from uasfault_env.faults import Fault, FaultSampler, preset
 from uasfault_env.params import AerosondeParams
 from uasfault_env.references import (
     REFERENCE_NAMES,
     Manoeuvres,
     ReferenceSchedule,
-    as_manoeuvres,
     follow_schedules,
 )
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
-from uasfault_env.simulator import FAULT_CAPACITY, Simulator
-from uasfault_env.task import REWARD_TERMS, TERMINATION_REASONS, TaskParams, evaluate, observe
+from uasfault_env.simulator import Simulator
+from uasfault_env.task import REWARD_TERMS, TaskParams, evaluate, observe
 from uasfault_env.trim import TrimPoint, trim
-from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant, as_uncertainty
-from uasfault_env.validation import (
-    check_actions,
-    check_bool,
-    check_choice,
-    check_int,
-    check_optional,
-    check_real,
-)
+from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
+from uasfault_env.validation import check_actions
 from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 
-ACTION_MODES = ("effective", "surfaces")
 OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
 #: Episode length in steps at the defaults (``duration`` 100 s, a control step of 0.01 s):
 #: the paper's 100 s runs. The environments end an episode at ``duration`` seconds
 #: themselves (:func:`episode_steps`), whatever the step; this is only that number at the
 #: defaults (the registration has no ``max_episode_steps`` of its own).
 MAX_EPISODE_STEPS = 10_000
-__all__ = ["MAX_EPISODE_STEPS", "FlightBatch", "UASFaultEnv", "check_actions",
-           "check_faults", "episode_steps", "info_row", "render_snapshot", "resolve_wind"]
-_KIND_LIST = ("none", *FAULT_KINDS)
-_KIND_NAMES = np.array(_KIND_LIST, dtype=object)
-_CMD_NAMES = tuple(f"{name}_cmd" for name in CHANNELS)
-_HEALTHY_NAMES = tuple(f"{name}_healthy" for name in PHYSICAL_SURFACES)
-#: Key order of ``info["true_state"]`` and ``info["actuators"]`` (``FlightBatch.info``,
-#: ``_pack_row``; ``FlightBatch.row_info`` writes the same keys out).
-_TRUE_STATE_KEYS = (*STATE_NAMES, "airspeed", "alpha", "beta")
-_ACTUATOR_KEYS = (*CHANNELS, *_CMD_NAMES, "aileron", "elevator", "aileron_cmd",
-                  "elevator_cmd", *_HEALTHY_NAMES, "aileron_healthy", "elevator_healthy")
-_REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
-
-FaultSpec = str | Sequence[Fault]
-WindSpec = WindParams | str | None
+__all__ = ["ACTION_MODES", "MAX_EPISODE_STEPS", "EnvConfig", "FaultSpec", "FlightBatch",
+           "UASFaultEnv", "WindSpec", "check_actions", "check_faults", "episode_steps",
+           "info_row", "render_snapshot", "resolve_wind"]
+_read_row = layout.row_reader()
 
 
 def action_matrix(mode: str, actuators: ActuatorParams) -> tuple[np.ndarray, np.ndarray]:
@@ -114,61 +94,44 @@ def _apply(actions: np.ndarray, action: np.ndarray, prev_action: np.ndarray, m: 
     return True
 
 
-#: Numbers :func:`_pack_row` writes before the reward terms.
-_ROW_HEAD = 36
-
-
 @njit(cache=True)
-def _pack_row(i: int, t: np.ndarray, x: np.ndarray, air: np.ndarray, pos: np.ndarray,
-              cmd: np.ndarray, healthy: np.ndarray, terms: np.ndarray, refs: np.ndarray,
-              out: np.ndarray) -> None:
-    """Row ``i``'s info numbers into ``out`` (36 + reward terms + references), in
-    :meth:`FlightBatch.row_info`'s order: time, 12 states, air data, 5 positions, 5
-    commands, effective aileron, elevator and their commands, 4 healthy surfaces and the
-    effective healthy aileron and elevator, reward terms, references."""
-    out[0] = t[i]
-    for j in range(12):
-        out[1 + j] = x[i, j]
-    for j in range(3):
-        out[13 + j] = air[i, j]
-    for j in range(5):
-        out[16 + j] = pos[i, j]
-        out[21 + j] = cmd[i, j]
-    out[26] = 0.5 * (pos[i, 0] - pos[i, 1])
-    out[27] = 0.5 * (pos[i, 2] + pos[i, 3])
-    out[28] = 0.5 * (cmd[i, 0] - cmd[i, 1])
-    out[29] = 0.5 * (cmd[i, 2] + cmd[i, 3])
-    for j in range(4):
-        out[30 + j] = healthy[i, j]
-    out[34] = 0.5 * (healthy[i, 0] - healthy[i, 1])
-    out[35] = 0.5 * (healthy[i, 2] + healthy[i, 3])
-    for j in range(terms.shape[1]):
-        out[_ROW_HEAD + j] = terms[i, j]
-    for j in range(refs.shape[1]):
-        out[_ROW_HEAD + terms.shape[1] + j] = refs[i, j]
+def _pack_rows(start: int, stop: int, t: np.ndarray, x: np.ndarray, air: np.ndarray,
+               pos: np.ndarray, cmd: np.ndarray, healthy: np.ndarray, kinds: np.ndarray,
+               terms: np.ndarray, refs: np.ndarray, reason: np.ndarray,
+               out: np.ndarray) -> None:
+    """Rows ``start:stop``'s info numbers into the same rows of ``out`` (N,
+    :data:`~uasfault_env.info_layout.ROW_WIDTH`), at the offsets of
+    :data:`~uasfault_env.info_layout.INFO_LAYOUT`: time, 12 states, air data, 5 positions,
+    5 commands, the effective aileron and elevator and their commands, 4 healthy surfaces
+    and the effective healthy aileron and elevator, fault kind codes, reward terms,
+    references, the termination code."""
+    for i in range(start, stop):
+        row = out[i]
+        row[layout.TIME] = t[i]
+        for j in range(12):
+            row[layout.STATE + j] = x[i, j]
+        for j in range(3):
+            row[layout.AIR + j] = air[i, j]
+        for j in range(5):
+            row[layout.POSITION + j] = pos[i, j]
+            row[layout.COMMAND + j] = cmd[i, j]
+        row[layout.EFFECTIVE] = 0.5 * (pos[i, 0] - pos[i, 1])
+        row[layout.EFFECTIVE + 1] = 0.5 * (pos[i, 2] + pos[i, 3])
+        row[layout.EFFECTIVE + 2] = 0.5 * (cmd[i, 0] - cmd[i, 1])
+        row[layout.EFFECTIVE + 3] = 0.5 * (cmd[i, 2] + cmd[i, 3])
+        for j in range(4):
+            row[layout.HEALTHY + j] = healthy[i, j]
+            row[layout.FAULTS + j] = kinds[i, j]
+        row[layout.EFFECTIVE_HEALTHY] = 0.5 * (healthy[i, 0] - healthy[i, 1])
+        row[layout.EFFECTIVE_HEALTHY + 1] = 0.5 * (healthy[i, 2] + healthy[i, 3])
+        for j in range(terms.shape[1]):
+            row[layout.TERMS + j] = terms[i, j]
+        for j in range(refs.shape[1]):
+            row[layout.REFERENCES + j] = refs[i, j]
+        row[layout.TERMINATION] = reason[i]
 
 
 # --- fault specifications ---------------------------------------------------------------
-def check_faults(spec: object, field: str) -> None:
-    """Raise ``ValueError`` (naming ``field``) unless ``spec`` is a valid fault spec.
-
-    Valid: ``"random"``, ``"none"``, a preset name, or a sequence of :class:`Fault` that
-    fits the fault table.
-    """
-    if isinstance(spec, str):
-        if spec not in ("random", "none", *PRESETS):
-            raise ValueError(f"{field}: unknown preset {spec!r}; known presets: "
-                             f"{sorted(PRESETS)}, or 'random', 'none', a sequence of Fault")
-        return
-    if not (isinstance(spec, Sequence) and all(isinstance(f, Fault) for f in spec)):
-        raise ValueError(f"{field} must be 'random', 'none', a preset name or a sequence "
-                         f"of Fault, got {spec!r}")
-    try:
-        compile_faults(spec, FAULT_CAPACITY)
-    except ValueError as err:
-        raise ValueError(f"{field}: {err}") from None
-
-
 def resolve_faults(spec: FaultSpec, sampler: FaultSampler, duration: float,
                    rng: np.random.Generator) -> tuple[Fault, ...]:
     """The faults of one episode: sampled (``"random"``, from ``rng``), a preset or as given."""
@@ -192,29 +155,78 @@ def episode_steps(duration: float, step: float) -> int:
     return max(1, math.ceil(n))
 
 
-def resolve_wind(spec: object, field: str) -> WindParams:
-    """``spec`` (None, a :class:`WindParams` or a turbulence level name) as WindParams, or
-    ``ValueError`` naming ``field``."""
-    if spec is None:
-        return WindParams()
-    if isinstance(spec, WindParams):
-        return spec
-    if isinstance(spec, str) and spec in TURBULENCE_LEVELS:
-        return WindParams(turbulence=spec)
-    raise ValueError(f"{field} must be a WindParams or one of {TURBULENCE_LEVELS}, "
-                     f"got {spec!r}")
-
-
 # --- the composition ----------------------------------------------------------------------
-class FlightBatch:
+class Configured:
+    """The configuration's fields as read-only attributes, under the names the
+    environments have always had: one definition for :class:`FlightBatch` and both
+    environments, which set :attr:`config`."""
+
+    config: EnvConfig
+
+    @property
+    def action_mode(self) -> str:
+        """``"effective"`` or ``"surfaces"``."""
+        return self.config.action_mode
+
+    @property
+    def airframe(self) -> AerosondeParams:
+        """The nominal airframe."""
+        return self.config.airframe
+
+    @property
+    def actuator_params(self) -> ActuatorParams:
+        """The nominal servos and the travel limits."""
+        return self.config.actuators
+
+    @property
+    def sensor_params(self) -> SensorParams:
+        """The sensors' noise levels."""
+        return self.config.sensor_params
+
+    @property
+    def wind_params(self) -> WindParams | tuple[WindParams, ...]:
+        """The wind as configured: one :class:`~uasfault_env.wind.WindParams`, or a tuple
+        of N (one per environment)."""
+        return self.config.wind
+
+    @property
+    def task(self) -> TaskParams:
+        """References, reward weights and the safe envelope."""
+        return self.config.task
+
+    @property
+    def sampler(self) -> FaultSampler:
+        """The sampler of ``faults="random"``."""
+        return self.config.sampler
+
+    @property
+    def plant_uncertainty(self) -> PlantUncertainty:
+        """The spreads of the plant drawn each episode (disabled: the nominal plant)."""
+        return self.config.plant_uncertainty
+
+    @property
+    def manoeuvres(self) -> Manoeuvres | None:
+        """The reference steps, or None."""
+        return self.config.manoeuvres
+
+    @property
+    def duration(self) -> float:
+        """Episode length (s)."""
+        return self.config.duration
+
+
+class FlightBatch(Configured):
     """N aircraft flying the cruise task: the simulator composed with the task kernels.
 
-    Validates the environment's constructor arguments (see :class:`UASFaultEnv`) and holds
-    the per-aircraft arrays (row i = aircraft i). Every method but :meth:`reset_aircraft`
-    works on all N rows at once; row i's results do not depend on N. ``wind`` may also be
-    a list of N specs (one per aircraft).
+    Configured by an :class:`~uasfault_env.config.EnvConfig` (``config``, keywords
+    replacing its fields, or the keywords alone: those of :class:`UASFaultEnv`), trims the
+    plant and holds the per-aircraft arrays (row i = aircraft i). Every method but
+    :meth:`reset_aircraft` works on all N rows at once; row i's results do not depend on
+    N. ``wind`` may also be a list of N specs (one per aircraft).
 
     Attributes:
+        config: the :class:`~uasfault_env.config.EnvConfig`; its fields are also read as
+            attributes (:class:`Configured`).
         sim: the :class:`~uasfault_env.simulator.Simulator`.
         refs: (N, 3) current references. action, prev_action: (N, A) normalised actions.
         terms: (N, 5) reward terms. reason: (N,) termination codes. obs: (N, 15 + A) float32.
@@ -227,67 +239,23 @@ class FlightBatch:
             in ``duration`` (:func:`episode_steps`).
     """
 
-    def __init__(
-        self,
-        num: int,
-        *,
-        action_mode: str = "effective",
-        faults: FaultSpec = "random",
-        noise: bool = True,
-        sensors: SensorParams | None = None,
-        wind: WindSpec | Sequence[WindSpec] = None,
-        airframe: AerosondeParams | None = None,
-        actuators: ActuatorParams | None = None,
-        task: TaskParams | None = None,
-        sampler: FaultSampler | None = None,
-        plant_uncertainty: float | PlantUncertainty | None = None,
-        manoeuvres: bool | Manoeuvres | None = None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        duration: float = 100.0,
-    ) -> None:
-        dt = check_real(dt, "dt", low=0.0, high=0.1, unit="s")
-        substeps = check_int(substeps, "substeps")
-        duration = check_real(duration, "duration", low=0.0, unit="s")
-        check_choice(action_mode, "action_mode", ACTION_MODES)
-        noise = check_bool(noise, "noise")
-        check_optional(sensors, SensorParams, "sensors", "the paper's noise, or none with "
-                       "noise=False")
-        check_optional(airframe, AerosondeParams, "airframe", "the nominal Aerosonde")
-        check_optional(actuators, ActuatorParams, "actuators", "the nominal servos")
-        check_optional(task, TaskParams, "task", "the paper's cruise")
-        check_optional(sampler, FaultSampler, "sampler", "the default fault sampler")
+    def __init__(self, num: int, config: EnvConfig | None = None, /, **kwargs: Any) -> None:
+        self.config = config = EnvConfig.build(config, **kwargs)
         self.num = num
-        self.action_mode = action_mode
-        self.airframe = AerosondeParams() if airframe is None else airframe
-        self.actuator_params = ActuatorParams() if actuators is None else actuators
-        self.sensor_params = (sensors if sensors is not None
-                              else SensorParams() if noise else SensorParams.noiseless())
-        self.wind_params: WindParams | tuple[WindParams, ...]
-        if isinstance(wind, (list, tuple)):
-            if len(wind) != num:
+        if isinstance(config.wind, tuple):
+            if len(config.wind) != num:
                 raise ValueError(f"wind: a per-environment list needs num_envs={num} "
-                                 f"entries, got {len(wind)}")
-            self.winds = tuple(resolve_wind(w, f"wind[{k}]") for k, w in enumerate(wind))
-            self.wind_params = self.winds
+                                 f"entries, got {len(config.wind)}")
+            self.winds = config.wind
         else:
-            self.wind_params = resolve_wind(wind, "wind")
-            self.winds = (self.wind_params,) * num
-        self.task = TaskParams() if task is None else task
-        self.sampler = FaultSampler() if sampler is None else sampler
-        self.duration = duration
-        self.control_dt = dt * substeps
-        self.episode_steps = episode_steps(duration, self.control_dt)
-        self.faults = faults
-        check_faults(faults, "faults")
-        self.plant_uncertainty = as_uncertainty(plant_uncertainty)
-        if self.plant_uncertainty.enabled:
-            self.plant_uncertainty.check_airframe(self.airframe)
-        self.manoeuvres = as_manoeuvres(manoeuvres)
-        self.map, self.offset = action_matrix(action_mode, self.actuator_params)
+            self.winds = (config.wind,) * num
+        self.control_dt = config.control_dt
+        self.episode_steps = episode_steps(config.duration, self.control_dt)
+        self.faults = config.faults
+        self.map, self.offset = action_matrix(config.action_mode, self.actuator_params)
         self.n_actions = self.map.shape[1]
         self.sim = Simulator(num, self.airframe, self.actuator_params, self.sensor_params,
-                             self.winds, dt, substeps)
+                             self.winds, config.dt, config.substeps)
         try:
             self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
                                               params=self.airframe,
@@ -307,7 +275,7 @@ class FlightBatch:
         self.reward = np.zeros(num)
         self.reason = np.zeros(num, dtype=np.int64)
         self.obs = np.zeros((num, 15 + self.n_actions), dtype=np.float32)
-        self._row = np.zeros(_ROW_HEAD + len(REWARD_TERMS) + len(REFERENCE_NAMES))  # row_info's
+        self._rows = np.zeros((num, layout.ROW_WIDTH))  # packed info rows
         self.schedules: list[ReferenceSchedule | None] = [None] * num
         capacity = 0
         if self.manoeuvres is not None:
@@ -441,78 +409,37 @@ class FlightBatch:
         """(N,) rewards: the sum of each row's terms."""
         return self.reward.copy()
 
+    def _pack(self, start: int, stop: int) -> None:
+        """Pack rows ``start:stop`` of the info numbers into :attr:`_rows`."""
+        sim = self.sim
+        _pack_rows(start, stop, sim.t, sim.x, sim.air, sim.pos, sim.cmd, sim.healthy,
+                   sim.kinds, self.terms, self.refs, self.reason, self._rows)
+
     def info(self) -> dict[str, Any]:
         """Every aircraft's info as arrays (row i = aircraft i), fresh copies.
 
         The keys of :class:`UASFaultEnv`'s info; each scalar becomes an (N,) array (names
-        an object array of str) and each array gains a leading N axis.
+        an object array of str) and each array gains a leading N axis. Read from the
+        packed rows by :func:`~uasfault_env.info_layout.read_batch`.
         """
         sim = self.sim
-        x = sim.x[:, :12].T.copy()
-        air = sim.air[:, :3].T.copy()
-        true_state = dict(zip(_TRUE_STATE_KEYS, [*x, *air], strict=True))
-        pos = sim.pos.T.copy()
-        cmd = sim.cmd.T.copy()
-        healthy = sim.healthy.T.copy()
-        actuators = dict(zip(_ACTUATOR_KEYS, [*pos, *cmd, 0.5 * (pos[0] - pos[1]),
-                                              0.5 * (pos[2] + pos[3]), 0.5 * (cmd[0] - cmd[1]),
-                                              0.5 * (cmd[2] + cmd[3]), *healthy,
-                                              0.5 * (healthy[0] - healthy[1]),
-                                              0.5 * (healthy[2] + healthy[3])], strict=True))
-        kinds = _KIND_NAMES[sim.kinds.T]
-        return {
-            "time": sim.t.copy(),
-            "true_state": true_state,
+        self._pack(0, self.num)
+        return layout.read_batch(self._rows, {
             "measurement": sim.meas[:, :len(MEASUREMENT_NAMES)].copy(),
-            "measurement_substeps": sim.meas_sub.copy(),
-            "actuators": actuators,
-            "faults": dict(zip(PHYSICAL_SURFACES, kinds, strict=True)),
-            "reward_terms": dict(zip(REWARD_TERMS, self.terms.T.copy(), strict=True)),
-            "references": dict(zip(REFERENCE_NAMES, self.refs.T.copy(), strict=True)),
-            "termination": _REASON_NAMES[self.reason],
-        }
+            "measurement_substeps": sim.meas_sub.copy()})
 
     def row_info(self, index: int) -> dict[str, Any]:
         """Aircraft ``index``'s info as one environment's (Python scalars, fresh arrays).
 
-        The same content as ``info_row(self.info(), index)``, built directly: the single
-        environment calls this every step. The keys are written out (a dict display builds
-        in a third of the time of ``dict(zip(...))``); a test holds them to
-        :meth:`info`'s.
+        The same content as ``info_row(self.info(), index)``, built directly (the single
+        environment calls this every step): row ``index`` packed, then read by the reader
+        :func:`~uasfault_env.info_layout.row_reader` wrote from the same table.
         """
         sim = self.sim
-        _pack_row(index, sim.t, sim.x, sim.air, sim.pos, sim.cmd, sim.healthy, self.terms,
-                  self.refs, self._row)
-        (t, north, east, down, u, v, w, phi, theta, psi, p, q, r, airspeed, alpha, beta,
-         al, ar, el, er, thr, al_cmd, ar_cmd, el_cmd, er_cmd, thr_cmd, ail, ele, ail_cmd,
-         ele_cmd, al_h, ar_h, el_h, er_h, ail_h, ele_h, alive, e_airspeed, e_altitude,
-         e_roll, effort, ref_airspeed, ref_altitude, ref_roll) = self._row.tolist()
-        kal, kar, kel, ker = sim.kinds[index].tolist()
-        kind = _KIND_LIST
-        return {
-            "time": t,
-            "true_state": {"north": north, "east": east, "down": down, "u": u, "v": v,
-                           "w": w, "phi": phi, "theta": theta, "psi": psi, "p": p, "q": q,
-                           "r": r, "airspeed": airspeed, "alpha": alpha, "beta": beta},
-            "measurement": sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
-            "measurement_substeps": sim.meas_sub[index].copy(),
-            "actuators": {"aileron_left": al, "aileron_right": ar, "elevator_left": el,
-                          "elevator_right": er, "throttle": thr, "aileron_left_cmd": al_cmd,
-                          "aileron_right_cmd": ar_cmd, "elevator_left_cmd": el_cmd,
-                          "elevator_right_cmd": er_cmd, "throttle_cmd": thr_cmd,
-                          "aileron": ail, "elevator": ele, "aileron_cmd": ail_cmd,
-                          "elevator_cmd": ele_cmd, "aileron_left_healthy": al_h,
-                          "aileron_right_healthy": ar_h, "elevator_left_healthy": el_h,
-                          "elevator_right_healthy": er_h, "aileron_healthy": ail_h,
-                          "elevator_healthy": ele_h},
-            "faults": {"aileron_left": kind[kal], "aileron_right": kind[kar],
-                       "elevator_left": kind[kel], "elevator_right": kind[ker]},
-            "reward_terms": {"alive": alive, "airspeed": e_airspeed, "altitude": e_altitude,
-                             "roll": e_roll, "effort": effort},
-            "references": {"airspeed": ref_airspeed, "altitude": ref_altitude,
-                           "roll": ref_roll},
-            "termination": TERMINATION_REASONS[int(self.reason[index])],
-        }
+        self._pack(index, index + 1)
+        return _read_row(self._rows[index].tolist(),
+                         sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
+                         sim.meas_sub[index].copy())
 
 
 def info_row(info: dict[str, Any], index: int) -> dict[str, Any]:
@@ -534,7 +461,45 @@ def info_row(info: dict[str, Any], index: int) -> dict[str, Any]:
     return out
 
 
-class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
+def _refuse_per_env(wind: object, faults: object) -> None:
+    """``ValueError`` for the lists of one spec per environment (for ``gym.make_vec``)."""
+    if isinstance(wind, (list, tuple)):
+        raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS} (a "
+                         f"list, one per environment, is for gym.make_vec), got {wind!r}")
+    if per_env_specs(faults):
+        check_faults(faults, "faults")  # raises: a list of specs is not a spec
+
+
+class FlightEnv(Configured):
+    """What both environments read from their :class:`FlightBatch` (``flight``), as
+    read-only attributes."""
+
+    flight: FlightBatch
+
+    @property
+    def dt(self) -> float:
+        """The control step (s): ``dt * substeps`` of the configuration, what one step
+        advances (a controller's period)."""
+        return self.flight.control_dt
+
+    @property
+    def sim(self) -> Simulator:
+        """The :class:`~uasfault_env.simulator.Simulator`."""
+        return self.flight.sim
+
+    @property
+    def trim_point(self) -> TrimPoint:
+        """The nominal plant's trim at the task's cruise (the start of every episode
+        without plant uncertainty)."""
+        return self.flight.trim_point
+
+    @property
+    def episode_steps(self) -> int:
+        """Control steps in ``duration`` (:func:`episode_steps`)."""
+        return self.flight.episode_steps
+
+
+class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     """Fly the Aerosonde at the paper's cruise while its ailerons and elevators fail.
 
     The aircraft starts trimmed at the reference cruise (27.5 m/s, 200 m, wings level). Each
@@ -551,6 +516,12 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     **Actions** (``Box(-1, 1)``, float32). Values outside [-1, 1] are clipped: they command
     a surface past its travel, which saturates as a real servo does. NaN, inf or a wrong
     shape raise ``ValueError``, an action that is not numbers (strings, bools) ``TypeError``.
+
+    **Configuration**: the keywords below make an :class:`~uasfault_env.config.EnvConfig`
+    (:attr:`config`; its fields are also this env's attributes: :attr:`airframe`,
+    :attr:`task`, :attr:`duration`, ...). A ready one can be given instead,
+    ``UASFaultEnv(config=cfg)`` or ``gym.make("UASFault-v0", config=cfg)``; keywords given
+    with it replace its fields (``config=cfg, dt=0.005``).
 
     **Arguments** are checked on construction: a wrong type (``sensors="noisy"``,
     ``task={...}``, ``actuators={}``, ``noise="no"``) raises ``TypeError`` (also a
@@ -655,52 +626,17 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"],  # noqa: RUF012
                                 "render_fps": 25}
 
-    def __init__(
-        self,
-        render_mode: str | None = None,
-        *,
-        action_mode: str = "effective",
-        faults: FaultSpec = "random",
-        noise: bool = True,
-        sensors: SensorParams | None = None,
-        wind: WindSpec = None,
-        airframe: AerosondeParams | None = None,
-        actuators: ActuatorParams | None = None,
-        task: TaskParams | None = None,
-        sampler: FaultSampler | None = None,
-        plant_uncertainty: float | PlantUncertainty | None = None,
-        manoeuvres: bool | Manoeuvres | None = None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        duration: float = 100.0,
-    ) -> None:
+    def __init__(self, render_mode: str | None = None, *, config: EnvConfig | None = None,
+                 **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
-        if isinstance(wind, (list, tuple)):
-            raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS} (a "
-                             f"list, one per environment, is for gym.make_vec), got {wind!r}")
+        _refuse_per_env(kwargs.get("wind"), kwargs.get("faults"))  # as given
+        config = EnvConfig.build(config, **kwargs)
+        _refuse_per_env(config.wind, config.faults)
         self.render_mode = render_mode
-        self.flight = FlightBatch(1, action_mode=action_mode, faults=faults, noise=noise,
-                                  sensors=sensors, wind=wind, airframe=airframe,
-                                  actuators=actuators, task=task, sampler=sampler,
-                                  plant_uncertainty=plant_uncertainty,
-                                  manoeuvres=manoeuvres, dt=dt, substeps=substeps,
-                                  duration=duration)
-        fl = self.flight
-        self.action_mode = action_mode
-        self.airframe = fl.airframe
-        self.actuator_params = fl.actuator_params
-        self.sensor_params = fl.sensor_params
-        self.wind_params = fl.winds[0]
-        self.task = fl.task
-        self.sampler = fl.sampler
-        self.plant_uncertainty = fl.plant_uncertainty
-        self.manoeuvres = fl.manoeuvres
-        self.duration = fl.duration
-        self.sim = fl.sim
-        self.trim_point: TrimPoint = fl.trim_point
-        self.episode_steps = fl.episode_steps
+        self.config = config
+        self.flight = fl = FlightBatch(1, config)
         self._limit = fl.episode_steps * fl.sim.substeps  # simulation steps per episode
         n_act = fl.n_actions
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
@@ -709,12 +645,6 @@ class UASFaultEnv(gym.Env[np.ndarray, np.ndarray]):
         self._scheduled: tuple[Fault, ...] = ()
         self._renderer: Any = None
         self._last_info: dict[str, Any] = {}
-
-    @property
-    def dt(self) -> float:
-        """The control step (s): ``dt * substeps`` of the constructor, what one
-        :meth:`step` advances (a controller's period)."""
-        return self.flight.control_dt
 
     @property
     def plant(self) -> RealisedPlant:
