@@ -129,8 +129,11 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
 class FlyingEnv(Protocol):
     """What :class:`EnvFeed` needs of an unwrapped env (both ``UASFault-v0`` envs have it)."""
 
-    sim: Simulator
-    sensor_params: SensorParams
+    @property
+    def sim(self) -> Simulator: ...
+
+    @property
+    def sensor_params(self) -> SensorParams: ...
 
 
 class EnvFeed:

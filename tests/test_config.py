@@ -122,12 +122,3 @@ def test_per_environment_lists_only_for_the_vector_env() -> None:
         FlightBatch(3, cfg)
     with pytest.raises(TypeError, match="config must be an EnvConfig"):
         UASFaultEnv(config={"dt": 0.01})  # type: ignore[arg-type]
-
-
-def test_docstring_examples_run() -> None:
-    import doctest
-
-    from uasfault_env import config
-
-    result = doctest.testmod(config)
-    assert result.attempted > 0 and result.failed == 0

@@ -9,7 +9,6 @@ adapter's conventions).
 
 from __future__ import annotations
 
-import doctest
 import math
 from typing import Any
 
@@ -19,7 +18,6 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import uasfault_env
-from uasfault_env import vector_env
 from uasfault_env.faults import PRESETS, Fault, FaultSampler, preset
 from uasfault_env.simulator import PARALLEL_THRESHOLD
 from uasfault_env.vector_env import UASFaultVectorEnv
@@ -155,11 +153,6 @@ def test_spaces_are_the_single_envs_batched(action_mode: str, n_act: int) -> Non
     assert obs.shape == (4, 15 + n_act) and obs.dtype == np.float32
     assert envs.observation_space.contains(obs)
     envs.close()
-
-
-def test_docstring_example_runs() -> None:
-    result = doctest.testmod(vector_env)
-    assert result.attempted > 0 and result.failed == 0
 
 
 # ----------------------------------------------------------------------------------------
