@@ -17,10 +17,12 @@ the front, so it flies equally behind a detector wrapper
 ``replace_measurements=True`` it reads the UKF's estimates).
 
 :class:`ResidualPIDAction` wraps one environment; :class:`ResidualPIDVectorAction` wraps a
-native vector environment (``gym.make_vec("UASFault-v0")``, possibly wrapped), with one
-autopilot per environment that is reset whenever its environment resets (on ``reset``,
-``reset_mask`` resets and autoresets), so that environment i of the vector wrapper flies
-the single wrapper's trajectory on a single env seeded ``s + i``.
+native vector environment (``gym.make_vec("UASFault-v0")``, possibly wrapped) with the
+base's batched form (:meth:`agents.pid.PIDAutopilot.batch`,
+:meth:`agents.ftpid.FaultTolerantPID.batch`: one call for all environments, row i bit for
+bit the single controller's), whose rows are reset whenever their environment resets (on
+``reset``, ``reset_mask`` resets and autoresets), so that environment i of the vector
+wrapper flies the single wrapper's trajectory on a single env seeded ``s + i``.
 
 Only the ``"effective"`` action mode is supported (the autopilot's default).
 
@@ -45,7 +47,7 @@ from gymnasium.utils import RecordConstructorArgs
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
 from agents.ftpid import FaultTolerantPID
-from agents.pid import PIDAutopilot
+from agents.pid import BatchPIDAutopilot, PIDAutopilot
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.vector_env import UASFaultVectorEnv
 
@@ -65,22 +67,6 @@ def make_base(base: str, dt: float | None = None) -> PIDAutopilot:
     if base == "ftpid":
         return FaultTolerantPID(dt=dt)
     raise ValueError(f"base must be one of {BASES}, got {base!r}")
-
-
-def detector_row(info: dict[str, Any], i: int) -> dict[str, Any]:
-    """Environment ``i``'s view of a vector ``info``: ``{"detector": ...}`` as the single
-    wrapper :class:`detectors.wrappers.UKFBankObservation` gives it (empty without one).
-
-    :func:`uasfault_env.env.info_row` does this for any vector info but also converts the
-    ``_key`` masks and every scalar (31 vs 8 us here); this runs per env per training step.
-    """
-    det = info.get("detector")
-    if not isinstance(det, dict):
-        return {}
-    row = {key: ({k: v[i] for k, v in value.items() if not k.startswith("_")}
-                 if isinstance(value, dict) else value[i])
-           for key, value in det.items() if not key.startswith("_")}
-    return {"detector": row}
 
 
 def check_residual_scale(residual_scale: object) -> float:
@@ -173,12 +159,14 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
 class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
     """:class:`ResidualPIDAction` for a native ``UASFault-v0`` vector environment.
 
-    One base controller per environment flies from that environment's row of the latest
-    observation (and, for ``base="ftpid"``, its row of the latest ``info["detector"]``,
-    :func:`detector_row`); each is reset when its environment starts a new episode: every
-    one on ``reset()``, those of ``options["reset_mask"]``, and after an autoreset (in
-    ``NEXT_STEP`` mode the step after the episode ended, in ``SAME_STEP`` the step that
-    ended it). The fault-blind ``"pid"`` base reads only the observation.
+    The base controller's batched form (``pilot``, :class:`agents.pid.BatchPIDAutopilot`
+    or :class:`agents.ftpid.BatchFaultTolerantPID`) flies every environment in one call
+    from the latest observations and the latest vector ``info`` (its ``"detector"`` for
+    ``base="ftpid"``, its ``"time"`` for the period check); row i equals, bit for bit, a
+    single base controller's action on environment i. A row is reset when its
+    environment starts a new episode: every row on ``reset()``, those of
+    ``options["reset_mask"]``, and after an autoreset (in ``NEXT_STEP`` mode the step
+    after the episode ended, in ``SAME_STEP`` the step that ended it).
 
     ``info["residual"]`` (with ``_residual``, Gymnasium's vector layout): the autopilots'
     actions ``pid`` and the applied ``action``, float32 (N, 3).
@@ -199,7 +187,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         if not isinstance(inner, UASFaultVectorEnv):
             raise ValueError(f"ResidualPIDVectorAction needs a UASFault-v0 vector environment "
                              f"(gym.make_vec), got {type(inner).__name__}")
-        pilots = [make_base(base, inner.dt) for _ in range(env.num_envs)]
+        pilot = make_base(base, inner.dt).batch(env.num_envs)
         _check_action_space(env.single_action_space, inner.action_mode,
                             "ResidualPIDVectorAction")
         RecordConstructorArgs.__init__(self, residual_scale=scale, base=base)
@@ -207,11 +195,10 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         n = env.num_envs
         self.residual_scale = scale
         self.base = base
-        self.pilots = pilots
+        self.pilot: BatchPIDAutopilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
         self._ended = np.zeros(n, dtype=np.bool_)
-        self._empty: dict[str, Any] = {}
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -225,8 +212,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         else:
             self._obs[rows] = obs[rows]
         self._info = info
-        for i in rows.tolist():
-            self.pilots[i].reset()
+        self.pilot.reset(None if mask is None else np.asarray(mask, dtype=np.bool_))
         self._ended[rows] = False
         return obs, info
 
@@ -239,11 +225,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         if residual.shape != (self.num_envs, 3) or not np.isfinite(residual).all():
             raise ValueError(f"residual actions must be finite with shape "
                              f"({self.num_envs}, 3), got {residual.shape}")
-        blind = self.base == "pid"
-        pid = np.stack([np.asarray(p.act(self._obs[i], self._empty if blind
-                                         else detector_row(self._info, i)),
-                                   dtype=np.float32)
-                        for i, p in enumerate(self.pilots)])
+        pid = self.pilot.act(self._obs, self._info)
         applied = compose(pid, residual, self.residual_scale)
         obs, rewards, terminated, truncated, info = self.env.step(applied)
         ended = np.logical_or(terminated, truncated)
@@ -254,8 +236,8 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
             restarted = ended
         else:
             restarted = np.zeros(self.num_envs, dtype=np.bool_)
-        for i in np.flatnonzero(restarted).tolist():
-            self.pilots[i].reset()
+        if restarted.any():
+            self.pilot.reset(restarted)
         self._obs = np.array(obs, dtype=np.float32)
         self._info = info
         info["residual"] = {"pid": pid, "action": applied,

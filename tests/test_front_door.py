@@ -362,7 +362,7 @@ def test_batch_pid_and_residuals_take_the_env_step() -> None:
     for _ in range(3):
         res.step(np.zeros(3, dtype=np.float32))
     vres = ResidualPIDVectorAction(envs, base="pid")
-    assert all(p.gains.dt == 0.004 for p in vres.pilots)
+    assert vres.pilot.gains.dt == 0.004
 
 
 def test_default_controllers_keep_their_period() -> None:

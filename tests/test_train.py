@@ -165,6 +165,48 @@ def test_vector_residual_through_sb3_matches_single_residual_envs(base: str) -> 
             np.testing.assert_array_equal(obs[i], o)
 
 
+@pytest.mark.parametrize("base", ["pid", "ftpid"])
+def test_vector_residual_base_acts_as_one_controller_per_env(base: str) -> None:
+    """The batched base of the vector wrapper against one single controller per env (the
+    wrapper's former per-env path): over flights with faults flagged by the detector (a
+    0.3 s warm-up), autoresets (terminations and 120-step time limits) and a
+    ``reset_mask`` reset, every step's ``info["residual"]`` ``pid`` and ``action`` equal,
+    bit for bit, each env's own controller on its rows of the observation and info, reset
+    when its env restarts, composed with the residual."""
+    n, limit, steps = 4, 120, 300
+    sampler = uasfault_env.FaultSampler(onset_range=(0.4, 0.8), p_nominal=0.0)
+    venv = ResidualPIDVectorAction(UKFBankVectorObservation(
+        gym.make_vec("UASFault-v0", num_envs=n, faults="random", sampler=sampler,
+                     max_episode_steps=limit),
+        decision_params=DecisionParams(warmup=0.3)), residual_scale=0.5, base=base)
+    singles = [FaultTolerantPID() if base == "ftpid" else PIDAutopilot() for _ in range(n)]
+    obs, info = venv.reset(seed=21)
+    rng = np.random.default_rng(3)
+    ended = np.zeros(n, dtype=np.bool_)
+    flagged = restarts = 0
+    for k in range(steps):
+        if k == 170:  # env 2 alone starts again by mask
+            mask = np.arange(n) == 2
+            obs, info = venv.reset(options={"reset_mask": mask})
+            ended[mask] = False
+            singles[2].reset()
+        rows = [uasfault_env.env.info_row(info, i) for i in range(n)]
+        want = np.stack([p.act(obs[i], {"detector": rows[i]["detector"]})
+                         for i, p in enumerate(singles)])
+        residual = rng.uniform(-1.5, 1.5, size=(n, 3)).astype(np.float32)
+        for i in np.flatnonzero(ended).tolist():  # NEXT_STEP: this step restarts env i
+            singles[i].reset()
+            restarts += 1
+        obs, _, terminated, truncated, info = venv.step(residual)
+        np.testing.assert_array_equal(info["residual"]["pid"], want, err_msg=f"step {k}")
+        np.testing.assert_array_equal(info["residual"]["action"],
+                                      compose(want, residual, 0.5), err_msg=f"step {k}")
+        ended = terminated | truncated
+        flagged += int(sum(np.count_nonzero(v) for v in info["detector"]["fault"].values()))
+    assert restarts >= n and flagged > 0  # every env restarted; the detector flagged
+    venv.close()
+
+
 # --- the training script ----------------------------------------------------------------
 @pytest.mark.slow
 def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
