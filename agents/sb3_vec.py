@@ -18,7 +18,7 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import ItemsView, Iterator, KeysView, Sequence, ValuesView
 from typing import Any
 
 import gymnasium as gym
@@ -45,6 +45,118 @@ def _unbatch(info: dict[str, Any], index: int) -> dict[str, Any]:
     return out
 
 
+#: Entries of the vector info that a row of SB3's infos leaves out (SB3 has its own).
+_DROPPED = ("final_obs", "final_info")
+
+
+class InfoRow(dict[str, Any]):
+    """Environment ``index``'s info as a dict that unbatches the vector ``info`` lazily.
+
+    SB3 asks every row, every step, for a few keys (``"terminal_observation"``,
+    ``"episode"``, ``"is_success"``) and usually finds none; unbatching the whole nested
+    info of 16 environments cost 40 % of a training step. So the row holds only the keys
+    set on it (``"TimeLimit.truncated"``, ``"terminal_observation"``, a monitor's
+    ``"episode"``) and answers ``in`` and ``get`` from the vector info's keys and masks;
+    anything else (indexing a vector key, iteration, ``len``, ``copy``, pickling,
+    comparison) first copies in :func:`_unbatch`'s entries, those set on the row taking
+    precedence. The vector env returns fresh arrays every step, so a row read later
+    still holds its own step's values.
+    """
+
+    __slots__ = ("_index", "_source")
+
+    def __init__(self, source: dict[str, Any], index: int) -> None:
+        super().__init__()
+        self._source: dict[str, Any] | None = source
+        self._index = index
+
+    def _pending(self, key: object) -> bool:
+        """Whether ``key`` is in the not yet unbatched vector info for this row."""
+        src = self._source
+        if src is None or not isinstance(key, str) or key.startswith("_") or key in _DROPPED \
+                or key not in src:
+            return False
+        mask = src.get(f"_{key}")
+        return mask is None or bool(mask[self._index])
+
+    def _load(self) -> None:
+        src, self._source = self._source, None
+        if src is not None:
+            for key, value in _unbatch(src, self._index).items():
+                if key not in _DROPPED:
+                    super().setdefault(key, value)
+
+    def __contains__(self, key: object) -> bool:
+        return super().__contains__(key) or self._pending(key)
+
+    def __getitem__(self, key: str) -> Any:
+        if not super().__contains__(key):
+            self._load()
+        return super().__getitem__(key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        if super().__contains__(key):
+            return super().__getitem__(key)
+        if self._pending(key):
+            self._load()
+            return super().__getitem__(key)
+        return default
+
+    def pop(self, key: str, *default: Any) -> Any:
+        self._load()
+        return super().pop(key, *default)
+
+    def setdefault(self, key: str, default: Any = None) -> Any:
+        self._load()
+        return super().setdefault(key, default)
+
+    def copy(self) -> dict[str, Any]:
+        """A plain dict of every entry."""
+        self._load()
+        return dict(self)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (dict, (self.copy(),))
+
+    def __iter__(self) -> Iterator[str]:
+        self._load()
+        return super().__iter__()
+
+    def __len__(self) -> int:
+        self._load()
+        return super().__len__()
+
+    def __eq__(self, other: object) -> bool:
+        self._load()
+        return super().__eq__(other)
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        self._load()
+        return super().__repr__()
+
+    def keys(self) -> KeysView[str]:  # type: ignore[override]
+        self._load()
+        return super().keys()
+
+    def values(self) -> ValuesView[Any]:  # type: ignore[override]
+        self._load()
+        return super().values()
+
+    def items(self) -> ItemsView[str, Any]:  # type: ignore[override]
+        self._load()
+        return super().items()
+
+    def __delitem__(self, key: str) -> None:
+        self._load()
+        super().__delitem__(key)
+
+    def update(self, *args: Any, **kwargs: Any) -> None:
+        self._load()
+        super().update(*args, **kwargs)
+
+
 class SB3VecEnv(VecEnv):
     """SB3's ``VecEnv`` interface over a Gymnasium vector environment.
 
@@ -53,7 +165,8 @@ class SB3VecEnv(VecEnv):
     ``(obs, rewards, dones, infos)`` with ``dones = terminated | truncated``, ``infos`` a
     list of N dicts: environment i's entries of the vector env's info (masks dropped,
     :func:`_unbatch`: what a single env's step would return in its info, as SB3's own
-    VecEnvs pass it on), plus ``"TimeLimit.truncated"`` (truncated and not terminated);
+    VecEnvs pass it on; unbatched on first need, :class:`InfoRow`), plus
+    ``"TimeLimit.truncated"`` (truncated and not terminated);
     an environment that is done has already been reset: its row of ``obs`` is the new
     episode's first observation, ``infos[i]["terminal_observation"]`` the last one of the
     old episode and ``infos[i]`` that last step's info (the reset's is in
@@ -113,10 +226,7 @@ class SB3VecEnv(VecEnv):
         for i, t in enumerate(time_limit):
             # SAME_STEP: a done env's row of info is its new episode's; the last step's
             # is in final_info.
-            row = (_unbatch(final_info, i) if final_info is not None and dones[i]
-                   else _unbatch(info, i))
-            for key in ("final_obs", "final_info"):
-                row.pop(key, None)
+            row = InfoRow(final_info if final_info is not None and dones[i] else info, i)
             row["TimeLimit.truncated"] = t
             infos.append(row)
         if dones.any():

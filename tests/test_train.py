@@ -9,13 +9,16 @@ PPO learns something measurable (see :func:`test_short_training_run_learns`).
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.vector import VectorWrapper
 
 pytest.importorskip("stable_baselines3")
 
@@ -31,7 +34,7 @@ from agents.residual import (
     compose,
 )
 from agents.sb3_policy import SB3Policy
-from agents.sb3_vec import SB3VecEnv
+from agents.sb3_vec import InfoRow, SB3VecEnv, _unbatch
 from detectors import DecisionParams, UKFBankObservation, UKFBankVectorObservation
 from uasfault_env.actuators import ActuatorParams
 
@@ -204,6 +207,64 @@ def test_vector_residual_base_acts_as_one_controller_per_env(base: str) -> None:
         ended = terminated | truncated
         flagged += int(sum(np.count_nonzero(v) for v in info["detector"]["fault"].values()))
     assert restarts >= n and flagged > 0  # every env restarted; the detector flagged
+    venv.close()
+
+
+def _nested_equal(a: Any, b: Any) -> bool:
+    if isinstance(a, dict):
+        return (isinstance(b, dict) and a.keys() == b.keys()
+                and all(_nested_equal(a[k], b[k]) for k in a))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+    return bool(type(a) is type(b) and (a == b or (a != a and b != b)))  # NaN == NaN
+
+
+def test_lazy_info_rows_hold_each_envs_info() -> None:
+    """SB3's infos through the detector and residual wrappers: every row, after any
+    access, equals env i's entries of the vector info unbatched eagerly (a masked-out key
+    absent, the row's own keys first), answers ``in``/``get`` before unbatching, and
+    copies and pickles as a plain dict."""
+    class Recorder(VectorWrapper):
+        def step(self, actions: np.ndarray) -> Any:
+            out = self.env.step(actions)
+            self.last: dict[str, Any] = out[4]
+            return out
+
+    n = 3
+    rec = Recorder(ResidualPIDVectorAction(UKFBankVectorObservation(gym.make_vec(
+        "UASFault-v0", num_envs=n, faults="random", max_episode_steps=4)), base="ftpid"))
+    venv = SB3VecEnv(rec)
+    venv.seed(1)
+    venv.reset()
+    info = {"time": np.array([0.1, 0.2]), "_time": np.array([True, False]),
+            "plant": {"mass": np.array([13.0, 14.0])}, "_plant": np.array([True, True]),
+            "final_obs": np.zeros((2, 3)), "_final_obs": np.array([True, True])}
+    row = InfoRow(info, 1)
+    row["TimeLimit.truncated"] = True
+    assert "time" not in row and row.get("time", -1.0) == -1.0  # masked out for env 1
+    assert "plant" in row and "final_obs" not in row and "_plant" not in row
+    assert row.get("TimeLimit.truncated") is True and row.get("episode") is None
+    assert _nested_equal(row.copy(), {"TimeLimit.truncated": True,
+                                      "plant": {"mass": np.float64(14.0)}})
+    row = InfoRow(info, 0)
+    row["time"] = 5.0  # set on the row: wins over the vector info's
+    assert row["time"] == 5.0 and len(row) == 2 and sorted(row) == ["plant", "time"]
+    for k in range(6):  # a time-limit reset at step 4
+        venv.step_async(np.zeros((n, 3), dtype=np.float32))
+        _, _, dones, infos = venv.step_wait()
+        for i, row in enumerate(infos):
+            assert isinstance(row, dict)
+            assert ("terminal_observation" in row) is bool(dones[i])
+            assert row.get("is_success") is None and "detector" in row
+            plain = pickle.loads(pickle.dumps(row))
+            eager = _unbatch(rec.last, i)
+            eager["TimeLimit.truncated"] = k == 3
+            if dones[i]:
+                eager["terminal_observation"] = row["terminal_observation"]
+            assert type(plain) is dict and _nested_equal(plain, eager), (k, i)
+            assert row["TimeLimit.truncated"] is (k == 3)
+            assert not any(key.startswith("_") for key in row)
+            assert row["time"] == pytest.approx(0.01 * (k % 4 + 1))
     venv.close()
 
 
