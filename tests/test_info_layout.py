@@ -17,11 +17,13 @@ from uasfault_env.env import UASFaultEnv
 from uasfault_env.faults import FAULT_KINDS
 from uasfault_env.task import (
     TERMINATION_REASONS,
+    Bound,
     Envelope,
     RewardTerm,
     RewardWeights,
     TaskParams,
     Termination,
+    Weight,
 )
 from uasfault_env.vector_env import UASFaultVectorEnv
 
@@ -124,6 +126,10 @@ def test_named_codes_keep_their_values() -> None:
     e = task.envelope((15.0, 50.0), (-0.1, 0.3), (-0.5, 0.5))
     assert isinstance(e, Envelope)
     assert (e.airspeed_min, e.alpha_max, e.beta_min, e.max_pitch) == (15.0, 0.3, -0.5, 0.9)
+    # The kernel reads them as arrays, by the index names of the same fields.
+    assert [m.name.lower() for m in Weight] == list(RewardWeights._fields)
+    assert [m.name.lower() for m in Bound] == list(Envelope._fields)
+    assert [int(m) for m in Weight] == [int(m) for m in Bound] == list(range(8))
 
 
 @pytest.mark.parametrize("substeps", [1, 3])

@@ -264,10 +264,11 @@ class FlightBatch(Configured):
             raise ValueError(f"task: TaskParams.airspeed = {self.task.airspeed} m/s cannot "
                              f"be flown: {err}") from None
         self.trim_surfaces, self.trim_action = self._trim_controls(self.trim_point)
-        self._weights = self.task.weights()
-        self._envelope = self.task.envelope(self.airframe.airspeed_range,
-                                            self.airframe.alpha_range,
-                                            self.airframe.beta_range)
+        # As arrays: the task kernel reads them by name (task.Weight, task.Bound).
+        self._weights = np.array(self.task.weights())
+        self._envelope = np.array(self.task.envelope(self.airframe.airspeed_range,
+                                                     self.airframe.alpha_range,
+                                                     self.airframe.beta_range))
         self.refs = np.zeros((num, 3))
         self.action = np.zeros((num, self.n_actions))
         self.prev_action = np.zeros((num, self.n_actions))

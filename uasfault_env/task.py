@@ -87,6 +87,35 @@ class Envelope(NamedTuple):
     max_pitch: float  #: rad
 
 
+# evaluate takes the two records as float64 arrays in their fields' order and reads them by
+# these names: numba types a NamedTuple argument in Python on every call, an array in its C
+# fast path (README, performance notes).
+class Weight(IntEnum):
+    """Positions of :class:`RewardWeights`' fields in :func:`evaluate`'s ``weights``."""
+
+    ALIVE_BONUS = 0
+    W_AIRSPEED = 1
+    W_ALTITUDE = 2
+    W_ROLL = 3
+    W_EFFORT = 4
+    S_AIRSPEED = 5
+    S_ALTITUDE = 6
+    S_ROLL = 7
+
+
+class Bound(IntEnum):
+    """Positions of :class:`Envelope`'s fields in :func:`evaluate`'s ``envelope``."""
+
+    AIRSPEED_MIN = 0
+    AIRSPEED_MAX = 1
+    ALPHA_MIN = 2
+    ALPHA_MAX = 3
+    BETA_MIN = 4
+    BETA_MAX = 5
+    MAX_ROLL = 6
+    MAX_PITCH = 7
+
+
 @dataclass(frozen=True)
 class TaskParams:
     """References, reward weights and the safe envelope (SI units, rad)."""
@@ -148,23 +177,24 @@ class TaskParams:
 
 @njit(cache=True)
 def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarray,
-             prev_action: np.ndarray, weights: RewardWeights, envelope: Envelope,
+             prev_action: np.ndarray, weights: np.ndarray, envelope: np.ndarray,
              terms: np.ndarray, reward: np.ndarray, reason: np.ndarray) -> None:
     """Reward terms (N, 5), rewards (N,) and termination reason codes (N,) (0 = flying on).
 
     Args:
         x: (N, 13) plant states. air: (N, 4) airspeed, alpha, beta, thrust.
         refs: (N, 3) references. action, prev_action: (N, A) normalised actions.
-        weights: from :meth:`TaskParams.weights`. envelope: from :meth:`TaskParams.envelope`.
+        weights: :meth:`TaskParams.weights` as a float64 array (read by :data:`Weight`).
+        envelope: :meth:`TaskParams.envelope` as a float64 array (read by :data:`Bound`).
         terms: (N, 5) output, ordered as :data:`REWARD_TERMS`. reward: (N,) output, the
             terms summed in that order.
         reason: (N,) int64 output, a :class:`Termination` code.
     """
     n, a = action.shape
     for i in range(n):
-        e_va = (air[i, 0] - refs[i, 0]) / weights.s_airspeed
-        e_h = (-x[i, DOWN] - refs[i, 1]) / weights.s_altitude
-        e_phi = (x[i, PHI] - refs[i, 2]) / weights.s_roll
+        e_va = (air[i, 0] - refs[i, 0]) / weights[Weight.S_AIRSPEED]
+        e_h = (-x[i, DOWN] - refs[i, 1]) / weights[Weight.S_ALTITUDE]
+        e_phi = (x[i, PHI] - refs[i, 2]) / weights[Weight.S_ROLL]
         effort = 0.0
         for j in range(a):
             effort += (action[i, j] - prev_action[i, j]) ** 2
@@ -174,11 +204,11 @@ def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarra
                 finite = False
         if not finite:  # worst tracking penalty instead of NaN
             e_va = e_h = e_phi = 1.0
-        terms[i, RewardTerm.ALIVE] = weights.alive_bonus
-        terms[i, RewardTerm.AIRSPEED] = -weights.w_airspeed * min(e_va * e_va, 1.0)
-        terms[i, RewardTerm.ALTITUDE] = -weights.w_altitude * min(e_h * e_h, 1.0)
-        terms[i, RewardTerm.ROLL] = -weights.w_roll * min(e_phi * e_phi, 1.0)
-        terms[i, RewardTerm.EFFORT] = -weights.w_effort * effort / a
+        terms[i, RewardTerm.ALIVE] = weights[Weight.ALIVE_BONUS]
+        terms[i, RewardTerm.AIRSPEED] = -weights[Weight.W_AIRSPEED] * min(e_va * e_va, 1.0)
+        terms[i, RewardTerm.ALTITUDE] = -weights[Weight.W_ALTITUDE] * min(e_h * e_h, 1.0)
+        terms[i, RewardTerm.ROLL] = -weights[Weight.W_ROLL] * min(e_phi * e_phi, 1.0)
+        terms[i, RewardTerm.EFFORT] = -weights[Weight.W_EFFORT] * effort / a
         total = 0.0
         for j in range(terms.shape[1]):
             total += terms[i, j]
@@ -188,15 +218,15 @@ def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarra
             code = Termination.NON_FINITE
         elif x[i, DOWN] > 0.0:
             code = Termination.GROUND
-        elif not envelope.airspeed_min <= air[i, 0] <= envelope.airspeed_max:
+        elif not envelope[Bound.AIRSPEED_MIN] <= air[i, 0] <= envelope[Bound.AIRSPEED_MAX]:
             code = Termination.AIRSPEED
-        elif not envelope.alpha_min <= air[i, 1] <= envelope.alpha_max:
+        elif not envelope[Bound.ALPHA_MIN] <= air[i, 1] <= envelope[Bound.ALPHA_MAX]:
             code = Termination.ALPHA
-        elif not envelope.beta_min <= air[i, 2] <= envelope.beta_max:
+        elif not envelope[Bound.BETA_MIN] <= air[i, 2] <= envelope[Bound.BETA_MAX]:
             code = Termination.BETA
-        elif abs(x[i, PHI]) > envelope.max_roll:
+        elif abs(x[i, PHI]) > envelope[Bound.MAX_ROLL]:
             code = Termination.ROLL
-        elif abs(x[i, THETA]) > envelope.max_pitch:
+        elif abs(x[i, THETA]) > envelope[Bound.MAX_PITCH]:
             code = Termination.PITCH
         reason[i] = code
 
