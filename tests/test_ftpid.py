@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import fly_episode
 
 from agents import Controller, PIDAutopilot
 from agents.evaluation import fly as fly_scenario
@@ -33,21 +34,11 @@ def fly(pilot: PIDAutopilot, faults: Any, mode: str = "effective", seed: int = 0
     env: Any = UASFaultEnv(faults=faults, action_mode=mode, noise=True)
     if detector:
         env = UKFBankObservation(env)
-    obs, info = env.reset(seed=seed)
-    pilot.reset(seed)
-    alt, speed, actions = [], [], []
-    terminated = False
-    for _ in range(STEPS_100_S):
-        action = pilot.act(obs, info)
-        actions.append(action)
-        obs, _, terminated, _, info = env.step(action)
-        alt.append(-info["true_state"]["down"] - ALTITUDE_REF)
-        speed.append(info["true_state"]["airspeed"])
-        if terminated:
-            break
-    return {"time": info["time"], "terminated": terminated, "termination": info["termination"],
-            "altitude": np.array(alt), "airspeed": np.array(speed),
-            "actions": np.array(actions)}
+    flight = fly_episode(env, pilot, seed=seed, steps=STEPS_100_S)
+    return {"time": flight.time, "terminated": flight.terminated,
+            "termination": flight.info["termination"],
+            "altitude": -flight.true("down") - ALTITUDE_REF,
+            "airspeed": flight.true("airspeed"), "actions": np.array(flight.actions)}
 
 
 def assert_survived(result: dict[str, Any]) -> None:

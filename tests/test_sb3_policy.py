@@ -19,6 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import fly_episode
 
 pytest.importorskip("stable_baselines3")
 
@@ -189,13 +190,8 @@ def _fly(controller: Controller, faults: Any, detector: bool,
     env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults=faults)
     if detector:
         env = UKFBankObservation(env)
-    obs, info = env.reset(seed=0)
-    controller.reset(seed=0)
-    for _ in range(steps):
-        obs, _, terminated, _, info = env.step(controller.act(obs, info))
-        if terminated:
-            return True, info
-    return False, info
+    flight = fly_episode(env, controller, seed=0, steps=steps)
+    return flight.terminated, flight.info
 
 
 @pytest.mark.slow
