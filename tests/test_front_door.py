@@ -27,6 +27,7 @@ from agents.pid import BatchPIDAutopilot, PeriodMismatchError, PIDAutopilot
 from agents.residual import ResidualPIDAction, ResidualPIDVectorAction
 from detectors import UKFBankObservation, UKFBankVectorObservation
 from uasfault_env import TaskParams, TrimError, trim, trim_range
+from uasfault_env._numba_cache import COMPILE_NOTICE
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import FaultSampler
 from uasfault_env.vector_env import UASFaultVectorEnv
@@ -209,7 +210,8 @@ def test_evaluate_ftpid_without_detector_exits_2_with_one_line(
                           "--limit", "1"])
     err = capsys.readouterr().err
     assert status == 2
-    lines = err.strip().splitlines()
+    # The compile notice is printed by whichever call compiles first in the process.
+    lines = [line for line in err.strip().splitlines() if line != COMPILE_NOTICE]
     assert len(lines) == 1 and "ftpid" in lines[0] and "detector" in lines[0], err
     assert "Traceback" not in err
 
