@@ -11,10 +11,12 @@ The policy's action ``a_rl`` in ``[-1, 1]^3`` is a correction to the normalised 
 so ``a_rl = 0`` flies the base controller exactly, and ``residual_scale`` bounds the
 policy's authority: at the default 0.3 it moves the effective aileron by at most
 0.3 x 15 deg = 4.5 deg, the elevator by 7.5 deg and the throttle by 0.15 about the base's
-command. The base reads the environment's own entries of the observation by index from
-the front, so it flies equally behind a detector wrapper
-(:class:`detectors.wrappers.UKFBankObservation` appends 8 entries at the end; with
-``replace_measurements=True`` it reads the UKF's estimates).
+command. Three numbers give each channel (aileron, elevator, throttle) its own: ``(0.1,
+0.1, 1.0)`` keeps the surfaces' residual small and lets the policy set any throttle.
+The base reads the environment's own entries of the observation by index from the front,
+so it flies equally behind a detector wrapper (:class:`detectors.wrappers.
+UKFBankObservation` appends 8 entries at the end; with ``replace_measurements=True`` it
+reads the UKF's estimates).
 
 :class:`ResidualPIDAction` wraps one environment; :class:`ResidualPIDVectorAction` wraps a
 native vector environment (``gym.make_vec("UASFault-v0")``, possibly wrapped) with the
@@ -69,22 +71,42 @@ def make_base(base: str, dt: float | None = None) -> PIDAutopilot:
     raise ValueError(f"base must be one of {BASES}, got {base!r}")
 
 
-def check_residual_scale(residual_scale: object) -> float:
-    """``residual_scale`` as a float, or ``ValueError`` unless it is finite and in (0, 2]."""
-    if not (isinstance(residual_scale, (int, float)) and not isinstance(residual_scale, bool)
-            and math.isfinite(residual_scale) and 0.0 < residual_scale <= 2.0):
-        raise ValueError(f"residual_scale must be a finite number in (0, 2], "
-                         f"got {residual_scale!r}")
-    return float(residual_scale)
+#: A residual's authority: one number for all three channels, or one per channel
+#: (aileron, elevator, throttle).
+ResidualScale = float | tuple[float, float, float]
+#: The channels of a per-channel ``residual_scale``, in the action's order.
+CHANNELS = ("aileron", "elevator", "throttle")
 
 
-def compose(pid_action: np.ndarray, residual: np.ndarray, residual_scale: float) -> np.ndarray:
-    """``clip(pid_action + residual_scale * clip(residual, -1, 1), -1, 1)`` as float32.
+def _scale_number(value: object) -> bool:
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value) and 0.0 < value <= 2.0)
+
+
+def check_residual_scale(residual_scale: object) -> ResidualScale:
+    """``residual_scale`` as a float, or as a tuple of three floats (aileron, elevator,
+    throttle) when given a sequence of three; ``ValueError`` unless every number is finite
+    and in (0, 2]."""
+    if isinstance(residual_scale, (list, tuple)):
+        if len(residual_scale) == len(CHANNELS) and all(map(_scale_number, residual_scale)):
+            a, e, t = (float(v) for v in residual_scale)
+            return (a, e, t)
+    elif _scale_number(residual_scale):
+        return float(residual_scale)  # type: ignore[arg-type]
+    raise ValueError(f"residual_scale must be a finite number in (0, 2], or three of them "
+                     f"(aileron, elevator, throttle), got {residual_scale!r}")
+
+
+def compose(pid_action: np.ndarray, residual: np.ndarray,
+            residual_scale: ResidualScale) -> np.ndarray:
+    """``clip(pid_action + residual_scale * clip(residual, -1, 1), -1, 1)`` as float32
+    (a per-channel scale multiplies each channel by its own).
 
     Works on one action (A,) or a batch (N, A).
     """
+    scale = residual_scale if isinstance(residual_scale, float) else np.asarray(residual_scale)
     out = (np.asarray(pid_action, dtype=np.float64)
-           + residual_scale * np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0))
+           + scale * np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0))
     return np.clip(out, -1.0, 1.0).astype(np.float32)
 
 
@@ -110,13 +132,14 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     Args:
         env: a ``UASFault-v0`` environment in ``"effective"`` action mode, possibly wrapped
             (for example by the detector's observation wrapper).
-        residual_scale: authority of the residual, in (0, 2] (module docstring).
+        residual_scale: authority of the residual, in (0, 2] (module docstring); one
+            number, or three (aileron, elevator, throttle).
         base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
             built at the environment's control step (``env.unwrapped.dt``).
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray],
-                 residual_scale: float = RESIDUAL_SCALE, base: str = "pid") -> None:
+                 residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid") -> None:
         scale = check_residual_scale(residual_scale)
         make_base(base)  # validates the name first
         inner = env.unwrapped
@@ -174,13 +197,14 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
     Args:
         env: ``gym.make_vec("UASFault-v0", ...)`` in ``"effective"`` action mode, possibly
             wrapped (e.g. by :class:`detectors.UKFBankVectorObservation`).
-        residual_scale: authority of the residual, in (0, 2].
+        residual_scale: authority of the residual, in (0, 2]; one number, or three
+            (aileron, elevator, throttle).
         base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
             built at the environment's control step (``env.unwrapped.dt``).
     """
 
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
-                 residual_scale: float = RESIDUAL_SCALE, base: str = "pid") -> None:
+                 residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid") -> None:
         scale = check_residual_scale(residual_scale)
         make_base(base)  # validates the name first
         inner = env.unwrapped

@@ -55,7 +55,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.actor import MLPActor
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
-from agents.residual import ACTION_MODE, check_residual_scale, compose, make_base
+from agents.residual import ACTION_MODE, ResidualScale, check_residual_scale, compose, make_base
 
 MODEL_FILE = "model.zip"
 STATS_FILE = "vecnormalize.pkl"
@@ -116,7 +116,7 @@ class SB3Policy:
             if not (isinstance(space, spaces.Box) and space.shape == (self.observation_size,)):
                 raise ValueError(f"{path}: the {name} observation space {space} does not match "
                                  f"config observation_size {self.observation_size}")
-        self.residual_scale: float | None = None
+        self.residual_scale: ResidualScale | None = None
         self.base: str | None = None
         self.pilot: PIDAutopilot | None = None
         if self.action == "residual":

@@ -84,6 +84,7 @@ from agents.residual import (
     BASES,
     RESIDUAL_SCALE,
     ResidualPIDVectorAction,
+    ResidualScale,
     check_residual_scale,
 )
 from agents.sb3_vec import SB3VecEnv
@@ -180,8 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--base", choices=BASES, default="pid",
                         help="the residual's base autopilot: pid (fault-blind) or ftpid "
                              "(fault-tolerant; needs --detector)")
-    parser.add_argument("--residual-scale", type=float, default=RESIDUAL_SCALE,
-                        help="authority of the residual (normalised action units)")
+    parser.add_argument("--residual-scale", type=_scale, default=RESIDUAL_SCALE,
+                        metavar="S | A,E,T",
+                        help="authority of the residual (normalised action units): one "
+                             "number, or one per channel (aileron, elevator, throttle)")
     parser.add_argument("--faults", default="random",
                         help="train (the training suite's sampler, agents.suites."
                              "train_sampler: every target, kind and size of the suites) | "
@@ -240,6 +243,21 @@ def _levels(text: str) -> tuple[str, ...]:
     return levels
 
 
+def _scale(text: str) -> ResidualScale:
+    """``--residual-scale``: one number, or three comma-separated (aileron, elevator,
+    throttle)."""
+    try:
+        parts = [float(t) for t in text.split(",")]
+        return check_residual_scale(parts[0] if len(parts) == 1 else parts)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _scale_json(scale: ResidualScale) -> float | list[float]:
+    """A residual scale as JSON (a number, or a list of three)."""
+    return scale if isinstance(scale, float) else list(scale)
+
+
 def validate(args: argparse.Namespace) -> None:
     """Raise ``ValueError`` on inconsistent arguments (argparse checks the choices)."""
     if args.faults not in ("train", "random", "none", *PRESETS):
@@ -288,7 +306,8 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
         "sampler": sampler,
         "detector": bool(args.detector),
         "action": args.action,
-        "residual_scale": float(args.residual_scale) if args.action == "residual" else None,
+        "residual_scale": (_scale_json(args.residual_scale) if args.action == "residual"
+                           else None),
         "base": args.base if args.action == "residual" else None,
     }
 

@@ -125,6 +125,30 @@ def test_residual_composes_with_its_own_pid(residual_dir: Path) -> None:
         np.testing.assert_allclose(policy.act(obs, {}), expected, rtol=0, atol=1e-6)
 
 
+def test_per_channel_residual_scale_is_read_from_the_config(residual_dir: Path,
+                                                             tmp_path: Path) -> None:
+    """A config whose ``residual_scale`` lists three numbers (aileron, elevator, throttle)
+    scales each channel of the residual by its own."""
+    copy = tmp_path / "per_channel"
+    shutil.copytree(residual_dir, copy)
+    config = json.loads((copy / "config.json").read_text())
+    config["env"]["residual_scale"] = [0.1, 0.2, 1.0]
+    (copy / "config.json").write_text(json.dumps(config))
+    policy = SB3Policy.load(copy)
+    assert policy.residual_scale == (0.1, 0.2, 1.0)
+    pid = PIDAutopilot()
+    policy.reset()
+    scale = np.array([0.1, 0.2, 1.0])
+    for obs in _observations(detector=True)[::10]:
+        expected = np.clip(pid.act(obs, {}) + scale * np.clip(policy.policy_action(obs), -1, 1),
+                           -1.0, 1.0)
+        np.testing.assert_allclose(policy.act(obs, {}), expected, rtol=0, atol=1e-6)
+    config["env"]["residual_scale"] = [0.1, 0.2]
+    (copy / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="residual_scale"):
+        SB3Policy.load(copy)
+
+
 @pytest.mark.slow
 def test_direct_policy_is_the_network_action(direct_dir: Path) -> None:
     policy = SB3Policy.load(direct_dir)

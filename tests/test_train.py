@@ -119,7 +119,27 @@ def test_residual_adds_the_scaled_policy_action_and_clips() -> None:
                                rtol=1e-6)
 
 
-@pytest.mark.parametrize("scale", [0.0, -0.1, float("nan"), 2.5, True, "0.3"])
+def test_per_channel_residual_scale_scales_each_channel() -> None:
+    """Scales (aileron, elevator, throttle) = (0.1, 0.2, 1.0): each channel of the applied
+    action is the autopilot's plus its own scale times the residual, clipped to [-1, 1]."""
+    env = ResidualPIDAction(gym.make("UASFault-v0", faults="none"),
+                            residual_scale=[0.1, 0.2, 1.0])  # type: ignore[arg-type]
+    assert env.residual_scale == (0.1, 0.2, 1.0)
+    obs, info = env.reset(seed=0)
+    pid_a = np.asarray(PIDAutopilot().act(obs, info), dtype=np.float64)
+    _, _, _, _, info = env.step(np.array([0.5, -0.5, 1.0], dtype=np.float32))
+    expected = [min(max(pid_a[0] + 0.05, -1.0), 1.0), min(max(pid_a[1] - 0.1, -1.0), 1.0),
+                min(max(pid_a[2] + 1.0, -1.0), 1.0)]
+    np.testing.assert_allclose(info["residual"]["action"], expected, atol=1e-6)
+    assert info["residual"]["action"][2] == 1.0  # the throttle residual overrides the PID
+    # One number equals three equal ones, bit for bit.
+    pid = np.array([[0.3, -0.2, 0.5]])
+    res = np.array([[0.7, 0.1, -0.9]])
+    assert np.array_equal(compose(pid, res, 0.3), compose(pid, res, (0.3, 0.3, 0.3)))
+
+
+@pytest.mark.parametrize("scale", [0.0, -0.1, float("nan"), 2.5, True, "0.3", [0.1, 0.1],
+                                   [0.1, 0.1, 2.5], (0.1, 0.1, "1")])
 def test_residual_scale_is_validated(scale: object) -> None:
     with pytest.raises(ValueError, match="residual_scale"):
         ResidualPIDAction(gym.make("UASFault-v0"), residual_scale=scale)  # type: ignore[arg-type]
@@ -283,6 +303,8 @@ def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "gale" in proc.stderr and "moderate" in proc.stderr
     proc = _run("--plant-uncertainty", "2", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--plant-uncertainty" in proc.stderr
+    proc = _run("--residual-scale", "0.1,0.1", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "residual_scale" in proc.stderr and "throttle" in proc.stderr
     proc = _run("--backend", "ray", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--seeds" in proc.stderr
     assert "Traceback" not in proc.stderr
