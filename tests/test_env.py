@@ -24,10 +24,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import fly_episode
 from gymnasium.utils.env_checker import check_env
 
 import uasfault_env
-from agents import PIDAutopilot
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.faults import FAULT_KINDS, PRESETS, Fault, FaultSampler, preset
 from uasfault_env.wind import WindParams
@@ -663,19 +663,13 @@ def test_sensor_noise_matches_documented_std() -> None:
 def fly_pid(env: UASFaultEnv, seed: int, steps: int,
             perturb: Callable[[int, np.ndarray], np.ndarray] | None = None
             ) -> list[dict[str, Any]]:
-    """Fly the fault-blind PID autopilot, optionally perturbing its action; record infos."""
-    pilot = PIDAutopilot()
-    obs, info = env.reset(seed=seed)
-    pilot.reset()
-    infos = []
-    for k in range(steps):
-        action = np.asarray(pilot.act(obs, info), dtype=np.float64)
-        if perturb is not None:
-            action = perturb(k, action)
-        obs, _, terminated, _, info = env.step(action)
-        infos.append(info)
-        assert not terminated, f"terminated at t = {info['time']:.2f} s: {info['termination']}"
-    return infos
+    """Fly ``steps`` steps of the fault-blind PID autopilot (:func:`conftest.fly_episode`),
+    optionally perturbing its action; the infos after every step (the flight must survive)."""
+    flight = fly_episode(env, seed=seed, steps=steps,
+                         perturb=None if perturb is None else lambda k, a, _o, _i: perturb(k, a))
+    flight.assert_survived()
+    assert flight.steps == steps
+    return flight.infos[1:]
 
 
 def _active(faults: Sequence[Fault], target: str, k: int) -> bool:
