@@ -37,21 +37,20 @@ from uasfault_env.references import (
 )
 from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
 from uasfault_env.simulator import Simulator
-from uasfault_env.task import REWARD_TERMS, TaskParams, evaluate, observe
+from uasfault_env.task import OBSERVATION_NAMES, REWARD_TERMS, TaskParams, evaluate, observe
 from uasfault_env.trim import TrimPoint, trim
 from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
 from uasfault_env.validation import check_actions
 from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 
-OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
 #: Episode length in steps at the defaults (``duration`` 100 s, a control step of 0.01 s):
 #: the paper's 100 s runs. The environments end an episode at ``duration`` seconds
 #: themselves (:func:`episode_steps`), whatever the step; this is only that number at the
 #: defaults (the registration has no ``max_episode_steps`` of its own).
 MAX_EPISODE_STEPS = 10_000
-__all__ = ["ACTION_MODES", "MAX_EPISODE_STEPS", "EnvConfig", "FaultSpec", "FlightBatch",
-           "UASFaultEnv", "WindSpec", "check_actions", "check_faults", "episode_steps",
-           "info_row", "render_snapshot", "resolve_wind"]
+__all__ = ["ACTION_MODES", "MAX_EPISODE_STEPS", "OBSERVATION_NAMES", "EnvConfig", "FaultSpec",
+           "FlightBatch", "UASFaultEnv", "WindSpec", "check_actions", "check_faults",
+           "episode_steps", "info_row", "render_snapshot", "resolve_wind"]
 _read_row = layout.row_reader()
 
 

@@ -29,6 +29,8 @@ import numpy as np
 from numba import njit
 
 from uasfault_env.dynamics import DOWN, PHI, THETA
+from uasfault_env.references import REFERENCE_NAMES
+from uasfault_env.sensors import MEASUREMENT_NAMES, SENSOR_CHANNELS
 
 
 class RewardTerm(IntEnum):
@@ -192,9 +194,9 @@ def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarra
     """
     n, a = action.shape
     for i in range(n):
-        e_va = (air[i, 0] - refs[i, 0]) / weights[Weight.S_AIRSPEED]
-        e_h = (-x[i, DOWN] - refs[i, 1]) / weights[Weight.S_ALTITUDE]
-        e_phi = (x[i, PHI] - refs[i, 2]) / weights[Weight.S_ROLL]
+        e_va = (air[i, 0] - refs[i, R_AIRSPEED]) / weights[Weight.S_AIRSPEED]
+        e_h = (-x[i, DOWN] - refs[i, R_ALTITUDE]) / weights[Weight.S_ALTITUDE]
+        e_phi = (x[i, PHI] - refs[i, R_ROLL]) / weights[Weight.S_ROLL]
         effort = 0.0
         for j in range(a):
             effort += (action[i, j] - prev_action[i, j]) ** 2
@@ -231,15 +233,28 @@ def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarra
         reason[i] = code
 
 
+#: The observation's entries before the previous action: the measurements, then the
+#: errors to the references (measured minus reference).
+OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
+#: Columns of the references (``refs``), as :data:`~uasfault_env.references.REFERENCE_NAMES`.
+R_AIRSPEED, R_ALTITUDE, R_ROLL = (REFERENCE_NAMES.index(n)
+                                  for n in ("airspeed", "altitude", "roll"))
+_M_AIRSPEED, _M_ALTITUDE, _M_PHI = (SENSOR_CHANNELS.index(n)
+                                    for n in ("airspeed", "altitude", "phi"))
+_MEASURED = len(MEASUREMENT_NAMES)
+_ERRORS = OBSERVATION_NAMES.index("airspeed_error")
+_ACTIONS = len(OBSERVATION_NAMES)
+
+
 @njit(cache=True)
 def observe(meas: np.ndarray, refs: np.ndarray, action: np.ndarray, out: np.ndarray) -> None:
     """Fill the (N, 15 + A) float32 observations (layout in the environment's docstring)."""
     n, a = action.shape
     for i in range(n):
-        for j in range(12):
+        for j in range(_MEASURED):
             out[i, j] = meas[i, j]
-        out[i, 12] = meas[i, 8] - refs[i, 0]
-        out[i, 13] = meas[i, 12] - refs[i, 1]
-        out[i, 14] = meas[i, 6] - refs[i, 2]
+        out[i, _ERRORS] = meas[i, _M_AIRSPEED] - refs[i, R_AIRSPEED]
+        out[i, _ERRORS + 1] = meas[i, _M_ALTITUDE] - refs[i, R_ALTITUDE]
+        out[i, _ERRORS + 2] = meas[i, _M_PHI] - refs[i, R_ROLL]
         for j in range(a):
-            out[i, 15 + j] = action[i, j]
+            out[i, _ACTIONS + j] = action[i, j]
