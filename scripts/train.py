@@ -15,8 +15,9 @@ every target, kind and size of the validation and test suites) or ``--faults ran
 (the env's default sampler) the onsets are drawn in ``[1, T - 5]`` s, so that faults
 happen inside the episode with at least 5 s left to fly them. ``--turbulence`` takes one
 level or a list cycled over the environments, ``--plant-uncertainty`` a relative spread
-of every episode's plant; the training suite's conditions are ``--faults train
---turbulence none,moderate --plant-uncertainty 0.1``.
+of every episode's plant, ``--p-permanent`` the share of faults that last to the
+episode's end (the sampler's 0.5 by default); the training suite's conditions are
+``--faults train --turbulence none,moderate --plant-uncertainty 0.1``.
 
 Written to ``--out DIR`` at the end, together: ``model.zip`` (the SB3 model),
 ``vecnormalize.pkl`` (the ``VecNormalize`` statistics) and ``config.json`` (the exact
@@ -195,6 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"turbulence, one of {', '.join(TURBULENCE_LEVELS)}; a list is "
                              "cycled over the environments (env i flies entry i mod k); "
                              "the training suite's: " + ",".join(TRAIN_TURBULENCE))
+    parser.add_argument("--p-permanent", type=float, default=None,
+                        help="with --faults train or random: the probability that a fault "
+                             "lasts to the episode's end (default: the sampler's, 0.5; the "
+                             "validation and test suites' faults are all permanent)")
     parser.add_argument("--plant-uncertainty", type=float, default=0.0,
                         help="relative spread of each episode's plant (0: nominal); the "
                              f"training suite's: {TRAIN_PLANT_UNCERTAINTY}")
@@ -263,6 +268,13 @@ def validate(args: argparse.Namespace) -> None:
     if args.faults not in ("train", "random", "none", *PRESETS):
         raise ValueError(f"--faults must be train, random, none or one of "
                          f"{sorted(PRESETS)}, got {args.faults!r}")
+    if args.p_permanent is not None:
+        if args.faults not in ("train", "random"):
+            raise ValueError(f"--p-permanent applies to --faults train or random, not "
+                             f"{args.faults!r}")
+        if not 0.0 <= args.p_permanent <= 1.0:
+            raise ValueError(f"--p-permanent must be a probability in [0, 1], got "
+                             f"{args.p_permanent}")
     if not 0.0 <= args.plant_uncertainty <= 0.5:
         raise ValueError(f"--plant-uncertainty must be a relative spread in [0, 0.5], "
                          f"got {args.plant_uncertainty}")
@@ -288,10 +300,15 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
     """The environment part of the configuration (JSON-serialisable)."""
     steps = max(1, round(args.episode_seconds / DT))
     sampler: dict[str, Any] | None = None
+    drawn: FaultSampler | None = None
     if args.faults == "train":
-        sampler = dataclasses.asdict(train_sampler(args.episode_seconds))
+        drawn = train_sampler(args.episode_seconds)
     elif args.faults == "random":
-        sampler = dataclasses.asdict(FaultSampler(onset_range=(1.0, args.episode_seconds - 5.0)))
+        drawn = FaultSampler(onset_range=(1.0, args.episode_seconds - 5.0))
+    if drawn is not None:
+        if args.p_permanent is not None:
+            drawn = dataclasses.replace(drawn, p_permanent=float(args.p_permanent))
+        sampler = dataclasses.asdict(drawn)
     levels = list(args.turbulence)
     return {
         "id": "UASFault-v0",

@@ -8,6 +8,7 @@ PPO learns something measurable (see :func:`test_short_training_run_learns`).
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import pickle
 import subprocess
@@ -35,8 +36,10 @@ from agents.residual import (
 )
 from agents.sb3_policy import SB3Policy
 from agents.sb3_vec import InfoRow, SB3VecEnv, _unbatch
+from agents.suites import train_sampler
 from detectors import DecisionParams, UKFBankObservation, UKFBankVectorObservation
 from uasfault_env.actuators import ActuatorParams
+from uasfault_env.faults import FaultSampler
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN = ROOT / "scripts" / "train.py"
@@ -289,6 +292,36 @@ def test_lazy_info_rows_hold_each_envs_info() -> None:
 
 
 # --- the training script ----------------------------------------------------------------
+def _train_script() -> Any:
+    spec = importlib.util.spec_from_file_location("train_script", TRAIN)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_training_sampler_takes_p_permanent_and_the_per_channel_scale() -> None:
+    """``--p-permanent 1`` makes every training fault permanent (the sampler the training
+    env is built from); ``--residual-scale 0.1,0.1,1`` is recorded as three numbers."""
+    train = _train_script()
+    args = train.build_parser().parse_args(
+        ["--faults", "train", "--episode-seconds", "20", "--p-permanent", "1",
+         "--residual-scale", "0.1,0.1,1", "--out", "x"])
+    train.validate(args)
+    cfg = train.env_config(args, 4)
+    assert cfg["residual_scale"] == [0.1, 0.1, 1.0]
+    sampler = FaultSampler(**{k: tuple(v) if isinstance(v, list) else v
+                              for k, v in cfg["sampler"].items()})
+    assert sampler.p_permanent == 1.0 and sampler.surfaces == train_sampler(20.0).surfaces
+    rng = np.random.default_rng(0)
+    faults = [f for _ in range(200) for f in sampler.sample(rng, 20.0)]
+    assert len(faults) > 100 and all(f.end is None for f in faults)
+    default = train.env_config(train.build_parser().parse_args(
+        ["--faults", "train", "--episode-seconds", "20", "--out", "x"]), 4)
+    assert default["sampler"]["p_permanent"] == train_sampler(20.0).p_permanent == 0.5
+
+
 @pytest.mark.slow
 def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     proc = _run("--faults", "bogus", "--out", str(tmp_path / "x"))
@@ -305,6 +338,10 @@ def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "--plant-uncertainty" in proc.stderr
     proc = _run("--residual-scale", "0.1,0.1", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "residual_scale" in proc.stderr and "throttle" in proc.stderr
+    proc = _run("--faults", "none", "--p-permanent", "1", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--p-permanent" in proc.stderr
+    proc = _run("--faults", "train", "--p-permanent", "1.5", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--p-permanent" in proc.stderr and "[0, 1]" in proc.stderr
     proc = _run("--backend", "ray", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--seeds" in proc.stderr
     assert "Traceback" not in proc.stderr
