@@ -16,7 +16,8 @@ every target, kind and size of the validation and test suites) or ``--faults ran
 happen inside the episode with at least 5 s left to fly them. ``--turbulence`` takes one
 level or a list cycled over the environments, ``--plant-uncertainty`` a relative spread
 of every episode's plant, ``--p-permanent`` the share of faults that last to the
-episode's end (the sampler's 0.5 by default); the training suite's conditions are
+episode's end (the sampler's 0.5 by default), ``--kinds`` the kinds drawn (a kind listed
+twice is drawn twice as often); the training suite's conditions are
 ``--faults train --turbulence none,moderate --plant-uncertainty 0.1``.
 
 Written to ``--out DIR`` at the end, together: ``model.zip`` (the SB3 model),
@@ -91,7 +92,7 @@ from agents.residual import (
 from agents.sb3_vec import SB3VecEnv
 from agents.suites import TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, train_sampler
 from detectors import UKFBankVectorObservation
-from uasfault_env.faults import PRESETS, FaultSampler
+from uasfault_env.faults import FAULT_KINDS, PRESETS, FaultSampler
 from uasfault_env.wind import TURBULENCE_LEVELS
 
 ALGOS = ("ppo", "sac")
@@ -200,6 +201,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="with --faults train or random: the probability that a fault "
                              "lasts to the episode's end (default: the sampler's, 0.5; the "
                              "validation and test suites' faults are all permanent)")
+    parser.add_argument("--kinds", type=_kinds, default=None, metavar="KIND[,KIND...]",
+                        help="with --faults train or random: the fault kinds drawn, uniformly "
+                             "over the list, so that a kind listed k times is drawn k times "
+                             f"as often (default: the sampler's, {','.join(FAULT_KINDS)})")
     parser.add_argument("--plant-uncertainty", type=float, default=0.0,
                         help="relative spread of each episode's plant (0: nominal); the "
                              f"training suite's: {TRAIN_PLANT_UNCERTAINTY}")
@@ -248,6 +253,16 @@ def _levels(text: str) -> tuple[str, ...]:
     return levels
 
 
+def _kinds(text: str) -> tuple[str, ...]:
+    """``--kinds``: comma-separated fault kinds (repeats weight a kind)."""
+    kinds = tuple(t.strip() for t in text.split(","))
+    bad = [k for k in kinds if k not in FAULT_KINDS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown kind(s) {bad}; allowed: "
+                                         f"{', '.join(FAULT_KINDS)}")
+    return kinds
+
+
 def _scale(text: str) -> ResidualScale:
     """``--residual-scale``: one number, or three comma-separated (aileron, elevator,
     throttle)."""
@@ -268,10 +283,11 @@ def validate(args: argparse.Namespace) -> None:
     if args.faults not in ("train", "random", "none", *PRESETS):
         raise ValueError(f"--faults must be train, random, none or one of "
                          f"{sorted(PRESETS)}, got {args.faults!r}")
-    if args.p_permanent is not None:
-        if args.faults not in ("train", "random"):
-            raise ValueError(f"--p-permanent applies to --faults train or random, not "
+    for flag, value in (("--p-permanent", args.p_permanent), ("--kinds", args.kinds)):
+        if value is not None and args.faults not in ("train", "random"):
+            raise ValueError(f"{flag} applies to --faults train or random, not "
                              f"{args.faults!r}")
+    if args.p_permanent is not None:
         if not 0.0 <= args.p_permanent <= 1.0:
             raise ValueError(f"--p-permanent must be a probability in [0, 1], got "
                              f"{args.p_permanent}")
@@ -308,6 +324,8 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
     if drawn is not None:
         if args.p_permanent is not None:
             drawn = dataclasses.replace(drawn, p_permanent=float(args.p_permanent))
+        if args.kinds is not None:
+            drawn = dataclasses.replace(drawn, kinds=tuple(args.kinds))
         sampler = dataclasses.asdict(drawn)
     levels = list(args.turbulence)
     return {

@@ -301,13 +301,14 @@ def _train_script() -> Any:
     return module
 
 
-def test_training_sampler_takes_p_permanent_and_the_per_channel_scale() -> None:
-    """``--p-permanent 1`` makes every training fault permanent (the sampler the training
-    env is built from); ``--residual-scale 0.1,0.1,1`` is recorded as three numbers."""
+def test_training_sampler_takes_p_permanent_kinds_and_the_per_channel_scale() -> None:
+    """``--p-permanent 1`` makes every training fault permanent and ``--kinds`` draws the
+    listed kinds, a repeated one as often as it is listed (the sampler the training env is
+    built from); ``--residual-scale 0.1,0.1,1`` is recorded as three numbers."""
     train = _train_script()
     args = train.build_parser().parse_args(
         ["--faults", "train", "--episode-seconds", "20", "--p-permanent", "1",
-         "--residual-scale", "0.1,0.1,1", "--out", "x"])
+         "--residual-scale", "0.1,0.1,1", "--kinds", "hard_over,hard_over,bias", "--out", "x"])
     train.validate(args)
     cfg = train.env_config(args, 4)
     assert cfg["residual_scale"] == [0.1, 0.1, 1.0]
@@ -317,6 +318,9 @@ def test_training_sampler_takes_p_permanent_and_the_per_channel_scale() -> None:
     rng = np.random.default_rng(0)
     faults = [f for _ in range(200) for f in sampler.sample(rng, 20.0)]
     assert len(faults) > 100 and all(f.end is None for f in faults)
+    hard = sum(f.kind == "hard_over" for f in faults)
+    assert {f.kind for f in faults} == {"hard_over", "bias"}
+    assert abs(hard / len(faults) - 2 / 3) < 4 * (2 / 9 / len(faults)) ** 0.5  # 4 sigma
     default = train.env_config(train.build_parser().parse_args(
         ["--faults", "train", "--episode-seconds", "20", "--out", "x"]), 4)
     assert default["sampler"]["p_permanent"] == train_sampler(20.0).p_permanent == 0.5
@@ -338,6 +342,10 @@ def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "--plant-uncertainty" in proc.stderr
     proc = _run("--residual-scale", "0.1,0.1", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "residual_scale" in proc.stderr and "throttle" in proc.stderr
+    proc = _run("--kinds", "hard_over,stuck", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "stuck" in proc.stderr and "floating" in proc.stderr
+    proc = _run("--faults", "none", "--kinds", "bias", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--kinds" in proc.stderr
     proc = _run("--faults", "none", "--p-permanent", "1", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--p-permanent" in proc.stderr
     proc = _run("--faults", "train", "--p-permanent", "1.5", "--out", str(tmp_path / "x"))
