@@ -17,7 +17,9 @@ happen inside the episode with at least 5 s left to fly them. ``--turbulence`` t
 level or a list cycled over the environments, ``--plant-uncertainty`` a relative spread
 of every episode's plant, ``--p-permanent`` the share of faults that last to the
 episode's end (the sampler's 0.5 by default), ``--kinds`` the kinds drawn (a kind listed
-twice is drawn twice as often); the training suite's conditions are
+twice is drawn twice as often), ``--task FIELD=NUMBER`` a field of the training env's
+:class:`~uasfault_env.task.TaskParams` (reward shaping: evaluation keeps the default task);
+the training suite's conditions are
 ``--faults train --turbulence none,moderate --plant-uncertainty 0.1``.
 
 Written to ``--out DIR`` at the end, together: ``model.zip`` (the SB3 model),
@@ -93,6 +95,7 @@ from agents.sb3_vec import SB3VecEnv
 from agents.suites import TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, train_sampler
 from detectors import UKFBankVectorObservation
 from uasfault_env.faults import FAULT_KINDS, PRESETS, FaultSampler
+from uasfault_env.task import TaskParams
 from uasfault_env.wind import TURBULENCE_LEVELS
 
 ALGOS = ("ppo", "sac")
@@ -224,6 +227,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--torch-threads", type=int, default=1)
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                         help="show SB3's progress bar (tqdm + rich)")
+    parser.add_argument("--task", dest="task", action="append", default=[],
+                        type=_task_item, metavar="FIELD=NUMBER",
+                        help="override a field of the training env's TaskParams (reward "
+                             "weights and scales, references, envelope), e.g. s_airspeed=1.5; "
+                             "evaluation keeps the default task")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a hyper-parameter")
     parser.add_argument("--seeds", default=None, metavar="0-4",
@@ -263,6 +271,25 @@ def _kinds(text: str) -> tuple[str, ...]:
     return kinds
 
 
+def _task_item(text: str) -> tuple[str, float]:
+    """``--task``: FIELD=NUMBER for a field of :class:`uasfault_env.task.TaskParams`."""
+    names = [f.name for f in dataclasses.fields(TaskParams)]
+    field, sep, value = text.partition("=")
+    if not sep or field not in names:
+        raise argparse.ArgumentTypeError(f"expected FIELD=NUMBER with FIELD one of "
+                                         f"{', '.join(names)}, got {text!r}")
+    try:
+        return field, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{field}: {value!r} is not a number") from None
+
+
+def training_task(items: Sequence[tuple[str, float]]) -> TaskParams:
+    """The training env's task: the defaults with ``items`` (``--task``) replaced; raises
+    ``ValueError`` (naming the field) when TaskParams refuses a value."""
+    return TaskParams(**dict(items))
+
+
 def _scale(text: str) -> ResidualScale:
     """``--residual-scale``: one number, or three comma-separated (aileron, elevator,
     throttle)."""
@@ -291,6 +318,7 @@ def validate(args: argparse.Namespace) -> None:
         if not 0.0 <= args.p_permanent <= 1.0:
             raise ValueError(f"--p-permanent must be a probability in [0, 1], got "
                              f"{args.p_permanent}")
+    training_task(args.task)
     if not 0.0 <= args.plant_uncertainty <= 0.5:
         raise ValueError(f"--plant-uncertainty must be a relative spread in [0, 0.5], "
                          f"got {args.plant_uncertainty}")
@@ -344,6 +372,7 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
         "residual_scale": (_scale_json(args.residual_scale) if args.action == "residual"
                            else None),
         "base": args.base if args.action == "residual" else None,
+        "task": dict(args.task),
     }
 
 
@@ -357,6 +386,7 @@ def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> V
         "duration": env_cfg["duration"], "max_episode_steps": env_cfg["max_episode_steps"],
         "action_mode": env_cfg["action_mode"],
         "plant_uncertainty": env_cfg.get("plant_uncertainty") or None,
+        "task": training_task(list(env_cfg.get("task", {}).items())),
     }
     if env_cfg["sampler"] is not None:
         sampler: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v

@@ -8,6 +8,7 @@ PPO learns something measurable (see :func:`test_short_training_run_learns`).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import pickle
@@ -40,6 +41,7 @@ from agents.suites import train_sampler
 from detectors import DecisionParams, UKFBankObservation, UKFBankVectorObservation
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import FaultSampler
+from uasfault_env.task import TaskParams
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN = ROOT / "scripts" / "train.py"
@@ -321,6 +323,32 @@ def test_training_sampler_takes_p_permanent_kinds_and_the_per_channel_scale() ->
     hard = sum(f.kind == "hard_over" for f in faults)
     assert {f.kind for f in faults} == {"hard_over", "bias"}
     assert abs(hard / len(faults) - 2 / 3) < 4 * (2 / 9 / len(faults)) ** 0.5  # 4 sigma
+    assert cfg["task"] == {}
+
+
+def test_task_overrides_reach_the_training_env(tmp_path: Path) -> None:
+    """``--task s_airspeed=1.5`` is recorded and the training env's task has it (the rest
+    default); a field TaskParams lacks, or a value it refuses, is an error naming it."""
+    train = _train_script()
+    args = train.build_parser().parse_args(
+        ["--faults", "none", "--num-envs", "2", "--task", "s_airspeed=1.5",
+         "--task", "w_roll=0.5", "--out", "x"])
+    train.validate(args)
+    cfg = train.env_config(args, 2)
+    assert cfg["task"] == {"s_airspeed": 1.5, "w_roll": 0.5}
+    venv = train.make_training_env(json.loads(json.dumps(cfg)), 0.99, tmp_path)
+    task = venv.venv.venv.env.unwrapped.task  # VecNormalize > VecMonitor > SB3VecEnv
+    assert task == dataclasses.replace(TaskParams(), s_airspeed=1.5, w_roll=0.5)
+    venv.close()
+    with pytest.raises(SystemExit):
+        train.build_parser().parse_args(["--task", "s_speed=1", "--out", "x"])
+    bad = train.build_parser().parse_args(["--task", "s_airspeed=nan", "--out", "x"])
+    with pytest.raises(ValueError, match="s_airspeed"):
+        train.validate(bad)
+
+
+def test_default_sampler_keeps_its_p_permanent() -> None:
+    train = _train_script()
     default = train.env_config(train.build_parser().parse_args(
         ["--faults", "train", "--episode-seconds", "20", "--out", "x"]), 4)
     assert default["sampler"]["p_permanent"] == train_sampler(20.0).p_permanent == 0.5
