@@ -13,6 +13,8 @@ policy's authority: at the default 0.3 it moves the effective aileron by at most
 0.3 x 15 deg = 4.5 deg, the elevator by 7.5 deg and the throttle by 0.15 about the base's
 command. Three numbers give each channel (aileron, elevator, throttle) its own: ``(0.1,
 0.1, 1.0)`` keeps the surfaces' residual small and lets the policy set any throttle.
+With ``gate=True`` (the fault gate) the residual acts only while the detector flags a
+fault: in healthy flight the base flies alone, exactly.
 The base reads the environment's own entries of the observation by index from the front,
 so it flies equally behind a detector wrapper (:class:`detectors.wrappers.
 UKFBankObservation` appends 8 entries at the end; with ``replace_measurements=True`` it
@@ -50,6 +52,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
 from agents.ftpid import FaultTolerantPID
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
+from detectors.wrappers import DETECTOR_OBSERVATION
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.vector_env import UASFaultVectorEnv
 
@@ -76,6 +79,9 @@ def make_base(base: str, dt: float | None = None) -> PIDAutopilot:
 ResidualScale = float | tuple[float, float, float]
 #: The channels of a per-channel ``residual_scale``, in the action's order.
 CHANNELS = ("aileron", "elevator", "throttle")
+#: The detector's two fault flags, as columns counted from the observation's end.
+FLAG_COLUMNS = [DETECTOR_OBSERVATION.index(f"{s}_fault") - len(DETECTOR_OBSERVATION)
+                for s in ("aileron", "elevator")]
 
 
 def _scale_number(value: object) -> bool:
@@ -97,17 +103,30 @@ def check_residual_scale(residual_scale: object) -> ResidualScale:
                      f"(aileron, elevator, throttle), got {residual_scale!r}")
 
 
-def compose(pid_action: np.ndarray, residual: np.ndarray,
-            residual_scale: ResidualScale) -> np.ndarray:
+def compose(pid_action: np.ndarray, residual: np.ndarray, residual_scale: ResidualScale,
+            active: np.ndarray | bool = True) -> np.ndarray:
     """``clip(pid_action + residual_scale * clip(residual, -1, 1), -1, 1)`` as float32
     (a per-channel scale multiplies each channel by its own).
 
-    Works on one action (A,) or a batch (N, A).
+    Works on one action (A,) or a batch (N, A). ``active`` (bool, or (N,) bools for a
+    batch): where False the residual is left out and the base's action passes unchanged
+    (the fault gate, :func:`detector_flags`).
     """
     scale = residual_scale if isinstance(residual_scale, float) else np.asarray(residual_scale)
-    out = (np.asarray(pid_action, dtype=np.float64)
-           + scale * np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0))
+    res = np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0)
+    if active is not True:
+        gate = np.asarray(active, dtype=np.bool_)
+        res = np.where(gate[:, np.newaxis] if res.ndim == 2 else gate, res, 0.0)
+    out = np.asarray(pid_action, dtype=np.float64) + scale * res
     return np.clip(out, -1.0, 1.0).astype(np.float32)
+
+
+def detector_flags(observation: np.ndarray) -> np.ndarray:
+    """Whether the detector flags a fault (aileron or elevator) in an observation that
+    ends with its entries (:data:`detectors.wrappers.DETECTOR_OBSERVATION`): a bool, or
+    (N,) bools for (N, D) observations."""
+    obs = np.asarray(observation)
+    return np.asarray((obs[..., FLAG_COLUMNS] > 0.5).any(axis=-1))
 
 
 def _check_action_space(space: spaces.Space[Any], action_mode: str, who: str) -> None:
@@ -116,6 +135,25 @@ def _check_action_space(space: spaces.Space[Any], action_mode: str, who: str) ->
                          f"{action_mode!r}")
     if not (isinstance(space, spaces.Box) and space.shape == (3,)):
         raise ValueError(f"{who} needs a Box action space of shape (3,), got {space}")
+
+
+def _check_gate(gate: object, env: Any, who: str) -> bool:
+    """``gate`` as a bool; ``ValueError`` unless it is one, or when the environment's
+    observation does not end with the detector's entries that the gate reads."""
+    if not isinstance(gate, bool):
+        raise ValueError(f"{who}: gate must be True or False, got {gate!r}")
+    if gate:
+        own = env.unwrapped.single_observation_space if isinstance(env, VectorEnv) \
+            else env.unwrapped.observation_space
+        seen = env.single_observation_space if isinstance(env, VectorEnv) \
+            else env.observation_space
+        seen_size: tuple[int, ...] = tuple(seen.shape or ())[-1:]
+        own_size: tuple[int, ...] = tuple(own.shape or ())[-1:]
+        if not (seen_size and own_size
+                and seen_size[0] == own_size[0] + len(DETECTOR_OBSERVATION)):
+            raise ValueError(f"{who}: gate=True reads the detector's fault flags: wrap the "
+                             f"environment in the detector's observation wrapper first")
+    return gate
 
 
 class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -136,11 +174,16 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             number, or three (aileron, elevator, throttle).
         base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
             built at the environment's control step (``env.unwrapped.dt``).
+        gate: the fault gate: the residual acts only while the detector flags a fault
+            (:func:`detector_flags` of the observation the base acts on); otherwise the
+            base flies alone. Needs the detector's observation wrapper.
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray],
-                 residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid") -> None:
+                 residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid",
+                 gate: bool = False) -> None:
         scale = check_residual_scale(residual_scale)
+        gate = _check_gate(gate, env, "ResidualPIDAction")
         make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultEnv):
@@ -148,10 +191,11 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
                              f"{type(inner).__name__}")
         pilot = make_base(base, inner.dt)
         _check_action_space(env.action_space, inner.action_mode, "ResidualPIDAction")
-        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base)
+        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate)
         gym.Wrapper.__init__(self, env)
         self.residual_scale = scale
         self.base = base
+        self.gate = gate
         self.pilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
@@ -171,7 +215,8 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         if residual.shape != (3,) or not np.isfinite(residual).all():
             raise ValueError(f"residual action must be finite with shape (3,), got {action!r}")
         pid = np.asarray(self.pilot.act(self._obs, self._info), dtype=np.float32)
-        applied = compose(pid, residual, self.residual_scale)
+        active = bool(detector_flags(self._obs)) if self.gate else True
+        applied = compose(pid, residual, self.residual_scale, active)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info["residual"] = {"pid": pid, "policy": np.clip(residual, -1, 1).astype(np.float32),
                             "action": applied}
@@ -201,11 +246,14 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
             (aileron, elevator, throttle).
         base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
             built at the environment's control step (``env.unwrapped.dt``).
+        gate: the fault gate, per environment (:class:`ResidualPIDAction`).
     """
 
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
-                 residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid") -> None:
+                 residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid",
+                 gate: bool = False) -> None:
         scale = check_residual_scale(residual_scale)
+        gate = _check_gate(gate, env, "ResidualPIDVectorAction")
         make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultVectorEnv):
@@ -214,11 +262,12 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         pilot = make_base(base, inner.dt).batch(env.num_envs)
         _check_action_space(env.single_action_space, inner.action_mode,
                             "ResidualPIDVectorAction")
-        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base)
+        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate)
         VectorWrapper.__init__(self, env)
         n = env.num_envs
         self.residual_scale = scale
         self.base = base
+        self.gate = gate
         self.pilot: BatchPIDAutopilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
@@ -250,7 +299,8 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
             raise ValueError(f"residual actions must be finite with shape "
                              f"({self.num_envs}, 3), got {residual.shape}")
         pid = self.pilot.act(self._obs, self._info)
-        applied = compose(pid, residual, self.residual_scale)
+        active = detector_flags(self._obs) if self.gate else True
+        applied = compose(pid, residual, self.residual_scale, active)
         obs, rewards, terminated, truncated, info = self.env.step(applied)
         ended = np.logical_or(terminated, truncated)
         mode = self.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)

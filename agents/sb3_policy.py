@@ -55,7 +55,14 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.actor import MLPActor
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
-from agents.residual import ACTION_MODE, ResidualScale, check_residual_scale, compose, make_base
+from agents.residual import (
+    ACTION_MODE,
+    ResidualScale,
+    check_residual_scale,
+    compose,
+    detector_flags,
+    make_base,
+)
 
 MODEL_FILE = "model.zip"
 STATS_FILE = "vecnormalize.pkl"
@@ -86,6 +93,8 @@ class SB3Policy:
     ``detector`` (whether the observation must carry the detector's 8 entries),
     ``action`` (``"direct"`` or ``"residual"``), ``residual_scale`` (None when direct),
     ``base`` (the residual's base autopilot, ``"pid"`` or ``"ftpid"``; None when direct),
+    ``gate`` (the residual acts only while the detector flags a fault; false in configs
+    without it),
     ``action_mode`` (``"effective"``), ``observation_size``, and ``config`` (the whole
     dict); ``path`` is the policy directory.
 
@@ -117,6 +126,7 @@ class SB3Policy:
                 raise ValueError(f"{path}: the {name} observation space {space} does not match "
                                  f"config observation_size {self.observation_size}")
         self.residual_scale: ResidualScale | None = None
+        self.gate = False
         self.base: str | None = None
         self.pilot: PIDAutopilot | None = None
         if self.action == "residual":
@@ -129,6 +139,10 @@ class SB3Policy:
             if self.base == "ftpid" and not self.detector:
                 raise ValueError(f"{path}: a residual on 'ftpid' needs the detector, but "
                                  "the config says detector false")
+            self.gate = env.get("gate", False)
+            if not isinstance(self.gate, bool) or (self.gate and not self.detector):
+                raise ValueError(f"{path}: config gate must be true (with the detector) or "
+                                 f"false, got {self.gate!r}")
         normalizer.training = False
         normalizer.norm_reward = False
         self.model = model
@@ -182,7 +196,8 @@ class SB3Policy:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert self.residual_scale is not None
         pid = self.pilot.act(obs, info)
-        return compose(pid, action, self.residual_scale)
+        active = bool(detector_flags(obs)) if self.gate else True
+        return compose(pid, action, self.residual_scale, active)
 
     # --- pieces -----------------------------------------------------------------------
     def normalize(self, observation: np.ndarray) -> np.ndarray:
@@ -250,4 +265,5 @@ class BatchSB3Policy:
         if self.pilot is None:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert p.residual_scale is not None
-        return compose(self.pilot.act(obs, info), action, p.residual_scale)
+        active = detector_flags(obs) if p.gate else True
+        return compose(self.pilot.act(obs, info), action, p.residual_scale, active)

@@ -190,6 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
                         metavar="S | A,E,T",
                         help="authority of the residual (normalised action units): one "
                              "number, or one per channel (aileron, elevator, throttle)")
+    parser.add_argument("--gate", action=argparse.BooleanOptionalAction, default=False,
+                        help="the fault gate: the residual acts only while the detector "
+                             "flags a fault (needs --detector)")
     parser.add_argument("--faults", default="random",
                         help="train (the training suite's sampler, agents.suites."
                              "train_sampler: every target, kind and size of the suites) | "
@@ -338,6 +341,9 @@ def validate(args: argparse.Namespace) -> None:
     check_residual_scale(args.residual_scale)
     if args.action == "residual" and args.base == "ftpid" and not args.detector:
         raise ValueError("--base ftpid reads the detector's outputs: add --detector")
+    if args.gate and not (args.action == "residual" and args.detector):
+        raise ValueError("--gate reads the detector's flags for a residual: add --detector "
+                         "and --action residual")
 
 
 def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
@@ -372,6 +378,7 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
         "residual_scale": (_scale_json(args.residual_scale) if args.action == "residual"
                            else None),
         "base": args.base if args.action == "residual" else None,
+        "gate": bool(args.gate),
         "task": dict(args.task),
     }
 
@@ -397,7 +404,7 @@ def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> V
         envs = UKFBankVectorObservation(envs)
     if env_cfg["action"] == "residual":
         envs = ResidualPIDVectorAction(envs, residual_scale=env_cfg["residual_scale"],
-                                       base=env_cfg["base"])
+                                       base=env_cfg["base"], gate=env_cfg.get("gate", False))
     venv: VecEnv = VecMonitor(SB3VecEnv(envs), filename=str(log_dir / "monitor.csv"))
     return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
 

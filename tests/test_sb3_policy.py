@@ -149,6 +149,44 @@ def test_per_channel_residual_scale_is_read_from_the_config(residual_dir: Path,
         SB3Policy.load(copy)
 
 
+def test_fault_gate_is_read_from_the_config(residual_dir: Path, tmp_path: Path) -> None:
+    """A config with ``gate: true``: the policy acts as its PID base alone while the
+    observation's detector flags are down, and adds the residual while one is up."""
+    copy = tmp_path / "gated"
+    shutil.copytree(residual_dir, copy)
+    config = json.loads((copy / "config.json").read_text())
+    config["env"]["gate"] = True
+    (copy / "config.json").write_text(json.dumps(config))
+    policy = SB3Policy.load(copy)
+    assert policy.gate is True and SB3Policy.load(residual_dir).gate is False
+    pid = PIDAutopilot()
+    policy.reset()
+    flags = [-2, -1]  # aileron_fault, elevator_fault: the observation's last two entries
+    seen = set()
+    for k, obs in enumerate(_observations(detector=True)):
+        obs[flags] = (0.0, 1.0) if k % 3 == 0 else (0.0, 0.0)  # the elevator flagged now and then
+        flagged = bool(obs[flags].any())
+        res = 0.3 * np.clip(policy.policy_action(obs), -1, 1) if flagged else 0.0
+        np.testing.assert_allclose(policy.act(obs, {}), np.clip(pid.act(obs, {}) + res, -1, 1),
+                                   rtol=0, atol=1e-6)
+        seen.add(flagged)
+    assert seen == {False, True}
+    batch = policy.batch(2)
+    obs = np.stack(_observations(detector=True)[-2:])
+    obs[0, flags] = 0.0
+    obs[1, flags] = [1.0, 0.0]
+    out = batch.act(obs, {})  # a fresh batch: its base takes over on these observations
+    fresh = PIDAutopilot().batch(2).act(obs, {})
+    np.testing.assert_array_equal(out[0], fresh[0].astype(np.float32))  # gate closed
+    np.testing.assert_allclose(
+        out[1], np.clip(fresh[1] + 0.3 * np.clip(policy.policy_action(obs[1]), -1, 1), -1, 1),
+        rtol=0, atol=1e-5)  # gate open
+    config["env"]["gate"] = "yes"
+    (copy / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="gate"):
+        SB3Policy.load(copy)
+
+
 @pytest.mark.slow
 def test_direct_policy_is_the_network_action(direct_dir: Path) -> None:
     policy = SB3Policy.load(direct_dir)

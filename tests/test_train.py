@@ -193,21 +193,23 @@ def test_vector_residual_through_sb3_matches_single_residual_envs(base: str) -> 
             np.testing.assert_array_equal(obs[i], o)
 
 
-@pytest.mark.parametrize("base", ["pid", "ftpid"])
-def test_vector_residual_base_acts_as_one_controller_per_env(base: str) -> None:
+@pytest.mark.parametrize(("base", "gate"), [("pid", False), ("ftpid", False), ("ftpid", True)])
+def test_vector_residual_base_acts_as_one_controller_per_env(base: str, gate: bool) -> None:
     """The batched base of the vector wrapper against one single controller per env (the
     wrapper's former per-env path): over flights with faults flagged by the detector (a
     0.3 s warm-up), autoresets (terminations and 120-step time limits) and a
     ``reset_mask`` reset, every step's ``info["residual"]`` ``pid`` and ``action`` equal,
     bit for bit, each env's own controller on its rows of the observation and info, reset
-    when its env restarts, composed with the residual."""
+    when its env restarts, composed with the residual (with the fault gate, only on the
+    rows whose info says the detector flags a fault)."""
     n, limit, steps = 4, 120, 300
     sampler = uasfault_env.FaultSampler(onset_range=(0.4, 0.8), p_nominal=0.0)
     venv = ResidualPIDVectorAction(UKFBankVectorObservation(
         gym.make_vec("UASFault-v0", num_envs=n, faults="random", sampler=sampler,
                      max_episode_steps=limit),
-        decision_params=DecisionParams(warmup=0.3)), residual_scale=0.5, base=base)
+        decision_params=DecisionParams(warmup=0.3)), residual_scale=0.5, base=base, gate=gate)
     singles = [FaultTolerantPID() if base == "ftpid" else PIDAutopilot() for _ in range(n)]
+    gated = 0
     obs, info = venv.reset(seed=21)
     rng = np.random.default_rng(3)
     ended = np.zeros(n, dtype=np.bool_)
@@ -222,17 +224,55 @@ def test_vector_residual_base_acts_as_one_controller_per_env(base: str) -> None:
         want = np.stack([p.act(obs[i], {"detector": rows[i]["detector"]})
                          for i, p in enumerate(singles)])
         residual = rng.uniform(-1.5, 1.5, size=(n, 3)).astype(np.float32)
+        active = np.array([r["detector"]["fault"]["aileron"] or r["detector"]["fault"]["elevator"]
+                           for r in rows]) if gate \
+            else np.ones(n, dtype=np.bool_)
+        gated += int(np.count_nonzero(~active))
         for i in np.flatnonzero(ended).tolist():  # NEXT_STEP: this step restarts env i
             singles[i].reset()
             restarts += 1
         obs, _, terminated, truncated, info = venv.step(residual)
         np.testing.assert_array_equal(info["residual"]["pid"], want, err_msg=f"step {k}")
+        scaled = np.clip(want + 0.5 * np.clip(residual, -1, 1), -1, 1).astype(np.float32)
         np.testing.assert_array_equal(info["residual"]["action"],
-                                      compose(want, residual, 0.5), err_msg=f"step {k}")
+                                      np.where(active[:, None], scaled, want),
+                                      err_msg=f"step {k}")
         ended = terminated | truncated
         flagged += int(sum(np.count_nonzero(v) for v in info["detector"]["fault"].values()))
     assert restarts >= n and flagged > 0  # every env restarted; the detector flagged
+    assert gated > 0 if gate else gated == 0  # the gate closed on some rows
     venv.close()
+
+
+def test_fault_gate_lets_the_residual_act_only_while_a_fault_is_flagged() -> None:
+    """One env with the gate: while the detector's info says no fault the applied action is
+    the FTPID's, bit for bit; once it flags the stuck elevator, the scaled residual."""
+    env = ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0", faults=FAULTS)),
+                            residual_scale=0.5, base="ftpid", gate=True)
+    _, info = env.reset(seed=7)
+    residual = np.array([0.2, -0.4, 0.6], dtype=np.float32)
+    phases = set()
+    for _ in range(STEPS):
+        flagged = bool(info["detector"]["fault"]["aileron"]
+                       or info["detector"]["fault"]["elevator"])
+        _, _, terminated, _, info = env.step(residual)
+        r = info["residual"]
+        want = np.clip(r["pid"] + 0.5 * residual.astype(np.float64), -1, 1).astype(np.float32) \
+            if flagged else r["pid"]
+        np.testing.assert_array_equal(r["action"], want)
+        phases.add(flagged)
+        assert not terminated
+    assert phases == {False, True}
+
+
+def test_fault_gate_needs_the_detector() -> None:
+    with pytest.raises(ValueError, match="detector"):
+        ResidualPIDAction(gym.make("UASFault-v0"), gate=True)
+    with pytest.raises(ValueError, match="detector"):
+        ResidualPIDVectorAction(gym.make_vec("UASFault-v0", num_envs=2), gate=True)
+    with pytest.raises(ValueError, match="gate"):
+        ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0")),
+                          gate=1)  # type: ignore[arg-type]
 
 
 def _nested_equal(a: Any, b: Any) -> bool:
@@ -370,6 +410,8 @@ def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "--plant-uncertainty" in proc.stderr
     proc = _run("--residual-scale", "0.1,0.1", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "residual_scale" in proc.stderr and "throttle" in proc.stderr
+    proc = _run("--gate", "--no-detector", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "--gate" in proc.stderr and "--detector" in proc.stderr
     proc = _run("--kinds", "hard_over,stuck", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "stuck" in proc.stderr and "floating" in proc.stderr
     proc = _run("--faults", "none", "--kinds", "bias", "--out", str(tmp_path / "x"))
