@@ -254,24 +254,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _names(text: str, allowed: Sequence[str], what: str) -> tuple[str, ...]:
+    """Comma-separated names, each one of ``allowed`` (``what`` names them in the error)."""
+    names = tuple(t.strip() for t in text.split(","))
+    bad = [t for t in names if t not in allowed]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown {what}(s) {bad}; allowed: "
+                                         f"{', '.join(allowed)}")
+    return names
+
+
 def _levels(text: str) -> tuple[str, ...]:
     """``--turbulence``: comma-separated turbulence levels."""
-    levels = tuple(t.strip() for t in text.split(","))
-    bad = [t for t in levels if t not in TURBULENCE_LEVELS]
-    if bad:
-        raise argparse.ArgumentTypeError(f"unknown level(s) {bad}; allowed: "
-                                         f"{', '.join(TURBULENCE_LEVELS)}")
-    return levels
+    return _names(text, TURBULENCE_LEVELS, "level")
 
 
 def _kinds(text: str) -> tuple[str, ...]:
     """``--kinds``: comma-separated fault kinds (repeats weight a kind)."""
-    kinds = tuple(t.strip() for t in text.split(","))
-    bad = [k for k in kinds if k not in FAULT_KINDS]
-    if bad:
-        raise argparse.ArgumentTypeError(f"unknown kind(s) {bad}; allowed: "
-                                         f"{', '.join(FAULT_KINDS)}")
-    return kinds
+    return _names(text, FAULT_KINDS, "kind")
 
 
 def _task_item(text: str) -> tuple[str, float]:
