@@ -11,17 +11,24 @@ Compilation: the group sizes, the integrator and the threaded kernel each compil
 and a bank compiles only those it uses: its :func:`group_widths` (a size given as None is
 pruned before typing), its :func:`detectors.process_model.order_key`, and
 :func:`bank_parallel` only from two chunks on. Each caller links the compiled code of its
-callees and optimises it again, so the call chain is kept short: a single aircraft's
-step calls :func:`group_step` directly.
+callees and optimises it again, so the call chain is kept short, and a single aircraft's
+step (:func:`detectors.wrappers._single_step`) calls :func:`group_step` at its address
+(:func:`call_group_step`), compiled once, rather than linked.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections.abc import Sequence
 from typing import Any
 
+import numba
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from detectors import ukf_lanes as lanes
 from detectors.layout import ALTITUDE, INPUT_INCREMENT, INPUT_SUSPECT, THRUST
@@ -329,6 +336,56 @@ def group_step(g_lo: int, width: tuple[int, ...], meas: np.ndarray, inputs: np.n
             for k in range(n):
                 P[b, j, k] = Pl[j, k, lane]
     return total
+
+
+def _types_key(argtypes: Sequence[Any]) -> int:
+    """A number that names the numba argument types ``argtypes`` (the same in every
+    process)."""
+    text = "|".join(str(t) for t in argtypes).encode()
+    return int.from_bytes(hashlib.sha256(text).digest()[:7], "little")
+
+
+def group_step_address(args: Sequence[Any]) -> tuple[int, int]:
+    """Where :func:`group_step` compiled for the types of ``args`` (its arguments) is, and
+    the number that names those types: the two last arguments of a caller that calls it
+    through :func:`call_group_step`. Compiles it (or loads it from the cache) if needed."""
+    signature = tuple(numba.typeof(a) for a in args)
+    group_step.compile(signature)
+    compiled: Any = group_step.overloads[signature]
+    return (compiled.library.get_pointer_to_function(compiled.fndesc.llvm_func_name),
+            _types_key(signature))
+
+
+def _call_group_step(typingctx: Any, address: Any, key: Any, args: Any) -> Any:
+    """``call_group_step(address, key, args)`` in a kernel: ``group_step(*args)`` called
+    at ``address`` (:func:`group_step_address`) instead of linked, so that the caller does
+    not carry its own copy of the bank's step, which numba would optimise and generate
+    machine code for again. ``key`` must name the types of ``args``: a caller compiled for
+    other types raises a ValueError rather than calling."""
+    argtypes = tuple(types.unliteral(t) for t in args.types)
+    expected = _types_key(argtypes)
+
+    def codegen(context: Any, builder: Any, signature: Any, llargs: Any) -> Any:
+        at, got, packed = llargs
+        mismatch = builder.icmp_signed("!=", got, ir.Constant(got.type, expected))
+        with cgutils.if_unlikely(builder, mismatch):
+            context.call_conv.return_user_exc(
+                builder, ValueError, ("call_group_step: the address is group_step's for "
+                                      "other argument types",))
+        values = [context.cast(builder, builder.extract_value(packed, i), args.types[i], t)
+                  for i, t in enumerate(argtypes)]
+        function = context.call_conv.get_function_type(types.int64, argtypes)
+        callee = builder.inttoptr(at, function.as_pointer())
+        status, result = context.call_conv.call_function(builder, callee, types.int64,
+                                                         argtypes, values)
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return result
+
+    return types.int64(address, key, args), codegen
+
+
+call_group_step: Any = intrinsic(_call_group_step)
 
 
 def group_widths(num: int) -> Widths:

@@ -5,13 +5,20 @@ from __future__ import annotations
 from typing import Any, Protocol, SupportsFloat
 
 import gymnasium as gym
+import numba
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import RecordConstructorArgs
 from numba import njit
 
 from detectors.bank import ENGINES, FROM_UKF1, BankParams, UKFBank, state_estimate
-from detectors.bank_kernel import group_buffers, group_step, store_views
+from detectors.bank_kernel import (
+    call_group_step,
+    group_buffers,
+    group_step,
+    group_step_address,
+    store_views,
+)
 from detectors.decision import (
     CONFIDENCE,
     DETECT,
@@ -25,6 +32,7 @@ from detectors.decision import (
     decide,
     healthy_step,
 )
+from uasfault_env._numba_cache import compile_in_child
 from uasfault_env._pickling import keep_views
 from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.env import UASFaultEnv
@@ -104,24 +112,27 @@ def _single_outputs(obs: np.ndarray, hat: np.ndarray, std: np.ndarray, decided: 
 @njit(cache=True)
 def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, replace: bool,
                  out: np.ndarray, row: np.ndarray, x_hat: np.ndarray, bank: tuple[Any, ...],
-                 decision: tuple[Any, ...]) -> None:
+                 decision: tuple[Any, ...], group_step_at: int, group_step_key: int) -> None:
     """One env step of a single aircraft's detector in one compiled call: per sensor sample
     of ``samples`` (sub-steps, 13), the healthy servos with the ``commands`` (1, 5)
     applied over the step, the bank (its one group, the aircraft's ``pair`` of filters)
     and the decision logic; then :func:`_single_outputs`. ``bank`` and ``decision`` are
     :class:`~detectors.bank.BankKernelState` (of one aircraft: ``large`` and ``small`` are
-    None) and :class:`~detectors.decision.DecisionKernelState` as plain tuples.
+    None) and :class:`~detectors.decision.DecisionKernelState` as plain tuples. The bank's step is
+    called at ``group_step_at`` (:func:`~detectors.bank_kernel.group_step_address` of
+    :meth:`UKFBankObservation._group_step_args`; ``group_step_key`` names its types).
     """
     order, _, _, pair, kp_record, consts, R, store, repairs = bank  # BankKernelState
     (servo, inputs, steps, dt, const, decided, flag, kind, hist,
      hist_count) = decision  # DecisionKernelState
-    states, _, _, _, hat, std = store_views(store, 1)
-    buffers = group_buffers(2)
+    # (sizes not as literals: the overloads compiled from Python)
+    states, _, _, _, hat, std = store_views(store, commands.shape[0])
+    buffers = group_buffers(2 * commands.shape[0])
     for k in range(samples.shape[0]):
         sample = samples[k:k + 1]
         healthy_step(dt, commands, servo, decided, const, inputs)
-        group_step(0, pair, sample, inputs, order, kp_record, consts, R, store, repairs,
-                   buffers)
+        call_group_step(group_step_at, group_step_key, (
+            0, pair, sample, inputs, order, kp_record, consts, R, store, repairs, buffers))
         decide(steps, dt, hat, std, sample, const, decided, flag, kind, hist, hist_count)
     _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
 
@@ -273,6 +284,14 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         # The bank's per-filter repair counts.
         self._repairs = (self.bank.kernel_state().repairs if engine == "batched"
                          else np.zeros(2, dtype=np.int64))
+        # Where the bank's step is compiled (an address of this process, found at the
+        # first step: see _single_step), and the number that names its argument types.
+        self._group_step = (0, 0)
+        # From an empty cache, the bank's step (the largest kernel) compiles in a child
+        # process while the env's kernels and _single_step compile here
+        # (uasfault_env._numba_cache.compile_in_child).
+        self._child = (None if self._kernel_state is None else compile_in_child(
+            [(group_step, self._group_step_args(feed.samples()))]))
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -294,12 +313,44 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
                 self.decision.step(sample, self.bank.delta_hat, self.bank.delta_std)
             out, info["detector"] = self._outputs(obs)
         else:
-            out = np.empty(self._size, dtype=np.float32)
-            x_hat = np.empty((1, 8))
-            _single_step(samples[0], commands, obs, self.replace_measurements, out,
-                         self._row, x_hat, *self._kernel_state)
-            info["detector"] = self._info(x_hat)
+            if not self._group_step[0]:
+                self._first_step(samples, commands, obs)
+            args = self._step_args(samples, commands, obs)
+            _single_step(*args)
+            out = args[4]
+            info["detector"] = self._info(args[6])
         return out, reward, terminated, truncated, info
+
+    def _first_step(self, samples: np.ndarray, commands: np.ndarray, obs: np.ndarray) -> None:
+        """Before the first step (of this process): find the bank's step kernel, after the
+        child that compiles it, if any (compiling :func:`_single_step` meanwhile)."""
+        if self._child is not None:
+            args = self._step_args(samples, commands, obs)
+            _single_step.compile(tuple(map(numba.typeof, args)))
+            self._child.wait()
+            self._child = None
+        self._group_step = group_step_address(self._group_step_args(samples))
+
+    def _step_args(self, samples: np.ndarray, commands: np.ndarray,
+                   obs: np.ndarray) -> tuple[Any, ...]:
+        """The arguments of :func:`_single_step` for the env's ``samples``, ``commands``
+        and observation ``obs``, with new output arrays (``out``, then ``x_hat`` 7th)."""
+        assert self._kernel_state is not None
+        return (samples[0], commands, obs, self.replace_measurements,
+                np.empty(self._size, dtype=np.float32), self._row, np.empty((1, 8)),
+                *self._kernel_state, *self._group_step)
+
+    def _group_step_args(self, samples: np.ndarray) -> tuple[Any, ...]:
+        """Arguments of the types :func:`_single_step` calls the bank's step with."""
+        assert self._kernel_state is not None
+        order, _, _, pair, kp_record, consts, R, store, repairs = self._kernel_state[0]
+        inputs = self._kernel_state[1][1]
+        return (0, pair, samples[0, :1], inputs, order, kp_record, consts, R, store, repairs,
+                group_buffers(2))
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The address of the bank's step is this process's: a copy finds its own.
+        return {**self.__dict__, "_group_step": (0, 0)}
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
         n = self._size - len(DETECTOR_OBSERVATION)

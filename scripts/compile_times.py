@@ -1,7 +1,8 @@
 """Compile time of each numba kernel from an empty cache, and where a warm first step goes.
 
 Run: ``.venv/bin/python scripts/compile_times.py [--json results/compile_times.json]
-[--top 15] [--scenario env ...] [--tree CHECKOUT] [--edit detectors/decision.py]``
+[--top 15] [--scenario env ...] [--tree CHECKOUT] [--edit detectors/decision.py]
+[--no-child]``
 
 Each scenario runs in a fresh process on the packages of ``--tree`` (default: this
 checkout) with a private, empty numba cache (``NUMBA_CACHE_DIR`` in a temporary folder),
@@ -16,7 +17,9 @@ Each run reports its phases (imports; construction and reset; first step) and nu
 ``numba:compile`` events: per kernel (module and name, over its signatures) the seconds
 of its compilations including the kernels compiled on the way (``incl``) and without them
 (``own``; the owns add up to the compile total), and whether it was compiled from Python
-(an entry point) or only as another kernel's callee. The warm run reports the time spent
+(an entry point) or only as another kernel's callee, and of the own seconds those spent
+in LLVM (optimisation and machine code: numba's ``numba:llvm_lock`` events; the rest is
+numba's typing and lowering). The warm run reports the time spent
 loading kernels from the cache (``numba.core.caching.Cache.load_overload``). With
 ``--edit FILE`` the scenarios run on a copy of the tree, and a third run follows a word
 added to FILE's first docstring: what an edit costs the next run. Prints the kernels
@@ -62,20 +65,33 @@ def run_scenario(scenario: str) -> dict[str, Any]:
     from numba.core import caching, event
 
     compiles: list[dict[str, Any]] = []
-    stack: list[list[float]] = []  # [start, seconds of nested compilations]
+    # [start, seconds of nested compilations, own seconds holding numba's LLVM lock]
+    stack: list[list[float]] = []
+    llvm: list[float] = []  # start of the outermost hold of the LLVM lock, if held
 
     class Recorder(event.Listener):
         def on_start(self, ev: event.Event) -> None:
-            stack.append([time.perf_counter(), 0.0])
+            stack.append([time.perf_counter(), 0.0, 0.0])
 
         def on_end(self, ev: event.Event) -> None:
-            begun, nested = stack.pop()
+            begun, nested, own_llvm = stack.pop()
             incl = time.perf_counter() - begun
             if stack:
                 stack[-1][1] += incl
             compiles.append({"kernel": _kernel_name(ev.data["dispatcher"].py_func),
                              "signature": str(ev.data["args"]), "incl": incl,
-                             "own": incl - nested, "entry": not stack})
+                             "own": incl - nested, "llvm": own_llvm, "entry": not stack})
+
+    class LLVMRecorder(event.Listener):
+        """Time spent in LLVM (optimisation, machine code), of the compile under way."""
+
+        def on_start(self, ev: event.Event) -> None:
+            llvm.append(time.perf_counter())
+
+        def on_end(self, ev: event.Event) -> None:
+            begun = llvm.pop()
+            if not llvm and stack:  # the outermost hold, within a compile
+                stack[-1][2] += time.perf_counter() - begun
 
     loads: list[dict[str, Any]] = []
     load_overload = caching.Cache.load_overload
@@ -89,6 +105,7 @@ def run_scenario(scenario: str) -> dict[str, Any]:
 
     caching.Cache.load_overload = timed_load  # type: ignore[method-assign]
     event.register("numba:compile", Recorder())
+    event.register("numba:llvm_lock", LLVMRecorder())
 
     begun = time.perf_counter()
     if scenario == "vector_detector_64":
@@ -109,6 +126,7 @@ def run_scenario(scenario: str) -> dict[str, Any]:
         "phases": {"imports": imported - start, "make_and_reset": reset - begun,
                    "first_step": stepped - reset, "total": stepped - start},
         "compile_total": sum(c["own"] for c in compiles),
+        "llvm_total": sum(c["llvm"] for c in compiles),
         "compiles": compiles,
         "cache_load_total": sum(load["seconds"] for load in loads),
         "cache_loads": len(loads),
@@ -117,9 +135,11 @@ def run_scenario(scenario: str) -> dict[str, Any]:
     }
 
 
-def _in_subprocess(scenario: str, tree: Path, cache: Path) -> dict[str, Any]:
+def _in_subprocess(scenario: str, tree: Path, cache: Path, no_child: bool) -> dict[str, Any]:
     path = os.pathsep.join(filter(None, [str(tree), os.environ.get("PYTHONPATH")]))
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": path}
+    if no_child:
+        env["UASFAULT_COMPILE_CHILD"] = "0"
     done = subprocess.run([sys.executable, __file__, "--child", scenario], env=env,
                           capture_output=True, text=True, check=False)
     if done.returncode != 0:
@@ -129,10 +149,12 @@ def _in_subprocess(scenario: str, tree: Path, cache: Path) -> dict[str, Any]:
     return result
 
 
-def time_scenario(scenario: str, tree: Path, edit: str | None) -> dict[str, dict[str, Any]]:
+def time_scenario(scenario: str, tree: Path, edit: str | None,
+                  no_child: bool = False) -> dict[str, dict[str, Any]]:
     """The ``cold`` and ``warm`` runs of ``scenario`` on the packages of ``tree``, in a
     private cache; with ``edit`` (a file of the tree), on a copy of the tree, and then an
-    ``edited`` run after a word is added to that file's first docstring."""
+    ``edited`` run after a word is added to that file's first docstring; with
+    ``no_child``, no kernel compiles in a child process."""
     with tempfile.TemporaryDirectory(prefix="uasfault-compile-times-") as tmp:
         if edit is not None:
             for package in PACKAGES:
@@ -140,15 +162,15 @@ def time_scenario(scenario: str, tree: Path, edit: str | None) -> dict[str, dict
                                 ignore=shutil.ignore_patterns("__pycache__"))
             tree = Path(tmp) / "src"
         cache = Path(tmp) / "cache"
-        runs = {"cold": _in_subprocess(scenario, tree, cache),
-                "warm": _in_subprocess(scenario, tree, cache)}
+        runs = {"cold": _in_subprocess(scenario, tree, cache, no_child),
+                "warm": _in_subprocess(scenario, tree, cache, no_child)}
         if runs["warm"]["compiles"]:
             raise SystemExit(f"scenario {scenario} compiled again with a filled cache: "
                              f"{sorted({c['kernel'] for c in runs['warm']['compiles']})}")
         if edit is not None:
             source = tree / edit
             source.write_text(source.read_text().replace('"""', '"""Edited. ', 1))
-            runs["edited"] = _in_subprocess(scenario, tree, cache)
+            runs["edited"] = _in_subprocess(scenario, tree, cache, no_child)
     return runs
 
 
@@ -162,9 +184,10 @@ def per_kernel(runs: dict[str, dict[str, dict[str, Any]]]) -> list[dict[str, Any
                                                 "scenarios": {}})
             row["entry"] |= c["entry"]
             cell = row["scenarios"].setdefault(scenario, {"own": 0.0, "incl": 0.0,
-                                                          "signatures": 0})
+                                                          "llvm": 0.0, "signatures": 0})
             cell["own"] += c["own"]
             cell["incl"] += c["incl"]
+            cell["llvm"] += c["llvm"]
             cell["signatures"] += 1
     for row in rows.values():
         row["max_own"] = max(cell["own"] for cell in row["scenarios"].values())
@@ -174,26 +197,27 @@ def per_kernel(runs: dict[str, dict[str, dict[str, Any]]]) -> list[dict[str, Any
 def _print_report(rows: list[dict[str, Any]], runs: dict[str, dict[str, dict[str, Any]]],
                   top: int) -> None:
     names = list(runs)
-    print(f"Own compile seconds per kernel (incl. callees in brackets), top {top} "
-          f"of {len(rows)}:")
-    print(f"{'kernel':58s} {'entry':>5s}" + "".join(f" {n[:18]:>18s}" for n in names))
+    print(f"Own compile seconds per kernel (incl. callees in brackets; of the own, in "
+          f"LLVM after the slash), top {top} of {len(rows)}:")
+    print(f"{'kernel':58s} {'entry':>5s}" + "".join(f" {n[:24]:>24s}" for n in names))
     for row in rows[:top]:
         cells = ""
         for name in names:
             cell = row["scenarios"].get(name)
-            cells += (f" {cell['own']:7.2f} ({cell['incl']:7.2f})" if cell
-                      else f" {'-':>18s}")
+            cells += (f" {cell['own']:6.2f} / {cell['llvm']:5.2f} ({cell['incl']:6.2f})"
+                      if cell else f" {'-':>24s}")
         print(f"{row['kernel'][:58]:58s} {'yes' if row['entry'] else 'no':>5s}{cells}")
     print()
     edited = all("edited" in run for run in runs.values())
-    print(f"{'scenario':20s} {'cold':>7s} {'compile':>8s}"
+    print(f"{'scenario':20s} {'cold':>7s} {'compile':>8s} {'llvm':>6s}"
           + (f" {'edited':>7s} {'compile':>8s}" if edited else "")
           + f" {'warm':>6s} {'imports':>8s} {'make+reset':>10s} {'step':>6s} {'loads':>6s}"
           f" {'load s':>7s}")
     for name, run in runs.items():
         cold, warm = run["cold"], run["warm"]
         phases = warm["phases"]
-        print(f"{name:20s} {cold['phases']['total']:7.2f} {cold['compile_total']:8.2f}"
+        print(f"{name:20s} {cold['phases']['total']:7.2f} {cold['compile_total']:8.2f} "
+              f"{cold['llvm_total']:6.2f}"
               + (f" {run['edited']['phases']['total']:7.2f} "
                  f"{run['edited']['compile_total']:8.2f}" if edited else "")
               + f" {phases['total']:6.2f} {phases['imports']:8.2f} "
@@ -201,7 +225,8 @@ def _print_report(rows: list[dict[str, Any]], runs: dict[str, dict[str, dict[str
               f"{warm['cache_loads']:6d} {warm['cache_load_total']:7.2f}")
     print("(seconds from the start of the process to the end of the first step; cold: an "
           "empty cache;" + (" edited: after the edit;" if edited else "")
-          + " warm: the cache filled, and its phases)")
+          + " warm: the cache filled, and its phases; compile, llvm: of this process, not "
+          "of a child that compiled a kernel, see --no-child)")
 
 
 def main() -> None:
@@ -215,6 +240,10 @@ def main() -> None:
     parser.add_argument("--edit", metavar="FILE",
                         help="also run after an edit of FILE's first docstring (a path in "
                         "the tree, e.g. detectors/decision.py), on a copy of the tree")
+    parser.add_argument("--no-child", action="store_true",
+                        help="compile every kernel in the scenario's process (no child "
+                        "compile: uasfault_env._numba_cache.compile_in_child), so that "
+                        "every kernel is in the table")
     parser.add_argument("--child", choices=SCENARIOS, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -222,7 +251,7 @@ def main() -> None:
         return
     if args.edit is not None and not (args.tree / args.edit).is_file():
         parser.error(f"--edit: no file {args.edit} in {args.tree}")
-    runs = {scenario: time_scenario(scenario, args.tree.resolve(), args.edit)
+    runs = {scenario: time_scenario(scenario, args.tree.resolve(), args.edit, args.no_child)
             for scenario in args.scenario or SCENARIOS}
     rows = per_kernel(runs)
     _print_report(rows, runs, args.top)

@@ -31,7 +31,20 @@ defines a kernel cached in it. Folders of the earlier layout (``<base>/<16 hex d
 one for every module) age out by the same rule.
 
 The first time a process compiles one of the packages' kernels, rather than loading it, it
-prints :data:`COMPILE_NOTICE` to stderr, once.
+prints :data:`COMPILE_NOTICE` to stderr, once. The packages' kernels compile without
+numba's C-callable wrapper (``no_cfunc_wrapper``: only a kernel passed as a first-class
+function needs it, and none is).
+
+**Compiling in a child.** :func:`compile_in_child` starts a child process that compiles
+kernels for given arguments into this same cache while the caller goes on (its other
+kernels compile meanwhile, on another core); :meth:`ChildCompile.wait` then waits for it
+before the first call, which loads the kernel from the cache. The child starts only when
+a kernel is neither in memory nor in the cache for those argument types, another core
+stands idle and ``UASFAULT_COMPILE_CHILD`` is not ``0`` (``1``: whatever the load). A
+child that fails, is killed or outlives :data:`CHILD_TIMEOUT_S` changes nothing but the
+time: the call then compiles in the caller. The child exits when its parent does (it
+watches its parent's pid) and is killed at the parent's exit; it compiles the same code
+as the parent would, so results do not depend on which process compiled.
 """
 
 from __future__ import annotations
@@ -39,12 +52,16 @@ from __future__ import annotations
 import ast
 import atexit
 import hashlib
+import importlib
 import json
 import os
+import pickle
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -65,6 +82,10 @@ COMPILE_NOTICE = "uasfault: compiling numba kernels, first run only (up to a few
 #: Group of the folders that hold the keys of one version of the sources.
 KEYS_GROUP = "sources"
 _KEYS_FILE = "keys.json"
+#: A child compile that takes longer than this is killed, and the caller compiles (s).
+CHILD_TIMEOUT_S = 900.0
+#: Environment variable: ``0`` keeps every compilation in the calling process.
+CHILD_VARIABLE = "UASFAULT_COMPILE_CHILD"
 _ENTRY = re.compile(r"(?:(?P<group>[A-Za-z_][\w.]*)-)?(?P<key>[0-9a-f]{16})")
 
 
@@ -234,7 +255,9 @@ class PackageLocator(caching._CacheLocator):
 
 class _CompileNotice(event.Listener):
     """Prints :data:`COMPILE_NOTICE` when a process first compiles a kernel of
-    ``packages`` (numba sends ``numba:compile`` only when it compiles, not when it loads)."""
+    ``packages`` (numba sends ``numba:compile`` only when it compiles, not when it loads),
+    and has the packages' kernels compile without a C-callable wrapper (numba builds one
+    for every kernel by default)."""
 
     shown: ClassVar[bool] = False
 
@@ -242,15 +265,153 @@ class _CompileNotice(event.Listener):
         self._packages = packages
 
     def on_start(self, ev: event.Event) -> None:
-        if _CompileNotice.shown:
+        dispatcher = ev.data["dispatcher"]
+        if dispatcher.py_func.__module__.partition(".")[0] not in self._packages:
             return
-        module: str = ev.data["dispatcher"].py_func.__module__
-        if module.partition(".")[0] in self._packages:
+        dispatcher.targetoptions["no_cfunc_wrapper"] = True  # read as this compile begins
+        _CompileNotice.show()
+
+    @staticmethod
+    def show() -> None:
+        """Print the notice, unless this process did already."""
+        if not _CompileNotice.shown:
             _CompileNotice.shown = True
             print(COMPILE_NOTICE, file=sys.stderr, flush=True)
 
     def on_end(self, ev: event.Event) -> None:
         pass
+
+
+class ChildCompile:
+    """A child process compiling kernels into the cache (see :func:`compile_in_child`).
+
+    Copies of it (pickle, deepcopy) and its state in a forked process are inert: only the
+    process that started the child waits for it.
+    """
+
+    def __init__(self, process: subprocess.Popen[bytes]) -> None:
+        self._process: subprocess.Popen[bytes] | None = process
+        self._owner = os.getpid()
+
+    def wait(self) -> bool:
+        """Wait for the child (killed after :data:`CHILD_TIMEOUT_S`); returns whether it
+        compiled everything (else the kernels compile in the caller as they are called)."""
+        process = self._process
+        if process is None or os.getpid() != self._owner:
+            return False
+        try:
+            return process.wait(CHILD_TIMEOUT_S) == 0
+        except subprocess.TimeoutExpired:
+            _stop(process)
+            return False
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"_process": None, "_owner": -1}
+
+
+def _stop(process: subprocess.Popen[bytes]) -> None:
+    if process.poll() is None:
+        process.kill()
+    process.wait()
+
+
+_CHILDREN: list[subprocess.Popen[bytes]] = []
+#: The children started, by their requests: a request already under way is not repeated.
+_STARTED: dict[bytes, ChildCompile] = {}
+
+
+def _stop_children() -> None:
+    for process in _CHILDREN:
+        _stop(process)
+
+
+atexit.register(_stop_children)
+
+
+def _cached(kernel: Any, signature: tuple[Any, ...]) -> bool:
+    """Whether ``kernel`` has compiled code for ``signature`` in memory or in the cache."""
+    if signature in kernel.overloads:
+        return True
+    cache = kernel._cache
+    try:
+        key = cache._index_key(signature, kernel.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # no usable cache: numba compiles as it would
+        return True
+
+
+def _cpu_times() -> tuple[int, int]:
+    """Idle and total jiffies of all cores since boot (``/proc/stat``)."""
+    with open("/proc/stat") as stat:
+        fields = [int(v) for v in stat.readline().split()[1:]]
+    return fields[3] + fields[4], sum(fields)
+
+
+def _idle_cores(window: float = 0.1) -> float:
+    """About how many cores of this process's stand idle: the machine's idle share over
+    ``window`` seconds (``/proc/stat``; elsewhere the load average of the last minute)
+    times its cores, at most the cores this process may use."""
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        usable = os.cpu_count() or 1
+    try:
+        idle0, total0 = _cpu_times()
+        time.sleep(window)
+        idle1, total1 = _cpu_times()
+        idle = (idle1 - idle0) / max(total1 - total0, 1) * (os.cpu_count() or 1)
+    except (OSError, ValueError, IndexError):
+        idle = (os.cpu_count() or 1) - os.getloadavg()[0]
+    return min(idle, usable - 1.0)
+
+
+def compile_in_child(calls: Sequence[tuple[Any, Sequence[Any]]]) -> ChildCompile | None:
+    """Start compiling numba kernels, each for the types of its arguments (``calls``:
+    ``(kernel, args)``, a kernel a ``cache=True`` dispatcher of the packages defined at a
+    module's top level), in a child process, into the cache, in order. None, and nothing
+    started, when they are all in memory or in the cache already, when
+    ``UASFAULT_COMPILE_CHILD`` is ``0``, or, unless it is ``1``, when no other core stands
+    idle (:func:`_idle_cores` below 0.8: on one core, or on a busy machine, the child would
+    only take turns with this process and compile some callees a second time)."""
+    setting = os.environ.get(CHILD_VARIABLE)
+    if setting == "0":
+        return None
+    requests = [((kernel.py_func.__module__, kernel.py_func.__qualname__), signature)
+                for kernel, args in calls
+                for signature in [tuple(map(numba.typeof, args))]
+                if not _cached(kernel, signature)]
+    if not requests or (setting != "1" and _idle_cores() < 0.8):
+        return None
+    under_way = _STARTED.get(pickle.dumps(requests))
+    if under_way is not None and under_way._owner == os.getpid():
+        return under_way
+    payload = pickle.dumps({"path": sys.path, "parent": os.getpid(), "kernels": requests})
+    process = subprocess.Popen(
+        [sys.executable, "-c", "from uasfault_env._numba_cache import _child; _child()"],
+        stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert process.stdin is not None
+    process.stdin.write(payload)
+    process.stdin.close()
+    _CHILDREN.append(process)
+    _CompileNotice.show()  # this process will not see the child's compile events
+    child = _STARTED[pickle.dumps(requests)] = ChildCompile(process)
+    return child
+
+
+def _child() -> None:
+    """The child of :func:`compile_in_child`: reads its request from stdin, compiles."""
+    request = pickle.loads(sys.stdin.buffer.read())
+    parent = request["parent"]
+
+    def watch() -> None:  # exit with the parent
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+    sys.path[:] = request["path"]
+    for (module, name), signature in request["kernels"]:
+        getattr(importlib.import_module(module), name).compile(signature)
 
 
 def _writable(base: Path) -> Path:

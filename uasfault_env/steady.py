@@ -56,7 +56,7 @@ from uasfault_env.dynamics import (
     W,
     plant_derivatives,
 )
-from uasfault_env.params import KernelParams
+from uasfault_env.params import KernelParams, kernel_record
 
 __all__ = [
     "AILERON",
@@ -191,13 +191,15 @@ def wings_level(airspeed: float, altitude: float, flight_path_angle: float, head
     """
     x = np.zeros(PLANT_STATES)
     out = np.zeros(PLANT_STATES)
+    # The airframe as the simulator's record type, so that the plant's kernels compile once.
+    record = kernel_record(kp)[0]
 
     def unknowns(z: np.ndarray) -> np.ndarray:
         alpha, elevator, throttle, omega = z * _TRIM_SCALE
         return np.array([airspeed, alpha, 0.0, 0.0, 0.0, 0.0, elevator, throttle, omega])
 
     def residual(z: np.ndarray) -> np.ndarray:
-        steady_derivatives(unknowns(z), altitude, flight_path_angle, heading, kp, x, out)
+        steady_derivatives(unknowns(z), altitude, flight_path_angle, heading, record, x, out)
         return out[list(_TRIM_EQUATIONS)]
 
     best = np.array([0.05, 0.0, 0.6, 5.5])
@@ -210,7 +212,7 @@ def wings_level(airspeed: float, altitude: float, flight_path_angle: float, head
         if np.max(np.abs(best_f)) < 1e-10:
             break
     v = unknowns(best)
-    thrust = steady_derivatives(v, altitude, flight_path_angle, heading, kp, x, out)
+    thrust = steady_derivatives(v, altitude, flight_path_angle, heading, record, x, out)
     return v, x.copy(), float(thrust), out.copy()
 
 
