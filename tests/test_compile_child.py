@@ -21,6 +21,8 @@ import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from detectors import UKFBankObservation
 from uasfault_env import _numba_cache as cache
 
+ROOT = Path(__file__).resolve().parents[1]
+
 _CHILD_ISA = textwrap.dedent("""
     import json, sys
     from uasfault_env import _numba_cache as cache
@@ -40,8 +42,16 @@ _CHILD_ISA = textwrap.dedent("""
 
 
 def _run_child_isa(tmp_path: Path, how: str, setting: str) -> tuple[dict[str, object], str]:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), cache.CHILD_VARIABLE: setting}
-    done = subprocess.run([sys.executable, "-c", _CHILD_ISA, how], env=env,
+    # Run as a script from a folder that holds a decoy package: the child must import the
+    # packages the parent runs (its module path), not those of its working folder.
+    script = tmp_path / "script.py"
+    script.write_text(_CHILD_ISA)
+    decoy = tmp_path / "decoy" / "uasfault_env"
+    decoy.mkdir(parents=True)
+    (decoy / "__init__.py").write_text("raise ImportError('the decoy package')\n")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+           "PYTHONPATH": str(ROOT), cache.CHILD_VARIABLE: setting}
+    done = subprocess.run([sys.executable, str(script), how], env=env, cwd=decoy.parent,
                           capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout), done.stderr

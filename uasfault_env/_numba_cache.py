@@ -386,9 +386,8 @@ def compile_in_child(calls: Sequence[tuple[Any, Sequence[Any]]]) -> ChildCompile
     if under_way is not None and under_way._owner == os.getpid():
         return under_way
     payload = pickle.dumps({"path": sys.path, "parent": os.getpid(), "kernels": requests})
-    process = subprocess.Popen(
-        [sys.executable, "-c", "from uasfault_env._numba_cache import _child; _child()"],
-        stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen([sys.executable, "-c", _CHILD_MAIN], stdin=subprocess.PIPE,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     assert process.stdin is not None
     process.stdin.write(payload)
     process.stdin.close()
@@ -398,9 +397,15 @@ def compile_in_child(calls: Sequence[tuple[Any, Sequence[Any]]]) -> ChildCompile
     return child
 
 
-def _child() -> None:
-    """The child of :func:`compile_in_child`: reads its request from stdin, compiles."""
-    request = pickle.loads(sys.stdin.buffer.read())
+#: The child's program: the parent's module path first (the packages the parent runs, not
+#: those of the child's working folder), then :func:`_child`.
+_CHILD_MAIN = ("import pickle, sys; request = pickle.loads(sys.stdin.buffer.read()); "
+               "sys.path[:] = request['path']; "
+               "from uasfault_env._numba_cache import _child; _child(request)")
+
+
+def _child(request: dict[str, Any]) -> None:
+    """The child of :func:`compile_in_child`: compiles the kernels of ``request``."""
     parent = request["parent"]
 
     def watch() -> None:  # exit with the parent
@@ -409,7 +414,6 @@ def _child() -> None:
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()
-    sys.path[:] = request["path"]
     for (module, name), signature in request["kernels"]:
         getattr(importlib.import_module(module), name).compile(signature)
 
