@@ -11,8 +11,9 @@ observation i alone, for any N; it differs from torch's by float32 rounding
 (``tests/test_batch.py`` holds it to SB3's ``predict`` within 1e-5).
 
 Supported (``ValueError`` otherwise): PPO's ``ActorCriticPolicy`` with a flattening
-feature extractor and no state-dependent exploration (deterministic action: the mean,
-clipped to the action space as ``predict`` clips it), and SAC's ``SACPolicy`` (the
+feature extractor, with or without state-dependent exploration but unsquashed
+(deterministic action: the mean, clipped to the action space as ``predict`` clips it; the
+exploration noise does not enter it), and SAC's ``SACPolicy`` (the
 squashed mean ``tanh(mu)``, rescaled to the action space as ``predict`` does); hidden
 layers ``Linear`` with ``Tanh`` or ``ReLU``.
 """
@@ -75,9 +76,9 @@ class MLPActor:
                            + _layers(policy.actor.mu, who))
             self.squash = True
         elif isinstance(policy, ActorCriticPolicy):
-            if policy.use_sde:
-                raise ValueError(f"{who}: state-dependent exploration (use_sde) is not "
-                                 f"supported")
+            if policy.squash_output:
+                raise ValueError(f"{who}: a squashed PPO output (use_sde with "
+                                 f"squash_output=True) is not supported")
             extractor = policy.pi_features_extractor
             self.layers = (_layers(policy.mlp_extractor.policy_net, who)
                            + _layers(policy.action_net, who))

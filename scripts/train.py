@@ -122,6 +122,11 @@ class PPOHyper:
     net_arch: tuple[int, ...] = (64, 64)
     #: log std of the Gaussian policy at start: -1 (std 0.37) keeps early residuals small.
     log_std_init: float = -1.0
+    #: generalised state-dependent exploration (gSDE): noise that is a function of the
+    #: state, held for ``sde_sample_freq`` steps (-1: a rollout), instead of white noise
+    #: per step; ``log_std_init`` is then the log std of the noise function's weights.
+    use_sde: bool = False
+    sde_sample_freq: int = -1
 
 
 @dataclasses.dataclass(frozen=True)

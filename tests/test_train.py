@@ -387,6 +387,35 @@ def test_task_overrides_reach_the_training_env(tmp_path: Path) -> None:
         train.validate(bad)
 
 
+@pytest.mark.slow
+def test_gsde_override_builds_a_gsde_ppo_whose_mean_the_numpy_actor_computes(
+        tmp_path: Path) -> None:
+    """``--set use_sde=true --set sde_sample_freq=8`` reaches SB3's PPO (state-dependent
+    noise); its deterministic action is the mean, which :class:`MLPActor` computes within
+    float32 rounding of SB3's own ``predict``, and a squashed output is refused."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    train = _train_script()
+    hyper = train.parse_overrides(train.PPOHyper, ["use_sde=true", "sde_sample_freq=8",
+                                                   "batch_size=256"])
+    assert (hyper.use_sde, hyper.sde_sample_freq) == (True, 8)
+    assert train.parse_overrides(train.PPOHyper, []).use_sde is False
+    venv = DummyVecEnv([lambda: gym.make("Pendulum-v1")])
+    model = train.make_model("ppo", hyper, venv, 0, str(tmp_path))
+    assert model.use_sde and model.sde_sample_freq == 8 and model.policy.use_sde
+    obs = np.random.default_rng(1).normal(size=(33, 3)).astype(np.float32)
+    model.policy.reset_noise()  # the exploration noise must not enter the mean
+    reference, _ = model.predict(obs, deterministic=True)
+    actor = MLPActor(model.policy, model.action_space)
+    np.testing.assert_allclose(actor(obs), reference, rtol=0, atol=1e-5)
+    assert not np.allclose(model.predict(obs, deterministic=False)[0], reference)
+    squashed = PPO("MlpPolicy", venv, use_sde=True, device="cpu",
+                   policy_kwargs={"squash_output": True})
+    with pytest.raises(ValueError, match="squash"):
+        MLPActor(squashed.policy, squashed.action_space)
+
+
 def test_default_sampler_keeps_its_p_permanent() -> None:
     train = _train_script()
     default = train.env_config(train.build_parser().parse_args(
