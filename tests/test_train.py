@@ -424,34 +424,45 @@ def test_default_sampler_keeps_its_p_permanent() -> None:
 
 
 @pytest.mark.slow
-def test_cli_rejects_bad_arguments(tmp_path: Path) -> None:
+def test_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Each bad argument exits with status 2 and a message naming it (argparse's error),
+    before any training starts: once through a real process, then in this one."""
     proc = _run("--faults", "bogus", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--faults must be" in proc.stderr
-    proc = _run("--faults", "random", "--episode-seconds", "5", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "episode-seconds > 6" in proc.stderr
-    proc = _run("--set", "n_stepz=3", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "n_stepz" in proc.stderr
-    proc = _run("--base", "ftpid", "--no-detector", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "--base ftpid" in proc.stderr and "--detector" in proc.stderr
-    proc = _run("--turbulence", "none,gale", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "gale" in proc.stderr and "moderate" in proc.stderr
-    proc = _run("--plant-uncertainty", "2", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "--plant-uncertainty" in proc.stderr
-    proc = _run("--residual-scale", "0.1,0.1", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "residual_scale" in proc.stderr and "throttle" in proc.stderr
-    proc = _run("--gate", "--no-detector", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "--gate" in proc.stderr and "--detector" in proc.stderr
-    proc = _run("--kinds", "hard_over,stuck", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "stuck" in proc.stderr and "floating" in proc.stderr
-    proc = _run("--faults", "none", "--kinds", "bias", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "--kinds" in proc.stderr
-    proc = _run("--faults", "none", "--p-permanent", "1", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "--p-permanent" in proc.stderr
-    proc = _run("--faults", "train", "--p-permanent", "1.5", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "--p-permanent" in proc.stderr and "[0, 1]" in proc.stderr
-    proc = _run("--backend", "ray", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "--seeds" in proc.stderr
     assert "Traceback" not in proc.stderr
+    train = _train_script()
+
+    def rejected(*args: str) -> str:
+        with pytest.raises(SystemExit) as exit_info:
+            train.main(["train.py", *args, "--out", str(tmp_path / "x")])
+        assert exit_info.value.code == 2
+        return capsys.readouterr().err
+
+    err = rejected("--faults", "random", "--episode-seconds", "5")
+    assert "episode-seconds > 6" in err
+    err = rejected("--set", "n_stepz=3")
+    assert "n_stepz" in err
+    err = rejected("--base", "ftpid", "--no-detector")
+    assert "--base ftpid" in err and "--detector" in err
+    err = rejected("--turbulence", "none,gale")
+    assert "gale" in err and "moderate" in err
+    err = rejected("--plant-uncertainty", "2")
+    assert "--plant-uncertainty" in err
+    err = rejected("--residual-scale", "0.1,0.1")
+    assert "residual_scale" in err and "throttle" in err
+    err = rejected("--gate", "--no-detector")
+    assert "--gate" in err and "--detector" in err
+    err = rejected("--kinds", "hard_over,stuck")
+    assert "stuck" in err and "floating" in err
+    err = rejected("--faults", "none", "--kinds", "bias")
+    assert "--kinds" in err
+    err = rejected("--faults", "none", "--p-permanent", "1")
+    assert "--p-permanent" in err
+    err = rejected("--faults", "train", "--p-permanent", "1.5")
+    assert "--p-permanent" in err and "[0, 1]" in err
+    err = rejected("--backend", "ray")
+    assert "--seeds" in err
+    assert not (tmp_path / "x").exists()
 
 
 def _mean_return(policy: SB3Policy, seeds: range, steps: int) -> float:
