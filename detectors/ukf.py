@@ -55,7 +55,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -253,12 +253,16 @@ def _draw_range(
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
-def _draw_serial(x, P, scale, out, rep, rel, ab):
+def _draw_serial(x: Any, P: Any, scale: float, out: Any, rep: Any, rel: float,
+                 ab: float) -> int:
+    """Sigma points of every filter (:class:`DrawArgs`); returns the repairs made."""
     return _draw_range(0, x.shape[0], x, P, scale, out, rep, rel, ab)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FASTMATH)
-def _draw_parallel(x, P, scale, out, rep, rel, ab):
+def _draw_parallel(x: Any, P: Any, scale: float, out: Any, rep: Any, rel: float,
+                   ab: float) -> int:
+    """:func:`_draw_serial` over chunks of filters in parallel threads (same results)."""
     nb = x.shape[0]
     nchunks = (nb + _CHUNK - 1) // _CHUNK
     total = 0
@@ -307,20 +311,27 @@ def _predict_range(
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
-def _predict_serial(sig_f, Wm, Wc, Q, scale, x, P, xp, Pp, so, rep, rel, ab):
-    return _predict_range(0, sig_f.shape[0], sig_f, Wm, Wc, Q, scale, x, P, xp, Pp, so, rep,
-                          rel, ab)
+def _predict_serial(sig_f: Any, Wm: Any, Wc: Any, Q: Any, scale: float, x: Any, P: Any,
+                    x_prior: Any, P_prior: Any, sig_out: Any, rep: Any, rel: float,
+                    ab: float) -> int:
+    """The prior of every filter (:class:`PredictArgs`); returns the repairs made."""
+    return _predict_range(0, sig_f.shape[0], sig_f, Wm, Wc, Q, scale, x, P, x_prior, P_prior,
+                          sig_out, rep, rel, ab)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FASTMATH)
-def _predict_parallel(sig_f, Wm, Wc, Q, scale, x, P, xp, Pp, so, rep, rel, ab):
+def _predict_parallel(sig_f: Any, Wm: Any, Wc: Any, Q: Any, scale: float, x: Any, P: Any,
+                      x_prior: Any, P_prior: Any, sig_out: Any, rep: Any, rel: float,
+                      ab: float) -> int:
+    """:func:`_predict_serial` over chunks of filters in parallel threads (same results)."""
     nb = sig_f.shape[0]
     nchunks = (nb + _CHUNK - 1) // _CHUNK
     total = 0
     for c in prange(nchunks):
         lo = c * _CHUNK
         hi = min(nb, lo + _CHUNK)
-        total += _predict_range(lo, hi, sig_f, Wm, Wc, Q, scale, x, P, xp, Pp, so, rep, rel, ab)
+        total += _predict_range(lo, hi, sig_f, Wm, Wc, Q, scale, x, P, x_prior, P_prior,
+                                sig_out, rep, rel, ab)
     return total
 
 
@@ -454,28 +465,91 @@ def _update_range(
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
-def _update_serial(x_in, P_in, sig_f, sig_h, z, R, Wm, Wc, x, P, xq, Pq, zp, S, K, y, maha, ll,
-                   rep, rel, ab):
-    return _update_range(0, x_in.shape[0], x_in, P_in, sig_f, sig_h, z, R, Wm, Wc, x, P, xq, Pq,
-                         zp, S, K, y, maha, ll, rep, rel, ab)
+def _update_serial(x_in: Any, P_in: Any, sig_f: Any, sig_h: Any, z: Any, R: Any, Wm: Any,
+                   Wc: Any, x: Any, P: Any, x_post: Any, P_post: Any, zp: Any, S: Any, K: Any,
+                   y: Any, maha: Any, loglik: Any, rep: Any, rel: float, ab: float) -> int:
+    """The posterior of every filter (:class:`UpdateArgs`); returns the repairs made."""
+    return _update_range(0, x_in.shape[0], x_in, P_in, sig_f, sig_h, z, R, Wm, Wc, x, P,
+                         x_post, P_post, zp, S, K, y, maha, loglik, rep, rel, ab)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FASTMATH)
-def _update_parallel(x_in, P_in, sig_f, sig_h, z, R, Wm, Wc, x, P, xq, Pq, zp, S, K, y, maha, ll,
-                     rep, rel, ab):
+def _update_parallel(x_in: Any, P_in: Any, sig_f: Any, sig_h: Any, z: Any, R: Any, Wm: Any,
+                     Wc: Any, x: Any, P: Any, x_post: Any, P_post: Any, zp: Any, S: Any,
+                     K: Any, y: Any, maha: Any, loglik: Any, rep: Any, rel: float,
+                     ab: float) -> int:
+    """:func:`_update_serial` over chunks of filters in parallel threads (same results)."""
     nb = x_in.shape[0]
     nchunks = (nb + _CHUNK - 1) // _CHUNK
     total = 0
     for c in prange(nchunks):
         lo = c * _CHUNK
         hi = min(nb, lo + _CHUNK)
-        total += _update_range(lo, hi, x_in, P_in, sig_f, sig_h, z, R, Wm, Wc, x, P, xq, Pq,
-                               zp, S, K, y, maha, ll, rep, rel, ab)
+        total += _update_range(lo, hi, x_in, P_in, sig_f, sig_h, z, R, Wm, Wc, x, P, x_post,
+                               P_post, zp, S, K, y, maha, loglik, rep, rel, ab)
     return total
 
 
+class DrawArgs(NamedTuple):
+    """The arguments of :func:`_draw_serial` and :func:`_draw_parallel` by name."""
+
+    x: FloatArray  #: (batch, n) means
+    P: FloatArray  #: (batch, n, n) covariances (symmetrised, repaired in place if needed)
+    scale: float  #: ``n + lambda``, the factor of P under the square root
+    out: FloatArray  #: (batch, 2n+1, n) the sigma points, written
+    rep: NDArray[np.int64]  #: (batch,) repairs per filter, incremented
+    rel: float  #: :data:`REPAIR_REL_FLOOR`
+    ab: float  #: :data:`REPAIR_ABS_FLOOR`
+
+
+class PredictArgs(NamedTuple):
+    """The arguments of :func:`_predict_serial` and :func:`_predict_parallel` by name."""
+
+    sig_f: FloatArray  #: (batch, 2n+1, n) sigma points through ``fx``
+    Wm: FloatArray  #: (2n+1,) mean weights
+    Wc: FloatArray  #: (2n+1,) covariance weights
+    Q: FloatArray  #: (1 | batch, n, n) process noise
+    scale: float  #: ``n + lambda``
+    x: FloatArray  #: (batch, n) the prior means, written
+    P: FloatArray  #: (batch, n, n) the prior covariances, written
+    x_prior: FloatArray  #: (batch, n) a copy of ``x``, written
+    P_prior: FloatArray  #: (batch, n, n) a copy of ``P``, written
+    sig_out: FloatArray  #: (batch, 2n+1, n) sigma points redrawn from the prior, written
+    rep: NDArray[np.int64]  #: (batch,) repairs per filter, incremented
+    rel: float  #: :data:`REPAIR_REL_FLOOR`
+    ab: float  #: :data:`REPAIR_ABS_FLOOR`
+
+
+class UpdateArgs(NamedTuple):
+    """The arguments of :func:`_update_serial` and :func:`_update_parallel` by name."""
+
+    x_in: FloatArray  #: (batch, n) prior means
+    P_in: FloatArray  #: (batch, n, n) prior covariances
+    sig_f: FloatArray  #: (batch, 2n+1, n) sigma points drawn from the prior
+    sig_h: FloatArray  #: (batch, 2n+1, m) those through ``hx``
+    z: FloatArray  #: (batch, m) measurements
+    R: FloatArray  #: (1 | batch, m, m) measurement noise
+    Wm: FloatArray  #: (2n+1,) mean weights
+    Wc: FloatArray  #: (2n+1,) covariance weights
+    x: FloatArray  #: (batch, n) posterior means, written
+    P: FloatArray  #: (batch, n, n) posterior covariances, written
+    x_post: FloatArray  #: (batch, n) a copy of ``x``, written
+    P_post: FloatArray  #: (batch, n, n) a copy of ``P``, written
+    zp: FloatArray  #: (batch, m) predicted measurements, written
+    S: FloatArray  #: (batch, m, m) innovation covariances, written
+    K: FloatArray  #: (batch, n, m) gains, written
+    y: FloatArray  #: (batch, m) innovations, written
+    maha: FloatArray  #: (batch,) Mahalanobis distances, written
+    loglik: FloatArray  #: (batch,) log-likelihoods, written
+    rep: NDArray[np.int64]  #: (batch,) repairs per filter, incremented
+    rel: float  #: :data:`REPAIR_REL_FLOOR`
+    ab: float  #: :data:`REPAIR_ABS_FLOOR`
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
-def _ut_batch(sig, Wm, Wc, noise, use_noise, mean, cov):
+def _ut_batch(sig: Any, Wm: Any, Wc: Any, noise: Any, use_noise: bool, mean: Any,
+              cov: Any) -> None:
+    """:func:`_ut_one` of every filter (:func:`unscented_transform`)."""
     ns, k = sig.shape[1], sig.shape[2]
     d = np.empty((k, ns))
     shared = noise.shape[0] == 1
@@ -513,7 +587,8 @@ def sigma_points(
     lambda_ = alpha**2 * (n + kappa) - n
     out = np.empty((nb, 2 * n + 1, n))
     rep = np.zeros(nb, dtype=np.int64)
-    _draw_serial(xa, Pa, lambda_ + n, out, rep, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
+    _draw_serial(*DrawArgs(x=xa, P=Pa, scale=lambda_ + n, out=out, rep=rep,
+                           rel=REPAIR_REL_FLOOR, ab=REPAIR_ABS_FLOOR))
     return out, rep
 
 
@@ -799,9 +874,8 @@ class BatchUKF:
         nb, ns, n = self._batch, self._num_sigmas, self._dim_x
         rel, ab = REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR
         sig = np.empty((nb, ns, n))
-        self._count(
-            self._k_draw(self._x, self._P, self._scale, sig, self.repairs_per_filter, rel, ab)
-        )
+        self._count(self._k_draw(*DrawArgs(x=self._x, P=self._P, scale=self._scale, out=sig,
+                                           rep=self.repairs_per_filter, rel=rel, ab=ab)))
         sig_f = np.ascontiguousarray(self.fx(sig, dt, **fx_args), dtype=np.float64)
         if sig_f.shape != (nb, ns, n):
             raise ValueError(
@@ -813,10 +887,10 @@ class BatchUKF:
         x_prior = np.empty((nb, n))
         P_prior = np.empty((nb, n, n))
         sig_out = np.empty((nb, ns, n))
-        self._count(
-            self._k_pred(sig_f, self.Wm, self.Wc, self._Q3, self._scale, x, P, x_prior,
-                         P_prior, sig_out, self.repairs_per_filter, rel, ab)
-        )
+        self._count(self._k_pred(*PredictArgs(
+            sig_f=sig_f, Wm=self.Wm, Wc=self.Wc, Q=self._Q3, scale=self._scale, x=x, P=P,
+            x_prior=x_prior, P_prior=P_prior, sig_out=sig_out, rep=self.repairs_per_filter,
+            rel=rel, ab=ab)))
         self._x, self._P = x, P
         self.x_prior, self.P_prior = x_prior, P_prior
         self.sigmas_f = sig_out
@@ -861,11 +935,11 @@ class BatchUKF:
         y = np.empty((nb, m))
         maha = np.empty(nb)
         loglik = np.empty(nb)
-        self._count(
-            self._k_upd(self._x, self._P, self.sigmas_f, sig_h, za, self._R3, self.Wm, self.Wc,
-                        x, P, x_post, P_post, zp, S, K, y, maha, loglik,
-                        self.repairs_per_filter, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
-        )
+        self._count(self._k_upd(*UpdateArgs(
+            x_in=self._x, P_in=self._P, sig_f=self.sigmas_f, sig_h=sig_h, z=za, R=self._R3,
+            Wm=self.Wm, Wc=self.Wc, x=x, P=P, x_post=x_post, P_post=P_post, zp=zp, S=S, K=K,
+            y=y, maha=maha, loglik=loglik, rep=self.repairs_per_filter, rel=REPAIR_REL_FLOOR,
+            ab=REPAIR_ABS_FLOOR)))
         self._x, self._P = x, P
         self.x_post, self.P_post = x_post, P_post
         self.sigmas_h, self.zp, self.S, self.K, self.y = sig_h, zp, S, K, y
@@ -923,7 +997,8 @@ class BatchUKF:
         # symmetrises Pk in place and repairs it if it is not positive definite
         sig = np.empty((k, self._num_sigmas, n))
         rep = np.zeros(k, dtype=np.int64)
-        _draw_serial(xk, Pk, self._scale, sig, rep, REPAIR_REL_FLOOR, REPAIR_ABS_FLOOR)
+        _draw_serial(*DrawArgs(x=xk, P=Pk, scale=self._scale, out=sig, rep=rep,
+                               rel=REPAIR_REL_FLOOR, ab=REPAIR_ABS_FLOOR))
         if clear_repairs:
             self.repairs_per_filter[idx] = 0
         self.repairs_per_filter[idx] += rep

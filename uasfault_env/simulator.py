@@ -18,6 +18,7 @@ Per simulation step of ``dt`` starting at time ``t``, for every aircraft:
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numba import get_num_threads, njit, prange
@@ -139,6 +140,45 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, healthy: np.nda
                  air[a:b])
 
 
+class StepArgs(NamedTuple):
+    """The arguments of :func:`_advance` (and of :func:`_advance_chunks` after ``chunks``)
+    by name: :attr:`Simulator.step_args`, the simulator's own arrays (row i = aircraft i,
+    updated in place). The kernels take them positionally (numba types a NamedTuple
+    argument in Python, a plain tuple's arrays in C), from ``tuple(step_args)``."""
+
+    x: np.ndarray  #: (N, 13) plant states
+    pos: np.ndarray  #: (N, 5) actuator positions (rad; throttle fraction)
+    healthy: np.ndarray  #: (N, 4) the healthy-servo replica's surfaces (rad)
+    cmd: np.ndarray  #: (N, 5) actuator commands (rad; throttle fraction)
+    t: np.ndarray  #: (N,) time (s)
+    steps: np.ndarray  #: (N,) int64 simulation steps since reset
+    dt: float  #: simulation step (s)
+    substeps: int  #: simulation steps per call
+    gain: np.ndarray  #: (N, 5) servo gains per step (:func:`~uasfault_env.actuators.servo_gains`)
+    max_step: np.ndarray  #: (N, 5) rate limits times dt (rad; throttle fraction)
+    lo: np.ndarray  #: (5,) lower travel limits, shared (rad; throttle fraction)
+    hi: np.ndarray  #: (5,) upper travel limits, shared
+    table: np.ndarray  #: (N, FAULT_CAPACITY, TABLE_WIDTH) compiled fault tables
+    fstate: np.ndarray  #: (N, FAULT_CAPACITY, FSTATE_WIDTH) the faults' states
+    kinds: np.ndarray  #: (N, 4) int64 active fault kind per surface
+    fault_buf: np.ndarray  #: the fault noise block (:class:`~uasfault_env.randomness.NormalStream`)
+    fault_cursor: np.ndarray  #: (N,) int64 next unread row of ``fault_buf``
+    turb: np.ndarray  #: (N, STATE_DIM) Dryden filter states
+    gust: np.ndarray  #: (N, 3) turbulence velocity, body axes (m/s)
+    sigma_w: np.ndarray  #: (N,) vertical turbulence intensity (m/s; 0 = off)
+    wind_buf: np.ndarray  #: the turbulence noise block
+    wind_cursor: np.ndarray  #: (N,) int64 next unread row of ``wind_buf``
+    wind_ned: np.ndarray  #: (N, 3) steady wind, NED (m/s)
+    kp_record: np.ndarray  #: (N,) airframes (:data:`~uasfault_env.params.KERNEL_DTYPE`)
+    std: np.ndarray  #: (13,) sensor noise standard deviations, shared
+    scale: np.ndarray  #: (N, 13) sensor scale factors
+    bias: np.ndarray  #: (N, 13) sensor biases
+    sensor_buf: np.ndarray  #: the sensor noise block
+    sensor_cursor: np.ndarray  #: (N,) int64 next unread row of ``sensor_buf``
+    meas: np.ndarray  #: (N, substeps, 13) the step's measurements (``meas_sub``)
+    air: np.ndarray  #: (N, 4) airspeed (m/s), alpha, beta (rad), thrust (N)
+
+
 class Simulator:
     """N aircraft with actuators, faults, wind and sensors, advanced in one compiled call.
 
@@ -169,6 +209,7 @@ class Simulator:
         tau, rate: (N, 5) servo time constants (s) and rate limits (rad/s, throttle 1/s).
         scale, bias: (N, 13) sensor scale factors and biases (``meas_sub`` order).
         plants: the N aircraft's :class:`~uasfault_env.uncertainty.RealisedPlant`.
+        step_args: :class:`StepArgs`, the step kernel's arguments by name.
         winds: the N aircraft's :class:`~uasfault_env.wind.WindParams`.
     """
 
@@ -215,15 +256,21 @@ class Simulator:
         self.wind_noise = NormalStream(num, STATE_DIM if turbulent else 0)
         self.sensor_noise = NormalStream(num, NOISE_WIDTH)
         # The step kernel's arguments, built once (the arrays are updated in place, never
-        # rebound): 31 attribute reads a step cost a microsecond for one aircraft.
-        self._kernel_args = (
-            self.x, self.pos, self.healthy, self.cmd, self.t, self.steps, self.dt,
-            self.substeps, self.gain, self.max_step, self.lo, self.hi, self.table,
-            self.fstate, self.kinds, self.fault_noise.buffer, self.fault_noise.cursor,
-            self.turb, self.gust, self.sigma_w, self.wind_noise.buffer,
-            self.wind_noise.cursor, self.wind_ned, self._kernel_record, self.std, self.scale,
-            self.bias, self.sensor_noise.buffer, self.sensor_noise.cursor, self.meas_sub,
-            self.air)
+        # rebound): 31 attribute reads a step cost a microsecond for one aircraft. The
+        # kernel is called with a plain tuple of the record (star-unpacking a NamedTuple
+        # copies it into a tuple first: 0.35 us a call).
+        self.step_args = StepArgs(
+            x=self.x, pos=self.pos, healthy=self.healthy, cmd=self.cmd, t=self.t,
+            steps=self.steps, dt=self.dt, substeps=self.substeps, gain=self.gain,
+            max_step=self.max_step, lo=self.lo, hi=self.hi, table=self.table,
+            fstate=self.fstate, kinds=self.kinds, fault_buf=self.fault_noise.buffer,
+            fault_cursor=self.fault_noise.cursor, turb=self.turb, gust=self.gust,
+            sigma_w=self.sigma_w, wind_buf=self.wind_noise.buffer,
+            wind_cursor=self.wind_noise.cursor, wind_ned=self.wind_ned,
+            kp_record=self._kernel_record, std=self.std, scale=self.scale, bias=self.bias,
+            sensor_buf=self.sensor_noise.buffer, sensor_cursor=self.sensor_noise.cursor,
+            meas=self.meas_sub, air=self.air)
+        self._kernel_args = tuple(self.step_args)
 
     @property
     def meas(self) -> np.ndarray:
