@@ -71,7 +71,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import get_num_threads, njit, prange
@@ -394,7 +394,7 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
                 delta_std: np.ndarray, samples: np.ndarray, const: np.ndarray,
                 state: np.ndarray, flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
                 hist_count: np.ndarray) -> None:
-    """:func:`decide` for aircraft ``i``."""
+    """:func:`decide` for aircraft ``i``, the fields of its record unpacked."""
     w = hist.shape[3]
     recent = max(5, round(0.5 / (dt * HISTORY_STRIDE)))  # samples in half a second
     settle = round(_SETTLE / (dt * HISTORY_STRIDE))
@@ -497,43 +497,49 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
 
 
 @njit(cache=True)
-def decide(steps: np.ndarray, dt: float, delta_hat: np.ndarray, delta_std: np.ndarray,
-           samples: np.ndarray, const: np.ndarray, state: np.ndarray, flag: np.ndarray,
-           kind: np.ndarray, hist: np.ndarray, hist_count: np.ndarray) -> None:
+def decide(decision: tuple[Any, ...], delta_hat: np.ndarray, delta_std: np.ndarray,
+           samples: np.ndarray) -> None:
     """Advance the decision state of N aircraft by one sample, after :func:`healthy_step`
     and the bank.
 
     Args:
-        steps: (N,) samples since reset (incremented; time = steps * dt).
+        decision: :class:`DecisionKernelState` as a plain tuple: its ``steps`` (samples
+            since reset, time = steps * dt), ``state`` (columns ``G_POS`` ..), ``flag``,
+            ``kind``, ``hist`` (calibrated estimate and reference histories, ring buffers;
+            rows ``H_ESTIMATE``, ``H_REFERENCE``) and ``hist_count`` are advanced in place.
         delta_hat, delta_std: (N, 2) estimates and their standard deviations (rad).
         samples: (N, 13) the sensor samples (the angle of attack is a regressor).
-        const: :meth:`DecisionParams.constants`.
-        state: (N, 2, WIDTH) packed float state (columns ``G_POS`` ..).
-        flag: (N, 2) bool. kind: (N, 2) int64. hist: (N, 2, 2, W) calibrated estimate and
-            reference histories (ring buffers; rows ``H_ESTIMATE``, ``H_REFERENCE``).
-            hist_count: (N, 2) int64 samples in them.
     """
-    for i in range(delta_hat.shape[0]):
+    _, _, steps, dt, const, state, flag, kind, hist, hist_count = decision
+    for i in range(delta_hat.shape[0]):  # (_decide_one inlined: one function to compile)
         _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind,
                     hist, hist_count)
 
 
 @njit(cache=True, parallel=True)
-def decide_parallel(steps: np.ndarray, dt: float, delta_hat: np.ndarray,
-                    delta_std: np.ndarray, samples: np.ndarray, const: np.ndarray,
-                    state: np.ndarray, flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
-                    hist_count: np.ndarray) -> None:
+def decide_parallel(decision: tuple[Any, ...], delta_hat: np.ndarray, delta_std: np.ndarray,
+                    samples: np.ndarray) -> None:
     """:func:`decide` with the aircraft in parallel threads (same results)."""
     for i in prange(delta_hat.shape[0]):
-        _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind,
-                    hist, hist_count)
+        _decide_call(i, decision, delta_hat, delta_std, samples)
+
+
+@njit(cache=True)
+def _decide_call(i: int, decision: tuple[Any, ...], delta_hat: np.ndarray,
+                 delta_std: np.ndarray, samples: np.ndarray) -> None:
+    """:func:`_decide_one` from the record, called (not inlined) by :func:`decide_parallel`:
+    numba 0.68.1 loses the writes to arrays unpacked from a tuple argument within a
+    ``prange`` loop, inlined code's included, and keeps those of a call."""
+    _, _, steps, dt, const, state, flag, kind, hist, hist_count = decision
+    _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind, hist,
+                hist_count)
 
 
 class DecisionKernelState(NamedTuple):
-    """A decision's state arguments of :func:`healthy_step` and :func:`decide`
-    (:meth:`FaultDecision.kernel_state`; the arrays are updated in place). Compiled callers
-    take it as a plain tuple (``tuple(state)``, as :class:`detectors.bank.BankKernelState`)
-    and unpack it by these names."""
+    """A decision's state: the record :func:`decide` takes, and the state arguments of
+    :func:`healthy_step` (:meth:`FaultDecision.kernel_state`; the arrays are updated in
+    place). Kernels take it as a plain tuple (``tuple(state)``: numba types a NamedTuple
+    argument in Python, a tuple's arrays in C) and unpack it by these names."""
 
     servo: np.ndarray  #: (N, SERVO_WIDTH) the healthy servo replicas (:data:`SERVO_FIELDS`)
     inputs: np.ndarray  #: (N, 4) the bank's surface inputs
@@ -608,6 +614,8 @@ class FaultDecision:
         self.offset = self.state[:, :, OFFSET]
         self.g_pos = self.state[:, :, G_POS]
         self.g_neg = self.state[:, :, G_NEG]
+        # decide's record, built once (plain: see DecisionKernelState).
+        self._kernel_args = tuple(self.kernel_state())
         for i in range(num):
             self.reset(i, np.zeros(5))
 
@@ -641,12 +649,11 @@ class FaultDecision:
 
     def step(self, samples: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:
         """One sample: the sensor samples (N, 13) and the bank's estimates after it."""
-        self._decide(self._steps, self.dt, delta_hat, delta_std, samples, self._const,
-                     self.state, self.flag, self.kind, self._hist, self._hist_count)
+        self._decide(self._kernel_args, delta_hat, delta_std, samples)
 
     def kernel_state(self) -> DecisionKernelState:
-        """The state arguments of :func:`healthy_step` and :func:`decide` for compiled
-        callers that run them among other work."""
+        """The record :func:`decide` takes (as a plain tuple), and the state arguments of
+        :func:`healthy_step`, for compiled callers that run them among other work."""
         return DecisionKernelState(self._servo, self.inputs, self._steps, self.dt,
                                    self._const, self.state, self.flag, self.kind, self._hist,
                                    self._hist_count)

@@ -123,8 +123,7 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
     :meth:`UKFBankObservation._group_step_args`; ``group_step_key`` names its types).
     """
     order, _, _, pair, kp_record, consts, R, store, repairs = bank  # BankKernelState
-    (servo, inputs, steps, dt, const, decided, flag, kind, hist,
-     hist_count) = decision  # DecisionKernelState
+    servo, inputs, _, dt, const, decided, flag, kind, _, _ = decision  # DecisionKernelState
     # (sizes not as literals: the overloads compiled from Python)
     states, _, _, _, hat, std = store_views(store, commands.shape[0])
     buffers = group_buffers(2 * commands.shape[0])
@@ -133,7 +132,7 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
         healthy_step(dt, commands, servo, decided, const, inputs)
         call_group_step(group_step_at, group_step_key, (
             0, pair, sample, inputs, order, kp_record, consts, R, store, repairs, buffers))
-        decide(steps, dt, hat, std, sample, const, decided, flag, kind, hist, hist_count)
+        decide(decision, hat, std, sample)
     _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
 
 

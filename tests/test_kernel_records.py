@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from detectors import ukf
+from detectors import decision, ukf
 from uasfault_env import simulator
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.params import AerosondeParams
@@ -80,3 +80,21 @@ def test_batch_ukf_records_reach_the_parameters_of_their_names() -> None:
     expected = np.vstack([x[0], x[0] + L.T, x[0] - L.T])
     np.testing.assert_allclose(out[0], expected, rtol=1e-14, atol=1e-14)
     assert rep[0] == 0
+
+
+def test_decision_kernel_args_are_its_own_arrays() -> None:
+    """The record :func:`decision.healthy_step` and :func:`decision.decide` take: the
+    decision's own arrays (updated in place by the kernels), in the record's order."""
+    fd = decision.FaultDecision(2, 0.01)
+    own = {"servo": fd._servo, "inputs": fd.inputs, "steps": fd._steps, "const": fd._const,
+           "state": fd.state, "flag": fd.flag, "kind": fd.kind, "hist": fd._hist,
+           "hist_count": fd._hist_count}
+    assert type(fd._kernel_args) is tuple
+    record = decision.DecisionKernelState(*fd._kernel_args)
+    for name, array in own.items():
+        assert getattr(record, name) is array, name
+    assert record.dt == 0.01
+    # A step through the record moves the decision's own counters.
+    fd.healthy(np.zeros((2, 5)))
+    fd.step(np.zeros((2, 13)), np.zeros((2, 2)), np.full((2, 2), 1e-3))
+    np.testing.assert_array_equal(fd._steps, [1, 1])
