@@ -18,7 +18,7 @@ Per simulation step of ``dt`` starting at time ``t``, for every aircraft:
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import get_num_threads, njit, prange
@@ -270,7 +270,7 @@ class Simulator:
             kp_record=self._kernel_record, std=self.std, scale=self.scale, bias=self.bias,
             sensor_buf=self.sensor_noise.buffer, sensor_cursor=self.sensor_noise.cursor,
             meas=self.meas_sub, air=self.air)
-        self._kernel_args = tuple(self.step_args)
+        self._kernel_args: tuple[Any, ...] = tuple(self.step_args)
 
     @property
     def meas(self) -> np.ndarray:
