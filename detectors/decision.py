@@ -307,6 +307,8 @@ H_ESTIMATE, H_REFERENCE = 0, 1
 #: :data:`detectors.bank_kernel.PARALLEL_MIN_AIRCRAFT`: below it, waking the threads costs
 #: more than the work).
 PARALLEL_MIN_AIRCRAFT = 129
+#: Aircraft per work item of :func:`decide_parallel`.
+_CHUNK = 32
 #: Regressors of the calibration: 1, alpha - alpha0.
 N_REGRESSORS = 2
 # Columns of the packed per-actuator float state (N, 2, WIDTH): the CUSUM statistics, the
@@ -519,20 +521,24 @@ def decide(decision: tuple[Any, ...], delta_hat: np.ndarray, delta_std: np.ndarr
 @njit(cache=True, parallel=True)
 def decide_parallel(decision: tuple[Any, ...], delta_hat: np.ndarray, delta_std: np.ndarray,
                     samples: np.ndarray) -> None:
-    """:func:`decide` with the aircraft in parallel threads (same results)."""
-    for i in prange(delta_hat.shape[0]):
-        _decide_call(i, decision, delta_hat, delta_std, samples)
+    """:func:`decide` with chunks of :data:`_CHUNK` aircraft in parallel threads (same
+    results)."""
+    num = delta_hat.shape[0]
+    for c in prange((num + _CHUNK - 1) // _CHUNK):
+        _decide_range(c * _CHUNK, min(num, (c + 1) * _CHUNK), decision, delta_hat, delta_std,
+                      samples)
 
 
 @njit(cache=True)
-def _decide_call(i: int, decision: tuple[Any, ...], delta_hat: np.ndarray,
-                 delta_std: np.ndarray, samples: np.ndarray) -> None:
-    """:func:`_decide_one` from the record, called (not inlined) by :func:`decide_parallel`:
-    numba 0.68.1 loses the writes to arrays unpacked from a tuple argument within a
-    ``prange`` loop, inlined code's included, and keeps those of a call."""
+def _decide_range(lo: int, hi: int, decision: tuple[Any, ...], delta_hat: np.ndarray,
+                  delta_std: np.ndarray, samples: np.ndarray) -> None:
+    """:func:`decide` for aircraft ``lo..hi-1``, called (not inlined) by
+    :func:`decide_parallel`: numba 0.68.1 loses the writes to arrays unpacked from a tuple
+    argument within a ``prange`` loop, inlined code's included, and keeps those of a call."""
     _, _, steps, dt, const, state, flag, kind, hist, hist_count = decision
-    _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind, hist,
-                hist_count)
+    for i in range(lo, hi):
+        _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind,
+                    hist, hist_count)
 
 
 class DecisionKernelState(NamedTuple):
