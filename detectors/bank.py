@@ -22,16 +22,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numba
 import numpy as np
+from numba._dispatcher import compute_fingerprint
 
 from detectors.bank_kernel import (
     PARALLEL_MIN_AIRCRAFT,
     PRE_STEP,
     bank_parallel,
     bank_range,
+    compiled_address,
     group_widths,
     gust_variances,
     input_noise,
@@ -272,6 +274,10 @@ class UKFBank:
         parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
         self._kernel = None if engine == "filterpy" else (bank_parallel if parallel
                                                           else bank_range)
+        # Where bank_parallel's chunks call bank_range (addresses of this process, found
+        # at the first parallel step), per the types of the samples and inputs (by numba's
+        # fingerprints of them, as its dispatcher finds its compiled code).
+        self._range_at: dict[tuple[bytes, bytes], tuple[int, int]] = {}
 
     # --- models ------------------------------------------------------------------------
     def _filterpy_filter(self, r: np.ndarray, own_is_aileron: bool) -> UnscentedKalmanFilter:
@@ -367,9 +373,12 @@ class UKFBank:
                                  f"elevator increments and suspect flags per aircraft), got "
                                  f"{inc.shape}")
         if self._kernel is not None:
-            self._kernel(0, self.num, meas, inc, self._order, *self._widths,
-                         self._kernel_record, self._consts, self._r, self._store,
-                         self._repairs)
+            args = (0, self.num, meas, inc, self._order, *self._widths, self._kernel_record,
+                    self._consts, self._r, self._store, self._repairs)
+            if self._kernel is bank_parallel:
+                bank_parallel(*args, *self._range_address(args))
+            else:
+                bank_range(*args)
         else:
             self._step_filterpy(meas, inc)
             self._read_out()
@@ -383,6 +392,22 @@ class UKFBank:
             raise ValueError("kernel_state needs the batched engine")
         return BankKernelState(self._order, *self._widths, self._kernel_record, self._consts,
                                self._r, self._store, self._repairs)
+
+    def _range_address(self, args: tuple[Any, ...]) -> tuple[int, int]:
+        """Where :func:`~detectors.bank_kernel.bank_range` is compiled for a chunk's
+        arguments, of the types of ``args`` (its arguments over all aircraft), and the
+        number that names them: :func:`~detectors.bank_kernel.bank_parallel`'s last two.
+        Found once per process and types of the samples and inputs (the other arguments
+        are the bank's own)."""
+        kinds = (compute_fingerprint(args[2]), compute_fingerprint(args[3]))
+        found = self._range_at.get(kinds)
+        if found is None:
+            found = self._range_at[kinds] = compiled_address(bank_range, args)
+        return found
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The addresses of bank_range are this process's: a copy finds its own.
+        return {**self.__dict__, "_range_at": {}}
 
     def _step_filterpy(self, meas: np.ndarray, inc: np.ndarray) -> None:
         rho = [isa(h)[2] for h in meas[:, ALTITUDE]]

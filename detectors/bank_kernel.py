@@ -12,8 +12,9 @@ and a bank compiles only those it uses: its :func:`group_widths` (a size given a
 pruned before typing), its :func:`detectors.process_model.order_key`, and
 :func:`bank_parallel` only from two chunks on. Each caller links the compiled code of its
 callees and optimises it again, so the call chain is kept short, and a single aircraft's
-step (:func:`detectors.wrappers._single_step`) calls :func:`group_step` at its address
-(:func:`call_group_step`), compiled once, rather than linked.
+step (:func:`detectors.wrappers._single_step`) calls :func:`group_step`, and the
+threaded kernel :func:`bank_parallel` calls :func:`bank_range`, at its address
+(:func:`call_compiled`), compiled once, rather than linked.
 """
 
 from __future__ import annotations
@@ -345,23 +346,26 @@ def _types_key(argtypes: Sequence[Any]) -> int:
     return int.from_bytes(hashlib.sha256(text).digest()[:7], "little")
 
 
-def group_step_address(args: Sequence[Any]) -> tuple[int, int]:
-    """Where :func:`group_step` compiled for the types of ``args`` (its arguments) is, and
-    the number that names those types: the two last arguments of a caller that calls it
-    through :func:`call_group_step`. Compiles it (or loads it from the cache) if needed."""
+def compiled_address(kernel: Any, args: Sequence[Any]) -> tuple[int, int]:
+    """Where the kernel ``kernel`` (a dispatcher whose result is an int64, such as
+    :func:`group_step` or :func:`bank_range`) compiled for the types of ``args`` (its
+    arguments) is, and the number that names those types: the two last arguments of a
+    caller that calls it through :func:`call_compiled`. Compiles it (or loads it from the
+    cache) if needed."""
     signature = tuple(numba.typeof(a) for a in args)
-    group_step.compile(signature)
-    compiled: Any = group_step.overloads[signature]
+    kernel.compile(signature)
+    compiled: Any = kernel.overloads[signature]
     return (compiled.library.get_pointer_to_function(compiled.fndesc.llvm_func_name),
             _types_key(signature))
 
 
-def _call_group_step(typingctx: Any, address: Any, key: Any, args: Any) -> Any:
-    """``call_group_step(address, key, args)`` in a kernel: ``group_step(*args)`` called
-    at ``address`` (:func:`group_step_address`) instead of linked, so that the caller does
-    not carry its own copy of the bank's step, which numba would optimise and generate
-    machine code for again. ``key`` must name the types of ``args``: a caller compiled for
-    other types raises a ValueError rather than calling."""
+def _call_compiled(typingctx: Any, address: Any, key: Any, args: Any) -> Any:
+    """``call_compiled(address, key, args)`` in a kernel: ``kernel(*args)`` called at
+    ``address`` (:func:`compiled_address` of the kernel) instead of linked, so that the
+    caller does not carry its own copy of the kernel, which numba would optimise and
+    generate machine code for again. The kernel returns an int64. ``key`` must name the
+    types of ``args``: a caller compiled for other types raises a ValueError rather than
+    calling."""
     argtypes = tuple(types.unliteral(t) for t in args.types)
     expected = _types_key(argtypes)
 
@@ -370,8 +374,8 @@ def _call_group_step(typingctx: Any, address: Any, key: Any, args: Any) -> Any:
         mismatch = builder.icmp_signed("!=", got, ir.Constant(got.type, expected))
         with cgutils.if_unlikely(builder, mismatch):
             context.call_conv.return_user_exc(
-                builder, ValueError, ("call_group_step: the address is group_step's for "
-                                      "other argument types",))
+                builder, ValueError, ("call_compiled: the address is a kernel's for other "
+                                      "argument types",))
         values = [context.cast(builder, builder.extract_value(packed, i), args.types[i], t)
                   for i, t in enumerate(argtypes)]
         function = context.call_conv.get_function_type(types.int64, argtypes)
@@ -385,7 +389,7 @@ def _call_group_step(typingctx: Any, address: Any, key: Any, args: Any) -> Any:
     return types.int64(address, key, args), codegen
 
 
-call_group_step: Any = intrinsic(_call_group_step)
+call_compiled: Any = intrinsic(_call_compiled)
 
 
 def group_widths(num: int) -> Widths:
@@ -485,13 +489,16 @@ def bank_parallel(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray,
                   order: tuple[int, ...], large: tuple[int, ...] | None,
                   small: tuple[int, ...] | None, pair: tuple[int, ...] | None,
                   kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray, store: np.ndarray,
-                  repairs: np.ndarray) -> int:
+                  repairs: np.ndarray, range_at: int, range_key: int) -> int:
     """:func:`bank_range` over chunks of :data:`_CHUNK` aircraft in parallel threads (same
-    results)."""
+    results), called at ``range_at`` (:func:`compiled_address` of :func:`bank_range` for
+    these arguments; ``range_key`` names their types: for others, the threads' ValueError
+    comes out as the cause of a SystemError)."""
     chunks = (hi - lo + _CHUNK - 1) // _CHUNK
     total = 0
     for c in prange(chunks):
         start = lo + c * _CHUNK
-        total += bank_range(start, min(hi, start + _CHUNK), meas, inputs, order, large, small,
-                            pair, kp_record, consts, R, store, repairs)
+        total += call_compiled(range_at, range_key, (
+            start, min(hi, start + _CHUNK), meas, inputs, order, large, small, pair, kp_record,
+            consts, R, store, repairs))
     return total

@@ -13,10 +13,10 @@ from numba import njit
 
 from detectors.bank import ENGINES, FROM_UKF1, BankParams, UKFBank, state_estimate
 from detectors.bank_kernel import (
-    call_group_step,
+    call_compiled,
+    compiled_address,
     group_buffers,
     group_step,
-    group_step_address,
     store_views,
 )
 from detectors.decision import (
@@ -119,7 +119,7 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
     and the decision logic; then :func:`_single_outputs`. ``bank`` and ``decision`` are
     :class:`~detectors.bank.BankKernelState` (of one aircraft: ``large`` and ``small`` are
     None) and :class:`~detectors.decision.DecisionKernelState` as plain tuples. The bank's step is
-    called at ``group_step_at`` (:func:`~detectors.bank_kernel.group_step_address` of
+    called at ``group_step_at`` (:func:`~detectors.bank_kernel.compiled_address` of
     :meth:`UKFBankObservation._group_step_args`; ``group_step_key`` names its types).
     """
     order, _, _, pair, kp_record, consts, R, store, repairs = bank  # BankKernelState
@@ -130,7 +130,7 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
     for k in range(samples.shape[0]):
         sample = samples[k:k + 1]
         healthy_step(dt, commands, servo, decided, const, inputs)
-        call_group_step(group_step_at, group_step_key, (
+        call_compiled(group_step_at, group_step_key, (
             0, pair, sample, inputs, order, kp_record, consts, R, store, repairs, buffers))
         decide(decision, hat, std, sample)
     _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
@@ -328,7 +328,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
             _single_step.compile(tuple(map(numba.typeof, args)))
             self._child.wait()
             self._child = None
-        self._group_step = group_step_address(self._group_step_args(samples))
+        self._group_step = compiled_address(group_step, self._group_step_args(samples))
 
     def _step_args(self, samples: np.ndarray, commands: np.ndarray,
                    obs: np.ndarray) -> tuple[Any, ...]:

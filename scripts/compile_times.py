@@ -11,7 +11,9 @@ then once more with that cache filled:
 1. ``env``: ``gym.make("UASFault-v0")``, reset, first step;
 2. ``env_detector``: ``UKFBankObservation(gym.make("UASFault-v0"))``, reset, first step;
 3. ``vector_detector_64``: ``UKFBankVectorObservation(gym.make_vec("UASFault-v0",
-   num_envs=64))``, reset, first step.
+   num_envs=64))``, reset, first step;
+4. ``vector_detector_256``: the same with 256 environments, the threaded bank and decision
+   (from :data:`detectors.bank_kernel.PARALLEL_MIN_AIRCRAFT` on).
 
 Each run reports its phases (imports; construction and reset; first step) and numba's
 ``numba:compile`` events: per kernel (module and name, over its signatures) the seconds
@@ -40,9 +42,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-SCENARIOS = ("env", "env_detector", "vector_detector_64")
+SCENARIOS = ("env", "env_detector", "vector_detector_64", "vector_detector_256")
 PACKAGES = ("uasfault_env", "detectors", "agents")
-VECTOR_ENVS = 64
+#: Environments of the vector scenarios.
+VECTOR_ENVS = {"vector_detector_64": 64, "vector_detector_256": 256}
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -108,10 +111,11 @@ def run_scenario(scenario: str) -> dict[str, Any]:
     event.register("numba:llvm_lock", LLVMRecorder())
 
     begun = time.perf_counter()
-    if scenario == "vector_detector_64":
-        vec = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=VECTOR_ENVS))
+    if scenario in VECTOR_ENVS:
+        num = VECTOR_ENVS[scenario]
+        vec = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=num))
         obs, _ = vec.reset(seed=0)
-        action = np.tile(obs[0, 15:18], (VECTOR_ENVS, 1))
+        action = np.tile(obs[0, 15:18], (num, 1))
         reset = time.perf_counter()
         vec.step(action)
     else:

@@ -18,7 +18,9 @@ Only public attributes are used, so the tests hold across optimisations of the e
 
 from __future__ import annotations
 
+import copy
 import math
+import pickle
 import subprocess
 import sys
 from typing import Any
@@ -282,15 +284,17 @@ def test_group_widths_are_those_of_the_groups(num: int):
         assert w is None or len(w) == 2 * size
 
 
+#: Aircraft of the threaded bank's tests: two work items, the second with every group width.
+_THREADED = bank_kernel._CHUNK + 2 * bank_kernel._LARGE + bank_kernel._SMALL + 3
+
+
 def test_parallel_bank_equals_single_aircraft_banks(lock_flight: dict[str, Any]):
     """N >= PARALLEL_MIN_AIRCRAFT runs the threaded kernel (with 2+ numba threads), here
     with aircraft in large and small SIMD groups and alone: each aircraft's filters equal
     a one-aircraft bank's fed the same samples, bit for bit."""
     meas, cmd, std = lock_flight["meas"], lock_flight["cmd"], lock_flight["sensor_std"]
-    chunk = bank_kernel._CHUNK
-    n = chunk + 2 * bank_kernel._LARGE + bank_kernel._SMALL + 3
-    # Two work items, the second with every group width.
-    assert PARALLEL_MIN_AIRCRAFT <= n <= 2 * chunk
+    n = _THREADED
+    assert PARALLEL_MIN_AIRCRAFT <= n <= 2 * bank_kernel._CHUNK
     offsets = np.arange(n) * 11  # n different stretches of flight
     many = UKFBank(n, DT, std)
     singles = [UKFBank(1, DT, std) for _ in range(n)]
@@ -304,6 +308,42 @@ def test_parallel_bank_equals_single_aircraft_banks(lock_flight: dict[str, Any])
     for i, bank in enumerate(singles):
         np.testing.assert_array_equal(many.states[2 * i:2 * i + 2], bank.states)
         np.testing.assert_array_equal(many.covariances[2 * i:2 * i + 2], bank.covariances)
+
+
+def test_a_copied_threaded_bank_flies_as_the_original(lock_flight: dict[str, Any]):
+    """A threaded bank's copies (pickled, deep-copied) fly on as the bank does, bit for bit:
+    the address its chunks call :func:`~detectors.bank_kernel.bank_range` at is found
+    again, not copied."""
+    meas, cmd, std = lock_flight["meas"], lock_flight["cmd"], lock_flight["sensor_std"]
+    n = _THREADED  # the widths of test_parallel_bank_equals_single_aircraft_banks
+    offsets = np.arange(n) * 7
+    bank = UKFBank(n, DT, std)
+    for i in range(n):
+        bank.reset(i, meas[offsets[i]], cmd[offsets[i]])
+    for k in range(1, 6):
+        bank.step(meas[offsets + k])
+    copies = [pickle.loads(pickle.dumps(bank)), copy.deepcopy(bank)]
+    for k in range(6, 31):
+        for b in (bank, *copies):
+            b.step(meas[offsets + k])
+    for b in copies:
+        np.testing.assert_array_equal(b.states, bank.states)
+        np.testing.assert_array_equal(b.covariances, bank.covariances)
+
+
+def test_the_threaded_bank_refuses_an_address_for_other_types(lock_flight: dict[str, Any]):
+    """bank_parallel checks that the number naming bank_range's argument types is its
+    chunks', rather than calling at the address: a ValueError in the threads, which numba
+    raises as the cause of a SystemError."""
+    meas, std = lock_flight["meas"], lock_flight["sensor_std"]
+    n = _THREADED
+    bank = UKFBank(n, DT, std)
+    args = (0, n, meas[:n].copy(), np.zeros((n, 4)), *bank.kernel_state())
+    at, key = bank_kernel.compiled_address(bank_kernel.bank_range, args)
+    with pytest.raises(SystemError) as raised:
+        bank_kernel.bank_parallel(*args, at, key ^ 1)
+    assert isinstance(raised.value.__cause__, ValueError)
+    assert "a kernel's for other argument types" in str(raised.value.__cause__)
 
 
 @pytest.mark.parametrize(("engine", "steps"), [("batched", 300), ("filterpy", 60)])

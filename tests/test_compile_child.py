@@ -1,6 +1,6 @@
 """Kernels compiled in a child process into the cache, and the bank's step called at its
 address (the first run's two time savers: ``uasfault_env._numba_cache.compile_in_child``,
-``detectors.bank_kernel.call_group_step``)."""
+``detectors.bank_kernel.call_compiled``)."""
 
 from __future__ import annotations
 
@@ -116,7 +116,7 @@ def test_an_address_for_other_types_raises_instead_of_calling() -> None:
     env = UKFBankObservation(gym.make("UASFault-v0"))
     obs = _flown(env, 1)[-1]
     env._group_step = (env._group_step[0], env._group_step[1] ^ 1)
-    with pytest.raises(ValueError, match="group_step's for other argument types"):
+    with pytest.raises(ValueError, match="a kernel's for other argument types"):
         env.step(obs[15:18].copy())
 
 
