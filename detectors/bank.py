@@ -390,8 +390,10 @@ class UKFBank:
         group's width in place of the three widths."""
         if self._kernel is None:
             raise ValueError("kernel_state needs the batched engine")
-        return BankKernelState(self._order, *self._widths, self._kernel_record, self._consts,
-                               self._r, self._store, self._repairs)
+        large, small, pair = self._widths
+        return BankKernelState(order=self._order, large=large, small=small, pair=pair,
+                               kp_record=self._kernel_record, consts=self._consts, R=self._r,
+                               store=self._store, repairs=self._repairs)
 
     def _range_address(self, args: tuple[Any, ...]) -> tuple[int, int]:
         """Where :func:`~detectors.bank_kernel.bank_range` is compiled for a chunk's

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from detectors import decision, ukf
+from detectors import bank, bank_kernel, decision, ukf
 from uasfault_env import simulator
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.params import AerosondeParams
@@ -26,21 +26,25 @@ def parameters(kernel: Callable[..., object]) -> tuple[str, ...]:
     return tuple(inspect.signature(kernel.py_func).parameters)  # type: ignore[attr-defined]
 
 
-@pytest.mark.parametrize(("record", "kernels", "leading"), [
-    (simulator.StepArgs, (simulator._advance,), ()),
-    (simulator.StepArgs, (simulator._advance_chunks,), ("chunks",)),
-    (ukf.DrawArgs, (ukf._draw_serial, ukf._draw_parallel), ()),
-    (ukf.DrawArgs, (ukf._draw_range,), ("lo", "hi")),
-    (ukf.PredictArgs, (ukf._predict_serial, ukf._predict_parallel), ()),
-    (ukf.PredictArgs, (ukf._predict_range,), ("lo", "hi")),
-    (ukf.UpdateArgs, (ukf._update_serial, ukf._update_parallel), ()),
-    (ukf.UpdateArgs, (ukf._update_range,), ("lo", "hi")),
+@pytest.mark.parametrize(("record", "kernels", "leading", "trailing"), [
+    (simulator.StepArgs, (simulator._advance,), (), ()),
+    (simulator.StepArgs, (simulator._advance_chunks,), ("chunks",), ()),
+    (ukf.DrawArgs, (ukf._draw_serial, ukf._draw_parallel), (), ()),
+    (ukf.DrawArgs, (ukf._draw_range,), ("lo", "hi"), ()),
+    (ukf.PredictArgs, (ukf._predict_serial, ukf._predict_parallel), (), ()),
+    (ukf.PredictArgs, (ukf._predict_range,), ("lo", "hi"), ()),
+    (ukf.UpdateArgs, (ukf._update_serial, ukf._update_parallel), (), ()),
+    (ukf.UpdateArgs, (ukf._update_range,), ("lo", "hi"), ()),
+    (bank.BankKernelState, (bank_kernel.bank_range,), ("lo", "hi", "meas", "inputs"), ()),
+    (bank.BankKernelState, (bank_kernel.bank_parallel,), ("lo", "hi", "meas", "inputs"),
+     ("range_at", "range_key")),
 ])
 def test_record_fields_are_the_kernel_parameters(
         record: type, kernels: tuple[Callable[..., object], ...],
-        leading: tuple[str, ...]) -> None:
+        leading: tuple[str, ...], trailing: tuple[str, ...]) -> None:
     for kernel in kernels:
-        assert parameters(kernel) == leading + record._fields  # type: ignore[attr-defined]
+        fields = record._fields  # type: ignore[attr-defined]
+        assert parameters(kernel) == leading + fields + trailing
 
 
 def test_simulator_step_args_are_its_own_arrays() -> None:
