@@ -11,7 +11,10 @@ import copy
 import hashlib
 import importlib.util
 import math
+import os
 import pickle
+import subprocess
+import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -253,8 +256,14 @@ def test_sb3_vec_env_passes_each_env_info(mode: AutoresetMode) -> None:
 # ----------------------------------------------------------------------------------------
 
 #: The default flight of branch robust-detector before these changes: PID, 3,000 steps,
-#: random faults, moderate turbulence, seed 7 (see default_flight_hash).
+#: random faults, moderate turbulence, seed 7 (see default_flight_hash), on OpenBLAS's
+#: Haswell kernels (:data:`PINNED_BLAS`).
 DEFAULT_FLIGHT_SHA256 = "b8f822592fcd1e88297104eb671f60d3221c120d9e1793f8f9274e5be51e3dfa"
+#: OpenBLAS chooses its kernels by CPU (Haswell on AVX2 machines, SkylakeX on AVX-512
+#: ones), and the trim's Newton steps (``numpy.linalg.lstsq``) go through them, so the last
+#: bits of a flight, and so its hash, depend on the machine's CPU: the pinned flight is
+#: flown with the kernels fixed.
+PINNED_BLAS = {"OPENBLAS_CORETYPE": "Haswell"}
 
 
 def default_flight_hash(steps: int = 3000, seed: int = 7) -> str:
@@ -278,8 +287,20 @@ def default_flight_hash(steps: int = 3000, seed: int = 7) -> str:
     return h.hexdigest()
 
 
+def _flight_hash_with(environment: dict[str, str]) -> str:
+    """:func:`default_flight_hash` in another process, with ``environment`` added."""
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); "
+            "from test_front_door import default_flight_hash; print(default_flight_hash())")
+    proc = subprocess.run([sys.executable, "-c", code, str(ROOT / "tests")],
+                          env={**os.environ, **environment}, capture_output=True, text=True,
+                          timeout=900, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout.split()[-1]
+
+
+@pytest.mark.slow
 def test_default_flight_is_unchanged_bit_for_bit() -> None:
-    assert default_flight_hash() == DEFAULT_FLIGHT_SHA256
+    assert _flight_hash_with(PINNED_BLAS) == DEFAULT_FLIGHT_SHA256
 
 
 def test_default_episode_is_100_s_of_0_01_s_steps() -> None:
