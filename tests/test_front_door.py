@@ -553,36 +553,24 @@ def test_human_rendering_without_a_display_warns_once(monkeypatch: pytest.Monkey
 @pytest.mark.slow
 def test_soak_a_million_aircraft_steps_with_the_detector_and_ftpid() -> None:
     """256 aircraft x 4,000 steps (40 s episodes, autoreset), random faults (every
-    episode, onsets within 30 s), severe turbulence, the fault-tolerant PID on the
-    detector: no exception, every observation and detector output finite, and the
+    episode, onsets within 30 s), severe turbulence, the fault-tolerant PID (batched) on
+    the detector: no exception, every observation and detector output finite, and the
     covariance repairs counted in the info, per aircraft, as the bank counts them."""
     n, steps = 256, 4000
     sampler = FaultSampler(p_nominal=0.0, onset_range=(1.0, 30.0))
     envs = UKFBankVectorObservation(gym.make_vec(
         "UASFault-v0", num_envs=n, wind="severe", sampler=sampler, duration=40.0))
-    pilots = [FaultTolerantPID(dt=envs.unwrapped.dt) for _ in range(n)]
-    # The entries of info["detector"] the FTPID reads, per aircraft (agents.residual.
-    # detector_row's rows, restricted to them: a third of the time).
-    read = ("delta_calibrated", "healthy", "fault", "fault_kind")
-    surfaces = ("aileron", "elevator")
-
-    def rows(det: dict[str, Any]) -> list[dict[str, Any]]:
-        cols = [(k, s, det[k][s].tolist()) for k in read for s in surfaces]
-        out: list[dict[str, Any]] = [{"detector": {k: {} for k in read}} for _ in range(n)]
-        for k, s, values in cols:
-            for row, value in zip(out, values, strict=True):
-                row["detector"][k][s] = value
-        return out
-
+    # The batched fault-tolerant PID: row i acts as one FaultTolerantPID on env i
+    # (tests/test_batch.py), reading the vector env's info["detector"] itself.
+    pilot = FaultTolerantPID(dt=envs.unwrapped.dt).batch(n)
     obs, info = envs.reset(seed=2024)
+    pilot.reset()
     ended = np.zeros(n, dtype=np.bool_)
     episodes = 0
     for _ in range(steps):
-        for i in np.flatnonzero(ended).tolist():
-            pilots[i].reset()
-        infos = rows(info["detector"])
-        actions = np.stack([p.act(o, row) for p, o, row in zip(pilots, obs, infos,
-                                                               strict=True)])
+        if ended.any():
+            pilot.reset(ended)
+        actions = pilot.act(obs, info)
         obs, _, terminated, truncated, info = envs.step(actions)
         ended = terminated | truncated
         episodes += int(ended.sum())
