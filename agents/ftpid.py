@@ -88,6 +88,7 @@ import numpy as np
 
 from agents.pid import _ACTION, _IDX, BatchPIDAutopilot, PIDAutopilot, PIDGains, clip
 from uasfault_env.actuators import ActuatorParams
+from uasfault_env.portable_linalg import lstsq
 
 #: Detector kinds after which a surface no longer follows its command.
 LOST_KINDS = ("lock_in_place", "hard_over", "floating")
@@ -304,7 +305,7 @@ class FaultTolerantPID(PIDAutopilot):
                 # aircraft is manoeuvring meanwhile).
                 t = np.arange(d.size, dtype=np.float64)
                 design = np.column_stack([np.ones_like(t), t, d])
-                coef = np.linalg.lstsq(design, np.column_stack([y, h]), rcond=None)[0]
+                coef = lstsq(design, np.column_stack([y, h]))
                 # Loop-invariant side statistic: -1 left stuck, +1 right, 0 both.
                 k = 2.0 * float(coef[2, 0]) - float(coef[2, 1])
                 s.side_statistic = k

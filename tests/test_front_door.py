@@ -255,15 +255,17 @@ def test_sb3_vec_env_passes_each_env_info(mode: AutoresetMode) -> None:
 # 5. Episode length in seconds; the control step
 # ----------------------------------------------------------------------------------------
 
-#: The default flight of branch robust-detector before these changes: PID, 3,000 steps,
-#: random faults, moderate turbulence, seed 7 (see default_flight_hash), on OpenBLAS's
-#: Haswell kernels (:data:`PINNED_BLAS`).
-DEFAULT_FLIGHT_SHA256 = "b8f822592fcd1e88297104eb671f60d3221c120d9e1793f8f9274e5be51e3dfa"
-#: OpenBLAS chooses its kernels by CPU (Haswell on AVX2 machines, SkylakeX on AVX-512
-#: ones), and the trim's Newton steps (``numpy.linalg.lstsq``) go through them, so the last
-#: bits of a flight, and so its hash, depend on the machine's CPU: the pinned flight is
-#: flown with the kernels fixed.
-PINNED_BLAS = {"OPENBLAS_CORETYPE": "Haswell"}
+#: The default flight (PID, 3,000 steps, random faults, moderate turbulence, seed 7: see
+#: default_flight_hash), pinned when the trim's linear algebra left BLAS
+#: (:mod:`uasfault_env.portable_linalg`). Before, it depended on the CPU: OpenBLAS, which
+#: NumPy's lstsq called, picks its kernels by CPU, and the flight hashed b8f82259... on
+#: Haswell kernels (AVX2 machines), 1acb53ce... on Sandybridge ones and 501a9a4a... on
+#: SkylakeX ones (AVX-512), the last being this pin's: those kernels' trims came out
+#: correctly rounded.
+DEFAULT_FLIGHT_SHA256 = "501a9a4a44c4cf6f973eb4e1894c4d27b61fc370c3ae50e7c7186afd1683a1fc"
+#: OpenBLAS kernel sets (``OPENBLAS_CORETYPE``) that any x86-64 machine with AVX2 runs, and
+#: under which the old trims differed in their last bits.
+BLAS_KERNELS = ("Haswell", "Sandybridge")
 
 
 def default_flight_hash(steps: int = 3000, seed: int = 7) -> str:
@@ -299,8 +301,9 @@ def _flight_hash_with(environment: dict[str, str]) -> str:
 
 
 @pytest.mark.slow
-def test_default_flight_is_unchanged_bit_for_bit() -> None:
-    assert _flight_hash_with(PINNED_BLAS) == DEFAULT_FLIGHT_SHA256
+@pytest.mark.parametrize("kernels", BLAS_KERNELS)
+def test_default_flight_is_unchanged_bit_for_bit_whatever_the_blas(kernels: str) -> None:
+    assert _flight_hash_with({"OPENBLAS_CORETYPE": kernels}) == DEFAULT_FLIGHT_SHA256
 
 
 def test_default_episode_is_100_s_of_0_01_s_steps() -> None:

@@ -29,6 +29,7 @@ from uasfault_env.config import (
 )
 from uasfault_env.faults import Fault, FaultSampler, preset
 from uasfault_env.params import AerosondeParams
+from uasfault_env.portable_linalg import lstsq
 from uasfault_env.references import (
     REFERENCE_NAMES,
     Manoeuvres,
@@ -293,7 +294,7 @@ class FlightBatch(Configured):
     def _trim_controls(self, tp: TrimPoint) -> tuple[np.ndarray, np.ndarray]:
         """The channel positions and the normalised action of a trim point."""
         surfaces = np.array([tp.aileron, -tp.aileron, tp.elevator, tp.elevator, tp.throttle])
-        action = np.linalg.lstsq(self.map, surfaces - self.offset, rcond=None)[0]
+        action = lstsq(self.map, surfaces - self.offset)
         return surfaces, action
 
     def _check_manoeuvres(self, m: Manoeuvres) -> None:

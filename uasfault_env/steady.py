@@ -29,7 +29,9 @@ but not the notes (where surfaces are free the system is underdetermined, and th
 iterations stop at different points of the solution set or, where none exists, at
 different best residuals); :func:`levenberg_marquardt` in the trim moves most trims in
 their last digits (up to 1e-10). What the two share is the flight: the unknowns, the
-state, the equations, and clipping to a box.
+state, the equations, and clipping to a box; and their linear algebra,
+:mod:`uasfault_env.portable_linalg`, whose results are the same bits on every CPU (not
+BLAS, whose kernels differ by CPU), so that a trim, and every flight from it, is too.
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ from uasfault_env.dynamics import (
     plant_derivatives,
 )
 from uasfault_env.params import KernelParams, kernel_record
+from uasfault_env.portable_linalg import dot, gram, lstsq, norm, solve_spd, transpose_times
 
 __all__ = [
     "AILERON",
@@ -153,12 +156,12 @@ def newton(residual: Callable[[np.ndarray], np.ndarray], z: np.ndarray,
             dz = np.zeros(z.size)
             dz[j] = 1e-7
             jac[:, j] = (residual(z + dz) - residual(z - dz)) / 2e-7
-        step = np.linalg.lstsq(jac, -f, rcond=None)[0]
+        step = lstsq(jac, -f)
         step *= min(1.0, 0.5 / max(float(np.max(np.abs(step))), 1e-12))
         for _ in range(30):
             trial = np.clip(z + step, lower, upper)
             f_trial = residual(trial)
-            if np.linalg.norm(f_trial) < np.linalg.norm(f):
+            if norm(f_trial) < norm(f):
                 break
             step *= 0.5
         else:
@@ -271,29 +274,33 @@ def levenberg_marquardt(v0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     trial_f = np.empty(7)
     jac = np.empty((7, n))
     _level_residual(v, altitude, kp, f)
-    cost = float(f @ f)
+    cost = dot(f, f)
     mu = 1e-3
     for _ in range(_MAX_ITERATIONS):
         if float(np.max(np.abs(f))) < tol:
             break
         _level_jacobian(v, scale, altitude, kp, jac)
-        grad = jac.T @ f
+        grad = transpose_times(jac, f)
         at_lo = (v <= lower + 1e-12 * scale) & (grad > 0.0)
         at_hi = (v >= upper - 1e-12 * scale) & (grad < 0.0)
         active = ~(fixed | at_lo | at_hi)
         if not active.any():
             break
         ja = jac[:, active]
-        normal = ja.T @ ja
-        rhs = -ja.T @ f
+        normal = gram(ja)
+        rhs = -transpose_times(ja, f)
         improved = False
         while mu < 1e10:
-            step = np.linalg.solve(normal + mu * np.eye(normal.shape[0]), rhs)
+            try:
+                step = solve_spd(normal + mu * np.eye(normal.shape[0]), rhs)
+            except ValueError:  # damped too little to be positive definite in rounding
+                mu *= 4.0
+                continue
             trial = v.copy()
             trial[active] += step * scale[active]
             np.clip(trial, lower, upper, out=trial)
             _level_residual(trial, altitude, kp, trial_f)
-            trial_cost = float(trial_f @ trial_f)
+            trial_cost = dot(trial_f, trial_f)
             if trial_cost < cost:
                 improved = True
                 break
