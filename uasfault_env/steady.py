@@ -22,16 +22,16 @@ Two searches solve these equations:
   within margins) zero all seven derivatives of a level (zero climb) flight, wings level
   or turning, solved by :func:`levenberg_marquardt` (projected Levenberg-Marquardt).
 
-Why two solvers: every episode starts at the trim, so the trim keeps its numbers bit for
-bit, and the suites' labels and notes are frozen; neither algorithm does the other's job
-so. :func:`newton` in the recoverability search keeps every label
-but not the notes (where surfaces are free the system is underdetermined, and the two
-iterations stop at different points of the solution set or, where none exists, at
-different best residuals); :func:`levenberg_marquardt` in the trim moves most trims in
-their last digits (up to 1e-10). What the two share is the flight: the unknowns, the
-state, the equations, and clipping to a box; and their linear algebra,
-:mod:`uasfault_env.portable_linalg`, whose results are the same bits on every CPU (not
-BLAS, whose kernels differ by CPU), so that a trim, and every flight from it, is too.
+Why two solvers: neither does the other's job. :func:`newton` in the recoverability search
+keeps every label but not the notes (where surfaces are free the system is
+underdetermined, and the two iterations stop at different points of the solution set or,
+where none exists, at different best residuals), and in Python it is far slower there.
+:func:`levenberg_marquardt` in the trim stalls at some trims on the throttle's bound, a
+local minimum of the squared residual on the box, where Newton's least-squares steps reach
+the root (README, Status). What the two share is the flight: the unknowns, the state, the
+equations and clipping to a box, and their linear algebra,
+:mod:`uasfault_env.portable_linalg`, whose results are the same bits on every CPU (BLAS's
+kernels differ by CPU), so that a trim, and every flight from it, is too.
 """
 
 from __future__ import annotations
