@@ -31,9 +31,11 @@ from numba._dispatcher import compute_fingerprint
 from detectors.bank_kernel import (
     PARALLEL_MIN_AIRCRAFT,
     PRE_STEP,
+    GroupSteps,
     bank_parallel,
     bank_range,
     compiled_address,
+    group_step_addresses,
     group_widths,
     gust_variances,
     input_noise,
@@ -77,10 +79,10 @@ FROM_UKF1 = np.array([False, True, False, True, False, True, True, False])
 
 class BankKernelState(NamedTuple):
     """A batched bank's arguments of :func:`detectors.bank_kernel.bank_range` after the
-    samples and inputs (:meth:`UKFBank.kernel_state`; the arrays are the bank's own,
-    updated in place). Compiled callers take it as a plain tuple (``tuple(state)``: numba
-    types a NamedTuple argument on a slow path, about 10 us a call) and unpack it by
-    these names."""
+    samples and inputs and before its ``steps`` (:meth:`UKFBank.kernel_state`; the arrays
+    are the bank's own, updated in place). Compiled callers take it as a plain tuple
+    (``tuple(state)``: numba types a NamedTuple argument on a slow path, about 10 us a
+    call) and unpack it by these names."""
 
     order: tuple[int, ...]  #: the integrator (:func:`detectors.process_model.order_key`)
     #: the group widths (:func:`detectors.bank_kernel.group_widths`)
@@ -274,10 +276,11 @@ class UKFBank:
         parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
         self._kernel = None if engine == "filterpy" else (bank_parallel if parallel
                                                           else bank_range)
-        # Where bank_parallel's chunks call bank_range (addresses of this process, found
-        # at the first parallel step), per the types of the samples and inputs (by numba's
-        # fingerprints of them, as its dispatcher finds its compiled code).
-        self._range_at: dict[tuple[bytes, bytes], tuple[int, int]] = {}
+        # Where bank_range calls group_step, and bank_parallel's chunks bank_range
+        # (addresses of this process, found at the first step), per the types of the
+        # samples and inputs (by numba's fingerprints of them, as its dispatcher finds its
+        # compiled code).
+        self._addresses: dict[tuple[bytes, bytes], tuple[GroupSteps, tuple[int, int]]] = {}
 
     # --- models ------------------------------------------------------------------------
     def _filterpy_filter(self, r: np.ndarray, own_is_aileron: bool) -> UnscentedKalmanFilter:
@@ -375,19 +378,20 @@ class UKFBank:
         if self._kernel is not None:
             args = (0, self.num, meas, inc, self._order, *self._widths, self._kernel_record,
                     self._consts, self._r, self._store, self._repairs)
+            steps, range_at = self._kernel_addresses(args)
             if self._kernel is bank_parallel:
-                bank_parallel(*args, *self._range_address(args))
+                bank_parallel(*args, steps, *range_at)
             else:
-                bank_range(*args)
+                bank_range(*args, steps)
         else:
             self._step_filterpy(meas, inc)
             self._read_out()
 
     def kernel_state(self) -> BankKernelState:
         """The arguments of :func:`detectors.bank_kernel.bank_range` after the samples and
-        inputs, for compiled callers that step the bank among other work (the batched
-        engine only). :func:`~detectors.bank_kernel.group_step` takes the same with one
-        group's width in place of the three widths."""
+        inputs and before its ``steps``, for compiled callers that step the bank among
+        other work (the batched engine only). :func:`~detectors.bank_kernel.group_step`
+        takes the same with one group's width in place of the three widths."""
         if self._kernel is None:
             raise ValueError("kernel_state needs the batched engine")
         large, small, pair = self._widths
@@ -395,21 +399,25 @@ class UKFBank:
                                kp_record=self._kernel_record, consts=self._consts, R=self._r,
                                store=self._store, repairs=self._repairs)
 
-    def _range_address(self, args: tuple[Any, ...]) -> tuple[int, int]:
-        """Where :func:`~detectors.bank_kernel.bank_range` is compiled for a chunk's
-        arguments, of the types of ``args`` (its arguments over all aircraft), and the
-        number that names them: :func:`~detectors.bank_kernel.bank_parallel`'s last two.
+    def _kernel_addresses(self, args: tuple[Any, ...]) -> tuple[GroupSteps, tuple[int, int]]:
+        """For :func:`~detectors.bank_kernel.bank_range`'s arguments ``args`` (over all
+        aircraft; of the step's samples and inputs): its ``steps``, and where it is compiled
+        for them and the number that names their types (for
+        :func:`~detectors.bank_kernel.bank_parallel`'s chunks; (0, 0) for a serial bank).
         Found once per process and types of the samples and inputs (the other arguments
         are the bank's own)."""
         kinds = (compute_fingerprint(args[2]), compute_fingerprint(args[3]))
-        found = self._range_at.get(kinds)
+        found = self._addresses.get(kinds)
         if found is None:
-            found = self._range_at[kinds] = compiled_address(bank_range, args)
+            steps = group_step_addresses(*args[2:])
+            range_at = (compiled_address(bank_range, (*args, steps))
+                        if self._kernel is bank_parallel else (0, 0))
+            found = self._addresses[kinds] = (steps, range_at)
         return found
 
     def __getstate__(self) -> dict[str, Any]:
-        # The addresses of bank_range are this process's: a copy finds its own.
-        return {**self.__dict__, "_range_at": {}}
+        # The kernels' addresses are this process's: a copy finds its own.
+        return {**self.__dict__, "_addresses": {}}
 
     def _step_filterpy(self, meas: np.ndarray, inc: np.ndarray) -> None:
         rho = [isa(h)[2] for h in meas[:, ALTITUDE]]

@@ -12,9 +12,10 @@ and a bank compiles only those it uses: its :func:`group_widths` (a size given a
 pruned before typing), its :func:`detectors.process_model.order_key`, and
 :func:`bank_parallel` only from two chunks on. Each caller links the compiled code of its
 callees and optimises it again, so the call chain is kept short, and a single aircraft's
-step (:func:`detectors.wrappers._single_step`) calls :func:`group_step`, and the
-threaded kernel :func:`bank_parallel` calls :func:`bank_range`, at its address
-(:func:`call_compiled`), compiled once, rather than linked.
+step (:func:`detectors.wrappers._single_step`) and :func:`bank_range` call
+:func:`group_step`, and the threaded kernel :func:`bank_parallel` calls
+:func:`bank_range`, at its address (:func:`call_compiled`), compiled once, rather than
+linked.
 """
 
 from __future__ import annotations
@@ -68,6 +69,9 @@ _LARGE, _SMALL = 32, 8
 assert NS * 2 * _LARGE <= POINTS, "a large group's sigma points fill a point buffer"
 #: Lane-count tuples of the group sizes, or None for a size that no group has.
 Widths = tuple[tuple[int, ...] | None, tuple[int, ...] | None, tuple[int, ...] | None]
+#: Where :func:`group_step` is compiled for the large, small and lone groups and the
+#: numbers that name its argument types (:func:`group_step_addresses`).
+GroupSteps = tuple[int, int, int, int, int, int]
 #: Rows of the per-filter inputs of the process model (see :func:`_propagate_sigmas`).
 _NEAR_ROWS = 15
 #: States whose random walk acts at the start of a step, before the sigma points are
@@ -442,7 +446,8 @@ def _constants(consts: np.ndarray) -> tuple[float, float, Any, Any, Any, Any]:
 def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, order: tuple[int, ...],
                large: tuple[int, ...] | None, small: tuple[int, ...] | None,
                pair: tuple[int, ...] | None, kp_record: np.ndarray, consts: np.ndarray,
-               R: np.ndarray, store: np.ndarray, repairs: np.ndarray) -> int:
+               R: np.ndarray, store: np.ndarray, repairs: np.ndarray,
+               steps: GroupSteps) -> int:
     """Advance the filters of aircraft ``lo..hi-1`` by one sample, in this thread; returns
     the repairs made. The bank's serial kernel (``lo, hi = 0, N``).
 
@@ -459,6 +464,10 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, order: tu
         consts: :func:`pack_constants`. R: (1, 8, 8) measurement noise.
         store: the filters and read-outs (:func:`store_views`), updated in place.
         repairs: (2N,) counts of covariance repairs.
+        steps: where :func:`group_step` is compiled for the large, small and lone groups
+            and the numbers that name its argument types, ``(large_at, large_key,
+            small_at, small_key, pair_at, pair_key)`` (:func:`group_step_addresses`): it
+            is called there (:func:`call_compiled`), not linked.
 
     A group's filters are copied into SIMD lanes (:mod:`detectors.ukf_lanes`) and back.
     The sigma points and the other per-step quantities live only in this call (one set of
@@ -469,19 +478,38 @@ def bank_range(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray, order: tu
     g_lo = lo
     if large is not None:
         while g_lo + _LARGE <= hi:
-            total += group_step(g_lo, large, meas, inputs, order, kp_record, consts, R, store,
-                                repairs, buffers)
+            total += call_compiled(steps[0], steps[1], (
+                g_lo, large, meas, inputs, order, kp_record, consts, R, store, repairs,
+                buffers))
             g_lo += _LARGE
     if small is not None:
         while g_lo + _SMALL <= hi:
-            total += group_step(g_lo, small, meas, inputs, order, kp_record, consts, R, store,
-                                repairs, buffers)
+            total += call_compiled(steps[2], steps[3], (
+                g_lo, small, meas, inputs, order, kp_record, consts, R, store, repairs,
+                buffers))
             g_lo += _SMALL
     if pair is not None:
         for i in range(g_lo, hi):
-            total += group_step(i, pair, meas, inputs, order, kp_record, consts, R, store,
-                                repairs, buffers)
+            total += call_compiled(steps[4], steps[5], (
+                i, pair, meas, inputs, order, kp_record, consts, R, store, repairs, buffers))
     return total
+
+
+def group_step_addresses(meas: np.ndarray, inputs: np.ndarray, order: tuple[int, ...],
+                         large: tuple[int, ...] | None, small: tuple[int, ...] | None,
+                         pair: tuple[int, ...] | None, kp_record: np.ndarray,
+                         consts: np.ndarray, R: np.ndarray, store: np.ndarray,
+                         repairs: np.ndarray) -> GroupSteps:
+    """:func:`bank_range`'s ``steps`` for these of its arguments: :func:`compiled_address`
+    of :func:`group_step` for each group width that is given, (0, 0) for one that is None.
+    Compiles those versions of :func:`group_step` (or loads them from the cache)."""
+    buffers = group_buffers(2)
+    found: list[int] = []
+    for width in (large, small, pair):
+        found.extend((0, 0) if width is None else compiled_address(group_step, (
+            0, width, meas, inputs, order, kp_record, consts, R, store, repairs, buffers)))
+    at_large, key_large, at_small, key_small, at_pair, key_pair = found
+    return at_large, key_large, at_small, key_small, at_pair, key_pair
 
 
 @njit(cache=True, parallel=True)
@@ -489,7 +517,8 @@ def bank_parallel(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray,
                   order: tuple[int, ...], large: tuple[int, ...] | None,
                   small: tuple[int, ...] | None, pair: tuple[int, ...] | None,
                   kp_record: np.ndarray, consts: np.ndarray, R: np.ndarray, store: np.ndarray,
-                  repairs: np.ndarray, range_at: int, range_key: int) -> int:
+                  repairs: np.ndarray, steps: GroupSteps,
+                  range_at: int, range_key: int) -> int:
     """:func:`bank_range` over chunks of :data:`_CHUNK` aircraft in parallel threads (same
     results), called at ``range_at`` (:func:`compiled_address` of :func:`bank_range` for
     these arguments; ``range_key`` names their types: for others, the threads' ValueError
@@ -500,5 +529,5 @@ def bank_parallel(lo: int, hi: int, meas: np.ndarray, inputs: np.ndarray,
         start = lo + c * _CHUNK
         total += call_compiled(range_at, range_key, (
             start, min(hi, start + _CHUNK), meas, inputs, order, large, small, pair, kp_record,
-            consts, R, store, repairs))
+            consts, R, store, repairs, steps))
     return total

@@ -339,11 +339,32 @@ def test_the_threaded_bank_refuses_an_address_for_other_types(lock_flight: dict[
     n = _THREADED
     bank = UKFBank(n, DT, std)
     args = (0, n, meas[:n].copy(), np.zeros((n, 4)), *bank.kernel_state())
-    at, key = bank_kernel.compiled_address(bank_kernel.bank_range, args)
+    steps = bank_kernel.group_step_addresses(*args[2:])
+    at, key = bank_kernel.compiled_address(bank_kernel.bank_range, (*args, steps))
     with pytest.raises(SystemError) as raised:
-        bank_kernel.bank_parallel(*args, at, key ^ 1)
+        bank_kernel.bank_parallel(*args, steps, at, key ^ 1)
     assert isinstance(raised.value.__cause__, ValueError)
     assert "a kernel's for other argument types" in str(raised.value.__cause__)
+
+
+@pytest.mark.parametrize("width", [0, 1, 2])
+def test_the_bank_refuses_a_group_step_address_for_other_types(lock_flight: dict[str, Any],
+                                                               width: int):
+    """bank_range checks the number naming group_step's argument types for each group
+    width (large, small, lone) before calling at its address: a ValueError (for the first,
+    the large groups, before any filter moves)."""
+    meas, std = lock_flight["meas"], lock_flight["sensor_std"]
+    n = bank_kernel._LARGE + bank_kernel._SMALL + 1  # one group of each width
+    bank = UKFBank(n, DT, std)
+    args = (0, n, meas[:n].copy(), np.zeros((n, 4)), *bank.kernel_state())
+    steps = list(bank_kernel.group_step_addresses(*args[2:]))
+    assert all(steps)
+    steps[2 * width + 1] ^= 1
+    before = bank.states.copy()
+    with pytest.raises(ValueError, match="a kernel's for other argument types"):
+        bank_kernel.bank_range(*args, tuple(steps))
+    if width == 0:
+        np.testing.assert_array_equal(bank.states, before)
 
 
 @pytest.mark.parametrize(("engine", "steps"), [("batched", 300), ("filterpy", 60)])

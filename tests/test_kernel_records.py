@@ -35,9 +35,10 @@ def parameters(kernel: Callable[..., object]) -> tuple[str, ...]:
     (ukf.PredictArgs, (ukf._predict_range,), ("lo", "hi"), ()),
     (ukf.UpdateArgs, (ukf._update_serial, ukf._update_parallel), (), ()),
     (ukf.UpdateArgs, (ukf._update_range,), ("lo", "hi"), ()),
-    (bank.BankKernelState, (bank_kernel.bank_range,), ("lo", "hi", "meas", "inputs"), ()),
+    (bank.BankKernelState, (bank_kernel.bank_range,), ("lo", "hi", "meas", "inputs"),
+     ("steps",)),
     (bank.BankKernelState, (bank_kernel.bank_parallel,), ("lo", "hi", "meas", "inputs"),
-     ("range_at", "range_key")),
+     ("steps", "range_at", "range_key")),
 ])
 def test_record_fields_are_the_kernel_parameters(
         record: type, kernels: tuple[Callable[..., object], ...],
