@@ -28,10 +28,10 @@ observation (:func:`agents.residual.compose`).
 Security: ``model.zip`` and ``vecnormalize.pkl`` hold pickled Python objects; load only
 policies you trust.
 
-Example (the shipped policy, a residual on the fault-tolerant PID; ``scripts/train.py``
-writes such directories)::
+Example (the recommended shipped policy, a residual on the fault-tolerant PID;
+``scripts/train.py`` writes such directories)::
 
-    policy = SB3Policy.load("agents/policies/ppo_residual_ftpid")
+    policy = SB3Policy.load("agents/policies/ppo_gated_ftpid")
     env = gym.make("UASFault-v0")
     if policy.detector:
         env = UKFBankObservation(env)

@@ -32,7 +32,11 @@ from agents.sb3_policy import SB3Policy
 from detectors.wrappers import UKFBankObservation
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "agents" / "policies" / "ppo_residual_ftpid"
+#: The shipped policies with the detector: the recommended one (GSX's seed chosen on
+#: validation) first, then the earlier one.
+SHIPPED_WITH_DETECTOR = tuple(ROOT / "agents" / "policies" / name
+                              for name in ("ppo_gated_ftpid", "ppo_residual_ftpid"))
+SHIPPED = SHIPPED_WITH_DETECTOR[0]
 
 
 def _train(out: Path, *extra: str) -> Path:
@@ -242,8 +246,10 @@ def test_inconsistent_config_is_refused(residual_dir: Path, tmp_path: Path) -> N
         SB3Policy.load(bad)
 
 
-needs_shipped = pytest.mark.skipif(not (SHIPPED / "config.json").is_file(),
-                                   reason="no shipped policy in agents/policies/")
+needs_shipped = pytest.mark.skipif(
+    not all((p / "config.json").is_file() for p in SHIPPED_WITH_DETECTOR),
+    reason="no shipped policy in agents/policies/")
+shipped = pytest.mark.parametrize("path", SHIPPED_WITH_DETECTOR, ids=lambda p: p.name)
 
 
 def _fly(controller: Controller, faults: Any, detector: bool,
@@ -258,31 +264,47 @@ def _fly(controller: Controller, faults: Any, detector: bool,
 
 @pytest.mark.slow
 @needs_shipped
-def test_shipped_policy_survives_a_stuck_elevator_that_kills_the_pid() -> None:
+@shipped
+def test_shipped_policy_survives_a_stuck_elevator_that_kills_the_pid(path: Path) -> None:
     """The effective elevator locked at +2 deg from 10 s: the fault-blind PID dives into the
     ground; the shipped policy (with the detector) flies the 100 s."""
     faults = [uasfault_env.Fault("elevator", "lock_in_place", 10.0, position=np.radians(2.0))]
     crashed, info = _fly(PIDAutopilot(), faults, detector=False)
     assert crashed and info["termination"] == "ground"
-    policy = SB3Policy.load(SHIPPED)
+    policy = SB3Policy.load(path)
     assert policy.detector
     crashed, info = _fly(policy, faults, detector=True)
     assert not crashed, f"terminated at {info['time']:.2f} s: {info['termination']}"
 
 
 @needs_shipped
-def test_shipped_policy_is_small_and_documents_its_training() -> None:
-    size = sum(f.stat().st_size for f in SHIPPED.iterdir() if f.is_file())
+@shipped
+def test_shipped_policy_is_small_and_documents_its_training(path: Path) -> None:
+    size = sum(f.stat().st_size for f in path.iterdir() if f.is_file())
     assert size < 2 * 1024 * 1024
-    config = json.loads((SHIPPED / "config.json").read_text())
+    config = json.loads((path / "config.json").read_text())
     assert config["wall_time_s"] < 30 * 60  # trained in under 30 minutes on 2 cores
     assert config["command_line"].startswith("python scripts/train.py")
+    assert {"versions", "seed", "hyperparameters"} <= set(config)
+
+
+@needs_shipped
+def test_recommended_policy_was_chosen_on_validation() -> None:
+    """The recommended policy's seed was chosen on the validation suite by
+    scripts/ship_policy.py, its campaign's five seeds and its own figures on record."""
+    config = json.loads((SHIPPED / "config.json").read_text())
+    selection = config["selection"]
+    assert selection["suite"] == "validation" and selection["seed"] == config["seed"]
+    report = selection["campaign_report"]["all"]["survival_rate_recoverable"]
+    assert len(report["values"]) == 5
+    assert selection["figures"]["all"]["survival_rate_recoverable"] == max(report["values"])
 
 
 @pytest.mark.slow
 @needs_shipped
-def test_shipped_policy_flies_the_nominal_cruise() -> None:
-    policy = SB3Policy.load(SHIPPED)
+@shipped
+def test_shipped_policy_flies_the_nominal_cruise(path: Path) -> None:
+    policy = SB3Policy.load(path)
     env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults="none")
     if policy.detector:
         env = UKFBankObservation(env)
