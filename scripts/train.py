@@ -49,9 +49,21 @@ Hyper-parameters live in :class:`PPOHyper` and :class:`SACHyper`, apart from the
 environment's parameters; ``--set key=value`` overrides one (repeatable), e.g.
 ``--set n_steps=128 --set net_arch=32,32``.
 
-Example (the command of the shipped ``agents/policies/ppo_residual_ftpid``, 12.5 min
-here; ``--no-detector --base pid`` trains its detector-free twin
-``agents/policies/ppo_residual_pid_blind``)::
+Examples. The campaign of the recommended shipped policy,
+``agents/policies/ppo_gated_ftpid`` (recipe GSX: five seeds, evaluated on
+``validation``; ``scripts/ship_policy.py runs/GSX --name NAME`` ships the seed chosen
+there)::
+
+    KINDS=hard_over,hard_over,hard_over,hard_over,lock_in_place,floating
+    KINDS=$KINDS,loss_of_effectiveness,bias  # hard-overs drawn four times as often
+    python scripts/train.py --detector --base ftpid --gate --algo ppo --action residual \\
+        --residual-scale 1.0,0.1,1.0 --episode-seconds 30 --faults train \\
+        --turbulence none,moderate --plant-uncertainty 0.1 --p-permanent 1 --kinds $KINDS \\
+        --set gamma=0.998 --set log_std_init=-0.5 --timesteps 1500000 --num-envs 16 \\
+        --seeds 0-4 --workers 2 --evaluate validation --out runs/GSX
+
+The command of the earlier ``agents/policies/ppo_residual_ftpid`` (``--no-detector --base
+pid`` trains its detector-free twin ``agents/policies/ppo_residual_pid_blind``)::
 
     python scripts/train.py --algo ppo --action residual --detector --base ftpid \\
         --residual-scale 0.1 --faults random --turbulence none --num-envs 16 \\

@@ -26,10 +26,10 @@ Why two solvers: neither does the other's job. :func:`newton` in the recoverabil
 keeps every label but not the notes (where surfaces are free the system is
 underdetermined, and the two iterations stop at different points of the solution set or,
 where none exists, at different best residuals), and in Python it is far slower there.
-:func:`levenberg_marquardt` in the trim stalls at some trims on the throttle's bound, a
-local minimum of the squared residual on the box, where Newton's least-squares steps reach
-the root (README, Status). What the two share is the flight: the unknowns, the state, the
-equations and clipping to a box, and their linear algebra,
+:func:`levenberg_marquardt` in the trim stalls short of the root at some trims, at a kink
+of the piecewise-linear propulsion tables, where Newton's least-squares steps, halved along
+their direction, reach it (README, Status). What the two share is the flight: the
+unknowns, the state, the equations and clipping to a box, and their linear algebra,
 :mod:`uasfault_env.portable_linalg`, whose results are the same bits on every CPU (BLAS's
 kernels differ by CPU), so that a trim, and every flight from it, is too.
 """
