@@ -188,6 +188,16 @@ def test_render_rgb_array_returns_uint8_frames() -> None:
     env.close()
 
 
+@pytest.mark.parametrize(("kwargs", "fps"), [({}, 100), ({"dt": 0.005, "substeps": 4}, 50),
+                                             ({"dt": 0.001}, 1000)])
+def test_render_fps_is_one_frame_per_control_step(kwargs: dict[str, Any], fps: int) -> None:
+    """A recorder at render_fps (RecordVideo's default) plays the flight in real time; the
+    class's metadata stays as it was."""
+    env = gym.make("UASFault-v0", render_mode="rgb_array", **kwargs)
+    assert env.metadata["render_fps"] == fps == round(1.0 / env.unwrapped.dt)
+    assert UASFaultEnv.metadata["render_fps"] == 100
+
+
 def test_bad_render_mode_raises() -> None:
     with pytest.raises(ValueError, match="render_mode"):
         UASFaultEnv(render_mode="rgb")

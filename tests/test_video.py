@@ -26,8 +26,8 @@ def test_record_video_writes_an_mp4_of_every_frame(tmp_path: Path) -> None:
                    duration=DURATION)
     fps = round(1.0 / env.unwrapped.dt)  # type: ignore[attr-defined]
     folder = tmp_path / "video"  # RecordVideo warns when its folder already exists
-    env = RecordVideo(env, video_folder=str(folder), episode_trigger=lambda e: True,
-                      fps=fps)
+    # Without fps=..., RecordVideo takes the env's render_fps: real time.
+    env = RecordVideo(env, video_folder=str(folder), episode_trigger=lambda e: True)
     pilot = PIDAutopilot()
     obs, info = env.reset(seed=0)
     pilot.reset(seed=0)

@@ -620,12 +620,14 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     ``manoeuvres`` and the ``*_healthy`` info; episodes that end at ``duration`` seconds
     (the env's own truncation instead of the registration's 10,000 steps), :attr:`dt`,
     and checked argument types; with the default episode unchanged (the same trajectories
-    bit for bit).
+    bit for bit); ``metadata["render_fps"]`` of ``1 / dt`` (it was 25: videos at a
+    quarter of the flight's speed).
     """
 
     # Gymnasium declares metadata as a plain attribute, so it cannot be a ClassVar here.
+    #: ``render_fps`` is each instance's frames per second of flight, ``1 / dt``.
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"],  # noqa: RUF012
-                                "render_fps": 25}
+                                "render_fps": 100}
 
     def __init__(self, render_mode: str | None = None, *, config: EnvConfig | None = None,
                  **kwargs: Any) -> None:
@@ -638,6 +640,9 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.config = config
         self.flight = fl = FlightBatch(1, config)
+        # One frame per control step: a video at render_fps plays the flight in real time
+        # (as Gymnasium's MuJoCo envs set it from their dt).
+        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / fl.control_dt)}
         self._limit = fl.episode_steps * fl.sim.substeps  # simulation steps per episode
         n_act = fl.n_actions
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
