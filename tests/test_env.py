@@ -195,6 +195,8 @@ def test_render_fps_is_one_frame_per_control_step(kwargs: dict[str, Any], fps: i
     class's metadata stays as it was."""
     env = gym.make("UASFault-v0", render_mode="rgb_array", **kwargs)
     assert env.metadata["render_fps"] == fps == round(1.0 / env.unwrapped.dt)
+    envs = gym.make_vec("UASFault-v0", num_envs=2, render_mode="rgb_array", **kwargs)
+    assert envs.metadata["render_fps"] == fps
     assert UASFaultEnv.metadata["render_fps"] == 100
 
 

@@ -119,8 +119,9 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
     """
 
     # Gymnasium declares metadata as a plain attribute, so it cannot be a ClassVar here.
+    #: ``render_fps`` and ``autoreset_mode`` are each instance's (``1 / dt``, its mode).
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"],  # noqa: RUF012
-                                "render_fps": 25, "autoreset_mode": AutoresetMode.NEXT_STEP}
+                                "render_fps": 100, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(
         self,
@@ -147,8 +148,10 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self.num_envs = num_envs
         self.render_mode = render_mode
         self.autoreset_mode = mode
-        self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.flight = fl = FlightBatch(num_envs, config, **kwargs)
+        # One frame per control step, as the single env (real-time videos).
+        self.metadata = {**self.metadata, "autoreset_mode": mode,
+                         "render_fps": round(1.0 / fl.control_dt)}
         self.config = fl.config
         self._faults = self._per_env_faults(fl.config.faults, "faults")
         self.max_episode_steps = (fl.episode_steps if max_episode_steps is None
