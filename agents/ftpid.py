@@ -88,6 +88,7 @@ import numpy as np
 
 from agents.pid import _ACTION, _IDX, BatchPIDAutopilot, PIDAutopilot, PIDGains, clip
 from uasfault_env.actuators import ActuatorParams
+from uasfault_env.param_checks import store_floats
 from uasfault_env.portable_linalg import lstsq
 
 #: Detector kinds after which a surface no longer follows its command.
@@ -138,9 +139,10 @@ class FTParams:
     saturation_fraction: float = 0.98
 
     def __post_init__(self) -> None:
+        store_floats(self)
         for f in fields(self):
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"FTParams.{f.name} must be a finite number >= 0, "
                                  f"got {value!r}")
         if not 0.0 < self.min_effectiveness <= 1.0:

@@ -83,6 +83,7 @@ import numpy as np
 
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.env import ACTION_MODES, OBSERVATION_NAMES
+from uasfault_env.param_checks import store_floats
 from uasfault_env.validation import check_real
 
 _IDX = {name: i for i, name in enumerate(OBSERVATION_NAMES)}
@@ -154,6 +155,10 @@ class PIDGains:
     dt: float = 0.01  #: controller period, s (the environment's step)
 
     def __post_init__(self) -> None:
+        store_floats(self)
+        if not isinstance(self.paper_literal_sign, (bool, np.bool_)):
+            raise ValueError(f"PIDGains.paper_literal_sign must be True or False, "
+                             f"got {self.paper_literal_sign!r}")
         if self.lateral not in LATERAL_MODES:
             raise ValueError(f"PIDGains.lateral must be one of {LATERAL_MODES}, "
                              f"got {self.lateral!r}")

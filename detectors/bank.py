@@ -64,6 +64,7 @@ from detectors.process_model import (
 )
 from detectors.ukf import merwe_weights
 from uasfault_env.atmosphere import isa
+from uasfault_env.param_checks import store_floats
 from uasfault_env.params import AerosondeParams, KernelParams, kernel_record
 
 if TYPE_CHECKING:
@@ -137,12 +138,12 @@ class BankParams:
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"BankParams.integrator must be one of {tuple(INTEGRATORS)}, "
                              f"got {self.integrator!r}")
+        store_floats(self)
         for f in fields(self):
             if f.name == "integrator":
                 continue
             value = getattr(self, f.name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value)):
+            if not math.isfinite(value):
                 raise ValueError(f"BankParams.{f.name} must be a finite number, got {value!r}")
             if f.name != "kappa" and value <= 0.0:
                 raise ValueError(f"BankParams.{f.name} must be > 0, got {value!r}")

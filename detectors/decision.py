@@ -87,6 +87,7 @@ from uasfault_env.faults import (
     KIND_LOSS_OF_EFFECTIVENESS,
     KIND_NONE,
 )
+from uasfault_env.param_checks import store_floats
 
 KIND_NAMES = ("none", *FAULT_KINDS)
 _DEG = math.pi / 180.0
@@ -140,10 +141,10 @@ class DecisionParams:
     limit_fraction: float = 0.8  #: of the travel limit, counts as at the limit
 
     def __post_init__(self) -> None:
+        store_floats(self)
         for f in fields(self):
             value = getattr(self, f.name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value <= 0):
+            if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"DecisionParams.{f.name} must be a finite number > 0, "
                                  f"got {value!r}")
         if self.threshold >= self.cusum_limit:

@@ -25,14 +25,19 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from agents.ftpid import FaultTolerantPID
-from agents.pid import BatchPIDAutopilot, PeriodMismatchError, PIDAutopilot
+from agents.ftpid import FaultTolerantPID, FTParams
+from agents.pid import BatchPIDAutopilot, PeriodMismatchError, PIDAutopilot, PIDGains
 from agents.residual import ResidualPIDAction, ResidualPIDVectorAction
 from detectors import UKFBankObservation, UKFBankVectorObservation
+from detectors.bank import BankParams
+from detectors.decision import DecisionParams
 from uasfault_env import TaskParams, TrimError, trim, trim_range
 from uasfault_env._numba_cache import COMPILE_NOTICE
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import FaultSampler
+from uasfault_env.params import AerosondeParams
+from uasfault_env.references import Manoeuvres
+from uasfault_env.sensors import SensorParams
 from uasfault_env.vector_env import UASFaultVectorEnv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -424,6 +429,44 @@ def test_numpy_numbers_are_accepted_as_numbers(kwargs: dict[str, Any]) -> None:
 
 def test_a_float32_step_still_makes_10_000_steps_of_100_s() -> None:
     assert gym.make("UASFault-v0", dt=np.float32(0.01)).unwrapped.episode_steps == 10_000
+
+
+#: A float field of each parameter dataclass (a tuple field where it has one).
+PARAMETER_FIELDS = [(TaskParams, "airspeed"), (AerosondeParams, "mass"),
+                    (AerosondeParams, "alpha_range"), (SensorParams, "u"),
+                    (Manoeuvres, "quiet"), (Manoeuvres, "airspeed_range"),
+                    (ActuatorParams, "tau_surface"), (BankParams, "q_rate"),
+                    (DecisionParams, "threshold"), (FTParams, "probe_window"),
+                    (PIDGains, "kp_roll")]
+
+
+@pytest.mark.parametrize(("cls", "name"), PARAMETER_FIELDS,
+                         ids=lambda v: getattr(v, "__name__", v))
+@pytest.mark.parametrize("kind", [np.float32, np.int64, np.float64])
+def test_parameter_dataclasses_take_numpy_numbers_as_the_numbers_they_are(
+        cls: type, name: str, kind: type) -> None:
+    default = getattr(cls(), name)
+    given = (tuple(kind(round(v)) for v in default) if isinstance(default, tuple)
+             else kind(round(default) or 1))
+    stored = getattr(cls(**{name: given}), name)
+    if isinstance(default, tuple):
+        assert all(type(v) is float for v in stored) and stored == tuple(map(float, given))
+    else:
+        assert type(stored) is float and stored == float(given)
+
+
+@pytest.mark.parametrize(("cls", "name"), PARAMETER_FIELDS,
+                         ids=lambda v: getattr(v, "__name__", v))
+@pytest.mark.parametrize("bad", [True, "1.0", None])
+def test_parameter_dataclasses_refuse_non_numbers_naming_the_field(
+        cls: type, name: str, bad: object) -> None:
+    default = getattr(cls(), name)
+    if isinstance(default, tuple):
+        bad = (bad, default[1])
+    if bad is None and name == "airspeed_range":
+        pytest.skip("None is Manoeuvres.airspeed_range's 'never'")
+    with pytest.raises((TypeError, ValueError), match=rf"{cls.__name__}\.{name} must be"):
+        cls(**{name: bad})
 
 
 WRONG_TYPES = [

@@ -92,6 +92,7 @@ from uasfault_env.faults import (
     KIND_LOSS_OF_EFFECTIVENESS,
     KIND_NONE,
 )
+from uasfault_env.param_checks import store_floats
 
 __all__ = [
     "CHANNELS",
@@ -170,30 +171,25 @@ class ActuatorParams:
     throttle_max: float = 1.0
 
     def __post_init__(self) -> None:
+        store_floats(self)
         for name in ("tau_surface", "tau_throttle"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
+            if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(
                     f"ActuatorParams {name!r} must be finite and >= 0 s, got {value!r}"
                 )
         for name in ("rate_surface", "rate_throttle"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and value > 0.0):
+            if not value > 0.0:
                 raise ValueError(
                     f"ActuatorParams {name!r} must be > 0 (inf allowed), got {value!r}"
                 )
         for name in ("aileron_limit", "elevator_limit"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and 0.0 < value <= math.pi / 2):
+            if not 0.0 < value <= math.pi / 2:
                 raise ValueError(f"ActuatorParams {name!r} must be in (0, pi/2] rad, got {value!r}")
         lo, hi = self.throttle_min, self.throttle_max
-        if not (
-            isinstance(lo, int | float)
-            and isinstance(hi, int | float)
-            and math.isfinite(lo)
-            and math.isfinite(hi)
-            and lo < hi
-        ):
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ValueError(
                 f"ActuatorParams 'throttle_min' < 'throttle_max' must be finite, got {lo!r}, {hi!r}"
             )

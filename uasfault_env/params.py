@@ -23,6 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from uasfault_env.param_checks import store_floats
+
 #: Standard gravity (m/s^2), ISA.
 GRAVITY = 9.80665
 
@@ -102,10 +104,11 @@ class AerosondeParams:
     beta_range: tuple[float, float] = (-0.5, 0.5)  #: rad
 
     def __post_init__(self) -> None:
+        store_floats(self)
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             values = value if isinstance(value, tuple) else (value,)
-            if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            if not all(math.isfinite(v) for v in values):
                 raise ValueError(f"AerosondeParams.{f.name} must be finite numbers, got {value!r}")
         for name in ("wing_area", "wing_span", "chord", "mass", "jx", "jy", "jz", "prop_radius",
                      "prop_inertia", "engine_inertia", "oswald"):

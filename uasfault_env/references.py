@@ -29,6 +29,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from uasfault_env.param_checks import is_real, store_floats
+
 #: The references a manoeuvre moves, in the order of ``info["references"]``.
 REFERENCE_NAMES = ("airspeed", "altitude", "roll")
 
@@ -55,10 +57,11 @@ class Manoeuvres:
     airspeed_range: tuple[float, float] | None = (24.0, 31.0)
 
     def __post_init__(self) -> None:
-        for name in ("quiet", "interval_min", "interval_max", "altitude_step", "bank"):
+        names = ("quiet", "interval_min", "interval_max", "altitude_step", "bank")
+        store_floats(self, names)
+        for name in names:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-                    math.isfinite(value) and value >= 0.0):
+            if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"Manoeuvres.{name} must be a finite number >= 0, "
                                  f"got {value!r}")
         if not self.interval_min > 0.0:
@@ -71,11 +74,14 @@ class Manoeuvres:
                              f"{self.bank}")
         if self.airspeed_range is not None:
             r = self.airspeed_range
-            if not (isinstance(r, tuple) and len(r) == 2
-                    and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                            and math.isfinite(v) and v > 0.0 for v in r) and r[0] <= r[1]):
-                raise ValueError(f"Manoeuvres.airspeed_range must be None or a tuple "
-                                 f"(lo, hi) of speeds > 0 m/s with lo <= hi, got {r!r}")
+            wrong = ValueError(f"Manoeuvres.airspeed_range must be None or a tuple (lo, hi) of "
+                               f"speeds > 0 m/s with lo <= hi, got {r!r}")
+            if not (isinstance(r, tuple) and len(r) == 2 and all(map(is_real, r))):
+                raise wrong
+            store_floats(self, ["airspeed_range"])
+            lo, hi = self.airspeed_range
+            if not (math.isfinite(hi) and 0.0 < lo <= hi):
+                raise wrong
         if not self.channels:
             raise ValueError("Manoeuvres: altitude_step, bank and airspeed_range are all "
                              "off; enable at least one")

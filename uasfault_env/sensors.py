@@ -17,6 +17,8 @@ from dataclasses import astuple, dataclass, fields
 
 import numpy as np
 
+from uasfault_env.param_checks import store_floats
+
 #: Order of the measurement vector (``info["measurement"]``).
 MEASUREMENT_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta",
                      "airspeed", "alpha", "beta", "thrust")
@@ -51,9 +53,10 @@ class SensorParams:
     altitude: float = 0.5  #: m
 
     def __post_init__(self) -> None:
+        store_floats(self)
         for f in fields(self):
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+            if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"SensorParams.{f.name} must be a finite std >= 0, got {value!r}")
 
     def std(self) -> np.ndarray:

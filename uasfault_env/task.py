@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit
 
 from uasfault_env.dynamics import DOWN, PHI, THETA
+from uasfault_env.param_checks import store_floats
 from uasfault_env.references import REFERENCE_NAMES
 from uasfault_env.sensors import MEASUREMENT_NAMES, SENSOR_CHANNELS
 
@@ -144,9 +145,10 @@ class TaskParams:
     max_pitch: float = math.radians(60.0)  #: rad
 
     def __post_init__(self) -> None:
+        store_floats(self)
         for f in fields(self):
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+            if not math.isfinite(value):
                 raise ValueError(f"TaskParams.{f.name} must be a finite number, got {value!r}")
         for name in ("airspeed", "altitude", "s_airspeed", "s_altitude", "s_roll",
                      "max_roll", "max_pitch"):

@@ -1,10 +1,12 @@
 """Checks of the environments' and wrappers' constructor arguments, in one place.
 
 Every check raises an error that names the field and says what is allowed. A wrong *type*
-raises :class:`ArgumentTypeError`, which is both a ``TypeError`` and a ``ValueError`` (so
-that callers catching the ``ValueError`` these checks raised before keep working); a value
-of the right type out of range raises ``ValueError``. NumPy scalars are numbers like any
-other (``np.float32(0.01)``, ``np.int64(2)``); bools are not numbers here.
+raises :class:`~uasfault_env.param_checks.ArgumentTypeError`, which is both a ``TypeError``
+and a ``ValueError`` (so that callers catching the ``ValueError`` these checks raised
+before keep working); a value of the right type out of range raises ``ValueError``. NumPy
+scalars are numbers like any other (``np.float32(0.01)``, ``np.int64(2)``); bools are not
+numbers here (:mod:`uasfault_env.param_checks`, which also checks the parameter
+dataclasses).
 
 No compiled kernels live here, so an edit does not invalidate numba's cache of the
 kernels (only of the modules that import this one).
@@ -18,19 +20,12 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from uasfault_env.param_checks import ArgumentTypeError, describe, is_real
+
+__all__ = ["ArgumentTypeError", "check_actions", "check_bool", "check_choice", "check_int",
+           "check_optional", "check_real"]
+
 T = TypeVar("T")
-
-
-class ArgumentTypeError(TypeError, ValueError):
-    """An argument of the wrong type (a ``TypeError`` and, for older callers, a
-    ``ValueError``)."""
-
-
-def _given(value: object) -> str:
-    """``value`` for an error message: its type, and its repr when short."""
-    text = repr(value)
-    name = type(value).__name__
-    return f"{text} ({name})" if len(text) <= 60 else f"a {name}"
 
 
 def check_real(value: object, field: str, *, low: float | None = None,
@@ -43,8 +38,8 @@ def check_real(value: object, field: str, *, low: float | None = None,
     where = (f" in {lo or '(-inf'}, {hi or 'inf)'}" if low is not None or high is not None
              else "")
     want = f"{field} must be a finite number{where}{' ' + unit if unit else ''}"
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ArgumentTypeError(f"{want}, got {_given(value)}")
+    if not is_real(value):
+        raise ArgumentTypeError(f"{want}, got {describe(value)}")
     x = float(value)
     if not math.isfinite(x) or (low is not None and (x <= low if low_open else x < low)) \
             or (high is not None and x > high):
@@ -56,7 +51,7 @@ def check_int(value: object, field: str, *, low: int = 1) -> int:
     """``value`` as an int: an integer (Python or NumPy, not bool) >= ``low``."""
     want = f"{field} must be an integer >= {low}"
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise ArgumentTypeError(f"{want}, got {_given(value)}")
+        raise ArgumentTypeError(f"{want}, got {describe(value)}")
     if int(value) < low:
         raise ValueError(f"{want}, got {value!r}")
     return int(value)
@@ -65,7 +60,7 @@ def check_int(value: object, field: str, *, low: int = 1) -> int:
 def check_bool(value: object, field: str) -> bool:
     """``value`` as a bool: True or False (or a NumPy bool), nothing else."""
     if not isinstance(value, (bool, np.bool_)):
-        raise ArgumentTypeError(f"{field} must be True or False, got {_given(value)}")
+        raise ArgumentTypeError(f"{field} must be True or False, got {describe(value)}")
     return bool(value)
 
 
@@ -76,14 +71,14 @@ def check_optional(value: T | None, cls: type[T], field: str, default: str) -> T
     if value is not None and not isinstance(value, cls):
         article = "an" if cls.__name__[0] in "AEIOU" else "a"
         raise ArgumentTypeError(f"{field} must be {article} {cls.__name__} or None "
-                                f"({default}), got {_given(value)}")
+                                f"({default}), got {describe(value)}")
     return value
 
 
 def check_choice(value: object, field: str, choices: tuple[str, ...]) -> str:
     """``value`` if it is one of the strings ``choices``."""
     if not isinstance(value, str):
-        raise ArgumentTypeError(f"{field} must be one of {choices}, got {_given(value)}")
+        raise ArgumentTypeError(f"{field} must be one of {choices}, got {describe(value)}")
     if value not in choices:
         raise ValueError(f"{field} must be one of {choices}, got {value!r}")
     return value
