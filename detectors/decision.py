@@ -331,7 +331,7 @@ _COV0, _COV_MAX = 50.0, 100.0
 
 @njit(cache=True)
 def healthy_step(dt: float, commands: np.ndarray, servo: np.ndarray, state: np.ndarray,
-                 const: np.ndarray, inputs: np.ndarray) -> None:
+                 inputs: np.ndarray) -> None:
     """Advance N healthy servo replicas over one step of ``dt`` (s) with the commands (N, 5)
     applied over it; write each aircraft's effective aileron and elevator into ``state``'s
     ``REFERENCE`` column and the bank's surface inputs (N, 4) into ``inputs``: the
@@ -651,7 +651,7 @@ class FaultDecision:
         """Advance the healthy servos over a step with the commands (N, 5) applied over it;
         returns the bank's surface inputs (N, 4) (:func:`healthy_step`; a view, valid until
         the next call)."""
-        healthy_step(self.dt, commands, self._servo, self.state, self._const, self.inputs)
+        healthy_step(self.dt, commands, self._servo, self.state, self.inputs)
         return self.inputs
 
     def step(self, samples: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:

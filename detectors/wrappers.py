@@ -123,13 +123,13 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
     :meth:`UKFBankObservation._group_step_args`; ``group_step_key`` names its types).
     """
     order, _, _, pair, kp_record, consts, R, store, repairs = bank  # BankKernelState
-    servo, inputs, _, dt, const, decided, flag, kind, _, _ = decision  # DecisionKernelState
+    servo, inputs, _, dt, _, decided, flag, kind, _, _ = decision  # DecisionKernelState
     # (sizes not as literals: the overloads compiled from Python)
     states, _, _, _, hat, std = store_views(store, commands.shape[0])
     buffers = group_buffers(2 * commands.shape[0])
     for k in range(samples.shape[0]):
         sample = samples[k:k + 1]
-        healthy_step(dt, commands, servo, decided, const, inputs)
+        healthy_step(dt, commands, servo, decided, inputs)
         call_compiled(group_step_at, group_step_key, (
             0, pair, sample, inputs, order, kp_record, consts, R, store, repairs, buffers))
         decide(decision, hat, std, sample)
