@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import copy
+
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import uasfault_env  # noqa: F401  (registers the env)
 from uasfault_env.randomness import PARALLEL_BLOCKS, NormalStream, pcg64_words
 
 
@@ -99,3 +103,20 @@ def test_an_unseeded_stream_says_so():
     for width in (0, 3):
         with pytest.raises(RuntimeError, match="never seeded"):
             NormalStream(1, width).take(0)
+
+
+def test_advance_reserved_refuses_to_read_past_the_streams() -> None:
+    """Simulator.advance_reserved without the rows reserved raises (the kernel would read
+    past the noise buffers); with them reserved it flies as Simulator.step does."""
+    env = gym.make("UASFault-v0", faults="random", wind="moderate", substeps=2)
+    env.reset(seed=4)
+    sim = env.unwrapped.sim  # type: ignore[attr-defined]
+    twin = copy.deepcopy(sim)
+    with pytest.raises(RuntimeError, match=r"call fault_noise\.reserve\(2\) first"):
+        sim.advance_reserved()
+    for stream in (sim.fault_noise, sim.wind_noise, sim.sensor_noise):
+        stream.reserve(2)
+    sim.advance_reserved()
+    twin.step()
+    np.testing.assert_array_equal(sim.x, twin.x)
+    np.testing.assert_array_equal(sim.meas_sub, twin.meas_sub)

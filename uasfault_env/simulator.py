@@ -352,15 +352,27 @@ class Simulator:
         self.fault_noise.reserve(k)
         self.wind_noise.reserve(k)
         self.sensor_noise.reserve(k)
-        self.advance_reserved()
+        self._run_kernel()
 
     def advance_reserved(self) -> None:
         """The compiled part of :meth:`step`: advance with noise rows already reserved.
 
         :meth:`step` is this after making sure every stream holds ``substeps`` unread rows
         (drawing new blocks from the generators when needed). Benchmarks call it alone to
-        time the kernel apart from the random-number generation.
+        time the kernel apart from the random-number generation. Raises ``RuntimeError``
+        when a stream holds fewer rows for some aircraft (the kernel would read past its
+        buffer): call the streams' ``reserve`` first.
         """
+        k = self.substeps
+        for name in ("fault_noise", "wind_noise", "sensor_noise"):
+            stream = getattr(self, name)
+            if stream.width and int(stream.cursor.max()) + k > stream.block:
+                raise RuntimeError(f"advance_reserved: {name} holds fewer than substeps={k} "
+                                   f"unread rows for some aircraft; call {name}.reserve({k}) "
+                                   f"first (step does)")
+        self._run_kernel()
+
+    def _run_kernel(self) -> None:
         if self.num >= PARALLEL_THRESHOLD:
             _advance_chunks(get_num_threads(), *self._kernel_args)
         else:
