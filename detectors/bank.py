@@ -274,9 +274,8 @@ class UKFBank:
                              for b in range(nb)]
         self._repairs = np.zeros(nb, dtype=np.int64)
         self._no_inputs = np.zeros((num, 4))
-        parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
-        self._kernel = None if engine == "filterpy" else (bank_parallel if parallel
-                                                          else bank_range)
+        # The batched engine's step: bank_parallel (threads) or bank_range (serial).
+        self._parallel = num >= PARALLEL_MIN_AIRCRAFT and numba.get_num_threads() > 1
         # Where bank_range calls group_step, and bank_parallel's chunks bank_range
         # (addresses of this process, found at the first step), per the types of the
         # samples and inputs (by numba's fingerprints of them, as its dispatcher finds its
@@ -376,11 +375,11 @@ class UKFBank:
                 raise ValueError(f"inputs must have shape ({self.num}, 4) (aileron and "
                                  f"elevator increments and suspect flags per aircraft), got "
                                  f"{inc.shape}")
-        if self._kernel is not None:
+        if self.engine == "batched":
             args = (0, self.num, meas, inc, self._order, *self._widths, self._kernel_record,
                     self._consts, self._r, self._store, self._repairs)
             steps, range_at = self._kernel_addresses(args)
-            if self._kernel is bank_parallel:
+            if self._parallel:
                 bank_parallel(*args, steps, *range_at)
             else:
                 bank_range(*args, steps)
@@ -393,7 +392,7 @@ class UKFBank:
         inputs and before its ``steps``, for compiled callers that step the bank among
         other work (the batched engine only). :func:`~detectors.bank_kernel.group_step`
         takes the same with one group's width in place of the three widths."""
-        if self._kernel is None:
+        if self.engine != "batched":
             raise ValueError("kernel_state needs the batched engine")
         large, small, pair = self._widths
         return BankKernelState(order=self._order, large=large, small=small, pair=pair,
@@ -412,7 +411,7 @@ class UKFBank:
         if found is None:
             steps = group_step_addresses(*args[2:])
             range_at = (compiled_address(bank_range, (*args, steps))
-                        if self._kernel is bank_parallel else (0, 0))
+                        if self._parallel else (0, 0))
             found = self._addresses[kinds] = (steps, range_at)
         return found
 
