@@ -648,11 +648,11 @@ def steady_flight(aileron: tuple[float, float], elevator: tuple[float, float],
                   airframe: AerosondeParams | None = None) -> SteadyFlight:
     """Search a steady level flight with the effective surfaces in the given ranges.
 
-    :func:`uasfault_env.steady.level_flight` (projected Levenberg-Marquardt, box-constrained
-    least squares on the 7 dynamic derivatives of the plant) from a few starting points (the
-    cruise trim first), over airspeed, alpha, beta, bank, turn rate, the effective aileron
-    and elevator (those whose range is not a single point), throttle and shaft speed, all
-    within ``margins``. Cached.
+    :func:`uasfault_env.steady.level_flight` (the trim's damped Newton on a box, on the 7
+    dynamic derivatives of the plant) from a few starting points (the cruise trim first),
+    over airspeed, alpha, beta, bank, turn rate, the effective aileron and elevator (those
+    whose range is not a single point), throttle and shaft speed, all within ``margins``.
+    Cached.
 
     Args:
         aileron, elevator: (lo, hi) ranges of the effective surfaces, rad; lo == hi fixes it.

@@ -3,6 +3,8 @@ their bits do not depend on the BLAS is held by the pinned flight of test_front_
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -48,23 +50,44 @@ def test_lstsq_refuses_mismatched_shapes() -> None:
         pl.lstsq(np.ones((3, 2)), np.ones(4))
 
 
-def test_solve_spd_matches_lapack_and_refuses_an_indefinite_matrix() -> None:
-    rng = np.random.default_rng(5)
-    for n in (1, 4, 9):
-        f = rng.normal(size=(n, n))
-        a = f @ f.T + 1e-3 * np.eye(n)
-        b = rng.normal(size=n)
-        ref = np.linalg.solve(a, b)
-        np.testing.assert_allclose(pl.solve_spd(a, b), ref, rtol=0,
-                                   atol=1e-9 * np.abs(ref).max())
-    with pytest.raises(ValueError, match="not positive definite"):
-        pl.solve_spd(np.array([[1.0, 2.0], [2.0, 1.0]]), np.ones(2))
+def test_lstsq_refuses_non_finite_input_and_negative_rcond() -> None:
+    a = np.eye(2)
+    with pytest.raises(ValueError, match="finite"):
+        pl.lstsq(np.array([[1.0, np.nan], [0.0, 1.0]]), np.ones(2))
+    with pytest.raises(ValueError, match="finite"):
+        pl.lstsq(a, np.array([1.0, np.inf]))
+    with pytest.raises(ValueError, match="rcond must be >= 0"):
+        pl.lstsq(a, np.ones(2), rcond=-1.0)
 
 
-def test_products_and_norms_match_numpy() -> None:
+def test_compiled_sums_are_cpythons_fsum_bit_for_bit() -> None:
+    # Correctly rounded sums (math.fsum, the independent reference), also where the
+    # products cancel to the last bit and span 40 decades.
+    rng = np.random.default_rng(11)
+    partials = np.empty(400)
+    for trial in range(3000):
+        n = int(rng.integers(1, 300))
+        x = rng.normal(size=n) * 10.0 ** rng.integers(-20, 20, size=n)
+        y = rng.normal(size=n) * 10.0 ** rng.integers(-20, 20, size=n)
+        if trial % 3 == 0:
+            y = -x * (1.0 + 1e-16 * rng.normal(size=n))
+        rows = np.stack([x, y])
+        assert pl._exact_dot(rows, 0, rows, 1, partials) == math.fsum(x * y)
+
+
+def test_compiled_hypot_is_cpythons_bit_for_bit() -> None:
+    # libm's hypot differs from CPython's in the last bit for about 1 argument in 200
+    # near 1; the rotations of lstsq use CPython's algorithm, compiled.
+    rng = np.random.default_rng(13)
+    zs = np.concatenate([rng.normal(size=20000) * 10.0 ** rng.integers(-300, 300, 20000),
+                         rng.normal(size=20000), [0.0, -0.0, 1.08e308, np.inf, -np.inf]])
+    ys = np.concatenate([np.ones(40000), rng.normal(size=5)])
+    for y, z in zip(ys, zs, strict=True):
+        assert pl._hypot(y, z) == math.hypot(y, z)
+
+
+def test_norms_match_numpy() -> None:
     rng = np.random.default_rng(7)
-    a, v = rng.normal(size=(7, 9)), rng.normal(size=7)
-    np.testing.assert_allclose(pl.gram(a), a.T @ a, rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(pl.transpose_times(a, v), a.T @ v, rtol=1e-13, atol=1e-13)
+    v = rng.normal(size=7)
     assert pl.dot(v, v) == pytest.approx(float(v @ v), rel=1e-15)
     assert pl.norm(np.array([3.0, 4.0])) == 5.0

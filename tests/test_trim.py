@@ -252,6 +252,43 @@ def test_newton_on_a_box_against_closed_forms() -> None:
     assert -1e-6 < min(seen) and max(seen) < 1.42 + 1e-6
 
 
+def test_newton_takes_minimum_norm_steps_with_more_unknowns_than_equations() -> None:
+    """z0 + 2 z1 = 5 from the origin: the minimum-norm point (1, 2), reached in steps of
+    at most 0.5 per unknown (|f| falls by 1.25 a step); with tol = 3 the iteration stops
+    after two steps, at |f| = 2.5."""
+    def residual(z: np.ndarray) -> np.ndarray:
+        return np.array([z[0] + 2.0 * z[1] - 5.0])
+
+    unbounded = np.full(2, np.inf)
+    z, f = steady.newton(residual, np.zeros(2), -unbounded, unbounded)
+    np.testing.assert_allclose(z, [1.0, 2.0], atol=1e-12)
+    assert abs(f[0]) < 1e-12
+    z, f = steady.newton(residual, np.zeros(2), -unbounded, unbounded, tol=3.0)
+    np.testing.assert_allclose(z, [0.5, 1.0], atol=1e-8)
+    assert f[0] == pytest.approx(-2.5, abs=1e-8)
+
+
+def test_trim_gets_past_a_kink_of_the_propulsion_tables() -> None:
+    """At 37 m/s at sea level the root sits next to a kink of the engine tables, where a
+    Levenberg-Marquardt stalled at throttle 0.97-1.0 (residual 0.04 m/s^2); the trim
+    reaches it, as SciPy's hybrid Powell solver does from a nearby start."""
+    kp = uasfault_env.AerosondeParams().kernel()
+    v, _, _, out = steady.wings_level(37.0, 0.0, 0.0, 0.0, kp)
+    assert np.max(np.abs(out[[3, 5, 10, 12]])) < 1e-10
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        w = np.array([37.0, z[0], 0.0, 0.0, 0.0, 0.0, z[1], z[2], 100.0 * z[3]])
+        f = np.empty(13)
+        steady.steady_derivatives(w, 0.0, 0.0, 0.0, kp, np.empty(13), f)
+        return f[[3, 5, 10, 12]]
+
+    sol = root(residual, [v[1] + 0.01, v[6] - 0.01, 0.95, v[8] / 100.0 + 0.1],
+               method="hybr", tol=1e-13)
+    assert sol.success and np.max(np.abs(sol.fun)) < 1e-9
+    np.testing.assert_allclose(v[[1, 6, 7]], sol.x[:3], atol=1e-7)
+    assert v[7] == pytest.approx(0.961, abs=1e-3)
+
+
 def test_level_flight_finds_a_steady_turn_of_the_reference() -> None:
     """With the aileron held 0.5 deg off centre (no rudder) the only steady level flight is
     a turn. Checked against the reference model: every dynamic derivative ~0, psi' = the

@@ -1,4 +1,4 @@
-"""Steady flight of the plant: its state, its equations and their two solvers.
+"""Steady flight of the plant: its state, its equations and their solver.
 
 A steady flight in still air is fixed by nine unknowns, indexed by :data:`AIRSPEED` ..
 :data:`SHAFT_SPEED`: airspeed (m/s), angle of attack, sideslip, bank (rad), turn rate
@@ -11,27 +11,24 @@ Omega sin(phi) cos(theta)``, ``r = Omega cos(phi) cos(theta)``), :func:`steady_d
 its 13 derivatives (:func:`~uasfault_env.dynamics.plant_derivatives`). The flight is steady
 when the dynamic derivatives ``u' v' w' p' q' r' omega'`` vanish.
 
-Two searches solve these equations:
+One solver, :func:`newton` (damped Newton on a box: central-difference Jacobian,
+minimum-norm least-squares steps, backtracking), answers two questions from a few starting
+points each:
 
 * :func:`wings_level`, the trim (:func:`uasfault_env.trim.trim`): four unknowns (alpha,
-  elevator, throttle, shaft speed) zero ``u' w' q' omega'`` of a wings-level flight,
-  a square system with one root, solved by :func:`newton` (damped Newton, lstsq steps,
-  backtracking) from a few starting points.
+  elevator, throttle, shaft speed) zero ``u' w' q' omega'`` of a wings-level flight, a
+  square system with one root. The propulsion tables are piecewise linear; least-squares
+  steps halved along their direction get past their kinks (a Levenberg-Marquardt, whose
+  damped steps turn towards the gradient, stalled at 6 of 123 trims of a grid there).
 * :func:`level_flight`, the recoverability search (:func:`agents.suites.steady_flight`):
   up to nine unknowns in a box (the surfaces held or free in their ranges, the state
   within margins) zero all seven derivatives of a level (zero climb) flight, wings level
-  or turning, solved by :func:`levenberg_marquardt` (projected Levenberg-Marquardt).
+  or turning; with free surfaces the system has more unknowns than equations, and the
+  minimum-norm steps stop at a point of the solution set.
 
-Why two solvers: neither does the other's job. :func:`newton` in the recoverability search
-keeps every label but not the notes (where surfaces are free the system is
-underdetermined, and the two iterations stop at different points of the solution set or,
-where none exists, at different best residuals), and in Python it is far slower there.
-:func:`levenberg_marquardt` in the trim stalls short of the root at some trims, at a kink
-of the piecewise-linear propulsion tables, where Newton's least-squares steps, halved along
-their direction, reach it (README, Status). What the two share is the flight: the
-unknowns, the state, the equations and clipping to a box, and their linear algebra,
-:mod:`uasfault_env.portable_linalg`, whose results are the same bits on every CPU (BLAS's
-kernels differ by CPU), so that a trim, and every flight from it, is too.
+Their linear algebra is :mod:`uasfault_env.portable_linalg`, whose results are the same
+bits on every CPU (BLAS's kernels differ by CPU), so that a trim, and every flight from
+it, is too.
 """
 
 from __future__ import annotations
@@ -59,7 +56,7 @@ from uasfault_env.dynamics import (
     plant_derivatives,
 )
 from uasfault_env.params import KernelParams, kernel_record
-from uasfault_env.portable_linalg import dot, gram, lstsq, norm, solve_spd, transpose_times
+from uasfault_env.portable_linalg import compile_lstsq_in_child, lstsq, norm
 
 __all__ = [
     "AILERON",
@@ -74,7 +71,6 @@ __all__ = [
     "UNKNOWNS",
     "SteadyFlight",
     "level_flight",
-    "levenberg_marquardt",
     "newton",
     "steady_derivatives",
     "steady_state",
@@ -134,22 +130,24 @@ def steady_derivatives(v: np.ndarray, altitude: float, flight_path_angle: float,
 
 
 # --------------------------------------------------------------------------------------------
-# The trim: wings level, damped Newton
+# The solver, and the trim: wings level
 # --------------------------------------------------------------------------------------------
 
 
 def newton(residual: Callable[[np.ndarray], np.ndarray], z: np.ndarray,
-           lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+           lower: np.ndarray, upper: np.ndarray,
+           tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
     """Damped Newton from ``z`` within the box ``[lower, upper]`` (+/-inf: unbounded).
 
-    Central-difference Jacobian (step 1e-7 in ``z``), least-squares steps (they cope with
-    a flat column, a table edge) capped at 0.5 in ``z``, halved (up to 30 times) until
-    ``|f|`` decreases, each trial clipped to the box. Stops at ``max |f| < 1e-12``, after
-    100 iterations or without descent. Returns the last point and its residual.
+    Central-difference Jacobian (step 1e-7 in ``z``), minimum-norm least-squares steps
+    (they cope with a flat column, a table edge, and with more unknowns than equations)
+    capped at 0.5 in ``z``, halved (up to 30 times) until ``|f|`` decreases, each trial
+    clipped to the box. Stops at ``max |f| < tol``, after 100 iterations or without
+    descent. Returns the last point and its residual.
     """
     f = residual(z)
     for _ in range(100):
-        if np.max(np.abs(f)) < 1e-12:
+        if np.max(np.abs(f)) < tol:
             break
         jac = np.empty((f.size, z.size))
         for j in range(z.size):
@@ -205,8 +203,12 @@ def wings_level(airspeed: float, altitude: float, flight_path_angle: float, head
         steady_derivatives(unknowns(z), altitude, flight_path_angle, heading, record, x, out)
         return out[list(_TRIM_EQUATIONS)]
 
+    # From an empty cache, lstsq compiles in a child while the plant compiles here.
+    child = compile_lstsq_in_child()
     best = np.array([0.05, 0.0, 0.6, 5.5])
     best_f = residual(best)
+    if child is not None:
+        child.wait()
     for throttle0, omega0 in _TRIM_STARTS:
         z, f = newton(residual, np.array([0.05, 0.0, throttle0, omega0]), _TRIM_LOWER,
                       _TRIM_UPPER)
@@ -220,7 +222,7 @@ def wings_level(airspeed: float, altitude: float, flight_path_angle: float, head
 
 
 # --------------------------------------------------------------------------------------------
-# Level flight with surfaces held: projected Levenberg-Marquardt on a box
+# Level flight with surfaces held or free in ranges
 # --------------------------------------------------------------------------------------------
 
 
@@ -234,86 +236,6 @@ def _level_residual(v: np.ndarray, altitude: float, kp: KernelParams, f: np.ndar
     f[0], f[1], f[2] = out[U], out[V], out[W]
     f[3], f[4], f[5] = out[P], out[Q], out[R]
     f[6] = 0.01 * out[OMEGA]
-
-
-@njit(cache=True)
-def _level_jacobian(v: np.ndarray, scale: np.ndarray, altitude: float, kp: KernelParams,
-                    jac: np.ndarray) -> None:
-    """Central-difference Jacobian of :func:`_level_residual` in scaled unknowns ``v / scale``."""
-    fp = np.empty(7)
-    fm = np.empty(7)
-    w = v.copy()
-    for j in range(v.size):
-        h = 1e-7 * scale[j]
-        w[j] = v[j] + h
-        _level_residual(w, altitude, kp, fp)
-        w[j] = v[j] - h
-        _level_residual(w, altitude, kp, fm)
-        w[j] = v[j]
-        for i in range(7):
-            jac[i, j] = (fp[i] - fm[i]) / 2e-7
-
-
-_MAX_ITERATIONS = 200
-
-
-def levenberg_marquardt(v0: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                        scale: np.ndarray, altitude: float, kp: KernelParams,
-                        tol: float) -> tuple[np.ndarray, float]:
-    """Projected Levenberg-Marquardt for a level flight on the box ``[lower, upper]``.
-
-    From ``v0`` (unknowns of :data:`UNKNOWNS`, scaled by ``scale`` in the steps), until
-    ``max |f| < tol`` (:func:`_level_residual`). Returns the best point and its largest
-    absolute residual. Unknowns whose bounds coincide stay fixed; an unknown on a bound
-    whose descent direction leaves the box is held there for the step.
-    """
-    n = v0.size
-    fixed = upper - lower <= 1e-12
-    v = np.clip(v0, lower, upper)
-    f = np.empty(7)
-    trial_f = np.empty(7)
-    jac = np.empty((7, n))
-    _level_residual(v, altitude, kp, f)
-    cost = dot(f, f)
-    mu = 1e-3
-    for _ in range(_MAX_ITERATIONS):
-        if float(np.max(np.abs(f))) < tol:
-            break
-        _level_jacobian(v, scale, altitude, kp, jac)
-        grad = transpose_times(jac, f)
-        at_lo = (v <= lower + 1e-12 * scale) & (grad > 0.0)
-        at_hi = (v >= upper - 1e-12 * scale) & (grad < 0.0)
-        active = ~(fixed | at_lo | at_hi)
-        if not active.any():
-            break
-        ja = jac[:, active]
-        normal = gram(ja)
-        rhs = -transpose_times(ja, f)
-        improved = False
-        while mu < 1e10:
-            try:
-                step = solve_spd(normal + mu * np.eye(normal.shape[0]), rhs)
-            except ValueError:  # damped too little to be positive definite in rounding
-                mu *= 4.0
-                continue
-            trial = v.copy()
-            trial[active] += step * scale[active]
-            np.clip(trial, lower, upper, out=trial)
-            _level_residual(trial, altitude, kp, trial_f)
-            trial_cost = dot(trial_f, trial_f)
-            if trial_cost < cost:
-                improved = True
-                break
-            mu *= 4.0
-        if not improved:
-            break
-        gain = (cost - trial_cost) / cost
-        v, cost = trial, trial_cost
-        f[:] = trial_f
-        mu = max(mu / 5.0, 1e-12)
-        if gain < 1e-10:
-            break
-    return v, float(np.max(np.abs(f)))
 
 
 @dataclass(frozen=True)
@@ -344,13 +266,38 @@ _LEVEL_STARTS = ((0.0, 0.0, 0.0, 0.8), (22.0, 0.0, 0.0, 0.5), (35.0, 0.0, 0.0, 1
 _LEVEL_SCALE = np.array([10.0, 0.1, 0.1, 0.5, 0.2, 0.1, 0.1, 0.5, 100.0])
 
 
+def _level_newton(v0: np.ndarray, lower: np.ndarray, upper: np.ndarray, altitude: float,
+                  kp: KernelParams, tol: float) -> tuple[np.ndarray, float]:
+    """:func:`newton` for a level flight from ``v0`` (unknowns of :data:`UNKNOWNS`) in the
+    box ``[lower, upper]``, over the unknowns whose bounds differ (in units of
+    :data:`_LEVEL_SCALE`), until ``max |f| < tol`` (:func:`_level_residual`). Returns the
+    last point and its largest absolute residual."""
+    free = upper - lower > 1e-12
+    scale = _LEVEL_SCALE[free]
+    point = np.clip(v0, lower, upper)
+    f = np.empty(7)
+
+    def unknowns(z: np.ndarray) -> np.ndarray:
+        v = point.copy()
+        v[free] = z * scale
+        return v
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        _level_residual(unknowns(z), altitude, kp, f)
+        return f.copy()
+
+    z, fz = newton(residual, point[free] / scale, lower[free] / scale, upper[free] / scale,
+                   tol)
+    return unknowns(z), float(np.max(np.abs(fz)))
+
+
 def level_flight(aileron: tuple[float, float], elevator: tuple[float, float], *,
                  airspeed: tuple[float, float], alpha: tuple[float, float], beta: float,
                  bank: float, turn_rate: float, tolerance: float, start: np.ndarray,
                  kp: KernelParams, altitude: float) -> SteadyFlight:
     """Search a steady level flight (zero climb) with the effective surfaces in ranges.
 
-    :func:`levenberg_marquardt` from a few starting points (``start`` first, then others
+    :func:`newton` from a few starting points (``start`` first, then others
     of other airspeeds, banks and turn rates) over the unknowns (module docstring) in the
     box: ``airspeed`` and ``alpha`` (lo, hi), ``|beta|``, ``|bank|`` and ``|turn_rate|``
     bounds, the ``aileron`` and ``elevator`` (lo, hi) ranges (lo == hi holds it), throttle
@@ -376,8 +323,7 @@ def level_flight(aileron: tuple[float, float], elevator: tuple[float, float], *,
         v0 = np.array(start, dtype=float)
         v0[AIRSPEED] = va or v0[AIRSPEED]
         v0[BETA], v0[BANK], v0[TURN_RATE], v0[THROTTLE] = 0.0, bank0, turn0, throttle0
-        v, worst = levenberg_marquardt(v0, lower, upper, _LEVEL_SCALE, altitude, kp,
-                                       tolerance)
+        v, worst = _level_newton(v0, lower, upper, altitude, kp, tolerance)
         if best is None or worst < best[0]:
             best = (worst, v)
         if worst < tolerance:
