@@ -17,8 +17,9 @@ happen inside the episode with at least 5 s left to fly them. ``--turbulence`` t
 level or a list cycled over the environments, ``--plant-uncertainty`` a relative spread
 of every episode's plant, ``--p-permanent`` the share of faults that last to the
 episode's end (the sampler's 0.5 by default), ``--kinds`` the kinds drawn (a kind listed
-twice is drawn twice as often), ``--task FIELD=NUMBER`` a field of the training env's
-:class:`~uasfault_env.task.TaskParams` (reward shaping: evaluation keeps the default task);
+twice is drawn twice as often), ``--surfaces`` the targets drawn (the same way), ``--task
+FIELD=NUMBER`` a field of the training env's :class:`~uasfault_env.task.TaskParams`
+(reward shaping: evaluation keeps the default task);
 the training suite's conditions are
 ``--faults train --turbulence none,moderate --plant-uncertainty 0.1``.
 
@@ -104,9 +105,9 @@ from agents.residual import (
     check_residual_scale,
 )
 from agents.sb3_vec import SB3VecEnv
-from agents.suites import TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, train_sampler
+from agents.suites import TARGETS, TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, train_sampler
 from detectors import UKFBankVectorObservation
-from uasfault_env.faults import FAULT_KINDS, PRESETS, FaultSampler
+from uasfault_env.faults import FAULT_KINDS, PRESETS, SURFACES, FaultSampler
 from uasfault_env.task import TaskParams
 from uasfault_env.wind import TURBULENCE_LEVELS
 
@@ -228,6 +229,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="with --faults train or random: the fault kinds drawn, uniformly "
                              "over the list, so that a kind listed k times is drawn k times "
                              f"as often (default: the sampler's, {','.join(FAULT_KINDS)})")
+    parser.add_argument("--surfaces", type=_surfaces, default=None, metavar="SURFACE[,...]",
+                        help="with --faults train or random: the fault targets drawn, "
+                             "uniformly over the list, so that a target listed k times is "
+                             "drawn k times as often (default: the sampler's; --faults "
+                             f"train: {','.join(TARGETS)})")
     parser.add_argument("--plant-uncertainty", type=float, default=0.0,
                         help="relative spread of each episode's plant (0: nominal); the "
                              f"training suite's: {TRAIN_PLANT_UNCERTAINTY}")
@@ -291,6 +297,11 @@ def _kinds(text: str) -> tuple[str, ...]:
     return _names(text, FAULT_KINDS, "kind")
 
 
+def _surfaces(text: str) -> tuple[str, ...]:
+    """``--surfaces``: comma-separated fault targets (repeats weight a target)."""
+    return _names(text, SURFACES, "surface")
+
+
 def _task_item(text: str) -> tuple[str, float]:
     """``--task``: FIELD=NUMBER for a field of :class:`uasfault_env.task.TaskParams`."""
     names = [f.name for f in dataclasses.fields(TaskParams)]
@@ -330,7 +341,8 @@ def validate(args: argparse.Namespace) -> None:
     if args.faults not in ("train", "random", "none", *PRESETS):
         raise ValueError(f"--faults must be train, random, none or one of "
                          f"{sorted(PRESETS)}, got {args.faults!r}")
-    for flag, value in (("--p-permanent", args.p_permanent), ("--kinds", args.kinds)):
+    for flag, value in (("--p-permanent", args.p_permanent), ("--kinds", args.kinds),
+                        ("--surfaces", args.surfaces)):
         if value is not None and args.faults not in ("train", "random"):
             raise ValueError(f"{flag} applies to --faults train or random, not "
                              f"{args.faults!r}")
@@ -377,6 +389,8 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
             drawn = dataclasses.replace(drawn, p_permanent=float(args.p_permanent))
         if args.kinds is not None:
             drawn = dataclasses.replace(drawn, kinds=tuple(args.kinds))
+        if args.surfaces is not None:
+            drawn = dataclasses.replace(drawn, surfaces=tuple(args.surfaces))
         sampler = dataclasses.asdict(drawn)
     levels = list(args.turbulence)
     return {

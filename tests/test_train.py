@@ -366,6 +366,26 @@ def test_training_sampler_takes_p_permanent_kinds_and_the_per_channel_scale() ->
     assert cfg["task"] == {}
 
 
+def test_training_sampler_takes_weighted_surfaces() -> None:
+    """``--surfaces elevator,elevator,aileron_right`` draws those targets, the repeated one
+    twice as often as the other (the sampler the training env is built from)."""
+    train = _train_script()
+    args = train.build_parser().parse_args(
+        ["--faults", "train", "--episode-seconds", "20", "--p-permanent", "1", "--surfaces",
+         "elevator,elevator,aileron_right", "--out", "x"])
+    train.validate(args)
+    sampler = FaultSampler(**{k: tuple(v) if isinstance(v, list) else v
+                              for k, v in train.env_config(args, 4)["sampler"].items()})
+    rng = np.random.default_rng(1)
+    episodes = [sampler.sample(rng, 20.0) for _ in range(1500)]
+    assert {f.surface for fs in episodes for f in fs} == {"elevator", "aileron_right"}
+    # Permanent faults on these two targets: a second fault always finds the other free,
+    # so the one-fault episodes are those drawn with one fault, its target by the weights.
+    single = [fs[0] for fs in episodes if len(fs) == 1]
+    share = sum(f.surface == "elevator" for f in single) / len(single)
+    assert abs(share - 2 / 3) < 4 * (2 / 9 / len(single)) ** 0.5  # 4 sigma
+
+
 def test_task_overrides_reach_the_training_env(tmp_path: Path) -> None:
     """``--task s_airspeed=1.5`` is recorded and the training env's task has it (the rest
     default); a field TaskParams lacks, or a value it refuses, is an error naming it."""
@@ -456,6 +476,10 @@ def test_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "stuck" in err and "floating" in err
     err = rejected("--faults", "none", "--kinds", "bias")
     assert "--kinds" in err
+    err = rejected("--surfaces", "elevator,rudder")
+    assert "rudder" in err and "aileron_left" in err
+    err = rejected("--faults", "none", "--surfaces", "elevator")
+    assert "--surfaces" in err
     err = rejected("--faults", "none", "--p-permanent", "1")
     assert "--p-permanent" in err
     err = rejected("--faults", "train", "--p-permanent", "1.5")
