@@ -91,3 +91,10 @@ def test_norms_match_numpy() -> None:
     v = rng.normal(size=7)
     assert pl.dot(v, v) == pytest.approx(float(v @ v), rel=1e-15)
     assert pl.norm(np.array([3.0, 4.0])) == 5.0
+
+
+def test_the_child_compile_asks_for_the_signature_lstsq_runs() -> None:
+    # Once lstsq has run, its kernel is in memory for the types compile_lstsq_in_child
+    # names: nothing is started (a wrong signature would start a useless child).
+    pl.lstsq(np.eye(3), np.ones(3))
+    assert pl.compile_lstsq_in_child() is None
