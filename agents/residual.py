@@ -14,7 +14,11 @@ policy's authority: at the default 0.3 it moves the effective aileron by at most
 command. Three numbers give each channel (aileron, elevator, throttle) its own: ``(0.1,
 0.1, 1.0)`` keeps the surfaces' residual small and lets the policy set any throttle.
 With ``gate=True`` (the fault gate) the residual acts only while the detector flags a
-fault: in healthy flight the base flies alone, exactly.
+fault: in healthy flight the base flies alone, exactly. ``gate_kinds`` narrows the gate to
+faults of some kinds (say ``("hard_over",)``, which the fault-tolerant PID cannot
+compensate): the residual acts while a flagged actuator's kind is one of them or not yet
+named, and leaves the base alone once the detector names another kind (a bias, a loss of
+effectiveness), which the base's reconfiguration handles.
 The base reads the environment's own entries of the observation by index from the front,
 so it flies equally behind a detector wrapper (:class:`detectors.wrappers.
 UKFBankObservation` appends 8 entries at the end; with ``replace_measurements=True`` it
@@ -42,6 +46,7 @@ Example:
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -52,8 +57,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
 from agents.ftpid import FaultTolerantPID
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
-from detectors.wrappers import DETECTOR_OBSERVATION
+from detectors.wrappers import ACTUATORS, DETECTOR_OBSERVATION
 from uasfault_env.env import UASFaultEnv
+from uasfault_env.faults import FAULT_KINDS
 from uasfault_env.vector_env import UASFaultVectorEnv
 
 #: Default authority of the residual, in normalised action units.
@@ -81,7 +87,9 @@ ResidualScale = float | tuple[float, float, float]
 CHANNELS = ("aileron", "elevator", "throttle")
 #: The detector's two fault flags, as columns counted from the observation's end.
 FLAG_COLUMNS = [DETECTOR_OBSERVATION.index(f"{s}_fault") - len(DETECTOR_OBSERVATION)
-                for s in ("aileron", "elevator")]
+                for s in ACTUATORS]
+#: The detector's kind of a flagged fault before it names one.
+UNNAMED_KIND = "none"
 
 
 def _scale_number(value: object) -> bool:
@@ -110,7 +118,7 @@ def compose(pid_action: np.ndarray, residual: np.ndarray, residual_scale: Residu
 
     Works on one action (A,) or a batch (N, A). ``active`` (bool, or (N,) bools for a
     batch): where False the residual is left out and the base's action passes unchanged
-    (the fault gate, :func:`detector_flags`).
+    (the fault gate, :func:`gate_open`).
     """
     scale = residual_scale if isinstance(residual_scale, float) else np.asarray(residual_scale)
     res = np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0)
@@ -127,6 +135,46 @@ def detector_flags(observation: np.ndarray) -> np.ndarray:
     (N,) bools for (N, D) observations."""
     obs = np.asarray(observation)
     return np.asarray((obs[..., FLAG_COLUMNS] > 0.5).any(axis=-1))
+
+
+def gate_open(observation: np.ndarray, info: Mapping[str, Any] | None,
+              kinds: tuple[str, ...] | None = None) -> np.ndarray:
+    """Whether the fault gate lets the residual act: a bool, or (N,) bools for (N, D)
+    observations.
+
+    Open while the detector flags a fault (:func:`detector_flags`); with ``kinds``, only
+    while a flagged actuator's kind (``info["detector"]["fault_kind"]``, the detector's
+    info that comes with the observation) is one of ``kinds`` or not yet named.
+
+    Raises:
+        ValueError: with ``kinds``, when ``info`` lacks the detector's ``fault_kind``.
+    """
+    if kinds is None:
+        return detector_flags(observation)
+    flags = np.asarray(observation)[..., FLAG_COLUMNS] > 0.5
+    named = (info or {}).get("detector", {}).get("fault_kind")
+    if named is None:
+        raise ValueError("the fault gate with gate_kinds reads info['detector']"
+                         "['fault_kind']: pass the detector's info with the observation")
+    allowed = (UNNAMED_KIND, *kinds)
+    return np.asarray(np.logical_or.reduce(
+        [flags[..., j] & np.isin(np.asarray(named[s]), allowed)
+         for j, s in enumerate(ACTUATORS)]))
+
+
+def check_gate_kinds(kinds: object, gate: bool, who: str) -> tuple[str, ...] | None:
+    """``kinds`` as a tuple of fault kinds (None: the gate opens for any kind);
+    ``ValueError`` unless None or a non-empty sequence of distinct names of
+    :data:`uasfault_env.faults.FAULT_KINDS`, given with ``gate=True``."""
+    if kinds is None:
+        return None
+    if not (isinstance(kinds, (list, tuple)) and kinds and len(set(kinds)) == len(kinds)
+            and all(isinstance(k, str) and k in FAULT_KINDS for k in kinds)):
+        raise ValueError(f"{who}: gate_kinds must be None or distinct fault kinds from "
+                         f"{FAULT_KINDS}, got {kinds!r}")
+    if not gate:
+        raise ValueError(f"{who}: gate_kinds narrows the fault gate: set gate=True too")
+    return tuple(kinds)
 
 
 def _check_action_space(space: spaces.Space[Any], action_mode: str, who: str) -> None:
@@ -177,13 +225,16 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         gate: the fault gate: the residual acts only while the detector flags a fault
             (:func:`detector_flags` of the observation the base acts on); otherwise the
             base flies alone. Needs the detector's observation wrapper.
+        gate_kinds: with the gate, the fault kinds it opens for (:func:`gate_open`);
+            None: any kind.
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray],
                  residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid",
-                 gate: bool = False) -> None:
+                 gate: bool = False, gate_kinds: Sequence[str] | None = None) -> None:
         scale = check_residual_scale(residual_scale)
         gate = _check_gate(gate, env, "ResidualPIDAction")
+        kinds = check_gate_kinds(gate_kinds, gate, "ResidualPIDAction")
         make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultEnv):
@@ -191,11 +242,13 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
                              f"{type(inner).__name__}")
         pilot = make_base(base, inner.dt)
         _check_action_space(env.action_space, inner.action_mode, "ResidualPIDAction")
-        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate)
+        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate,
+                                       gate_kinds=kinds)
         gym.Wrapper.__init__(self, env)
         self.residual_scale = scale
         self.base = base
         self.gate = gate
+        self.gate_kinds = kinds
         self.pilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
@@ -215,7 +268,7 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         if residual.shape != (3,) or not np.isfinite(residual).all():
             raise ValueError(f"residual action must be finite with shape (3,), got {action!r}")
         pid = np.asarray(self.pilot.act(self._obs, self._info), dtype=np.float32)
-        active = bool(detector_flags(self._obs)) if self.gate else True
+        active = bool(gate_open(self._obs, self._info, self.gate_kinds)) if self.gate else True
         applied = compose(pid, residual, self.residual_scale, active)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info["residual"] = {"pid": pid, "policy": np.clip(residual, -1, 1).astype(np.float32),
@@ -247,13 +300,16 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
             built at the environment's control step (``env.unwrapped.dt``).
         gate: the fault gate, per environment (:class:`ResidualPIDAction`).
+        gate_kinds: with the gate, the fault kinds it opens for (:func:`gate_open`);
+            None: any kind.
     """
 
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
                  residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid",
-                 gate: bool = False) -> None:
+                 gate: bool = False, gate_kinds: Sequence[str] | None = None) -> None:
         scale = check_residual_scale(residual_scale)
         gate = _check_gate(gate, env, "ResidualPIDVectorAction")
+        kinds = check_gate_kinds(gate_kinds, gate, "ResidualPIDVectorAction")
         make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultVectorEnv):
@@ -262,12 +318,14 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         pilot = make_base(base, inner.dt).batch(env.num_envs)
         _check_action_space(env.single_action_space, inner.action_mode,
                             "ResidualPIDVectorAction")
-        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate)
+        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate,
+                                       gate_kinds=kinds)
         VectorWrapper.__init__(self, env)
         n = env.num_envs
         self.residual_scale = scale
         self.base = base
         self.gate = gate
+        self.gate_kinds = kinds
         self.pilot: BatchPIDAutopilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
@@ -299,7 +357,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
             raise ValueError(f"residual actions must be finite with shape "
                              f"({self.num_envs}, 3), got {residual.shape}")
         pid = self.pilot.act(self._obs, self._info)
-        active = detector_flags(self._obs) if self.gate else True
+        active = gate_open(self._obs, self._info, self.gate_kinds) if self.gate else True
         applied = compose(pid, residual, self.residual_scale, active)
         obs, rewards, terminated, truncated, info = self.env.step(applied)
         ended = np.logical_or(terminated, truncated)

@@ -58,9 +58,10 @@ from agents.pid import BatchPIDAutopilot, PIDAutopilot
 from agents.residual import (
     ACTION_MODE,
     ResidualScale,
+    check_gate_kinds,
     check_residual_scale,
     compose,
-    detector_flags,
+    gate_open,
     make_base,
 )
 
@@ -94,7 +95,8 @@ class SB3Policy:
     ``action`` (``"direct"`` or ``"residual"``), ``residual_scale`` (None when direct),
     ``base`` (the residual's base autopilot, ``"pid"`` or ``"ftpid"``; None when direct),
     ``gate`` (the residual acts only while the detector flags a fault; false in configs
-    without it),
+    without it), ``gate_kinds`` (the fault kinds the gate opens for, a tuple; None: any
+    kind, and in configs without it),
     ``action_mode`` (``"effective"``), ``observation_size``, and ``config`` (the whole
     dict); ``path`` is the policy directory.
 
@@ -127,6 +129,7 @@ class SB3Policy:
                                  f"config observation_size {self.observation_size}")
         self.residual_scale: ResidualScale | None = None
         self.gate = False
+        self.gate_kinds: tuple[str, ...] | None = None
         self.base: str | None = None
         self.pilot: PIDAutopilot | None = None
         if self.action == "residual":
@@ -143,6 +146,8 @@ class SB3Policy:
             if not isinstance(self.gate, bool) or (self.gate and not self.detector):
                 raise ValueError(f"{path}: config gate must be true (with the detector) or "
                                  f"false, got {self.gate!r}")
+            self.gate_kinds = check_gate_kinds(env.get("gate_kinds"), self.gate,
+                                               f"{path}: config")
         normalizer.training = False
         normalizer.norm_reward = False
         self.model = model
@@ -196,7 +201,7 @@ class SB3Policy:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert self.residual_scale is not None
         pid = self.pilot.act(obs, info)
-        active = bool(detector_flags(obs)) if self.gate else True
+        active = bool(gate_open(obs, info, self.gate_kinds)) if self.gate else True
         return compose(pid, action, self.residual_scale, active)
 
     # --- pieces -----------------------------------------------------------------------
@@ -265,5 +270,5 @@ class BatchSB3Policy:
         if self.pilot is None:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert p.residual_scale is not None
-        active = detector_flags(obs) if p.gate else True
+        active = gate_open(obs, info, p.gate_kinds) if p.gate else True
         return compose(self.pilot.act(obs, info), action, p.residual_scale, active)

@@ -4,7 +4,8 @@ The training environment is the native vector environment
 (``gym.make_vec("UASFault-v0", num_envs=N)``), optionally wrapped in the UKF-bank detector
 (:class:`detectors.UKFBankVectorObservation`, 8 entries appended to the observation) and in
 residual actions on a PID or fault-tolerant PID base (:class:`agents.residual.
-ResidualPIDVectorAction`, ``--base``), then adapted to
+ResidualPIDVectorAction`, ``--base``; ``--gate``: the residual acts only while the detector
+flags a fault, ``--gate-kinds``: only faults of these kinds or not yet named), then adapted to
 SB3 (:class:`agents.sb3_vec.SB3VecEnv`), monitored (``VecMonitor``) and normalised
 (``VecNormalize``: observations, and rewards for training only). PPO typically runs 8-16
 environments; SAC, off-policy with one gradient step per vector step, 1-4.
@@ -211,6 +212,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--gate", action=argparse.BooleanOptionalAction, default=False,
                         help="the fault gate: the residual acts only while the detector "
                              "flags a fault (needs --detector)")
+    parser.add_argument("--gate-kinds", type=_kinds, default=None, metavar="KIND[,KIND...]",
+                        help="with --gate: the fault kinds the gate opens for (while the "
+                             "detector has not named a kind, it is open); default: any")
     parser.add_argument("--faults", default="random",
                         help="train (the training suite's sampler, agents.suites."
                              "train_sampler: every target, kind and size of the suites) | "
@@ -373,6 +377,10 @@ def validate(args: argparse.Namespace) -> None:
     if args.gate and not (args.action == "residual" and args.detector):
         raise ValueError("--gate reads the detector's flags for a residual: add --detector "
                          "and --action residual")
+    if args.gate_kinds is not None and (not args.gate
+                                        or len(set(args.gate_kinds)) != len(args.gate_kinds)):
+        raise ValueError("--gate-kinds narrows the fault gate: add --gate, and name each "
+                         "kind once")
 
 
 def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
@@ -410,6 +418,7 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
                            else None),
         "base": args.base if args.action == "residual" else None,
         "gate": bool(args.gate),
+        "gate_kinds": list(args.gate_kinds) if args.gate_kinds is not None else None,
         "task": dict(args.task),
     }
 
@@ -435,7 +444,8 @@ def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> V
         envs = UKFBankVectorObservation(envs)
     if env_cfg["action"] == "residual":
         envs = ResidualPIDVectorAction(envs, residual_scale=env_cfg["residual_scale"],
-                                       base=env_cfg["base"], gate=env_cfg.get("gate", False))
+                                       base=env_cfg["base"], gate=env_cfg.get("gate", False),
+                                       gate_kinds=env_cfg.get("gate_kinds"))
     venv: VecEnv = VecMonitor(SB3VecEnv(envs), filename=str(log_dir / "monitor.csv"))
     return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
 

@@ -191,6 +191,42 @@ def test_fault_gate_is_read_from_the_config(residual_dir: Path, tmp_path: Path) 
         SB3Policy.load(copy)
 
 
+def test_gate_kinds_are_read_from_the_config(residual_dir: Path, tmp_path: Path) -> None:
+    """A config with ``gate_kinds: ["hard_over"]``: with the elevator flagged, the policy
+    adds its residual while the detector's info names a hard-over or no kind yet, and flies
+    its base alone once it names a bias; alone and batched."""
+    copy = tmp_path / "kind-gated"
+    shutil.copytree(residual_dir, copy)
+    config = json.loads((copy / "config.json").read_text())
+    config["env"].update(gate=True, gate_kinds=["hard_over"])
+    (copy / "config.json").write_text(json.dumps(config))
+    policy = SB3Policy.load(copy)
+    assert policy.gate_kinds == ("hard_over",) and SB3Policy.load(residual_dir).gate_kinds is None
+    obs = _observations(detector=True)[-1]
+    obs[[-2, -1]] = (0.0, 1.0)  # the elevator flagged
+    for named, opens in (("none", True), ("hard_over", True), ("bias", False)):
+        info = {"detector": {"fault_kind": {"aileron": "none", "elevator": named}}}
+        pid = PIDAutopilot()
+        res = 0.3 * np.clip(policy.policy_action(obs), -1, 1) if opens else 0.0
+        policy.reset()
+        np.testing.assert_allclose(policy.act(obs, info), np.clip(pid.act(obs, {}) + res, -1, 1),
+                                   rtol=0, atol=1e-6, err_msg=named)
+    batch = policy.batch(3)
+    rows = np.stack([obs] * 3)
+    info = {"detector": {"fault_kind": {"aileron": np.array(["none"] * 3, dtype=object),
+                                        "elevator": np.array(["none", "hard_over", "bias"],
+                                                             dtype=object)}}}
+    out = batch.act(rows, info)
+    fresh = PIDAutopilot().batch(3).act(rows, info)
+    np.testing.assert_array_equal(out[2], fresh[2].astype(np.float32))  # shut on the bias
+    scaled = np.clip(fresh[:2] + 0.3 * np.clip(policy.policy_action(obs), -1, 1), -1, 1)
+    np.testing.assert_allclose(out[:2], scaled, rtol=0, atol=1e-5)
+    config["env"].update(gate=False)
+    (copy / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="gate_kinds"):
+        SB3Policy.load(copy)
+
+
 @pytest.mark.slow
 def test_direct_policy_is_the_network_action(direct_dir: Path) -> None:
     policy = SB3Policy.load(direct_dir)

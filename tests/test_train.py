@@ -34,6 +34,7 @@ from agents.residual import (
     ResidualPIDAction,
     ResidualPIDVectorAction,
     compose,
+    gate_open,
 )
 from agents.sb3_policy import SB3Policy
 from agents.sb3_vec import InfoRow, SB3VecEnv, _unbatch
@@ -193,21 +194,28 @@ def test_vector_residual_through_sb3_matches_single_residual_envs(base: str) -> 
             np.testing.assert_array_equal(obs[i], o)
 
 
-@pytest.mark.parametrize(("base", "gate"), [("pid", False), ("ftpid", False), ("ftpid", True)])
-def test_vector_residual_base_acts_as_one_controller_per_env(base: str, gate: bool) -> None:
+@pytest.mark.parametrize(("base", "gate", "kinds"), [
+    ("pid", False, None), ("ftpid", False, None), ("ftpid", True, None),
+    ("ftpid", True, ("hard_over", "floating"))])
+def test_vector_residual_base_acts_as_one_controller_per_env(
+        base: str, gate: bool, kinds: tuple[str, ...] | None) -> None:
     """The batched base of the vector wrapper against one single controller per env (the
     wrapper's former per-env path): over flights with faults flagged by the detector (a
     0.3 s warm-up), autoresets (terminations and 120-step time limits) and a
     ``reset_mask`` reset, every step's ``info["residual"]`` ``pid`` and ``action`` equal,
     bit for bit, each env's own controller on its rows of the observation and info, reset
     when its env restarts, composed with the residual (with the fault gate, only on the
-    rows whose info says the detector flags a fault)."""
+    rows whose info says the detector flags a fault; with ``gate_kinds``, a fault whose
+    kind is one of them or not yet named)."""
     n, limit, steps = 4, 120, 300
     sampler = uasfault_env.FaultSampler(onset_range=(0.4, 0.8), p_nominal=0.0)
     venv = ResidualPIDVectorAction(UKFBankVectorObservation(
         gym.make_vec("UASFault-v0", num_envs=n, faults="random", sampler=sampler,
                      max_episode_steps=limit),
-        decision_params=DecisionParams(warmup=0.3)), residual_scale=0.5, base=base, gate=gate)
+        decision_params=DecisionParams(warmup=0.3)), residual_scale=0.5, base=base, gate=gate,
+        gate_kinds=kinds)
+    opens_for = ("none", *kinds) if kinds else ("none", *uasfault_env.faults.FAULT_KINDS)
+    named_shut = 0  # rows flagged whose named kind keeps the gate shut
     singles = [FaultTolerantPID() if base == "ftpid" else PIDAutopilot() for _ in range(n)]
     gated = 0
     obs, info = venv.reset(seed=21)
@@ -224,10 +232,14 @@ def test_vector_residual_base_acts_as_one_controller_per_env(base: str, gate: bo
         want = np.stack([p.act(obs[i], {"detector": rows[i]["detector"]})
                          for i, p in enumerate(singles)])
         residual = rng.uniform(-1.5, 1.5, size=(n, 3)).astype(np.float32)
-        active = np.array([r["detector"]["fault"]["aileron"] or r["detector"]["fault"]["elevator"]
-                           for r in rows]) if gate \
+        flagged_rows = np.array([any(r["detector"]["fault"][s] for s in ("aileron", "elevator"))
+                                 for r in rows])
+        active = np.array([any(r["detector"]["fault"][s]
+                               and r["detector"]["fault_kind"][s] in opens_for
+                               for s in ("aileron", "elevator")) for r in rows]) if gate \
             else np.ones(n, dtype=np.bool_)
         gated += int(np.count_nonzero(~active))
+        named_shut += int(np.count_nonzero(flagged_rows & ~active))
         for i in np.flatnonzero(ended).tolist():  # NEXT_STEP: this step restarts env i
             singles[i].reset()
             restarts += 1
@@ -241,6 +253,7 @@ def test_vector_residual_base_acts_as_one_controller_per_env(base: str, gate: bo
         flagged += int(sum(np.count_nonzero(v) for v in info["detector"]["fault"].values()))
     assert restarts >= n and flagged > 0  # every env restarted; the detector flagged
     assert gated > 0 if gate else gated == 0  # the gate closed on some rows
+    assert named_shut > 0 if kinds else named_shut == 0  # ... and some of them flagged
     venv.close()
 
 
@@ -263,6 +276,50 @@ def test_fault_gate_lets_the_residual_act_only_while_a_fault_is_flagged() -> Non
         phases.add(flagged)
         assert not terminated
     assert phases == {False, True}
+
+
+@pytest.mark.parametrize(("fault", "kind"), [
+    (uasfault_env.Fault("aileron", "bias", start=WARMUP + 1.0, bias=0.05), "bias"),
+    (uasfault_env.Fault("aileron_right", "hard_over", start=WARMUP + 1.0, direction=1),
+     "hard_over")])
+def test_kind_gate_opens_only_for_its_kinds_and_unnamed_faults(
+        fault: uasfault_env.Fault, kind: str) -> None:
+    """One env with ``gate_kinds=("hard_over",)``: the residual acts from the detector's
+    flag while it has not named the kind; then on through a hard-over, and no more once it
+    names a bias (the FTPID's action, bit for bit)."""
+    env = ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0", faults=[fault])),
+                            residual_scale=0.5, base="ftpid", gate=True,
+                            gate_kinds=("hard_over",))
+    _, info = env.reset(seed=7)
+    residual = np.array([0.2, -0.4, 0.6], dtype=np.float32)
+    phases = []
+    for _ in range(STEPS):
+        det = info["detector"]
+        flagged = bool(det["fault"]["aileron"] or det["fault"]["elevator"])
+        named = det["fault_kind"]["aileron"]
+        _, _, terminated, _, info = env.step(residual)
+        r = info["residual"]
+        opens = flagged and named in ("none", "hard_over")
+        want = np.clip(r["pid"] + 0.5 * residual.astype(np.float64), -1, 1).astype(np.float32) \
+            if opens else r["pid"]
+        np.testing.assert_array_equal(r["action"], want)
+        if not phases or phases[-1] != (flagged, named):
+            phases.append((flagged, named))
+        if terminated:
+            break
+    assert phases == [(False, "none"), (True, "none"), (True, kind)]
+
+
+def test_gate_kinds_are_validated() -> None:
+    env = UKFBankObservation(gym.make("UASFault-v0"))
+    for kinds in (["stuck"], [], ["bias", "bias"], "bias"):
+        with pytest.raises(ValueError, match="gate_kinds") as err:
+            ResidualPIDAction(env, base="ftpid", gate=True, gate_kinds=kinds)
+        assert "hard_over" in str(err.value)  # the allowed kinds are named
+    with pytest.raises(ValueError, match="gate=True"):
+        ResidualPIDAction(env, base="ftpid", gate_kinds=("bias",))
+    with pytest.raises(ValueError, match="fault_kind"):
+        gate_open(np.ones(20, dtype=np.float32), {}, ("bias",))
 
 
 def test_fault_gate_needs_the_detector() -> None:
@@ -407,6 +464,22 @@ def test_task_overrides_reach_the_training_env(tmp_path: Path) -> None:
         train.validate(bad)
 
 
+def test_gate_kinds_reach_the_config_and_the_training_env(tmp_path: Path) -> None:
+    train = _train_script()
+    args = train.build_parser().parse_args(
+        ["--faults", "none", "--num-envs", "2", "--detector", "--base", "ftpid", "--gate",
+         "--gate-kinds", "hard_over,floating", "--out", "x"])
+    train.validate(args)
+    cfg = train.env_config(args, 2)
+    assert cfg["gate"] is True and cfg["gate_kinds"] == ["hard_over", "floating"]
+    venv = train.make_training_env(json.loads(json.dumps(cfg)), 0.99, tmp_path)
+    residual = venv.venv.venv.env  # VecNormalize > VecMonitor > SB3VecEnv
+    assert residual.gate_kinds == ("hard_over", "floating")
+    venv.close()
+    plain = train.env_config(train.build_parser().parse_args(["--out", "x"]), 2)
+    assert plain["gate_kinds"] is None
+
+
 @pytest.mark.slow
 def test_gsde_override_builds_a_gsde_ppo_whose_mean_the_numpy_actor_computes(
         tmp_path: Path) -> None:
@@ -472,6 +545,10 @@ def test_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "residual_scale" in err and "throttle" in err
     err = rejected("--gate", "--no-detector")
     assert "--gate" in err and "--detector" in err
+    err = rejected("--detector", "--gate-kinds", "hard_over")
+    assert "--gate-kinds" in err and "--gate" in err
+    err = rejected("--detector", "--gate", "--gate-kinds", "hard_over,stuck")
+    assert "stuck" in err and "bias" in err
     err = rejected("--kinds", "hard_over,stuck")
     assert "stuck" in err and "floating" in err
     err = rejected("--faults", "none", "--kinds", "bias")
