@@ -1,6 +1,6 @@
 """Ship one seed of a training campaign as a policy of ``agents/policies``.
 
-    python scripts/ship_policy.py runs/GSX --name ppo_gated_ftpid
+    python scripts/ship_policy.py runs/GSXC-KL --name ppo_kind_gated_ftpid
 
 Reads ``CAMPAIGN/summary.json``, written by ``scripts/train.py --seeds ... --evaluate
 SUITE``, and chooses the seed with the highest recoverable survival on SUITE over the
@@ -11,7 +11,8 @@ only reported. Copies the seed's ``model.zip``, ``vecnormalize.pkl`` and ``confi
 to ``agents/policies/NAME`` (``--dest``), and adds to the config a ``selection`` entry:
 the suite, the rule, the campaign's command line, its report over the seeds
 (:func:`agents.statistics.seed_report`) and the chosen seed's own figures on the suite,
-overall and per condition.
+overall and per condition (and, for a campaign of ``scripts/regate.py``, its ``regate``
+entry: the source campaign, the gate's kinds and the command).
 """
 
 from __future__ import annotations
@@ -98,6 +99,8 @@ def ship(campaign: Path, dest: Path, seed: int | None = None, replace: bool = Fa
         "suite": suite, "rule": RULE if by_rule else "by hand",
         "campaign_command_line": summary.get("command_line"), "seed": seed,
         "figures": seed_figures(report, seed), "campaign_report": report}
+    if "regate" in summary:  # scripts/regate.py narrowed the campaign's gate
+        config["selection"]["regate"] = summary["regate"]
     (dest / "config.json").write_text(json.dumps(config, indent=1) + "\n")
     return seed
 

@@ -1,0 +1,121 @@
+"""Narrow a gated training campaign's fault gate to some fault kinds, and evaluate it.
+
+    python scripts/regate.py runs/GSXC --gate-kinds hard_over,lock_in_place \\
+        --evaluate validation --out runs/GSXC-KL
+
+The fault gate's kinds (``gate_kinds``, :func:`agents.residual.gate_open`) are read from a
+policy's config when it flies, not learned, so they can be chosen after training, on
+``validation``, as a checkpoint is. This copies every trained seed of CAMPAIGN (a
+``scripts/train.py --seeds ... --gate`` output) to ``OUT/seed-K``: ``model.zip`` and
+``vecnormalize.pkl`` unchanged, ``config.json`` with ``env.gate_kinds`` set and a
+``regate`` entry (the source directory, the kinds, this command); then flies the seeds
+and the ``FaultTolerantPID`` on SUITE (``scripts/train.py``'s ``evaluate_seeds``) and
+writes ``OUT/summary.json`` as ``train.py`` does, with the source campaign's training
+command and a ``regate`` entry, so that ``scripts/ship_policy.py OUT`` ships from it.
+``--workers`` processes fly the suite (default 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import shlex
+import shutil
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+COPIED = ("model.zip", "vecnormalize.pkl")
+
+
+def _train_script() -> ModuleType:
+    """``scripts/train.py`` as a module (its evaluation and argument parsers)."""
+    spec = importlib.util.spec_from_file_location("uasfault_train_script",
+                                                  ROOT / "scripts" / "train.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def regate(campaign: Path, out: Path, gate_kinds: tuple[str, ...],
+           command_line: str) -> list[int]:
+    """Copy the trained seeds of ``campaign`` to ``out`` with ``gate_kinds`` in their
+    configs; returns the seeds.
+
+    Raises:
+        ValueError: when the campaign has no summary or trained seed, a seed was trained
+            without the fault gate, or ``out`` holds a seed already.
+    """
+    from agents.residual import check_gate_kinds
+
+    if not (campaign / "summary.json").is_file():
+        raise ValueError(f"campaign: {campaign / 'summary.json'} not found (scripts/train.py "
+                         f"--seeds writes it)")
+    seeds = sorted(int(p.name.removeprefix("seed-")) for p in campaign.glob("seed-*")
+                   if all((p / name).is_file() for name in (*COPIED, "config.json")))
+    if not seeds:
+        raise ValueError(f"campaign: no trained seed-K directory in {campaign}")
+    for k in seeds:
+        config = json.loads((campaign / f"seed-{k}" / "config.json").read_text())
+        if config.get("env", {}).get("gate") is not True:
+            raise ValueError(f"campaign: {campaign / f'seed-{k}'} was trained without the "
+                             f"fault gate (train.py --gate): there is no gate to narrow")
+        check_gate_kinds(list(gate_kinds), True, "--gate-kinds")
+        target = out / f"seed-{k}"
+        if target.exists():
+            raise ValueError(f"out: {target} exists; give a new --out")
+        target.mkdir(parents=True)
+        for name in COPIED:
+            shutil.copyfile(campaign / f"seed-{k}" / name, target / name)
+        config["env"]["gate_kinds"] = list(gate_kinds)
+        config["regate"] = {"source": str(campaign / f"seed-{k}"),
+                            "gate_kinds": list(gate_kinds), "command_line": command_line}
+        (target / "config.json").write_text(json.dumps(config, indent=1) + "\n")
+    return seeds
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    train = _train_script()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("campaign", type=Path, help="OUT of scripts/train.py --seeds --gate")
+    parser.add_argument("--gate-kinds", type=train._kinds, required=True,
+                        metavar="KIND[,KIND...]", help="the fault kinds the gate opens for")
+    parser.add_argument("--evaluate", required=True, metavar="SUITE",
+                        help="the suite to fly the seeds on (validation, to choose)")
+    parser.add_argument("--out", type=Path, required=True, help="the new campaign directory")
+    parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    args = parser.parse_args(argv)
+    from agents.campaign import make_executor
+
+    command = shlex.join(["python", "scripts/regate.py", *argv])
+    try:
+        executor = make_executor("local", args.workers, None)
+        source = json.loads((args.campaign / "summary.json").read_text()) \
+            if (args.campaign / "summary.json").is_file() else {}
+        seeds = regate(args.campaign, args.out, tuple(args.gate_kinds), command)
+    except ValueError as err:
+        parser.error(str(err))
+    t0 = time.perf_counter()
+    report = train.evaluate_seeds(args.out, seeds, args.evaluate, executor, args.workers)
+    summary: dict[str, Any] = {
+        "seeds": seeds, "backend": "local", "command_line": source.get("command_line"),
+        "regate": {"source": str(args.campaign), "gate_kinds": list(args.gate_kinds),
+                   "command_line": command},
+        "wall_time_s": round(time.perf_counter() - t0, 2),
+        "evaluation": {"suite": args.evaluate, "report": report}}
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"regated seeds {seeds} of {args.campaign} (gate kinds {','.join(args.gate_kinds)})"
+          f", evaluated on {args.evaluate} -> {args.out / 'summary.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
