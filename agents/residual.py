@@ -57,6 +57,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
 from agents.ftpid import FaultTolerantPID
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
+from detectors.decision import KIND_NAMES
 from detectors.wrappers import ACTUATORS, DETECTOR_OBSERVATION
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.faults import FAULT_KINDS
@@ -89,7 +90,7 @@ CHANNELS = ("aileron", "elevator", "throttle")
 FLAG_COLUMNS = [DETECTOR_OBSERVATION.index(f"{s}_fault") - len(DETECTOR_OBSERVATION)
                 for s in ACTUATORS]
 #: The detector's kind of a flagged fault before it names one.
-UNNAMED_KIND = "none"
+UNNAMED_KIND = KIND_NAMES[0]
 
 
 def _scale_number(value: object) -> bool:

@@ -62,15 +62,17 @@ def regate(campaign: Path, out: Path, gate_kinds: tuple[str, ...],
                    if all((p / name).is_file() for name in (*COPIED, "config.json")))
     if not seeds:
         raise ValueError(f"campaign: no trained seed-K directory in {campaign}")
-    for k in seeds:
-        config = json.loads((campaign / f"seed-{k}" / "config.json").read_text())
+    check_gate_kinds(list(gate_kinds), True, "--gate-kinds")
+    configs = {k: json.loads((campaign / f"seed-{k}" / "config.json").read_text())
+               for k in seeds}
+    for k, config in configs.items():  # every seed checked before any is written
         if config.get("env", {}).get("gate") is not True:
             raise ValueError(f"campaign: {campaign / f'seed-{k}'} was trained without the "
                              f"fault gate (train.py --gate): there is no gate to narrow")
-        check_gate_kinds(list(gate_kinds), True, "--gate-kinds")
+        if (out / f"seed-{k}").exists():
+            raise ValueError(f"out: {out / f'seed-{k}'} exists; give a new --out")
+    for k, config in configs.items():
         target = out / f"seed-{k}"
-        if target.exists():
-            raise ValueError(f"out: {target} exists; give a new --out")
         target.mkdir(parents=True)
         for name in COPIED:
             shutil.copyfile(campaign / f"seed-{k}" / name, target / name)
