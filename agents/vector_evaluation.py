@@ -24,8 +24,10 @@ only the surfaces, flags and kinds, so the state channels of the record (``std``
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+import json
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -34,14 +36,16 @@ import numpy as np
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents.base import BatchController, Controller
 from agents.campaign import Executor
-from agents.evaluation import ControllerFactory, Flight, check_detector, result
-from agents.suites import Scenario
+from agents.evaluation import ControllerFactory, Flight, check_detector, make_factory, result
+from agents.statistics import seed_report
+from agents.suites import Scenario, load_suite
 from detectors import UKFBankVectorObservation
 from detectors.decision import KIND_NAMES
 from detectors.wrappers import DETECTOR_OBSERVATION
 from uasfault_env.task import TaskParams
 
-__all__ = ["DEFAULT_BATCH", "Chunk", "batched", "evaluate_batched", "fly_chunk", "plan"]
+__all__ = ["DEFAULT_BATCH", "Chunk", "batched", "evaluate_batched", "evaluate_seeds",
+           "fly_chunk", "plan"]
 
 DEFAULT_BATCH = 512
 """Most flights in one vector env (memory: about 18 kB per env and 62 B per env-step of
@@ -304,3 +308,22 @@ def evaluate_batched(factories: Mapping[str, ControllerFactory], scenarios: Iter
         for r, res in zip(chunk.rows, results, strict=True):
             done[(r.controller, r.index)] = res
     return [done[(name, k)] for name in factories for k in range(len(suite))]
+
+
+def evaluate_seeds(out: Path, seeds: Sequence[int], suite_name: str,
+                   executor: Executor | None, parallel: int) -> dict[str, Any]:
+    """Fly the policy of each training seed (``out/seed-K``, as ``scripts/train.py
+    --seeds`` writes them) and the ``FaultTolerantPID`` on ``suite_name`` (batched, the
+    vector envs run by ``executor``, at least ``parallel`` of them); write
+    ``seed-K/evaluation-SUITE.json`` and return the :func:`agents.statistics.seed_report`
+    against the fault-tolerant PID."""
+    suite = load_suite(suite_name)
+    factories = {f"seed-{k}": make_factory(f"sb3:{out / f'seed-{k}'}") for k in seeds}
+    factories["ftpid"] = make_factory("ftpid")
+    results = evaluate_batched(factories, suite, executor=executor, parallel=parallel)
+    per_seed = {k: [r for r in results if r["controller"] == f"seed-{k}"] for k in seeds}
+    for k, rows in per_seed.items():
+        (out / f"seed-{k}" / f"evaluation-{Path(suite_name).stem}.json").write_text(
+            json.dumps(rows, indent=1) + "\n")
+    reference = [r for r in results if r["controller"] == "ftpid"]
+    return seed_report(per_seed, reference)

@@ -9,7 +9,7 @@ policy's config when it flies, not learned, so they can be chosen after training
 ``scripts/train.py --seeds ... --gate`` output) to ``OUT/seed-K``: ``model.zip`` and
 ``vecnormalize.pkl`` unchanged, ``config.json`` with ``env.gate_kinds`` set and a
 ``regate`` entry (the source directory, the kinds, this command); then flies the seeds
-and the ``FaultTolerantPID`` on SUITE (``scripts/train.py``'s ``evaluate_seeds``) and
+and the ``FaultTolerantPID`` on SUITE (:func:`agents.vector_evaluation.evaluate_seeds`) and
 writes ``OUT/summary.json`` as ``train.py`` does, with the source campaign's training
 command and a ``regate`` entry, so that ``scripts/ship_policy.py OUT`` ships from it.
 ``--workers`` processes fly the suite (default 2).
@@ -18,7 +18,6 @@ command and a ``regate`` entry, so that ``scripts/ship_policy.py OUT`` ships fro
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import shlex
 import shutil
@@ -26,22 +25,21 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
 COPIED = ("model.zip", "vecnormalize.pkl")
 
 
-def _train_script() -> ModuleType:
-    """``scripts/train.py`` as a module (its evaluation and argument parsers)."""
-    spec = importlib.util.spec_from_file_location("uasfault_train_script",
-                                                  ROOT / "scripts" / "train.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
+def _gate_kinds(text: str) -> tuple[str, ...]:
+    """``--gate-kinds``: comma-separated fault kinds, each once."""
+    from agents.residual import check_gate_kinds
+
+    try:
+        kinds = check_gate_kinds(text.split(","), True, "--gate-kinds")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    assert kinds is not None
+    return kinds
 
 
 def regate(campaign: Path, out: Path, gate_kinds: tuple[str, ...],
@@ -53,8 +51,6 @@ def regate(campaign: Path, out: Path, gate_kinds: tuple[str, ...],
         ValueError: when the campaign has no summary or trained seed, a seed was trained
             without the fault gate, or ``out`` holds a seed already.
     """
-    from agents.residual import check_gate_kinds
-
     if not (campaign / "summary.json").is_file():
         raise ValueError(f"campaign: {campaign / 'summary.json'} not found (scripts/train.py "
                          f"--seeds writes it)")
@@ -62,7 +58,6 @@ def regate(campaign: Path, out: Path, gate_kinds: tuple[str, ...],
                    if all((p / name).is_file() for name in (*COPIED, "config.json")))
     if not seeds:
         raise ValueError(f"campaign: no trained seed-K directory in {campaign}")
-    check_gate_kinds(list(gate_kinds), True, "--gate-kinds")
     configs = {k: json.loads((campaign / f"seed-{k}" / "config.json").read_text())
                for k in seeds}
     for k, config in configs.items():  # every seed checked before any is written
@@ -85,10 +80,9 @@ def regate(campaign: Path, out: Path, gate_kinds: tuple[str, ...],
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    train = _train_script()
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("campaign", type=Path, help="OUT of scripts/train.py --seeds --gate")
-    parser.add_argument("--gate-kinds", type=train._kinds, required=True,
+    parser.add_argument("--gate-kinds", type=_gate_kinds, required=True,
                         metavar="KIND[,KIND...]", help="the fault kinds the gate opens for")
     parser.add_argument("--evaluate", required=True, metavar="SUITE",
                         help="the suite to fly the seeds on (validation, to choose)")
@@ -96,6 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     args = parser.parse_args(argv)
     from agents.campaign import make_executor
+    from agents.vector_evaluation import evaluate_seeds
 
     command = shlex.join(["python", "scripts/regate.py", *argv])
     try:
@@ -106,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:
         parser.error(str(err))
     t0 = time.perf_counter()
-    report = train.evaluate_seeds(args.out, seeds, args.evaluate, executor, args.workers)
+    report = evaluate_seeds(args.out, seeds, args.evaluate, executor, args.workers)
     summary: dict[str, Any] = {
         "seeds": seeds, "backend": "local", "command_line": source.get("command_line"),
         "regate": {"source": str(args.campaign), "gate_kinds": list(args.gate_kinds),

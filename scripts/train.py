@@ -103,7 +103,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import uasfault_env
-from agents.campaign import BACKENDS, Executor, make_executor
+from agents.campaign import BACKENDS, make_executor
 from agents.residual import (
     BASES,
     RESIDUAL_SCALE,
@@ -113,6 +113,7 @@ from agents.residual import (
 )
 from agents.sb3_vec import SB3VecEnv
 from agents.suites import TARGETS, TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, train_sampler
+from agents.vector_evaluation import evaluate_seeds
 from detectors import UKFBankVectorObservation
 from uasfault_env.faults import FAULT_KINDS, PRESETS, SURFACES, FaultSampler
 from uasfault_env.task import TaskParams
@@ -575,29 +576,6 @@ def train_one(argv: Sequence[str]) -> dict[str, Any]:
     """Train one seed from its command line (a campaign task; picklable)."""
     args = build_parser().parse_args(list(argv[1:]))
     return train(args, argv)
-
-
-def evaluate_seeds(out: Path, seeds: Sequence[int], suite_name: str, executor: Executor,
-                   parallel: int) -> dict[str, Any]:
-    """Fly each seed's policy and the ``FaultTolerantPID`` on ``suite_name`` (batched, the
-    vector envs run by ``executor``, at least ``parallel`` of them); write
-    ``seed-K/evaluation-SUITE.json`` and return the :func:`agents.statistics.seed_report`
-    against the fault-tolerant PID."""
-    from agents.evaluation import make_factory
-    from agents.statistics import seed_report
-    from agents.suites import load_suite
-    from agents.vector_evaluation import evaluate_batched
-
-    suite = load_suite(suite_name)
-    factories = {f"seed-{k}": make_factory(f"sb3:{out / f'seed-{k}'}") for k in seeds}
-    factories["ftpid"] = make_factory("ftpid")
-    results = evaluate_batched(factories, suite, executor=executor, parallel=parallel)
-    per_seed = {k: [r for r in results if r["controller"] == f"seed-{k}"] for k in seeds}
-    for k, rows in per_seed.items():
-        (out / f"seed-{k}" / f"evaluation-{Path(suite_name).stem}.json").write_text(
-            json.dumps(rows, indent=1) + "\n")
-    reference = [r for r in results if r["controller"] == "ftpid"]
-    return seed_report(per_seed, reference)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
