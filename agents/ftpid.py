@@ -33,6 +33,23 @@ holding 27.5 m/s on the throttle, dives into the ground): locked at 0 / +2 / +4 
 ground at 79.7 / 63.6 / 49.9 s; FTPID flies 100 s, lowest 6.5 / 28.7 / 48.9 m below the
 reference (+4 deg trims at 36 m/s with the throttle at 0.98: no margin to climb back).
 
+**Unloading bank** (while the throttle holds the altitude). An elevator stuck nose up of
+the cruise's trim holds a higher angle of attack: at the cruise's airspeed the wing then
+lifts more than the weight (nearly twice at the -25 deg stop, which trims only at 19.8
+m/s), the aircraft zooms, and the throttle cannot stop it; the climb bleeds the airspeed
+below the envelope's 15 m/s within 4 s. The roll command then gets a bank of
+``unload_gain`` rad per rad of flight-path angle above ``unload_gamma`` (from the climb
+rate above; limited to ``max_unload_bank``), on the side the aircraft banks when it
+starts: the excess lift turns the aircraft instead of lifting it, the airspeed decays to
+where the stuck elevator trims level flight, the climb stops and the wings come level.
+Measured (effective elevator hard over to -25 deg from 10 s, seed 0; ``tests/test_ftpid.py``):
+without the bank the airspeed leaves the envelope at 13.5 s; with it the FTPID flies 100 s,
+banked up to 53 deg, lowest airspeed 17.0 m/s, ending wings level at 19.9 m/s. On the
+``validation`` suite (2026-12-22) the bank saves 2 of its 3 recoverable scenarios of this
+family (the third keeps 10 % of aileron effectiveness: no roll authority), 76 of 81
+recoverable against 74, at a paired tracking cost of +0.001 on the 80 both survive (gains
+3 and 5, the bank from 3, 5 or 8 deg, saved the same two; 8 deg cost the least).
+
 **Aileron lost** (effective aileron, or both sides): there is no other roll effector in
 this plant (no rudder; the elevator enters the aerodynamics only as the effective
 elevator). The roll loop integrates on (its anti-windup stops it at the travel limit): a
@@ -112,6 +129,21 @@ def detector_outputs(info: object, who: str, wrap: str) -> Mapping[str, Any]:
     return det
 
 
+def climb_rate(va: float, alpha: float, beta: float, phi: float, theta: float) -> float:
+    """Climb rate (m/s, up) from the air data: airspeed (m/s) and angles (rad)."""
+    return va * (math.cos(alpha) * math.cos(beta) * math.sin(theta)
+                 - (math.sin(beta) * math.sin(phi)
+                    + math.sin(alpha) * math.cos(beta) * math.cos(phi)) * math.cos(theta))
+
+
+def unload_bank(climb: float, va: float, params: FTParams) -> float:
+    """The unloading bank's size (rad, >= 0) at a ``climb`` rate (m/s) and airspeed ``va``
+    (m/s): ``unload_gain`` per rad of flight-path angle above ``unload_gamma``, limited."""
+    gamma = math.asin(clip(climb / va, -1.0, 1.0)) if va > 0.0 else 0.0
+    return clip(params.unload_gain * (gamma - params.unload_gamma), 0.0,
+                params.max_unload_bank)
+
+
 @dataclass(frozen=True)
 class FTParams:
     """Reconfiguration settings of :class:`FaultTolerantPID` (SI units, rad; our design)."""
@@ -123,6 +155,10 @@ class FTParams:
     #: throttle per m/s of airspeed above its low-pass (phugoid damping)
     kv_airspeed_throttle: float = 0.15
     airspeed_tau: float = 10.0  #: s, low-pass on the airspeed for the phugoid damping
+    # Unloading bank, when the elevator is lost or short of authority (0 gain: none).
+    unload_gain: float = 3.0  #: rad of bank per rad of flight-path angle above unload_gamma
+    unload_gamma: float = 8.0 * _DEG  #: rad, the flight-path angle the bank starts above
+    max_unload_bank: float = 60.0 * _DEG  #: rad, the bank's limit
     # Back-off when the aileron is lost.
     #: rad, largest pitch command above the take-over pitch while roll is lost (15 deg, the
     #: nominal limit, i.e. no back-off: smaller values measured no better, see module docs)
@@ -188,7 +224,8 @@ class FaultTolerantPID(PIDAutopilot):
 
     Attributes (read after :meth:`act`, for logging): ``status`` maps each surface to its
     mode (``"healthy"``, ``"bias"``, ``"loe"``, ``"lost"``) and, when known, failed side;
-    ``throttle_for_altitude`` says whether the throttle holds the altitude.
+    ``throttle_for_altitude`` says whether the throttle holds the altitude;
+    ``unload_bank`` is the bank (rad, positive right) added to the roll command.
 
     Example:
         >>> import gymnasium as gym, uasfault_env
@@ -219,6 +256,8 @@ class FaultTolerantPID(PIDAutopilot):
         self.throttle_for_altitude = False
         self._i_throttle = 0.0
         self._va_lp = 0.0
+        self.unload_bank = 0.0  # rad, the bank added to the roll command
+        self._unload_side = 0.0  # +1 right, -1 left while unloading, else 0
         self._servo = np.zeros(4)  # per-side servo replica (rad)
         self._prev_cmd = np.zeros(4)  # last per-side commands (rad)
         self._t = 0.0
@@ -359,14 +398,25 @@ class FaultTolerantPID(PIDAutopilot):
             self._i_airspeed = self._i_throttle
             # Re-trim the pitch loop where the aircraft now flies.
             self._i_altitude = float(obs[_IDX["theta"]]) - self._pitch_trim
+        va, phi = float(obs[_IDX["airspeed"]]), float(obs[_IDX["phi"]])
         if self.throttle_for_altitude:
-            throttle = self._altitude_throttle(obs)
+            climb = climb_rate(va, obs[_IDX["alpha"]], obs[_IDX["beta"]], phi,
+                               obs[_IDX["theta"]])
+            throttle = self._altitude_throttle(obs, climb)
+            bank = unload_bank(climb, va, p)
         else:
             throttle = self.airspeed_loop(obs)
+            bank = 0.0
+        # The bank's side is the aircraft's when it starts, held until it ends.
+        if bank == 0.0:
+            self._unload_side = 0.0
+        elif self._unload_side == 0.0:
+            self._unload_side = 1.0 if phi >= 0.0 else -1.0
+        self.unload_bank = self._unload_side * bank
         # The roll integrator runs on while the aileron is lost (its anti-windup bounds it):
         # no other effector rolls the aircraft, and a verdict of "lost" may be wrong (one
         # side still works, or a hard-over still runs), when holding it loses the aircraft.
-        aileron = self.lateral_loops(obs)
+        aileron = self.lateral_loops(obs, self.unload_bank)
         # Feed forward bias and effectiveness.
         for name, s in (("aileron", ail), ("elevator", ele)):
             lim = self.aileron_limit if name == "aileron" else self.elevator_limit
@@ -381,15 +431,11 @@ class FaultTolerantPID(PIDAutopilot):
                 elevator = value
         return aileron, elevator, throttle
 
-    def _altitude_throttle(self, obs: np.ndarray) -> float:
-        """Altitude -> throttle (PID with climb-rate damping from the air data)."""
+    def _altitude_throttle(self, obs: np.ndarray, climb: float) -> float:
+        """Altitude -> throttle (PID with damping on the ``climb`` rate, m/s)."""
         p, dt = self.params, self.gains.dt
         e_alt = -float(obs[_IDX["altitude_error"]])
-        va, al, be = obs[_IDX["airspeed"]], obs[_IDX["alpha"]], obs[_IDX["beta"]]
-        phi, th = obs[_IDX["phi"]], obs[_IDX["theta"]]
-        climb = va * (math.cos(al) * math.cos(be) * math.sin(th)
-                      - (math.sin(be) * math.sin(phi)
-                         + math.sin(al) * math.cos(be) * math.cos(phi)) * math.cos(th))
+        va = obs[_IDX["airspeed"]]
         self._va_lp += dt / (p.airspeed_tau + dt) * (va - self._va_lp)
         raw = (self._i_throttle + p.kp_altitude_throttle * e_alt
                - p.kd_altitude_throttle * climb - p.kv_airspeed_throttle * (va - self._va_lp))
@@ -500,6 +546,7 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
         self._throttle_for_altitude = np.zeros(num, dtype=np.bool_)
         self._i_throttle = np.zeros(num)
         self._va_lp = np.zeros(num)
+        self._unload_side = np.zeros(num)  # +1 right, -1 left while unloading, else 0
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Clear the beliefs and loops of the environments in ``mask`` (all when None)."""
@@ -513,6 +560,7 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
         self._throttle_for_altitude[rows] = False
         self._i_throttle[rows] = 0.0
         self._va_lp[rows] = 0.0
+        self._unload_side[rows] = 0.0
 
     def act(self, observations: np.ndarray,
             info: Mapping[str, Any] | None = None) -> np.ndarray:
@@ -571,10 +619,21 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
         self._i_altitude[leave] = col["theta"][leave] - self._pitch_trim[leave]
         self._throttle_for_altitude = tfa = elevator_lost.copy()
         throttle = self._airspeed_loop(col, ~tfa)
+        bank = np.zeros(self.num)
         if tfa.any():
             rows = np.flatnonzero(tfa)
-            throttle[rows] = self._altitude_throttle(col, rows)
-        aileron = self._roll_loop(col)
+            climb = [climb_rate(*row) for row in zip(
+                *(col[k][rows].tolist() for k in ("airspeed", "alpha", "beta", "phi", "theta")),
+                strict=True)]
+            throttle[rows] = self._altitude_throttle(col, rows, np.array(climb))
+            bank[rows] = [unload_bank(c, v, p)
+                          for c, v in zip(climb, col["airspeed"][rows].tolist(), strict=True)]
+        # The bank's side is the aircraft's when it starts, held until it ends.
+        side = self._unload_side
+        start = (bank != 0.0) & (side == 0.0)
+        side[start] = np.where(col["phi"][start] >= 0.0, 1.0, -1.0)
+        side[bank == 0.0] = 0.0
+        aileron = self._roll_loop(col, side * bank)
         commands = []
         for j, (value, lim) in enumerate(((aileron, self.aileron_limit),
                                           (elevator, self.elevator_limit))):
@@ -585,18 +644,13 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
                                      np.where(mode == _LOE, scaled, value)))
         return self._allocate(commands[0], commands[1], throttle)
 
-    def _altitude_throttle(self, col: dict[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
-        """:meth:`FaultTolerantPID._altitude_throttle` for ``rows`` (indices)."""
+    def _altitude_throttle(self, col: dict[str, np.ndarray], rows: np.ndarray,
+                           climb: np.ndarray) -> np.ndarray:
+        """:meth:`FaultTolerantPID._altitude_throttle` for ``rows`` (indices) climbing at
+        ``climb`` (m/s)."""
         p, dt = self.params, self.gains.dt
         e_alt = -col["altitude_error"][rows]
         va = col["airspeed"][rows]
-        climb = np.array([
-            v * (math.cos(al) * math.cos(be) * math.sin(th)
-                 - (math.sin(be) * math.sin(phi) + math.sin(al) * math.cos(be) * math.cos(phi))
-                 * math.cos(th))
-            for v, al, be, phi, th in zip(va.tolist(), col["alpha"][rows].tolist(),
-                                          col["beta"][rows].tolist(), col["phi"][rows].tolist(),
-                                          col["theta"][rows].tolist(), strict=True)])
         va_lp = self._va_lp[rows] + dt / (p.airspeed_tau + dt) * (va - self._va_lp[rows])
         self._va_lp[rows] = va_lp
         raw = (self._i_throttle[rows] + p.kp_altitude_throttle * e_alt

@@ -304,8 +304,10 @@ class PIDAutopilot:
         aileron = self.lateral_loops(obs)
         return aileron, elevator, throttle
 
-    def lateral_loops(self, obs: np.ndarray) -> float:
-        """Effective aileron (rad) from the lateral loops."""
+    def lateral_loops(self, obs: np.ndarray, bank: float = 0.0) -> float:
+        """Effective aileron (rad) from the lateral loops; ``bank`` (rad) is added to the
+        roll loop's command after the outer loops' limit (a fault-tolerant manoeuvre's,
+        see :class:`~agents.ftpid.FaultTolerantPID`; not with the ``"paper"`` loops)."""
         g = self.gains
         phi, theta = obs[_IDX["phi"]], obs[_IDX["theta"]]
         q, r, beta = obs[_IDX["q"]], obs[_IDX["r"]], obs[_IDX["beta"]]
@@ -324,7 +326,7 @@ class PIDAutopilot:
                 self._i_lateral += g.ki_sideslip * e_beta * g.dt
         else:
             roll_cmd = roll_ref
-        return self.roll_loop(obs, roll_cmd)
+        return self.roll_loop(obs, roll_cmd + bank)
 
     def roll_loop(self, obs: np.ndarray, roll_cmd: float, integrate: bool = True) -> float:
         """Roll -> effective aileron (PI + rate damping), limited to the travel."""
@@ -545,10 +547,11 @@ class BatchPIDAutopilot:
         out: np.ndarray = throttle
         return out
 
-    def _roll_loop(self, col: dict[str, np.ndarray]) -> np.ndarray:
-        """Roll -> effective aileron (PI + rate damping) on the task's roll reference."""
+    def _roll_loop(self, col: dict[str, np.ndarray], bank: float | np.ndarray = 0.0) -> np.ndarray:
+        """Roll -> effective aileron (PI + rate damping) on the task's roll reference plus
+        ``bank`` (rad, per row or one for all), as :meth:`PIDAutopilot.lateral_loops`."""
         g = self.gains
-        roll_cmd = col["phi"] - col["roll_error"]
+        roll_cmd = col["phi"] - col["roll_error"] + bank
         e_roll = roll_cmd - col["phi"]
         raw = self._i_roll + g.kp_roll * e_roll - g.kd_roll * col["p"]
         aileron = np.minimum(np.maximum(raw, -self.aileron_limit), self.aileron_limit)

@@ -32,7 +32,8 @@ ON = DecisionParams().warmup + 1.0  #: s, a fault onset just after the detector 
 
 def _scenarios(duration: float) -> list[Scenario]:
     """Flights through every reconfiguration of the fault-tolerant PID: elevator lost
-    (throttle holds altitude), loss of effectiveness, bias, a crash, both conditions."""
+    (throttle holds altitude), loss of effectiveness, bias, a crash, the unloading bank,
+    both conditions."""
     return [
         make_scenario((Fault("elevator", "lock_in_place", ON, position=2 * DEG),), 21,
                       duration, "none", name="elevator-lock"),
@@ -44,6 +45,8 @@ def _scenarios(duration: float) -> list[Scenario]:
         make_scenario((Fault("elevator_left", "floating", ON, amplitude=5 * DEG,
                              bandwidth=0.5),), 24, duration, "none", name="floating-left"),
         make_scenario((), 25, duration, "moderate", name="nominal", plant_uncertainty=0.1),
+        make_scenario((Fault("elevator", "hard_over", ON, direction=-1),), 26, duration,
+                      "moderate", name="elevator-nose-up", plant_uncertainty=0.1),
     ]
 
 
@@ -77,12 +80,15 @@ def test_batched_ftpid_acts_as_one_ftpid_per_environment() -> None:
     batch.reset()
     actions = []
     modes = set()
+    unloaded = np.zeros(len(suite), dtype=np.bool_)
     for _ in range(steps):
         action = batch.act(obs, info)
         actions.append(action)
         modes |= {int(m) for m in batch._mode.ravel()}
+        unloaded |= batch._unload_side != 0.0
         obs, _, _, _, info = envs.step(action)
     assert {0, 1, 3} <= modes  # healthy, bias and lost beliefs are all exercised
+    assert unloaded[[s.name for s in suite].index("elevator-nose-up")]
     for i, scenario in enumerate(suite):
         single = _per_env_actions(FaultTolerantPID(), scenario, steps)
         np.testing.assert_array_equal(np.array(actions)[:len(single), i], single)

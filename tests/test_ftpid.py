@@ -18,12 +18,18 @@ from conftest import fly_episode
 
 from agents import Controller, PIDAutopilot
 from agents.evaluation import fly as fly_scenario
-from agents.ftpid import FaultTolerantPID, MissingDetectorError
+from agents.ftpid import (
+    FaultTolerantPID,
+    FTParams,
+    MissingDetectorError,
+    climb_rate,
+    unload_bank,
+)
 from agents.suites import standard_suite
 from detectors.wrappers import UKFBankObservation
 from uasfault_env.env import UASFaultEnv
 from uasfault_env.faults import Fault
-from uasfault_env.trim import trim
+from uasfault_env.trim import TrimError, trim
 
 STEPS_100_S = 10_000
 ALTITUDE_REF = 200.0
@@ -38,7 +44,8 @@ def fly(pilot: PIDAutopilot, faults: Any, mode: str = "effective", seed: int = 0
     return {"time": flight.time, "terminated": flight.terminated,
             "termination": flight.info["termination"],
             "altitude": -flight.true("down") - ALTITUDE_REF,
-            "airspeed": flight.true("airspeed"), "actions": np.array(flight.actions)}
+            "airspeed": flight.true("airspeed"), "roll": flight.true("phi"),
+            "actions": np.array(flight.actions)}
 
 
 def assert_survived(result: dict[str, Any]) -> None:
@@ -93,6 +100,58 @@ def test_ftpid_survives_a_stuck_elevator_that_kills_the_pid() -> None:
     assert np.abs(ft["altitude"]).max() < 45.0
     assert 24.0 < ft["airspeed"].min() and ft["airspeed"].max() < 42.0
     assert np.abs(ft["airspeed"][-1000:].mean() - 33.0) < 3.0
+
+
+def test_ftpid_banks_to_unload_a_nose_up_elevator_hard_over() -> None:
+    """Effective elevator hard over to -25 deg (nose up) from 10 s, still air.
+
+    Level flight exists with the elevator there (the trim needs -24.2 deg at 20 m/s), but
+    at the cruise's 27.5 m/s the angle of attack it holds lifts nearly twice the weight:
+    without the unloading bank (``unload_gain`` 0) the aircraft zooms and its airspeed
+    falls below the envelope's 15 m/s within 4 s. With it, the excess lift turns the
+    aircraft instead: it survives, banked up to the bank's limit, and ends wings level
+    near the stuck elevator's trim speed.
+    """
+    assert math.degrees(trim(20.0).elevator) == pytest.approx(-24.2, abs=0.1)
+    faults = [Fault("elevator", "hard_over", 10.0, direction=-1)]
+    pilot = FaultTolerantPID(params=FTParams(unload_gain=0.0))
+    stalled = fly(pilot, faults)
+    assert stalled["terminated"] and stalled["termination"] == "airspeed"
+    assert stalled["time"] < 14.0
+    pilot = FaultTolerantPID()
+    ft = fly(pilot, faults)
+    assert_survived(ft)
+    assert pilot.status["elevator"][0] == "lost" and pilot.throttle_for_altitude
+    assert 45.0 < math.degrees(np.abs(ft["roll"]).max()) <= 62.0  # measured 53.5 deg
+    assert math.degrees(np.abs(ft["roll"][-1000:]).max()) < 2.0 and pilot.unload_bank == 0.0
+    assert ft["airspeed"].min() > 16.0  # measured 17.0 m/s
+    # The speed at which the trim needs the elevator at its -25 deg stop (bisection; below
+    # it the elevator would need more than its travel and the trim refuses).
+    lo, hi = 18.0, 20.0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        try:
+            trim(mid)
+            hi = mid
+        except TrimError:
+            lo = mid
+    assert abs(ft["airspeed"][-1000:].mean() - hi) < 0.5  # measured 19.85 against 19.82
+    assert np.abs(ft["altitude"]).max() < 35.0 and np.abs(ft["altitude"][-1000:]).max() < 5.0
+
+
+def test_the_unloading_bank_grows_with_the_flight_path_angle_to_its_limit() -> None:
+    p = FTParams()
+    va = 25.0
+    assert climb_rate(va, 0.0, 0.0, 0.0, math.radians(10.0)) == pytest.approx(
+        va * math.sin(math.radians(10.0)))  # wings level, air along the body: Va sin(theta)
+    assert climb_rate(va, 0.1, 0.0, 0.0, 0.1) == pytest.approx(0.0, abs=1e-12)
+    assert unload_bank(va * math.sin(p.unload_gamma), va, p) == pytest.approx(0.0, abs=1e-12)
+    assert unload_bank(-5.0, va, p) == 0.0
+    gamma = p.unload_gamma + math.radians(4.0)
+    assert unload_bank(va * math.sin(gamma), va, p) == pytest.approx(
+        p.unload_gain * math.radians(4.0))
+    assert unload_bank(va, va, p) == p.max_unload_bank  # climbing vertically
+    assert unload_bank(va, va, FTParams(unload_gain=0.0)) == 0.0
 
 
 def test_ftpid_counters_a_hard_over_elevator_side_with_the_other() -> None:
