@@ -18,7 +18,9 @@ fault: in healthy flight the base flies alone, exactly. ``gate_kinds`` narrows t
 faults of some kinds (say ``("hard_over",)``, which the fault-tolerant PID cannot
 compensate): the residual acts while a flagged actuator's kind is one of them or not yet
 named, and leaves the base alone once the detector names another kind (a bias, a loss of
-effectiveness), which the base's reconfiguration handles.
+effectiveness), which the base's reconfiguration handles. ``gate_surfaces`` narrows it to
+faults of some effective surfaces (say ``("aileron",)``: the residual acts through an
+aileron's faults and leaves an elevator's to the base).
 The base reads the environment's own entries of the observation by index from the front,
 so it flies equally behind a detector wrapper (:class:`detectors.wrappers.
 UKFBankObservation` appends 8 entries at the end; with ``replace_measurements=True`` it
@@ -139,43 +141,61 @@ def detector_flags(observation: np.ndarray) -> np.ndarray:
 
 
 def gate_open(observation: np.ndarray, info: Mapping[str, Any] | None,
-              kinds: tuple[str, ...] | None = None) -> np.ndarray:
+              kinds: tuple[str, ...] | None = None,
+              surfaces: tuple[str, ...] | None = None) -> np.ndarray:
     """Whether the fault gate lets the residual act: a bool, or (N,) bools for (N, D)
     observations.
 
-    Open while the detector flags a fault (:func:`detector_flags`); with ``kinds``, only
-    while a flagged actuator's kind (``info["detector"]["fault_kind"]``, the detector's
-    info that comes with the observation) is one of ``kinds`` or not yet named.
+    Open while the detector flags a fault (:func:`detector_flags`); with ``surfaces``
+    (names of :data:`detectors.wrappers.ACTUATORS`), only a fault of one of them; with
+    ``kinds``, only while a flagged actuator's kind (``info["detector"]["fault_kind"]``,
+    the detector's info that comes with the observation) is one of ``kinds`` or not yet
+    named.
 
     Raises:
         ValueError: with ``kinds``, when ``info`` lacks the detector's ``fault_kind``.
     """
-    if kinds is None:
+    if kinds is None and surfaces is None:
         return detector_flags(observation)
     flags = np.asarray(observation)[..., FLAG_COLUMNS] > 0.5
+    watched = [(j, s) for j, s in enumerate(ACTUATORS) if surfaces is None or s in surfaces]
+    if kinds is None:
+        return np.asarray(np.logical_or.reduce([flags[..., j] for j, _ in watched]))
     named = (info or {}).get("detector", {}).get("fault_kind")
     if named is None:
         raise ValueError("the fault gate with gate_kinds reads info['detector']"
                          "['fault_kind']: pass the detector's info with the observation")
     allowed = (UNNAMED_KIND, *kinds)
     return np.asarray(np.logical_or.reduce(
-        [flags[..., j] & np.isin(np.asarray(named[s]), allowed)
-         for j, s in enumerate(ACTUATORS)]))
+        [flags[..., j] & np.isin(np.asarray(named[s]), allowed) for j, s in watched]))
 
 
 def check_gate_kinds(kinds: object, gate: bool, who: str) -> tuple[str, ...] | None:
     """``kinds`` as a tuple of fault kinds (None: the gate opens for any kind);
     ``ValueError`` unless None or a non-empty sequence of distinct names of
     :data:`uasfault_env.faults.FAULT_KINDS`, given with ``gate=True``."""
-    if kinds is None:
+    return _check_gate_names(kinds, FAULT_KINDS, "gate_kinds", "fault kinds", gate, who)
+
+
+def check_gate_surfaces(surfaces: object, gate: bool, who: str) -> tuple[str, ...] | None:
+    """``surfaces`` as a tuple of effective surfaces (None: the gate opens for both);
+    ``ValueError`` unless None or a non-empty sequence of distinct names of
+    :data:`detectors.wrappers.ACTUATORS`, given with ``gate=True``."""
+    return _check_gate_names(surfaces, ACTUATORS, "gate_surfaces", "effective surfaces",
+                             gate, who)
+
+
+def _check_gate_names(names: object, allowed: tuple[str, ...], field: str, what: str,
+                      gate: bool, who: str) -> tuple[str, ...] | None:
+    if names is None:
         return None
-    if not (isinstance(kinds, (list, tuple)) and kinds and len(set(kinds)) == len(kinds)
-            and all(isinstance(k, str) and k in FAULT_KINDS for k in kinds)):
-        raise ValueError(f"{who}: gate_kinds must be None or distinct fault kinds from "
-                         f"{FAULT_KINDS}, got {kinds!r}")
+    if not (isinstance(names, (list, tuple)) and names and len(set(names)) == len(names)
+            and all(isinstance(k, str) and k in allowed for k in names)):
+        raise ValueError(f"{who}: {field} must be None or distinct {what} from {allowed}, "
+                         f"got {names!r}")
     if not gate:
-        raise ValueError(f"{who}: gate_kinds narrows the fault gate: set gate=True too")
-    return tuple(kinds)
+        raise ValueError(f"{who}: {field} narrows the fault gate: set gate=True too")
+    return tuple(names)
 
 
 def _check_action_space(space: spaces.Space[Any], action_mode: str, who: str) -> None:
@@ -228,14 +248,18 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             base flies alone. Needs the detector's observation wrapper.
         gate_kinds: with the gate, the fault kinds it opens for (:func:`gate_open`);
             None: any kind.
+        gate_surfaces: with the gate, the effective surfaces (``"aileron"``,
+            ``"elevator"``) whose faults open it; None: both.
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray],
                  residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid",
-                 gate: bool = False, gate_kinds: Sequence[str] | None = None) -> None:
+                 gate: bool = False, gate_kinds: Sequence[str] | None = None,
+                 gate_surfaces: Sequence[str] | None = None) -> None:
         scale = check_residual_scale(residual_scale)
         gate = _check_gate(gate, env, "ResidualPIDAction")
         kinds = check_gate_kinds(gate_kinds, gate, "ResidualPIDAction")
+        surfaces = check_gate_surfaces(gate_surfaces, gate, "ResidualPIDAction")
         make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultEnv):
@@ -244,12 +268,13 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         pilot = make_base(base, inner.dt)
         _check_action_space(env.action_space, inner.action_mode, "ResidualPIDAction")
         RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate,
-                                       gate_kinds=kinds)
+                                       gate_kinds=kinds, gate_surfaces=surfaces)
         gym.Wrapper.__init__(self, env)
         self.residual_scale = scale
         self.base = base
         self.gate = gate
         self.gate_kinds = kinds
+        self.gate_surfaces = surfaces
         self.pilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
@@ -269,7 +294,8 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         if residual.shape != (3,) or not np.isfinite(residual).all():
             raise ValueError(f"residual action must be finite with shape (3,), got {action!r}")
         pid = np.asarray(self.pilot.act(self._obs, self._info), dtype=np.float32)
-        active = bool(gate_open(self._obs, self._info, self.gate_kinds)) if self.gate else True
+        active = (bool(gate_open(self._obs, self._info, self.gate_kinds, self.gate_surfaces))
+                  if self.gate else True)
         applied = compose(pid, residual, self.residual_scale, active)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info["residual"] = {"pid": pid, "policy": np.clip(residual, -1, 1).astype(np.float32),
@@ -303,14 +329,18 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         gate: the fault gate, per environment (:class:`ResidualPIDAction`).
         gate_kinds: with the gate, the fault kinds it opens for (:func:`gate_open`);
             None: any kind.
+        gate_surfaces: with the gate, the effective surfaces (``"aileron"``,
+            ``"elevator"``) whose faults open it; None: both.
     """
 
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
                  residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid",
-                 gate: bool = False, gate_kinds: Sequence[str] | None = None) -> None:
+                 gate: bool = False, gate_kinds: Sequence[str] | None = None,
+                 gate_surfaces: Sequence[str] | None = None) -> None:
         scale = check_residual_scale(residual_scale)
         gate = _check_gate(gate, env, "ResidualPIDVectorAction")
         kinds = check_gate_kinds(gate_kinds, gate, "ResidualPIDVectorAction")
+        surfaces = check_gate_surfaces(gate_surfaces, gate, "ResidualPIDVectorAction")
         make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultVectorEnv):
@@ -320,13 +350,14 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         _check_action_space(env.single_action_space, inner.action_mode,
                             "ResidualPIDVectorAction")
         RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate,
-                                       gate_kinds=kinds)
+                                       gate_kinds=kinds, gate_surfaces=surfaces)
         VectorWrapper.__init__(self, env)
         n = env.num_envs
         self.residual_scale = scale
         self.base = base
         self.gate = gate
         self.gate_kinds = kinds
+        self.gate_surfaces = surfaces
         self.pilot: BatchPIDAutopilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
@@ -358,7 +389,8 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
             raise ValueError(f"residual actions must be finite with shape "
                              f"({self.num_envs}, 3), got {residual.shape}")
         pid = self.pilot.act(self._obs, self._info)
-        active = gate_open(self._obs, self._info, self.gate_kinds) if self.gate else True
+        active = (gate_open(self._obs, self._info, self.gate_kinds, self.gate_surfaces)
+                  if self.gate else True)
         applied = compose(pid, residual, self.residual_scale, active)
         obs, rewards, terminated, truncated, info = self.env.step(applied)
         ended = np.logical_or(terminated, truncated)

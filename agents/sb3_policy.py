@@ -59,6 +59,7 @@ from agents.residual import (
     ACTION_MODE,
     ResidualScale,
     check_gate_kinds,
+    check_gate_surfaces,
     check_residual_scale,
     compose,
     gate_open,
@@ -96,7 +97,8 @@ class SB3Policy:
     ``base`` (the residual's base autopilot, ``"pid"`` or ``"ftpid"``; None when direct),
     ``gate`` (the residual acts only while the detector flags a fault; false in configs
     without it), ``gate_kinds`` (the fault kinds the gate opens for, a tuple; None: any
-    kind, and in configs without it),
+    kind, and in configs without it), ``gate_surfaces`` (the effective surfaces whose
+    faults open it, a tuple; None: both),
     ``action_mode`` (``"effective"``), ``observation_size``, and ``config`` (the whole
     dict); ``path`` is the policy directory.
 
@@ -130,6 +132,7 @@ class SB3Policy:
         self.residual_scale: ResidualScale | None = None
         self.gate = False
         self.gate_kinds: tuple[str, ...] | None = None
+        self.gate_surfaces: tuple[str, ...] | None = None
         self.base: str | None = None
         self.pilot: PIDAutopilot | None = None
         if self.action == "residual":
@@ -148,6 +151,8 @@ class SB3Policy:
                                  f"false, got {self.gate!r}")
             self.gate_kinds = check_gate_kinds(env.get("gate_kinds"), self.gate,
                                                f"{path}: config")
+            self.gate_surfaces = check_gate_surfaces(env.get("gate_surfaces"), self.gate,
+                                                     f"{path}: config")
         normalizer.training = False
         normalizer.norm_reward = False
         self.model = model
@@ -201,7 +206,8 @@ class SB3Policy:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert self.residual_scale is not None
         pid = self.pilot.act(obs, info)
-        active = bool(gate_open(obs, info, self.gate_kinds)) if self.gate else True
+        active = (bool(gate_open(obs, info, self.gate_kinds, self.gate_surfaces))
+                  if self.gate else True)
         return compose(pid, action, self.residual_scale, active)
 
     # --- pieces -----------------------------------------------------------------------
@@ -270,5 +276,5 @@ class BatchSB3Policy:
         if self.pilot is None:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert p.residual_scale is not None
-        active = gate_open(obs, info, p.gate_kinds) if p.gate else True
+        active = gate_open(obs, info, p.gate_kinds, p.gate_surfaces) if p.gate else True
         return compose(self.pilot.act(obs, info), action, p.residual_scale, active)

@@ -5,7 +5,8 @@ The training environment is the native vector environment
 (:class:`detectors.UKFBankVectorObservation`, 8 entries appended to the observation) and in
 residual actions on a PID or fault-tolerant PID base (:class:`agents.residual.
 ResidualPIDVectorAction`, ``--base``; ``--gate``: the residual acts only while the detector
-flags a fault, ``--gate-kinds``: only faults of these kinds or not yet named), then adapted to
+flags a fault, ``--gate-kinds``: only faults of these kinds or not yet named,
+``--gate-surfaces``: only faults of these effective surfaces), then adapted to
 SB3 (:class:`agents.sb3_vec.SB3VecEnv`), monitored (``VecMonitor``) and normalised
 (``VecNormalize``: observations, and rewards for training only). PPO typically runs 8-16
 environments; SAC, off-policy with one gradient step per vector step, 1-4.
@@ -115,6 +116,7 @@ from agents.sb3_vec import SB3VecEnv
 from agents.suites import TARGETS, TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, train_sampler
 from agents.vector_evaluation import evaluate_seeds
 from detectors import UKFBankVectorObservation
+from detectors.wrappers import ACTUATORS
 from uasfault_env.faults import FAULT_KINDS, PRESETS, SURFACES, FaultSampler
 from uasfault_env.task import TaskParams
 from uasfault_env.wind import TURBULENCE_LEVELS
@@ -222,6 +224,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--gate-kinds", type=_kinds, default=None, metavar="KIND[,KIND...]",
                         help="with --gate: the fault kinds the gate opens for (while the "
                              "detector has not named a kind, it is open); default: any")
+    parser.add_argument("--gate-surfaces", type=_gate_surfaces, default=None,
+                        metavar="SURFACE[,SURFACE]",
+                        help="with --gate: the effective surfaces (aileron, elevator) whose "
+                             "faults open the gate; default: both")
     parser.add_argument("--faults", default="random",
                         help="train (the training suite's sampler, agents.suites."
                              "train_sampler: every target, kind and size of the suites) | "
@@ -313,6 +319,11 @@ def _surfaces(text: str) -> tuple[str, ...]:
     return _names(text, SURFACES, "surface")
 
 
+def _gate_surfaces(text: str) -> tuple[str, ...]:
+    """``--gate-surfaces``: comma-separated effective surfaces."""
+    return _names(text, ACTUATORS, "effective surface")
+
+
 def _task_item(text: str) -> tuple[str, float]:
     """``--task``: FIELD=NUMBER for a field of :class:`uasfault_env.task.TaskParams`."""
     names = [f.name for f in dataclasses.fields(TaskParams)]
@@ -384,10 +395,11 @@ def validate(args: argparse.Namespace) -> None:
     if args.gate and not (args.action == "residual" and args.detector):
         raise ValueError("--gate reads the detector's flags for a residual: add --detector "
                          "and --action residual")
-    if args.gate_kinds is not None and (not args.gate
-                                        or len(set(args.gate_kinds)) != len(args.gate_kinds)):
-        raise ValueError("--gate-kinds narrows the fault gate: add --gate, and name each "
-                         "kind once")
+    for flag, names, what in (("--gate-kinds", args.gate_kinds, "kind"),
+                              ("--gate-surfaces", args.gate_surfaces, "surface")):
+        if names is not None and (not args.gate or len(set(names)) != len(names)):
+            raise ValueError(f"{flag} narrows the fault gate: add --gate, and name each "
+                             f"{what} once")
 
 
 def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
@@ -426,6 +438,8 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
         "base": args.base if args.action == "residual" else None,
         "gate": bool(args.gate),
         "gate_kinds": list(args.gate_kinds) if args.gate_kinds is not None else None,
+        "gate_surfaces": (list(args.gate_surfaces) if args.gate_surfaces is not None
+                          else None),
         "task": dict(args.task),
     }
 
@@ -452,7 +466,8 @@ def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> V
     if env_cfg["action"] == "residual":
         envs = ResidualPIDVectorAction(envs, residual_scale=env_cfg["residual_scale"],
                                        base=env_cfg["base"], gate=env_cfg.get("gate", False),
-                                       gate_kinds=env_cfg.get("gate_kinds"))
+                                       gate_kinds=env_cfg.get("gate_kinds"),
+                                       gate_surfaces=env_cfg.get("gate_surfaces"))
     venv: VecEnv = VecMonitor(SB3VecEnv(envs), filename=str(log_dir / "monitor.csv"))
     return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
 

@@ -104,3 +104,27 @@ def test_regate_refuses_an_ungated_campaign_bad_kinds_and_an_existing_out(
     err = rejected(gated, "--gate-kinds", "hard_over", "--out", str(tmp_path / "x"))
     assert "exists" in err
     assert not (tmp_path / "x" / "seed-0" / "config.json").exists()
+
+
+def test_regate_sets_what_is_given_and_keeps_the_rest(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--gate-surfaces`` alone: the configs get ``gate_surfaces`` and keep their trained
+    ``gate_kinds``; without either flag nothing is written."""
+    regate = _script("regate")
+    gated = _campaign(tmp_path, GATED)
+    trained = json.loads((GATED / "config.json").read_text())["env"].get("gate_kinds")
+    out = tmp_path / "surfaces"
+    assert regate.regate(gated, out, {"gate_surfaces": ["aileron"]}, "cmd") == [0]
+    config = json.loads((out / "seed-0" / "config.json").read_text())
+    assert config["env"]["gate_surfaces"] == ["aileron"]
+    assert config["env"].get("gate_kinds") == trained
+    assert config["regate"] == {"source": str(gated / "seed-0"), "gate_surfaces": ["aileron"],
+                                "command_line": "cmd"}
+    assert SB3Policy.load(out / "seed-0").gate_surfaces == ("aileron",)
+    for args in ([], ["--gate-surfaces", "rudder"]):
+        with pytest.raises(SystemExit):
+            regate.main([str(gated), "--evaluate", "validation", "--out",
+                         str(tmp_path / "y"), *args])
+        err = capsys.readouterr().err
+        assert "--gate-surfaces" in err
+    assert not (tmp_path / "y").exists()

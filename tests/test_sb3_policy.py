@@ -227,6 +227,40 @@ def test_gate_kinds_are_read_from_the_config(residual_dir: Path, tmp_path: Path)
         SB3Policy.load(copy)
 
 
+def test_gate_surfaces_are_read_from_the_config(residual_dir: Path, tmp_path: Path) -> None:
+    """A config with ``gate_surfaces: ["aileron"]``: the residual acts while the aileron is
+    flagged, and the base flies alone while only the elevator is; alone and batched."""
+    copy = tmp_path / "surface-gated"
+    shutil.copytree(residual_dir, copy)
+    config = json.loads((copy / "config.json").read_text())
+    config["env"].update(gate=True, gate_surfaces=["aileron"])
+    (copy / "config.json").write_text(json.dumps(config))
+    policy = SB3Policy.load(copy)
+    assert policy.gate_surfaces == ("aileron",)
+    assert SB3Policy.load(residual_dir).gate_surfaces is None
+    obs = _observations(detector=True)[-1]
+    rows = []
+    for flags, opens in (((1.0, 0.0), True), ((0.0, 1.0), False), ((1.0, 1.0), True)):
+        obs[[-2, -1]] = flags  # the aileron's and the elevator's flags
+        rows.append(obs.copy())
+        res = 0.3 * np.clip(policy.policy_action(obs), -1, 1) if opens else 0.0
+        policy.reset()
+        np.testing.assert_allclose(policy.act(obs, {}),
+                                   np.clip(PIDAutopilot().act(obs, {}) + res, -1, 1),
+                                   rtol=0, atol=1e-6, err_msg=str(flags))
+    batch, stacked = policy.batch(3), np.stack(rows)
+    out = batch.act(stacked, {})
+    fresh = PIDAutopilot().batch(3).act(stacked, {})
+    np.testing.assert_array_equal(out[1], fresh[1].astype(np.float32))  # elevator alone
+    scaled = np.clip(fresh + 0.3 * np.clip(policy.actor(np.asarray(
+        policy.normalizer.normalize_obs(stacked))), -1, 1), -1, 1)
+    np.testing.assert_allclose(out[[0, 2]], scaled[[0, 2]], rtol=0, atol=1e-5)
+    config["env"].update(gate_surfaces=["rudder"])
+    (copy / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="gate_surfaces"):
+        SB3Policy.load(copy)
+
+
 @pytest.mark.slow
 def test_direct_policy_is_the_network_action(direct_dir: Path) -> None:
     policy = SB3Policy.load(direct_dir)

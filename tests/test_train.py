@@ -194,11 +194,13 @@ def test_vector_residual_through_sb3_matches_single_residual_envs(base: str) -> 
             np.testing.assert_array_equal(obs[i], o)
 
 
-@pytest.mark.parametrize(("base", "gate", "kinds"), [
-    ("pid", False, None), ("ftpid", False, None), ("ftpid", True, None),
-    ("ftpid", True, ("hard_over", "floating"))])
+@pytest.mark.parametrize(("base", "gate", "kinds", "surfaces"), [
+    ("pid", False, None, None), ("ftpid", False, None, None), ("ftpid", True, None, None),
+    ("ftpid", True, ("hard_over", "floating"), None), ("ftpid", True, None, ("aileron",)),
+    ("ftpid", True, ("hard_over", "lock_in_place"), ("elevator",))])
 def test_vector_residual_base_acts_as_one_controller_per_env(
-        base: str, gate: bool, kinds: tuple[str, ...] | None) -> None:
+        base: str, gate: bool, kinds: tuple[str, ...] | None,
+        surfaces: tuple[str, ...] | None) -> None:
     """The batched base of the vector wrapper against one single controller per env (the
     wrapper's former per-env path): over flights with faults flagged by the detector (a
     0.3 s warm-up), autoresets (terminations and 120-step time limits) and a
@@ -206,16 +208,18 @@ def test_vector_residual_base_acts_as_one_controller_per_env(
     bit for bit, each env's own controller on its rows of the observation and info, reset
     when its env restarts, composed with the residual (with the fault gate, only on the
     rows whose info says the detector flags a fault; with ``gate_kinds``, a fault whose
-    kind is one of them or not yet named)."""
+    kind is one of them or not yet named; with ``gate_surfaces``, a fault of one of
+    them)."""
     n, limit, steps = 4, 120, 300
     sampler = uasfault_env.FaultSampler(onset_range=(0.4, 0.8), p_nominal=0.0)
     venv = ResidualPIDVectorAction(UKFBankVectorObservation(
         gym.make_vec("UASFault-v0", num_envs=n, faults="random", sampler=sampler,
                      max_episode_steps=limit),
         decision_params=DecisionParams(warmup=0.3)), residual_scale=0.5, base=base, gate=gate,
-        gate_kinds=kinds)
+        gate_kinds=kinds, gate_surfaces=surfaces)
     opens_for = ("none", *kinds) if kinds else ("none", *uasfault_env.faults.FAULT_KINDS)
-    named_shut = 0  # rows flagged whose named kind keeps the gate shut
+    watched = surfaces or ("aileron", "elevator")
+    named_shut = 0  # rows flagged whose named kind or surface keeps the gate shut
     singles = [FaultTolerantPID() if base == "ftpid" else PIDAutopilot() for _ in range(n)]
     gated = 0
     obs, info = venv.reset(seed=21)
@@ -236,7 +240,7 @@ def test_vector_residual_base_acts_as_one_controller_per_env(
                                  for r in rows])
         active = np.array([any(r["detector"]["fault"][s]
                                and r["detector"]["fault_kind"][s] in opens_for
-                               for s in ("aileron", "elevator")) for r in rows]) if gate \
+                               for s in watched) for r in rows]) if gate \
             else np.ones(n, dtype=np.bool_)
         gated += int(np.count_nonzero(~active))
         named_shut += int(np.count_nonzero(flagged_rows & ~active))
@@ -253,7 +257,8 @@ def test_vector_residual_base_acts_as_one_controller_per_env(
         flagged += int(sum(np.count_nonzero(v) for v in info["detector"]["fault"].values()))
     assert restarts >= n and flagged > 0  # every env restarted; the detector flagged
     assert gated > 0 if gate else gated == 0  # the gate closed on some rows
-    assert named_shut > 0 if kinds else named_shut == 0  # ... and some of them flagged
+    # ... and some of them flagged
+    assert named_shut > 0 if kinds or surfaces else named_shut == 0
     venv.close()
 
 
@@ -310,6 +315,34 @@ def test_kind_gate_opens_only_for_its_kinds_and_unnamed_faults(
     assert phases == [(False, "none"), (True, "none"), (True, kind)]
 
 
+@pytest.mark.parametrize(("fault", "opens"), [
+    (uasfault_env.Fault("elevator", "lock_in_place", start=WARMUP + 1.0, position=0.03),
+     False),
+    (uasfault_env.Fault("aileron_right", "hard_over", start=WARMUP + 1.0, direction=1),
+     True)])
+def test_surface_gate_opens_only_for_its_surfaces(fault: uasfault_env.Fault,
+                                                  opens: bool) -> None:
+    """One env with ``gate_surfaces=("aileron",)``: an elevator's flagged fault leaves the
+    FTPID alone, bit for bit; an aileron's opens the gate from its flag."""
+    env = ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0", faults=[fault])),
+                            residual_scale=0.5, base="ftpid", gate=True,
+                            gate_surfaces=("aileron",))
+    _, info = env.reset(seed=7)
+    residual = np.array([0.2, -0.4, 0.6], dtype=np.float32)
+    seen = set()
+    for _ in range(STEPS):
+        flags = {s: bool(info["detector"]["fault"][s]) for s in ("aileron", "elevator")}
+        _, _, terminated, _, info = env.step(residual)
+        r = info["residual"]
+        want = np.clip(r["pid"] + 0.5 * residual.astype(np.float64), -1, 1).astype(np.float32) \
+            if flags["aileron"] else r["pid"]
+        np.testing.assert_array_equal(r["action"], want)
+        seen |= {s for s, flag in flags.items() if flag}
+        if terminated:
+            break
+    assert seen == ({"aileron"} if opens else {"elevator"})
+
+
 def test_gate_kinds_are_validated() -> None:
     env = UKFBankObservation(gym.make("UASFault-v0"))
     for kinds in (["stuck"], [], ["bias", "bias"], "bias"):
@@ -320,6 +353,12 @@ def test_gate_kinds_are_validated() -> None:
         ResidualPIDAction(env, base="ftpid", gate_kinds=("bias",))
     with pytest.raises(ValueError, match="fault_kind"):
         gate_open(np.ones(20, dtype=np.float32), {}, ("bias",))
+    for surfaces in (["rudder"], [], ["aileron", "aileron"], "aileron"):
+        with pytest.raises(ValueError, match="gate_surfaces") as err:
+            ResidualPIDAction(env, base="ftpid", gate=True, gate_surfaces=surfaces)
+        assert "elevator" in str(err.value)
+    with pytest.raises(ValueError, match="gate=True"):
+        ResidualPIDAction(env, base="ftpid", gate_surfaces=("aileron",))
 
 
 def test_fault_gate_needs_the_detector() -> None:
@@ -464,20 +503,31 @@ def test_task_overrides_reach_the_training_env(tmp_path: Path) -> None:
         train.validate(bad)
 
 
-def test_gate_kinds_reach_the_config_and_the_training_env(tmp_path: Path) -> None:
+def test_gate_kinds_and_surfaces_reach_the_config_and_the_training_env(
+        tmp_path: Path) -> None:
     train = _train_script()
     args = train.build_parser().parse_args(
         ["--faults", "none", "--num-envs", "2", "--detector", "--base", "ftpid", "--gate",
-         "--gate-kinds", "hard_over,floating", "--out", "x"])
+         "--gate-kinds", "hard_over,floating", "--gate-surfaces", "aileron", "--out", "x"])
     train.validate(args)
     cfg = train.env_config(args, 2)
     assert cfg["gate"] is True and cfg["gate_kinds"] == ["hard_over", "floating"]
+    assert cfg["gate_surfaces"] == ["aileron"]
     venv = train.make_training_env(json.loads(json.dumps(cfg)), 0.99, tmp_path)
     residual = venv.venv.venv.env  # VecNormalize > VecMonitor > SB3VecEnv
     assert residual.gate_kinds == ("hard_over", "floating")
+    assert residual.gate_surfaces == ("aileron",)
     venv.close()
     plain = train.env_config(train.build_parser().parse_args(["--out", "x"]), 2)
-    assert plain["gate_kinds"] is None
+    assert plain["gate_kinds"] is None and plain["gate_surfaces"] is None
+    for flags in (["--gate-surfaces", "aileron"],
+                  ["--gate", "--gate-surfaces", "aileron,aileron"]):
+        bad = train.build_parser().parse_args(
+            ["--detector", "--base", "ftpid", *flags, "--out", "x"])
+        with pytest.raises(ValueError, match="--gate-surfaces"):
+            train.validate(bad)
+    with pytest.raises(SystemExit):
+        train.build_parser().parse_args(["--gate-surfaces", "rudder", "--out", "x"])
 
 
 @pytest.mark.slow
