@@ -31,7 +31,7 @@ policies you trust.
 Example (the recommended shipped policy, a residual on the fault-tolerant PID;
 ``scripts/train.py`` writes such directories)::
 
-    policy = SB3Policy.load("agents/policies/ppo_kind_gated_ftpid")
+    policy = SB3Policy.load("agents/policies/ppo_aileron_gated_ftpid")
     env = gym.make("UASFault-v0")
     if policy.detector:
         env = UKFBankObservation(env)

@@ -35,7 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The shipped policies with the detector: the recommended one (GSXC's seed chosen on
 #: validation under the kind gate) first, then the earlier ones.
 SHIPPED_WITH_DETECTOR = tuple(ROOT / "agents" / "policies" / name for name in (
-    "ppo_kind_gated_ftpid", "ppo_gated_ftpid", "ppo_residual_ftpid"))
+    "ppo_aileron_gated_ftpid", "ppo_kind_gated_ftpid", "ppo_gated_ftpid",
+    "ppo_residual_ftpid"))
 SHIPPED = SHIPPED_WITH_DETECTOR[0]
 
 
@@ -368,12 +369,12 @@ def test_recommended_policy_was_chosen_on_validation() -> None:
     report = selection["campaign_report"]["all"]["survival_rate_recoverable"]
     assert len(report["values"]) == 5
     assert selection["figures"]["all"]["survival_rate_recoverable"] == max(report["values"])
-    # ... and ranks first by ship_policy.py's rule against the earlier gated policy.
+    # ... and ranks first by ship_policy.py's rule against the earlier gated policies.
     def rank(path: Path) -> tuple[float, float]:
         figures = json.loads((path / "config.json").read_text())["selection"]["figures"]["all"]
         return (-figures["survival_rate_recoverable"], figures["paired_tracking_difference"])
 
-    assert rank(SHIPPED) < rank(SHIPPED_WITH_DETECTOR[1])
+    assert rank(SHIPPED) < rank(SHIPPED_WITH_DETECTOR[1]) < rank(SHIPPED_WITH_DETECTOR[2])
 
 
 @pytest.mark.slow
