@@ -102,8 +102,10 @@ def test_ftpid_survives_a_stuck_elevator_that_kills_the_pid() -> None:
     assert np.abs(ft["airspeed"][-1000:].mean() - 33.0) < 3.0
 
 
-def test_ftpid_banks_to_unload_a_nose_up_elevator_hard_over() -> None:
-    """Effective elevator hard over to -25 deg (nose up) from 10 s, still air.
+@pytest.mark.parametrize("mode", ["effective", "surfaces"])
+def test_ftpid_banks_to_unload_a_nose_up_elevator_hard_over(mode: str) -> None:
+    """Both elevator sides hard over to -25 deg (nose up) from 10 s, still air (in
+    ``"surfaces"`` mode the null-channel probe names both sides stuck).
 
     Level flight exists with the elevator there (the trim needs -24.2 deg at 20 m/s), but
     at the cruise's 27.5 m/s the angle of attack it holds lifts nearly twice the weight:
@@ -114,14 +116,15 @@ def test_ftpid_banks_to_unload_a_nose_up_elevator_hard_over() -> None:
     """
     assert math.degrees(trim(20.0).elevator) == pytest.approx(-24.2, abs=0.1)
     faults = [Fault("elevator", "hard_over", 10.0, direction=-1)]
-    pilot = FaultTolerantPID(params=FTParams(unload_gain=0.0))
-    stalled = fly(pilot, faults)
+    pilot = FaultTolerantPID(action_mode=mode, params=FTParams(unload_gain=0.0))
+    stalled = fly(pilot, faults, mode)
     assert stalled["terminated"] and stalled["termination"] == "airspeed"
     assert stalled["time"] < 14.0
-    pilot = FaultTolerantPID()
-    ft = fly(pilot, faults)
+    pilot = FaultTolerantPID(action_mode=mode)
+    ft = fly(pilot, faults, mode)
     assert_survived(ft)
-    assert pilot.status["elevator"][0] == "lost" and pilot.throttle_for_altitude
+    assert pilot.status["elevator"] == ("lost", None if mode == "effective" else "both")
+    assert pilot.throttle_for_altitude
     assert 45.0 < math.degrees(np.abs(ft["roll"]).max()) <= 62.0  # measured 53.5 deg
     assert math.degrees(np.abs(ft["roll"][-1000:]).max()) < 2.0 and pilot.unload_bank == 0.0
     assert ft["airspeed"].min() > 16.0  # measured 17.0 m/s
