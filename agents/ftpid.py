@@ -43,9 +43,9 @@ rate above; limited to ``max_unload_bank``), on the side the aircraft banks when
 starts: the excess lift turns the aircraft instead of lifting it, the airspeed decays to
 where the stuck elevator trims level flight, the climb stops and the wings come level.
 Measured (both elevator sides hard over to -25 deg from 10 s, seed 0, in either action
-mode; ``tests/test_ftpid.py``):
-without the bank the airspeed leaves the envelope at 13.5 s; with it the FTPID flies 100 s,
-banked up to 53 deg, lowest airspeed 17.0 m/s, ending wings level at 19.9 m/s. On the
+mode; ``tests/test_ftpid.py``): without the bank the airspeed leaves the envelope at 13.5
+s; with it the FTPID flies 100 s, banked up to 53 deg, lowest airspeed 17.0 m/s, ending
+wings level at 19.9 m/s. On the
 ``validation`` suite (2026-12-22) the bank saves 2 of its 3 recoverable scenarios of this
 family (the third keeps 10 % of aileron effectiveness: no roll authority), 76 of 81
 recoverable against 74, at a paired tracking cost of +0.001 on the 80 both survive (gains
