@@ -1,6 +1,6 @@
 """Ship one seed of a training campaign as a policy of ``agents/policies``.
 
-    python scripts/ship_policy.py runs/GSXU-KLA --name ppo_aileron_gated_ftpid
+    python scripts/ship_policy.py runs/GSXUE-KLA --name ppo_aileron_gated_ftpid
 
 Reads ``CAMPAIGN/summary.json``, written by ``scripts/train.py --seeds ... --evaluate
 SUITE``, and chooses the seed with the highest recoverable survival on SUITE over the

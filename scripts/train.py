@@ -53,13 +53,14 @@ environment's parameters; ``--set key=value`` overrides one (repeatable), e.g.
 ``--set n_steps=128 --set net_arch=32,32``.
 
 Examples. The campaign of the recommended shipped policy,
-``agents/policies/ppo_aileron_gated_ftpid`` (recipe GSXU: five seeds; its gate narrowed
+``agents/policies/ppo_aileron_gated_ftpid`` (recipe GSXUE: five seeds; its gate narrowed
 to hard-overs and locks of the aileron by ``scripts/regate.py`` and evaluated on
-``validation``; ``scripts/ship_policy.py runs/GSXU-KLA --name NAME`` ships the seed chosen
-there; the same training on the ``FaultTolerantPID`` before its unloading bank, commit
-7abf584, was recipe GSXC, of ``agents/policies/ppo_kind_gated_ftpid``, narrowed with
-``--gate-kinds hard_over,lock_in_place`` alone; without ``--surfaces $TARGETS``, recipe
-GSX, that of ``agents/policies/ppo_gated_ftpid``)::
+``validation``; ``scripts/ship_policy.py runs/GSXUE-KLA --name NAME`` ships the seed chosen
+there; with ``log_std_init=-0.5``, recipe GSXU; that on the ``FaultTolerantPID`` before
+its unloading bank, commit 7abf584, was recipe GSXC, of
+``agents/policies/ppo_kind_gated_ftpid``, narrowed with ``--gate-kinds
+hard_over,lock_in_place`` alone; without ``--surfaces $TARGETS``, recipe GSX, that of
+``agents/policies/ppo_gated_ftpid``)::
 
     KINDS=hard_over,hard_over,hard_over,hard_over,lock_in_place,floating
     KINDS=$KINDS,loss_of_effectiveness,bias  # hard-overs drawn four times as often
@@ -68,11 +69,11 @@ GSX, that of ``agents/policies/ppo_gated_ftpid``)::
     python scripts/train.py --detector --base ftpid --gate --algo ppo --action residual \\
         --residual-scale 1.0,0.1,1.0 --episode-seconds 30 --faults train \\
         --turbulence none,moderate --plant-uncertainty 0.1 --p-permanent 1 --kinds $KINDS \\
-        --surfaces $TARGETS --set gamma=0.998 --set log_std_init=-0.5 \\
+        --surfaces $TARGETS --set gamma=0.998 --set log_std_init=0.0 \\
         --timesteps 1500000 --num-envs 16 --seeds 0-4 --workers 2 --evaluate validation \\
-        --out runs/GSXU
-    python scripts/regate.py runs/GSXU --gate-kinds hard_over,lock_in_place \\
-        --gate-surfaces aileron --evaluate validation --out runs/GSXU-KLA
+        --out runs/GSXUE
+    python scripts/regate.py runs/GSXUE --gate-kinds hard_over,lock_in_place \\
+        --gate-surfaces aileron --evaluate validation --out runs/GSXUE-KLA
 
 The command of the earlier ``agents/policies/ppo_residual_ftpid`` (``--no-detector --base
 pid`` trains its detector-free twin ``agents/policies/ppo_residual_pid_blind``)::
