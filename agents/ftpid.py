@@ -48,8 +48,9 @@ s; with it the FTPID flies 100 s, banked up to 53 deg, lowest airspeed 17.0 m/s,
 wings level at 19.9 m/s. On the
 ``validation`` suite (2026-12-22) the bank saves 2 of its 3 recoverable scenarios of this
 family (the third keeps 10 % of aileron effectiveness: no roll authority), 76 of 81
-recoverable against 74, at a paired tracking cost of +0.001 on the 80 both survive (gains
-3 and 5, the bank from 3, 5 or 8 deg, saved the same two; 8 deg cost the least).
+recoverable against 74, at a paired tracking cost of +0.001 on the 80 both survive (gain 3
+with the bank from 3, 5 or 8 deg and gain 5 from 5 or 8 deg saved the same two, gain 2 one;
+8 deg cost the least).
 
 **Aileron lost** (effective aileron, or both sides): there is no other roll effector in
 this plant (no rudder; the elevator enters the aerodynamics only as the effective
