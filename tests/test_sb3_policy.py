@@ -154,14 +154,21 @@ def test_per_channel_residual_scale_is_read_from_the_config(residual_dir: Path,
         SB3Policy.load(copy)
 
 
+def _with_env(residual_dir: Path, copy: Path, **env: Any) -> dict[str, Any]:
+    """Copy the residual policy to ``copy`` with ``env`` entries set in its config; the
+    config written."""
+    shutil.copytree(residual_dir, copy)
+    config: dict[str, Any] = json.loads((copy / "config.json").read_text())
+    config["env"].update(env)
+    (copy / "config.json").write_text(json.dumps(config))
+    return config
+
+
 def test_fault_gate_is_read_from_the_config(residual_dir: Path, tmp_path: Path) -> None:
     """A config with ``gate: true``: the policy acts as its PID base alone while the
     observation's detector flags are down, and adds the residual while one is up."""
     copy = tmp_path / "gated"
-    shutil.copytree(residual_dir, copy)
-    config = json.loads((copy / "config.json").read_text())
-    config["env"]["gate"] = True
-    (copy / "config.json").write_text(json.dumps(config))
+    config = _with_env(residual_dir, copy, gate=True)
     policy = SB3Policy.load(copy)
     assert policy.gate is True and SB3Policy.load(residual_dir).gate is False
     pid = PIDAutopilot()
@@ -197,10 +204,7 @@ def test_gate_kinds_are_read_from_the_config(residual_dir: Path, tmp_path: Path)
     adds its residual while the detector's info names a hard-over or no kind yet, and flies
     its base alone once it names a bias; alone and batched."""
     copy = tmp_path / "kind-gated"
-    shutil.copytree(residual_dir, copy)
-    config = json.loads((copy / "config.json").read_text())
-    config["env"].update(gate=True, gate_kinds=["hard_over"])
-    (copy / "config.json").write_text(json.dumps(config))
+    config = _with_env(residual_dir, copy, gate=True, gate_kinds=["hard_over"])
     policy = SB3Policy.load(copy)
     assert policy.gate_kinds == ("hard_over",) and SB3Policy.load(residual_dir).gate_kinds is None
     obs = _observations(detector=True)[-1]
@@ -232,10 +236,7 @@ def test_gate_surfaces_are_read_from_the_config(residual_dir: Path, tmp_path: Pa
     """A config with ``gate_surfaces: ["aileron"]``: the residual acts while the aileron is
     flagged, and the base flies alone while only the elevator is; alone and batched."""
     copy = tmp_path / "surface-gated"
-    shutil.copytree(residual_dir, copy)
-    config = json.loads((copy / "config.json").read_text())
-    config["env"].update(gate=True, gate_surfaces=["aileron"])
-    (copy / "config.json").write_text(json.dumps(config))
+    config = _with_env(residual_dir, copy, gate=True, gate_surfaces=["aileron"])
     policy = SB3Policy.load(copy)
     assert policy.gate_surfaces == ("aileron",)
     assert SB3Policy.load(residual_dir).gate_surfaces is None
