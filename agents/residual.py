@@ -14,13 +14,9 @@ policy's authority: at the default 0.3 it moves the effective aileron by at most
 command. Three numbers give each channel (aileron, elevator, throttle) its own: ``(0.1,
 0.1, 1.0)`` keeps the surfaces' residual small and lets the policy set any throttle.
 With ``gate=True`` (the fault gate) the residual acts only while the detector flags a
-fault: in healthy flight the base flies alone, exactly. ``gate_kinds`` narrows the gate to
-faults of some kinds (say ``("hard_over",)``, which the fault-tolerant PID cannot
-compensate): the residual acts while a flagged actuator's kind is one of them or not yet
-named, and leaves the base alone once the detector names another kind (a bias, a loss of
-effectiveness), which the base's reconfiguration handles. ``gate_surfaces`` narrows it to
-faults of some effective surfaces (say ``("aileron",)``: the residual acts through an
-aileron's faults and leaves an elevator's to the base).
+fault: in healthy flight the base flies alone, exactly. A :class:`agents.gate.FaultGate`
+as ``gate`` admits fewer faults: of some kinds, of some surfaces, and with
+``exclusive=True`` none while another fault is flagged (:mod:`agents.gate`).
 The base reads the environment's own entries of the observation by index from the front,
 so it flies equally behind a detector wrapper (:class:`detectors.wrappers.
 UKFBankObservation` appends 8 entries at the end; with ``replace_measurements=True`` it
@@ -48,7 +44,6 @@ Example:
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -58,11 +53,10 @@ from gymnasium.utils import RecordConstructorArgs
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
 from agents.ftpid import FaultTolerantPID
+from agents.gate import FaultGate, check_gate
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
-from detectors.decision import KIND_NAMES
-from detectors.wrappers import ACTUATORS, DETECTOR_OBSERVATION
+from detectors.wrappers import DETECTOR_OBSERVATION
 from uasfault_env.env import UASFaultEnv
-from uasfault_env.faults import FAULT_KINDS
 from uasfault_env.vector_env import UASFaultVectorEnv
 
 #: Default authority of the residual, in normalised action units.
@@ -88,13 +82,6 @@ def make_base(base: str, dt: float | None = None) -> PIDAutopilot:
 ResidualScale = float | tuple[float, float, float]
 #: The channels of a per-channel ``residual_scale``, in the action's order.
 CHANNELS = ("aileron", "elevator", "throttle")
-#: The detector's two fault flags, as columns counted from the observation's end.
-FLAG_COLUMNS = [DETECTOR_OBSERVATION.index(f"{s}_fault") - len(DETECTOR_OBSERVATION)
-                for s in ACTUATORS]
-#: The detector's kind of a flagged fault before it names one.
-UNNAMED_KIND = KIND_NAMES[0]
-
-
 def _scale_number(value: object) -> bool:
     return (isinstance(value, (int, float)) and not isinstance(value, bool)
             and math.isfinite(value) and 0.0 < value <= 2.0)
@@ -121,7 +108,7 @@ def compose(pid_action: np.ndarray, residual: np.ndarray, residual_scale: Residu
 
     Works on one action (A,) or a batch (N, A). ``active`` (bool, or (N,) bools for a
     batch): where False the residual is left out and the base's action passes unchanged
-    (the fault gate, :func:`gate_open`).
+    (the fault gate, :meth:`agents.gate.FaultGate.open`).
     """
     scale = residual_scale if isinstance(residual_scale, float) else np.asarray(residual_scale)
     res = np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0)
@@ -132,72 +119,6 @@ def compose(pid_action: np.ndarray, residual: np.ndarray, residual_scale: Residu
     return np.clip(out, -1.0, 1.0).astype(np.float32)
 
 
-def detector_flags(observation: np.ndarray) -> np.ndarray:
-    """Whether the detector flags a fault (aileron or elevator) in an observation that
-    ends with its entries (:data:`detectors.wrappers.DETECTOR_OBSERVATION`): a bool, or
-    (N,) bools for (N, D) observations."""
-    obs = np.asarray(observation)
-    return np.asarray((obs[..., FLAG_COLUMNS] > 0.5).any(axis=-1))
-
-
-def gate_open(observation: np.ndarray, info: Mapping[str, Any] | None,
-              kinds: tuple[str, ...] | None = None,
-              surfaces: tuple[str, ...] | None = None) -> np.ndarray:
-    """Whether the fault gate lets the residual act: a bool, or (N,) bools for (N, D)
-    observations.
-
-    Open while the detector flags a fault (:func:`detector_flags`); with ``surfaces``
-    (names of :data:`detectors.wrappers.ACTUATORS`), only a fault of one of them; with
-    ``kinds``, only while a flagged actuator's kind (``info["detector"]["fault_kind"]``,
-    the detector's info that comes with the observation) is one of ``kinds`` or not yet
-    named.
-
-    Raises:
-        ValueError: with ``kinds``, when ``info`` lacks the detector's ``fault_kind``.
-    """
-    if kinds is None and surfaces is None:
-        return detector_flags(observation)
-    flags = np.asarray(observation)[..., FLAG_COLUMNS] > 0.5
-    watched = [(j, s) for j, s in enumerate(ACTUATORS) if surfaces is None or s in surfaces]
-    if kinds is None:
-        return np.asarray(np.logical_or.reduce([flags[..., j] for j, _ in watched]))
-    named = (info or {}).get("detector", {}).get("fault_kind")
-    if named is None:
-        raise ValueError("the fault gate with gate_kinds reads info['detector']"
-                         "['fault_kind']: pass the detector's info with the observation")
-    allowed = (UNNAMED_KIND, *kinds)
-    return np.asarray(np.logical_or.reduce(
-        [flags[..., j] & np.isin(np.asarray(named[s]), allowed) for j, s in watched]))
-
-
-def check_gate_kinds(kinds: object, gate: bool, who: str) -> tuple[str, ...] | None:
-    """``kinds`` as a tuple of fault kinds (None: the gate opens for any kind);
-    ``ValueError`` unless None or a non-empty sequence of distinct names of
-    :data:`uasfault_env.faults.FAULT_KINDS`, given with ``gate=True``."""
-    return _check_gate_names(kinds, FAULT_KINDS, "gate_kinds", "fault kinds", gate, who)
-
-
-def check_gate_surfaces(surfaces: object, gate: bool, who: str) -> tuple[str, ...] | None:
-    """``surfaces`` as a tuple of effective surfaces (None: the gate opens for both);
-    ``ValueError`` unless None or a non-empty sequence of distinct names of
-    :data:`detectors.wrappers.ACTUATORS`, given with ``gate=True``."""
-    return _check_gate_names(surfaces, ACTUATORS, "gate_surfaces", "effective surfaces",
-                             gate, who)
-
-
-def _check_gate_names(names: object, allowed: tuple[str, ...], field: str, what: str,
-                      gate: bool, who: str) -> tuple[str, ...] | None:
-    if names is None:
-        return None
-    if not (isinstance(names, (list, tuple)) and names and len(set(names)) == len(names)
-            and all(isinstance(k, str) and k in allowed for k in names)):
-        raise ValueError(f"{who}: {field} must be None or distinct {what} from {allowed}, "
-                         f"got {names!r}")
-    if not gate:
-        raise ValueError(f"{who}: {field} narrows the fault gate: set gate=True too")
-    return tuple(names)
-
-
 def _check_action_space(space: spaces.Space[Any], action_mode: str, who: str) -> None:
     if action_mode != ACTION_MODE:
         raise ValueError(f"{who} supports action_mode={ACTION_MODE!r} only, got "
@@ -206,12 +127,12 @@ def _check_action_space(space: spaces.Space[Any], action_mode: str, who: str) ->
         raise ValueError(f"{who} needs a Box action space of shape (3,), got {space}")
 
 
-def _check_gate(gate: object, env: Any, who: str) -> bool:
-    """``gate`` as a bool; ``ValueError`` unless it is one, or when the environment's
+def _check_gate(gate: object, env: Any, who: str) -> FaultGate | None:
+    """``gate`` as a :class:`~agents.gate.FaultGate` or None (:func:`agents.gate.
+    check_gate`); ``ValueError`` when it is none of them, or when the environment's
     observation does not end with the detector's entries that the gate reads."""
-    if not isinstance(gate, bool):
-        raise ValueError(f"{who}: gate must be True or False, got {gate!r}")
-    if gate:
+    checked = check_gate(gate, who)
+    if checked is not None:
         own = env.unwrapped.single_observation_space if isinstance(env, VectorEnv) \
             else env.unwrapped.observation_space
         seen = env.single_observation_space if isinstance(env, VectorEnv) \
@@ -220,9 +141,9 @@ def _check_gate(gate: object, env: Any, who: str) -> bool:
         own_size: tuple[int, ...] = tuple(own.shape or ())[-1:]
         if not (seen_size and own_size
                 and seen_size[0] == own_size[0] + len(DETECTOR_OBSERVATION)):
-            raise ValueError(f"{who}: gate=True reads the detector's fault flags: wrap the "
+            raise ValueError(f"{who}: gate reads the detector's fault flags: wrap the "
                              f"environment in the detector's observation wrapper first")
-    return gate
+    return checked
 
 
 class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -243,23 +164,18 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
             number, or three (aileron, elevator, throttle).
         base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
             built at the environment's control step (``env.unwrapped.dt``).
-        gate: the fault gate: the residual acts only while the detector flags a fault
-            (:func:`detector_flags` of the observation the base acts on); otherwise the
-            base flies alone. Needs the detector's observation wrapper.
-        gate_kinds: with the gate, the fault kinds it opens for (:func:`gate_open`);
-            None: any kind.
-        gate_surfaces: with the gate, the effective surfaces (``"aileron"``,
-            ``"elevator"``) whose faults open it; None: both.
+        gate: the fault gate: the residual acts only while it is open on the observation
+            the base acts on (True: while the detector flags a fault; a
+            :class:`~agents.gate.FaultGate`: while it admits one); otherwise the base
+            flies alone. Needs the detector's observation wrapper. ``self.gate`` is the
+            :class:`~agents.gate.FaultGate`, or None without a gate.
     """
 
     def __init__(self, env: gym.Env[np.ndarray, np.ndarray],
                  residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid",
-                 gate: bool = False, gate_kinds: Sequence[str] | None = None,
-                 gate_surfaces: Sequence[str] | None = None) -> None:
+                 gate: bool | FaultGate | None = False) -> None:
         scale = check_residual_scale(residual_scale)
-        gate = _check_gate(gate, env, "ResidualPIDAction")
-        kinds = check_gate_kinds(gate_kinds, gate, "ResidualPIDAction")
-        surfaces = check_gate_surfaces(gate_surfaces, gate, "ResidualPIDAction")
+        fault_gate = _check_gate(gate, env, "ResidualPIDAction")
         make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultEnv):
@@ -267,14 +183,12 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
                              f"{type(inner).__name__}")
         pilot = make_base(base, inner.dt)
         _check_action_space(env.action_space, inner.action_mode, "ResidualPIDAction")
-        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate,
-                                       gate_kinds=kinds, gate_surfaces=surfaces)
+        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base,
+                                       gate=fault_gate)
         gym.Wrapper.__init__(self, env)
         self.residual_scale = scale
         self.base = base
-        self.gate = gate
-        self.gate_kinds = kinds
-        self.gate_surfaces = surfaces
+        self.gate = fault_gate
         self.pilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
@@ -294,8 +208,7 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         if residual.shape != (3,) or not np.isfinite(residual).all():
             raise ValueError(f"residual action must be finite with shape (3,), got {action!r}")
         pid = np.asarray(self.pilot.act(self._obs, self._info), dtype=np.float32)
-        active = (bool(gate_open(self._obs, self._info, self.gate_kinds, self.gate_surfaces))
-                  if self.gate else True)
+        active = bool(self.gate.open(self._obs, self._info)) if self.gate is not None else True
         applied = compose(pid, residual, self.residual_scale, active)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info["residual"] = {"pid": pid, "policy": np.clip(residual, -1, 1).astype(np.float32),
@@ -327,20 +240,13 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         base: the base controller, one of :data:`BASES` (``"ftpid"`` needs the detector),
             built at the environment's control step (``env.unwrapped.dt``).
         gate: the fault gate, per environment (:class:`ResidualPIDAction`).
-        gate_kinds: with the gate, the fault kinds it opens for (:func:`gate_open`);
-            None: any kind.
-        gate_surfaces: with the gate, the effective surfaces (``"aileron"``,
-            ``"elevator"``) whose faults open it; None: both.
     """
 
     def __init__(self, env: VectorEnv[np.ndarray, np.ndarray, np.ndarray],
                  residual_scale: ResidualScale = RESIDUAL_SCALE, base: str = "pid",
-                 gate: bool = False, gate_kinds: Sequence[str] | None = None,
-                 gate_surfaces: Sequence[str] | None = None) -> None:
+                 gate: bool | FaultGate | None = False) -> None:
         scale = check_residual_scale(residual_scale)
-        gate = _check_gate(gate, env, "ResidualPIDVectorAction")
-        kinds = check_gate_kinds(gate_kinds, gate, "ResidualPIDVectorAction")
-        surfaces = check_gate_surfaces(gate_surfaces, gate, "ResidualPIDVectorAction")
+        fault_gate = _check_gate(gate, env, "ResidualPIDVectorAction")
         make_base(base)  # validates the name first
         inner = env.unwrapped
         if not isinstance(inner, UASFaultVectorEnv):
@@ -349,15 +255,13 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         pilot = make_base(base, inner.dt).batch(env.num_envs)
         _check_action_space(env.single_action_space, inner.action_mode,
                             "ResidualPIDVectorAction")
-        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base, gate=gate,
-                                       gate_kinds=kinds, gate_surfaces=surfaces)
+        RecordConstructorArgs.__init__(self, residual_scale=scale, base=base,
+                                       gate=fault_gate)
         VectorWrapper.__init__(self, env)
         n = env.num_envs
         self.residual_scale = scale
         self.base = base
-        self.gate = gate
-        self.gate_kinds = kinds
-        self.gate_surfaces = surfaces
+        self.gate = fault_gate
         self.pilot: BatchPIDAutopilot = pilot
         self._obs: np.ndarray | None = None
         self._info: dict[str, Any] = {}
@@ -389,8 +293,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
             raise ValueError(f"residual actions must be finite with shape "
                              f"({self.num_envs}, 3), got {residual.shape}")
         pid = self.pilot.act(self._obs, self._info)
-        active = (gate_open(self._obs, self._info, self.gate_kinds, self.gate_surfaces)
-                  if self.gate else True)
+        active = self.gate.open(self._obs, self._info) if self.gate is not None else True
         applied = compose(pid, residual, self.residual_scale, active)
         obs, rewards, terminated, truncated, info = self.env.step(applied)
         ended = np.logical_or(terminated, truncated)

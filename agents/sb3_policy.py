@@ -54,15 +54,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.actor import MLPActor
+from agents.gate import FaultGate, gate_from_config
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
 from agents.residual import (
     ACTION_MODE,
     ResidualScale,
-    check_gate_kinds,
-    check_gate_surfaces,
     check_residual_scale,
     compose,
-    gate_open,
     make_base,
 )
 
@@ -95,10 +93,9 @@ class SB3Policy:
     ``detector`` (whether the observation must carry the detector's 8 entries),
     ``action`` (``"direct"`` or ``"residual"``), ``residual_scale`` (None when direct),
     ``base`` (the residual's base autopilot, ``"pid"`` or ``"ftpid"``; None when direct),
-    ``gate`` (the residual acts only while the detector flags a fault; false in configs
-    without it), ``gate_kinds`` (the fault kinds the gate opens for, a tuple; None: any
-    kind, and in configs without it), ``gate_surfaces`` (the effective surfaces whose
-    faults open it, a tuple; None: both),
+    ``gate`` (the :class:`~agents.gate.FaultGate` of the config's ``gate`` entries, so
+    that the residual acts only while it is open; None without a gate, and in configs
+    without one),
     ``action_mode`` (``"effective"``), ``observation_size``, and ``config`` (the whole
     dict); ``path`` is the policy directory.
 
@@ -130,9 +127,7 @@ class SB3Policy:
                 raise ValueError(f"{path}: the {name} observation space {space} does not match "
                                  f"config observation_size {self.observation_size}")
         self.residual_scale: ResidualScale | None = None
-        self.gate = False
-        self.gate_kinds: tuple[str, ...] | None = None
-        self.gate_surfaces: tuple[str, ...] | None = None
+        self.gate: FaultGate | None = None
         self.base: str | None = None
         self.pilot: PIDAutopilot | None = None
         if self.action == "residual":
@@ -145,14 +140,10 @@ class SB3Policy:
             if self.base == "ftpid" and not self.detector:
                 raise ValueError(f"{path}: a residual on 'ftpid' needs the detector, but "
                                  "the config says detector false")
-            self.gate = env.get("gate", False)
-            if not isinstance(self.gate, bool) or (self.gate and not self.detector):
-                raise ValueError(f"{path}: config gate must be true (with the detector) or "
-                                 f"false, got {self.gate!r}")
-            self.gate_kinds = check_gate_kinds(env.get("gate_kinds"), self.gate,
-                                               f"{path}: config")
-            self.gate_surfaces = check_gate_surfaces(env.get("gate_surfaces"), self.gate,
-                                                     f"{path}: config")
+            self.gate = gate_from_config(env, f"{path}: config")
+            if self.gate is not None and not self.detector:
+                raise ValueError(f"{path}: config gate true reads the detector's flags, but "
+                                 "the config says detector false")
         normalizer.training = False
         normalizer.norm_reward = False
         self.model = model
@@ -206,8 +197,7 @@ class SB3Policy:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert self.residual_scale is not None
         pid = self.pilot.act(obs, info)
-        active = (bool(gate_open(obs, info, self.gate_kinds, self.gate_surfaces))
-                  if self.gate else True)
+        active = bool(self.gate.open(obs, info)) if self.gate is not None else True
         return compose(pid, action, self.residual_scale, active)
 
     # --- pieces -----------------------------------------------------------------------
@@ -276,5 +266,5 @@ class BatchSB3Policy:
         if self.pilot is None:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert p.residual_scale is not None
-        active = gate_open(obs, info, p.gate_kinds, p.gate_surfaces) if p.gate else True
+        active = p.gate.open(obs, info) if p.gate is not None else True
         return compose(self.pilot.act(obs, info), action, p.residual_scale, active)

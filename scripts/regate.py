@@ -1,17 +1,17 @@
-"""Narrow a gated training campaign's fault gate to some fault kinds or surfaces, and
-evaluate it.
+"""Narrow a gated training campaign's fault gate to some fault kinds or surfaces, or make
+it exclusive, and evaluate it.
 
-    python scripts/regate.py runs/GSXC --gate-kinds hard_over,lock_in_place \\
-        --gate-surfaces aileron --evaluate validation --out runs/GSXC-KLA
+    python scripts/regate.py runs/GSXUE --gate-kinds hard_over,lock_in_place \\
+        --gate-surfaces aileron --gate-exclusive --evaluate validation --out runs/GSXUE-KLAX
 
-The fault gate's kinds and surfaces (``gate_kinds``, ``gate_surfaces``,
-:func:`agents.residual.gate_open`) are read from a policy's config when it flies, not
-learned, so they can be chosen after training, on ``validation``, as a checkpoint is. This
-copies every trained seed of CAMPAIGN (a ``scripts/train.py --seeds ... --gate`` output) to
-``OUT/seed-K``: ``model.zip`` and ``vecnormalize.pkl`` unchanged, ``config.json`` with
-``env.gate_kinds`` and/or ``env.gate_surfaces`` set (whichever is given; the other keeps
-its trained value) and a ``regate`` entry (the source directory, what was set, this
-command); then flies the seeds
+The fault gate's kinds, surfaces and exclusivity (``gate_kinds``, ``gate_surfaces``,
+``gate_exclusive``: :class:`agents.gate.FaultGate`) are read from a policy's config when it
+flies, not learned, so they can be chosen after training, on ``validation``, as a
+checkpoint is. This copies every trained seed of CAMPAIGN (a ``scripts/train.py --seeds
+... --gate`` output) to ``OUT/seed-K``: ``model.zip`` and ``vecnormalize.pkl`` unchanged,
+``config.json`` with ``env.gate_kinds``, ``env.gate_surfaces`` and/or
+``env.gate_exclusive`` set (whichever is given; the others keep their trained values) and
+a ``regate`` entry (the source directory, what was set, this command); then flies the seeds
 and the ``FaultTolerantPID`` on SUITE (:func:`agents.vector_evaluation.evaluate_seeds`) and
 writes ``OUT/summary.json`` as ``train.py`` does, with the source campaign's training
 command and a ``regate`` entry, so that ``scripts/ship_policy.py OUT`` ships from it.
@@ -33,33 +33,33 @@ from typing import Any
 COPIED = ("model.zip", "vecnormalize.pkl")
 
 
-def _gate_names(flag: str) -> Callable[[str], list[str]]:
-    """The argparse type of ``flag`` (``--gate-kinds`` or ``--gate-surfaces``):
-    comma-separated names, each once, checked as the policies' configs are."""
+def _gate_names(field: str) -> Callable[[str], list[str]]:
+    """The argparse type of ``--gate-kinds`` (``field`` ``"kinds"``) or ``--gate-surfaces``
+    (``"surfaces"``): comma-separated names, each once, checked as the policies' configs
+    are."""
     def parse(text: str) -> list[str]:
-        from agents import residual
+        from agents.gate import FaultGate
 
-        check = (residual.check_gate_kinds if flag == "--gate-kinds"
-                 else residual.check_gate_surfaces)
         try:
-            names = check(text.split(","), True, flag)
+            FaultGate(**{field: tuple(text.split(","))})
         except ValueError as err:
             raise argparse.ArgumentTypeError(str(err)) from None
-        assert names is not None
-        return list(names)
+        return text.split(",")
     return parse
 
 
-def regate(campaign: Path, out: Path, gate: dict[str, list[str]],
-           command_line: str) -> list[int]:
+def regate(campaign: Path, out: Path, gate: dict[str, Any], command_line: str) -> list[int]:
     """Copy the trained seeds of ``campaign`` to ``out`` with the ``gate`` entries
-    (``gate_kinds``, ``gate_surfaces``: lists of names) set in their configs; returns the
-    seeds.
+    (``gate_kinds``, ``gate_surfaces``: lists of names; ``gate_exclusive``: a bool) set in
+    their configs; returns the seeds.
 
     Raises:
         ValueError: when the campaign has no summary or trained seed, a seed was trained
-            without the fault gate, or ``out`` holds a seed already.
+            without the fault gate, its gate with these entries is invalid, or ``out``
+            holds a seed already.
     """
+    from agents.gate import gate_from_config
+
     if not (campaign / "summary.json").is_file():
         raise ValueError(f"campaign: {campaign / 'summary.json'} not found (scripts/train.py "
                          f"--seeds writes it)")
@@ -73,6 +73,7 @@ def regate(campaign: Path, out: Path, gate: dict[str, list[str]],
         if config.get("env", {}).get("gate") is not True:
             raise ValueError(f"campaign: {campaign / f'seed-{k}'} was trained without the "
                              f"fault gate (train.py --gate): there is no gate to narrow")
+        gate_from_config({**config["env"], **gate}, str(campaign / f"seed-{k}"))
         if (out / f"seed-{k}").exists():
             raise ValueError(f"out: {out / f'seed-{k}'} exists; give a new --out")
     for k, config in configs.items():
@@ -91,12 +92,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("campaign", type=Path, help="OUT of scripts/train.py --seeds --gate")
-    parser.add_argument("--gate-kinds", type=_gate_names("--gate-kinds"),
+    parser.add_argument("--gate-kinds", type=_gate_names("kinds"),
                         metavar="KIND[,KIND...]", help="the fault kinds the gate opens for")
-    parser.add_argument("--gate-surfaces", type=_gate_names("--gate-surfaces"),
+    parser.add_argument("--gate-surfaces", type=_gate_names("surfaces"),
                         metavar="SURFACE[,SURFACE]",
                         help="the effective surfaces (aileron, elevator) whose faults open "
                              "the gate")
+    parser.add_argument("--gate-exclusive", action=argparse.BooleanOptionalAction,
+                        default=None,
+                        help="whether the gate shuts while the detector flags a fault it "
+                             "does not admit, even beside one it does")
     parser.add_argument("--evaluate", required=True, metavar="SUITE",
                         help="the suite to fly the seeds on (validation, to choose)")
     parser.add_argument("--out", type=Path, required=True, help="the new campaign directory")
@@ -107,10 +112,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     command = shlex.join(["python", "scripts/regate.py", *argv])
     gate = {key: value for key, value in (("gate_kinds", args.gate_kinds),
-                                          ("gate_surfaces", args.gate_surfaces))
+                                          ("gate_surfaces", args.gate_surfaces),
+                                          ("gate_exclusive", args.gate_exclusive))
             if value is not None}
     if not gate:
-        parser.error("give --gate-kinds or --gate-surfaces (or both): what to narrow")
+        parser.error("give --gate-kinds, --gate-surfaces or --gate-exclusive (or more): "
+                     "what to change")
     try:
         executor = make_executor("local", args.workers, None)
         source = json.loads((args.campaign / "summary.json").read_text()) \
@@ -126,7 +133,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "wall_time_s": round(time.perf_counter() - t0, 2),
         "evaluation": {"suite": args.evaluate, "report": report}}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    narrowed = "; ".join(f"{key} {','.join(value)}" for key, value in gate.items())
+    narrowed = "; ".join(f"{key} {value if isinstance(value, bool) else ','.join(value)}"
+                         for key, value in gate.items())
     print(f"regated seeds {seeds} of {args.campaign} ({narrowed}), evaluated on "
           f"{args.evaluate} -> {args.out / 'summary.json'}")
     return 0

@@ -6,7 +6,8 @@ The training environment is the native vector environment
 residual actions on a PID or fault-tolerant PID base (:class:`agents.residual.
 ResidualPIDVectorAction`, ``--base``; ``--gate``: the residual acts only while the detector
 flags a fault, ``--gate-kinds``: only faults of these kinds or not yet named,
-``--gate-surfaces``: only faults of these effective surfaces), then adapted to
+``--gate-surfaces``: only faults of these effective surfaces, ``--gate-exclusive``: none
+while another fault is flagged; :mod:`agents.gate`), then adapted to
 SB3 (:class:`agents.sb3_vec.SB3VecEnv`), monitored (``VecMonitor``) and normalised
 (``VecNormalize``: observations, and rewards for training only). PPO typically runs 8-16
 environments; SAC, off-policy with one gradient step per vector step, 1-4.
@@ -109,6 +110,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import uasfault_env
 from agents.campaign import BACKENDS, make_executor
+from agents.gate import FaultGate, gate_config, gate_from_config, named_gate
 from agents.residual import (
     BASES,
     RESIDUAL_SCALE,
@@ -232,6 +234,11 @@ def build_parser() -> argparse.ArgumentParser:
                         metavar="SURFACE[,SURFACE]",
                         help="with --gate: the effective surfaces (aileron, elevator) whose "
                              "faults open the gate; default: both")
+    parser.add_argument("--gate-exclusive", action=argparse.BooleanOptionalAction,
+                        default=False,
+                        help="with --gate-kinds or --gate-surfaces: the gate shuts while the "
+                             "detector flags a fault it does not admit, even beside one it "
+                             "does")
     parser.add_argument("--faults", default="random",
                         help="train (the training suite's sampler, agents.suites."
                              "train_sampler: every target, kind and size of the suites) | "
@@ -399,11 +406,22 @@ def validate(args: argparse.Namespace) -> None:
     if args.gate and not (args.action == "residual" and args.detector):
         raise ValueError("--gate reads the detector's flags for a residual: add --detector "
                          "and --action residual")
-    for flag, names, what in (("--gate-kinds", args.gate_kinds, "kind"),
-                              ("--gate-surfaces", args.gate_surfaces, "surface")):
-        if names is not None and (not args.gate or len(set(names)) != len(names)):
-            raise ValueError(f"{flag} narrows the fault gate: add --gate, and name each "
-                             f"{what} once")
+    fault_gate(args)
+
+
+def fault_gate(args: argparse.Namespace) -> FaultGate | None:
+    """The fault gate of ``--gate``, ``--gate-kinds``, ``--gate-surfaces`` and
+    ``--gate-exclusive`` (None without ``--gate``); ``ValueError`` naming the flag when one
+    narrows the gate without ``--gate`` or is invalid."""
+    narrowing = {"--gate-kinds": args.gate_kinds, "--gate-surfaces": args.gate_surfaces,
+                 "--gate-exclusive": args.gate_exclusive or None}
+    if not args.gate:
+        for flag, value in narrowing.items():
+            if value is not None:
+                raise ValueError(f"{flag} narrows the fault gate: add --gate")
+        return None
+    return named_gate(args.gate_kinds, args.gate_surfaces, bool(args.gate_exclusive),
+                      {key: f"--gate-{key}" for key in ("kinds", "surfaces", "exclusive")})
 
 
 def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
@@ -440,10 +458,7 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
         "residual_scale": (_scale_json(args.residual_scale) if args.action == "residual"
                            else None),
         "base": args.base if args.action == "residual" else None,
-        "gate": bool(args.gate),
-        "gate_kinds": list(args.gate_kinds) if args.gate_kinds is not None else None,
-        "gate_surfaces": (list(args.gate_surfaces) if args.gate_surfaces is not None
-                          else None),
+        **gate_config(fault_gate(args)),
         "task": dict(args.task),
     }
 
@@ -469,9 +484,8 @@ def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> V
         envs = UKFBankVectorObservation(envs)
     if env_cfg["action"] == "residual":
         envs = ResidualPIDVectorAction(envs, residual_scale=env_cfg["residual_scale"],
-                                       base=env_cfg["base"], gate=env_cfg.get("gate", False),
-                                       gate_kinds=env_cfg.get("gate_kinds"),
-                                       gate_surfaces=env_cfg.get("gate_surfaces"))
+                                       base=env_cfg["base"],
+                                       gate=gate_from_config(env_cfg, "config"))
     venv: VecEnv = VecMonitor(SB3VecEnv(envs), filename=str(log_dir / "monitor.csv"))
     return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=gamma)
 

@@ -15,6 +15,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from agents.evaluation import evaluate, summarise
+from agents.gate import FaultGate
 from agents.sb3_policy import SB3Policy
 from agents.suites import load_suite
 
@@ -63,7 +64,7 @@ def test_regated_campaign_flies_and_ships_under_the_narrowed_gate(tmp_path: Path
     assert config["env"]["gate_kinds"] == ["hard_over", "lock_in_place"]
     assert config["regate"]["source"] == str(campaign / "seed-0")
     policy = SB3Policy.load(out / "seed-0")
-    assert policy.gate_kinds == ("hard_over", "lock_in_place")
+    assert policy.gate is not None and policy.gate.kinds == ("hard_over", "lock_in_place")
     # The report is that of the narrowed policy flown one env per flight.
     alone = evaluate(f"sb3:{out / 'seed-0'}", load_suite(suite))
     flown = json.loads((out / "seed-0" / f"evaluation-{suite.stem}.json").read_text())
@@ -109,7 +110,8 @@ def test_regate_refuses_an_ungated_campaign_bad_kinds_and_an_existing_out(
 def test_regate_sets_what_is_given_and_keeps_the_rest(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """``--gate-surfaces`` alone: the configs get ``gate_surfaces`` and keep their trained
-    ``gate_kinds``; without either flag nothing is written."""
+    ``gate_kinds``; ``gate_exclusive`` is set on that; without a flag, or with
+    ``--gate-exclusive`` on a gate that narrows nothing, nothing is written."""
     regate = _script("regate")
     gated = _campaign(tmp_path, GATED)
     trained = json.loads((GATED / "config.json").read_text())["env"].get("gate_kinds")
@@ -120,7 +122,7 @@ def test_regate_sets_what_is_given_and_keeps_the_rest(
     assert config["env"].get("gate_kinds") == trained
     assert config["regate"] == {"source": str(gated / "seed-0"), "gate_surfaces": ["aileron"],
                                 "command_line": "cmd"}
-    assert SB3Policy.load(out / "seed-0").gate_surfaces == ("aileron",)
+    assert SB3Policy.load(out / "seed-0").gate == FaultGate(trained, ("aileron",))
     for args in ([], ["--gate-surfaces", "rudder"]):
         with pytest.raises(SystemExit):
             regate.main([str(gated), "--evaluate", "validation", "--out",
@@ -128,3 +130,13 @@ def test_regate_sets_what_is_given_and_keeps_the_rest(
         err = capsys.readouterr().err
         assert "--gate-surfaces" in err
     assert not (tmp_path / "y").exists()
+    exclusive = tmp_path / "exclusive"
+    shutil.copyfile(gated / "summary.json", out / "summary.json")
+    assert regate.regate(out, exclusive, {"gate_exclusive": True}, "cmd") == [0]
+    assert SB3Policy.load(exclusive / "seed-0").gate \
+        == FaultGate(trained, ("aileron",), exclusive=True)
+    with pytest.raises(SystemExit):  # the plain gate admits every fault: nothing to shut
+        regate.main([str(gated), "--gate-exclusive", "--evaluate", "validation", "--out",
+                     str(tmp_path / "z")])
+    assert "gate_exclusive" in capsys.readouterr().err
+    assert not (tmp_path / "z").exists()

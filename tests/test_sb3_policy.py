@@ -27,6 +27,7 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 import uasfault_env
 from agents.base import Controller
+from agents.gate import FaultGate
 from agents.pid import PIDAutopilot
 from agents.sb3_policy import SB3Policy
 from detectors.wrappers import UKFBankObservation
@@ -170,7 +171,7 @@ def test_fault_gate_is_read_from_the_config(residual_dir: Path, tmp_path: Path) 
     copy = tmp_path / "gated"
     config = _with_env(residual_dir, copy, gate=True)
     policy = SB3Policy.load(copy)
-    assert policy.gate is True and SB3Policy.load(residual_dir).gate is False
+    assert policy.gate == FaultGate() and SB3Policy.load(residual_dir).gate is None
     pid = PIDAutopilot()
     policy.reset()
     flags = [-2, -1]  # aileron_fault, elevator_fault: the observation's last two entries
@@ -206,7 +207,7 @@ def test_gate_kinds_are_read_from_the_config(residual_dir: Path, tmp_path: Path)
     copy = tmp_path / "kind-gated"
     config = _with_env(residual_dir, copy, gate=True, gate_kinds=["hard_over"])
     policy = SB3Policy.load(copy)
-    assert policy.gate_kinds == ("hard_over",) and SB3Policy.load(residual_dir).gate_kinds is None
+    assert policy.gate == FaultGate(kinds=("hard_over",))
     obs = _observations(detector=True)[-1]
     obs[[-2, -1]] = (0.0, 1.0)  # the elevator flagged
     for named, opens in (("none", True), ("hard_over", True), ("bias", False)):
@@ -232,17 +233,21 @@ def test_gate_kinds_are_read_from_the_config(residual_dir: Path, tmp_path: Path)
         SB3Policy.load(copy)
 
 
-def test_gate_surfaces_are_read_from_the_config(residual_dir: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("exclusive", [False, True])
+def test_gate_surfaces_are_read_from_the_config(residual_dir: Path, tmp_path: Path,
+                                                exclusive: bool) -> None:
     """A config with ``gate_surfaces: ["aileron"]``: the residual acts while the aileron is
-    flagged, and the base flies alone while only the elevator is; alone and batched."""
+    flagged, and the base flies alone while only the elevator is, and with
+    ``gate_exclusive: true`` also while both are; alone and batched."""
     copy = tmp_path / "surface-gated"
-    config = _with_env(residual_dir, copy, gate=True, gate_surfaces=["aileron"])
+    config = _with_env(residual_dir, copy, gate=True, gate_surfaces=["aileron"],
+                       gate_exclusive=exclusive)
     policy = SB3Policy.load(copy)
-    assert policy.gate_surfaces == ("aileron",)
-    assert SB3Policy.load(residual_dir).gate_surfaces is None
+    assert policy.gate == FaultGate(surfaces=("aileron",), exclusive=exclusive)
     obs = _observations(detector=True)[-1]
     rows = []
-    for flags, opens in (((1.0, 0.0), True), ((0.0, 1.0), False), ((1.0, 1.0), True)):
+    for flags, opens in (((1.0, 0.0), True), ((0.0, 1.0), False),
+                         ((1.0, 1.0), not exclusive)):
         obs[[-2, -1]] = flags  # the aileron's and the elevator's flags
         rows.append(obs.copy())
         res = 0.3 * np.clip(policy.policy_action(obs), -1, 1) if opens else 0.0
@@ -253,10 +258,12 @@ def test_gate_surfaces_are_read_from_the_config(residual_dir: Path, tmp_path: Pa
     batch, stacked = policy.batch(3), np.stack(rows)
     out = batch.act(stacked, {})
     fresh = PIDAutopilot().batch(3).act(stacked, {})
-    np.testing.assert_array_equal(out[1], fresh[1].astype(np.float32))  # elevator alone
+    shut = [1, 2] if exclusive else [1]
+    np.testing.assert_array_equal(out[shut], fresh[shut].astype(np.float32))
     scaled = np.clip(fresh + 0.3 * np.clip(policy.actor(np.asarray(
         policy.normalizer.normalize_obs(stacked))), -1, 1), -1, 1)
-    np.testing.assert_allclose(out[[0, 2]], scaled[[0, 2]], rtol=0, atol=1e-5)
+    opened = [0] if exclusive else [0, 2]
+    np.testing.assert_allclose(out[opened], scaled[opened], rtol=0, atol=1e-5)
     config["env"].update(gate_surfaces=["rudder"])
     (copy / "config.json").write_text(json.dumps(config))
     with pytest.raises(ValueError, match="gate_surfaces"):

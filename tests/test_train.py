@@ -29,12 +29,12 @@ import torch
 import uasfault_env
 from agents.actor import MLPActor
 from agents.ftpid import FaultTolerantPID, MissingDetectorError
+from agents.gate import FaultGate
 from agents.pid import PIDAutopilot
 from agents.residual import (
     ResidualPIDAction,
     ResidualPIDVectorAction,
     compose,
-    gate_open,
 )
 from agents.sb3_policy import SB3Policy
 from agents.sb3_vec import InfoRow, SB3VecEnv, _unbatch
@@ -194,34 +194,37 @@ def test_vector_residual_through_sb3_matches_single_residual_envs(base: str) -> 
             np.testing.assert_array_equal(obs[i], o)
 
 
-@pytest.mark.parametrize(("base", "gate", "kinds", "surfaces"), [
-    ("pid", False, None, None), ("ftpid", False, None, None), ("ftpid", True, None, None),
-    ("ftpid", True, ("hard_over", "floating"), None), ("ftpid", True, None, ("aileron",)),
-    ("ftpid", True, ("hard_over", "lock_in_place"), ("elevator",))])
+@pytest.mark.parametrize(("base", "gate", "kinds", "surfaces", "exclusive"), [
+    ("pid", False, None, None, False), ("ftpid", False, None, None, False),
+    ("ftpid", True, None, None, False),
+    ("ftpid", True, ("hard_over", "floating"), None, False),
+    ("ftpid", True, None, ("aileron",), False),
+    ("ftpid", True, ("hard_over", "lock_in_place"), ("elevator",), False),
+    ("ftpid", True, None, ("aileron",), True)])
 def test_vector_residual_base_acts_as_one_controller_per_env(
         base: str, gate: bool, kinds: tuple[str, ...] | None,
-        surfaces: tuple[str, ...] | None) -> None:
+        surfaces: tuple[str, ...] | None, exclusive: bool) -> None:
     """The batched base of the vector wrapper against one single controller per env (the
     wrapper's former per-env path): over flights with faults flagged by the detector (a
     0.3 s warm-up), autoresets (terminations and 120-step time limits) and a
     ``reset_mask`` reset, every step's ``info["residual"]`` ``pid`` and ``action`` equal,
     bit for bit, each env's own controller on its rows of the observation and info, reset
     when its env restarts, composed with the residual (with the fault gate, only on the
-    rows whose info says the detector flags a fault; with ``gate_kinds``, a fault whose
-    kind is one of them or not yet named; with ``gate_surfaces``, a fault of one of
-    them)."""
+    rows whose info says the detector flags a fault; with ``kinds``, a fault whose kind is
+    one of them or not yet named; with ``surfaces``, a fault of one of them; exclusive,
+    and no other fault flagged)."""
     n, limit, steps = 4, 120, 300
     sampler = uasfault_env.FaultSampler(onset_range=(0.4, 0.8), p_nominal=0.0)
     venv = ResidualPIDVectorAction(UKFBankVectorObservation(
         gym.make_vec("UASFault-v0", num_envs=n, faults="random", sampler=sampler,
                      max_episode_steps=limit),
-        decision_params=DecisionParams(warmup=0.3)), residual_scale=0.5, base=base, gate=gate,
-        gate_kinds=kinds, gate_surfaces=surfaces)
+        decision_params=DecisionParams(warmup=0.3)), residual_scale=0.5, base=base,
+        gate=FaultGate(kinds, surfaces, exclusive) if gate else False)
     opens_for = ("none", *kinds) if kinds else ("none", *uasfault_env.faults.FAULT_KINDS)
     watched = surfaces or ("aileron", "elevator")
     named_shut = 0  # rows flagged whose named kind or surface keeps the gate shut
     singles = [FaultTolerantPID() if base == "ftpid" else PIDAutopilot() for _ in range(n)]
-    gated = 0
+    gated = vetoed = 0  # vetoed: rows with an admitted and another fault flagged
     obs, info = venv.reset(seed=21)
     rng = np.random.default_rng(3)
     ended = np.zeros(n, dtype=np.bool_)
@@ -238,11 +241,19 @@ def test_vector_residual_base_acts_as_one_controller_per_env(
         residual = rng.uniform(-1.5, 1.5, size=(n, 3)).astype(np.float32)
         flagged_rows = np.array([any(r["detector"]["fault"][s] for s in ("aileron", "elevator"))
                                  for r in rows])
-        active = np.array([any(r["detector"]["fault"][s]
-                               and r["detector"]["fault_kind"][s] in opens_for
-                               for s in watched) for r in rows]) if gate \
+        admits = [{s: s in watched and r["detector"]["fault_kind"][s] in opens_for
+                   for s in ("aileron", "elevator")} for r in rows]
+        active = np.array([
+            any(r["detector"]["fault"][s] and a[s] for s in watched)
+            and not (exclusive and any(r["detector"]["fault"][s] and not a[s]
+                                       for s in ("aileron", "elevator")))
+            for r, a in zip(rows, admits, strict=True)]) if gate \
             else np.ones(n, dtype=np.bool_)
         gated += int(np.count_nonzero(~active))
+        vetoed += sum(1 for r, a in zip(rows, admits, strict=True)
+                      if any(r["detector"]["fault"][s] and a[s] for s in watched)
+                      and any(r["detector"]["fault"][s] and not a[s]
+                              for s in ("aileron", "elevator")))
         named_shut += int(np.count_nonzero(flagged_rows & ~active))
         for i in np.flatnonzero(ended).tolist():  # NEXT_STEP: this step restarts env i
             singles[i].reset()
@@ -259,6 +270,8 @@ def test_vector_residual_base_acts_as_one_controller_per_env(
     assert gated > 0 if gate else gated == 0  # the gate closed on some rows
     # ... and some of them flagged
     assert named_shut > 0 if kinds or surfaces else named_shut == 0
+    if exclusive:
+        assert vetoed > 0  # the exclusive gate met a second fault
     venv.close()
 
 
@@ -289,12 +302,12 @@ def test_fault_gate_lets_the_residual_act_only_while_a_fault_is_flagged() -> Non
      "hard_over")])
 def test_kind_gate_opens_only_for_its_kinds_and_unnamed_faults(
         fault: uasfault_env.Fault, kind: str) -> None:
-    """One env with ``gate_kinds=("hard_over",)``: the residual acts from the detector's
+    """One env with ``FaultGate(kinds=("hard_over",))``: the residual acts from the detector's
     flag while it has not named the kind; then on through a hard-over, and no more once it
     names a bias (the FTPID's action, bit for bit)."""
     env = ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0", faults=[fault])),
-                            residual_scale=0.5, base="ftpid", gate=True,
-                            gate_kinds=("hard_over",))
+                            residual_scale=0.5, base="ftpid",
+                            gate=FaultGate(kinds=("hard_over",)))
     _, info = env.reset(seed=7)
     residual = np.array([0.2, -0.4, 0.6], dtype=np.float32)
     phases = []
@@ -322,11 +335,11 @@ def test_kind_gate_opens_only_for_its_kinds_and_unnamed_faults(
      True)])
 def test_surface_gate_opens_only_for_its_surfaces(fault: uasfault_env.Fault,
                                                   opens: bool) -> None:
-    """One env with ``gate_surfaces=("aileron",)``: an elevator's flagged fault leaves the
+    """One env with ``FaultGate(surfaces=("aileron",))``: an elevator's flagged fault leaves the
     FTPID alone, bit for bit; an aileron's opens the gate from its flag."""
     env = ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0", faults=[fault])),
-                            residual_scale=0.5, base="ftpid", gate=True,
-                            gate_surfaces=("aileron",))
+                            residual_scale=0.5, base="ftpid",
+                            gate=FaultGate(surfaces=("aileron",)))
     _, info = env.reset(seed=7)
     residual = np.array([0.2, -0.4, 0.6], dtype=np.float32)
     seen = set()
@@ -343,22 +356,32 @@ def test_surface_gate_opens_only_for_its_surfaces(fault: uasfault_env.Fault,
     assert seen == ({"aileron"} if opens else {"elevator"})
 
 
-def test_gate_kinds_are_validated() -> None:
-    env = UKFBankObservation(gym.make("UASFault-v0"))
-    for kinds in (["stuck"], [], ["bias", "bias"], "bias"):
-        with pytest.raises(ValueError, match="gate_kinds") as err:
-            ResidualPIDAction(env, base="ftpid", gate=True, gate_kinds=kinds)
-        assert "hard_over" in str(err.value)  # the allowed kinds are named
-    with pytest.raises(ValueError, match="gate=True"):
-        ResidualPIDAction(env, base="ftpid", gate_kinds=("bias",))
-    with pytest.raises(ValueError, match="fault_kind"):
-        gate_open(np.ones(20, dtype=np.float32), {}, ("bias",))
-    for surfaces in (["rudder"], [], ["aileron", "aileron"], "aileron"):
-        with pytest.raises(ValueError, match="gate_surfaces") as err:
-            ResidualPIDAction(env, base="ftpid", gate=True, gate_surfaces=surfaces)
-        assert "elevator" in str(err.value)
-    with pytest.raises(ValueError, match="gate=True"):
-        ResidualPIDAction(env, base="ftpid", gate_surfaces=("aileron",))
+def test_exclusive_gate_hands_the_flight_back_when_another_fault_is_flagged() -> None:
+    """One env with ``FaultGate(surfaces=("aileron",), exclusive=True)`` through an aileron
+    hard-over and then an elevator lock: the residual acts while the aileron alone is
+    flagged, and the FTPID flies alone, bit for bit, once the elevator is flagged too."""
+    faults = [uasfault_env.Fault("aileron_right", "hard_over", start=WARMUP + 1.0,
+                                 direction=1),
+              uasfault_env.Fault("elevator", "lock_in_place", start=WARMUP + 3.0,
+                                 position=0.08)]
+    env = ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0", faults=faults)),
+                            residual_scale=0.5, base="ftpid",
+                            gate=FaultGate(surfaces=("aileron",), exclusive=True))
+    _, info = env.reset(seed=7)
+    residual = np.array([0.2, -0.4, 0.6], dtype=np.float32)
+    phases = []
+    for _ in range(STEPS):
+        flags = tuple(bool(info["detector"]["fault"][s]) for s in ("aileron", "elevator"))
+        _, _, terminated, _, info = env.step(residual)
+        r = info["residual"]
+        want = np.clip(r["pid"] + 0.5 * residual.astype(np.float64), -1, 1).astype(np.float32) \
+            if flags == (True, False) else r["pid"]
+        np.testing.assert_array_equal(r["action"], want)
+        if not phases or phases[-1] != flags:
+            phases.append(flags)
+        if terminated:
+            break
+    assert phases[:3] == [(False, False), (True, False), (True, True)]
 
 
 def test_fault_gate_needs_the_detector() -> None:
@@ -366,9 +389,13 @@ def test_fault_gate_needs_the_detector() -> None:
         ResidualPIDAction(gym.make("UASFault-v0"), gate=True)
     with pytest.raises(ValueError, match="detector"):
         ResidualPIDVectorAction(gym.make_vec("UASFault-v0", num_envs=2), gate=True)
-    with pytest.raises(ValueError, match="gate"):
+    with pytest.raises(ValueError, match="ResidualPIDAction: gate"):
         ResidualPIDAction(UKFBankObservation(gym.make("UASFault-v0")),
                           gate=1)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="ResidualPIDVectorAction: gate"):
+        ResidualPIDVectorAction(UKFBankVectorObservation(gym.make_vec("UASFault-v0",
+                                                                      num_envs=2)),
+                                gate=("hard_over",))  # type: ignore[arg-type]
 
 
 def _nested_equal(a: Any, b: Any) -> bool:
@@ -508,23 +535,27 @@ def test_gate_kinds_and_surfaces_reach_the_config_and_the_training_env(
     train = _train_script()
     args = train.build_parser().parse_args(
         ["--faults", "none", "--num-envs", "2", "--detector", "--base", "ftpid", "--gate",
-         "--gate-kinds", "hard_over,floating", "--gate-surfaces", "aileron", "--out", "x"])
+         "--gate-kinds", "hard_over,floating", "--gate-surfaces", "aileron",
+         "--gate-exclusive", "--out", "x"])
     train.validate(args)
     cfg = train.env_config(args, 2)
     assert cfg["gate"] is True and cfg["gate_kinds"] == ["hard_over", "floating"]
-    assert cfg["gate_surfaces"] == ["aileron"]
+    assert cfg["gate_surfaces"] == ["aileron"] and cfg["gate_exclusive"] is True
     venv = train.make_training_env(json.loads(json.dumps(cfg)), 0.99, tmp_path)
     residual = venv.venv.venv.env  # VecNormalize > VecMonitor > SB3VecEnv
-    assert residual.gate_kinds == ("hard_over", "floating")
-    assert residual.gate_surfaces == ("aileron",)
+    assert residual.gate == FaultGate(("hard_over", "floating"), ("aileron",), True)
     venv.close()
     plain = train.env_config(train.build_parser().parse_args(["--out", "x"]), 2)
     assert plain["gate_kinds"] is None and plain["gate_surfaces"] is None
-    for flags in (["--gate-surfaces", "aileron"],
-                  ["--gate", "--gate-surfaces", "aileron,aileron"]):
+    assert plain["gate"] is False and plain["gate_exclusive"] is False
+    for flags, flag in ((["--gate-surfaces", "aileron"], "--gate-surfaces"),
+                        (["--gate", "--gate-surfaces", "aileron,aileron"], "--gate-surfaces"),
+                        (["--gate", "--gate-kinds", "bias,bias"], "--gate-kinds"),
+                        (["--gate-exclusive"], "--gate-exclusive"),
+                        (["--gate", "--gate-exclusive"], "--gate-exclusive")):
         bad = train.build_parser().parse_args(
             ["--detector", "--base", "ftpid", *flags, "--out", "x"])
-        with pytest.raises(ValueError, match="--gate-surfaces"):
+        with pytest.raises(ValueError, match=flag):
             train.validate(bad)
     with pytest.raises(SystemExit):
         train.build_parser().parse_args(["--gate-surfaces", "rudder", "--out", "x"])
