@@ -1,6 +1,6 @@
 """Ship one seed of a training campaign as a policy of ``agents/policies``.
 
-    python scripts/ship_policy.py runs/GSXUE-KLA --name ppo_aileron_gated_ftpid
+    python scripts/ship_policy.py runs/GSXUE-KLAX --name ppo_aileron_gated_ftpid
 
 Reads ``CAMPAIGN/summary.json``, written by ``scripts/train.py --seeds ... --evaluate
 SUITE``, and chooses the seed with the highest recoverable survival on SUITE over the
@@ -12,7 +12,7 @@ to ``agents/policies/NAME`` (``--dest``), and adds to the config a ``selection``
 the suite, the rule, the campaign's command line, its report over the seeds
 (:func:`agents.statistics.seed_report`) and the chosen seed's own figures on the suite,
 overall and per condition (and, for a campaign of ``scripts/regate.py``, its ``regate``
-entry: the source campaign, the gate's kinds and the command).
+entry: the source campaign, the gate's settings and the command).
 """
 
 from __future__ import annotations

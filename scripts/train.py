@@ -55,9 +55,9 @@ environment's parameters; ``--set key=value`` overrides one (repeatable), e.g.
 
 Examples. The campaign of the recommended shipped policy,
 ``agents/policies/ppo_aileron_gated_ftpid`` (recipe GSXUE: five seeds; its gate narrowed
-to hard-overs and locks of the aileron by ``scripts/regate.py`` and evaluated on
-``validation``; ``scripts/ship_policy.py runs/GSXUE-KLA --name NAME`` ships the seed chosen
-there; with ``log_std_init=-0.5``, recipe GSXU; that on the ``FaultTolerantPID`` before
+to hard-overs and locks of the aileron, exclusive, by ``scripts/regate.py`` and evaluated
+on ``validation``; ``scripts/ship_policy.py runs/GSXUE-KLAX --name NAME`` ships the seed
+chosen there; with ``log_std_init=-0.5``, recipe GSXU; that on the ``FaultTolerantPID`` before
 its unloading bank, commit 7abf584, was recipe GSXC, of
 ``agents/policies/ppo_kind_gated_ftpid``, narrowed with ``--gate-kinds
 hard_over,lock_in_place`` alone; without ``--surfaces $TARGETS``, recipe GSX, that of
@@ -74,7 +74,7 @@ hard_over,lock_in_place`` alone; without ``--surfaces $TARGETS``, recipe GSX, th
         --timesteps 1500000 --num-envs 16 --seeds 0-4 --workers 2 --evaluate validation \\
         --out runs/GSXUE
     python scripts/regate.py runs/GSXUE --gate-kinds hard_over,lock_in_place \\
-        --gate-surfaces aileron --evaluate validation --out runs/GSXUE-KLA
+        --gate-surfaces aileron --gate-exclusive --evaluate validation --out runs/GSXUE-KLAX
 
 The command of the earlier ``agents/policies/ppo_residual_ftpid`` (``--no-detector --base
 pid`` trains its detector-free twin ``agents/policies/ppo_residual_pid_blind``)::

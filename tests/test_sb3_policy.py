@@ -33,8 +33,8 @@ from agents.sb3_policy import SB3Policy
 from detectors.wrappers import UKFBankObservation
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The shipped policies with the detector: the recommended one (GSXC's seed chosen on
-#: validation under the kind gate) first, then the earlier ones.
+#: The shipped policies with the detector: the recommended one (GSXUE's seed chosen on
+#: validation under the exclusive aileron gate) first, then the earlier ones.
 SHIPPED_WITH_DETECTOR = tuple(ROOT / "agents" / "policies" / name for name in (
     "ppo_aileron_gated_ftpid", "ppo_kind_gated_ftpid", "ppo_gated_ftpid",
     "ppo_residual_ftpid"))
@@ -383,6 +383,31 @@ def test_recommended_policy_was_chosen_on_validation() -> None:
         return (-figures["survival_rate_recoverable"], figures["paired_tracking_difference"])
 
     assert rank(SHIPPED) < rank(SHIPPED_WITH_DETECTOR[1]) < rank(SHIPPED_WITH_DETECTOR[2])
+
+
+@pytest.mark.slow
+@needs_shipped
+def test_recommended_policy_hands_a_second_elevator_hard_over_to_the_ftpid(
+        tmp_path: Path) -> None:
+    """The `test` suite's right aileron hard over at 10 s, then the right elevator at 15 s,
+    in moderate turbulence with the plant 10 % off: the FTPID flies it to the end, and so
+    does the recommended policy, whose exclusive gate hands the flight back to the FTPID
+    once the elevator is flagged; the same policy with the gate left open through the
+    elevator's fault loses it (its angle of attack leaves the envelope at 74 s)."""
+    from agents.evaluation import fly
+    from agents.ftpid import FaultTolerantPID
+    from agents.suites import load_suite
+
+    (scenario,) = [s for s in load_suite("test") if s.name.startswith(
+        "aileron_right:hard_over:up@10s+elevator_right:hard_over:up@15s|moderate")]
+    assert fly(FaultTolerantPID(), scenario)["survived"]
+    policy = SB3Policy.load(SHIPPED)
+    assert policy.gate == FaultGate(("hard_over", "lock_in_place"), ("aileron",), True)
+    assert fly(policy, scenario)["survived"]
+    open_gate = tmp_path / "open"
+    _with_env(SHIPPED, open_gate, gate_exclusive=False)
+    result = fly(SB3Policy.load(open_gate), scenario)
+    assert not result["survived"]
 
 
 @pytest.mark.slow
