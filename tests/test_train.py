@@ -530,7 +530,7 @@ def test_task_overrides_reach_the_training_env(tmp_path: Path) -> None:
         train.validate(bad)
 
 
-def test_gate_kinds_and_surfaces_reach_the_config_and_the_training_env(
+def test_gate_flags_reach_the_config_and_the_training_env(
         tmp_path: Path) -> None:
     train = _train_script()
     args = train.build_parser().parse_args(
