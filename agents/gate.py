@@ -20,6 +20,23 @@ The gate reads the detector's flags from the end of the observation
 detector names in ``info["detector"]["fault_kind"]``. In a policy's config it is the
 ``env`` entries ``gate``, ``gate_kinds``, ``gate_surfaces`` and ``gate_exclusive``
 (:func:`gate_config`, :func:`gate_from_config`).
+
+Example (the recommended shipped policy's gate; ``ResidualPIDAction(env, base="ftpid",
+gate=gate)`` flies a residual under it)::
+
+    >>> import numpy as np
+    >>> from agents.gate import FLAG_COLUMNS, FaultGate
+    >>> from detectors.wrappers import DETECTOR_OBSERVATION
+    >>> gate = FaultGate(kinds=("hard_over", "lock_in_place"), surfaces=("aileron",),
+    ...                  exclusive=True)
+    >>> obs = np.zeros(12 + len(DETECTOR_OBSERVATION), dtype=np.float32)
+    >>> obs[FLAG_COLUMNS[0]] = 1.0  # the detector flags the aileron
+    >>> info = {"detector": {"fault_kind": {"aileron": "hard_over", "elevator": "none"}}}
+    >>> bool(gate.open(obs, info))
+    True
+    >>> obs[FLAG_COLUMNS[1]] = 1.0  # ... and the elevator too: the FTPID flies alone
+    >>> bool(gate.open(obs, info))
+    False
 """
 
 from __future__ import annotations

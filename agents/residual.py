@@ -82,6 +82,8 @@ def make_base(base: str, dt: float | None = None) -> PIDAutopilot:
 ResidualScale = float | tuple[float, float, float]
 #: The channels of a per-channel ``residual_scale``, in the action's order.
 CHANNELS = ("aileron", "elevator", "throttle")
+
+
 def _scale_number(value: object) -> bool:
     return (isinstance(value, (int, float)) and not isinstance(value, bool)
             and math.isfinite(value) and 0.0 < value <= 2.0)
