@@ -97,7 +97,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
                 f"wrappers=[detectors.UKFBankObservation]) (or 'async')")
         VectorObservationWrapper.__init__(self, env)
         n = env.num_envs
-        feed = EnvFeed(base)
+        feed = EnvFeed(base, type(self).__name__)
         self._feed = feed
         self.engine = engine
         self.replace_measurements = replace_measurements

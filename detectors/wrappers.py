@@ -35,9 +35,9 @@ from detectors.decision import (
 from uasfault_env._numba_cache import compile_in_child
 from uasfault_env._pickling import keep_views
 from uasfault_env.actuators import CHANNELS, ActuatorParams
-from uasfault_env.env import UASFaultEnv
+from uasfault_env.env import FlightBatch, UASFaultEnv
 from uasfault_env.params import AerosondeParams
-from uasfault_env.sensors import SensorParams
+from uasfault_env.sensors import SENSOR_CHANNELS, SensorSuite, suite_name
 from uasfault_env.simulator import Simulator
 from uasfault_env.validation import check_bool, check_choice, check_optional
 
@@ -143,7 +143,28 @@ class FlyingEnv(Protocol):
     def sim(self) -> Simulator: ...
 
     @property
-    def sensor_params(self) -> SensorParams: ...
+    def sensors(self) -> SensorSuite: ...
+
+    @property
+    def flight(self) -> FlightBatch: ...
+
+
+def check_detector_sensors(suite: SensorSuite, who: str) -> None:
+    """``ValueError`` unless the detector can fly ``suite``: the ``"paper"`` kind of
+    suite (:attr:`~uasfault_env.sensors.SensorSuite.paper_form`: its 13 channels, each
+    every simulation step without delay, lag or bias processes). The message names the
+    missing channels, or what the suite does that the detector cannot follow."""
+    if suite.paper_form:
+        return
+    missing = [c for c in SENSOR_CHANNELS if c not in suite.channels]
+    if missing:
+        why = f"it lacks the channels {missing}"
+    else:
+        why = ("its channels come at their own rates, late, filtered or with drifting "
+               "biases, which the detector does not model yet")
+    raise ValueError(f"{who} cannot use the sensor suite {suite_name(suite)!r}: {why}. The "
+                     f"detector needs the 'paper' suite's channels {list(SENSOR_CHANNELS)} "
+                     f"every simulation step: fly sensors='paper' (UASFault-v0's default)")
 
 
 class EnvFeed:
@@ -157,8 +178,8 @@ class EnvFeed:
 
     * :attr:`dt` (s): the simulation step, the filters' step (the control step, the env's
       ``dt``, spans ``substeps`` of them);
-    * :attr:`sensor_std` (13,): the sensors' standard deviations, ``SensorParams.std()``
-      (their data sheet, not the episode's realised sensors);
+    * :attr:`sensor_std` (13,): the sensors' standard deviations (the suite's white
+      noise: their data sheet, not the episode's realised sensors);
     * :meth:`samples` (N, substeps, 13): the sensor samples of the last step's sub-steps
       (``info["measurement_substeps"]``), or the reset's;
     * :meth:`commands` (N, 5): the channel commands applied over the last step
@@ -169,12 +190,19 @@ class EnvFeed:
 
     Args:
         base: the unwrapped env (``env.unwrapped``).
+        who: the wrapper, for the error of a suite it cannot use
+            (:func:`check_detector_sensors`).
     """
 
-    def __init__(self, base: FlyingEnv) -> None:
+    def __init__(self, base: FlyingEnv, who: str) -> None:
+        suites = set(base.flight.suites)
+        if len(suites) > 1:
+            raise ValueError(f"{who} needs one sensor suite for every environment; the "
+                             f"vector env mixes {len(suites)}")
+        check_detector_sensors(base.sensors, who)
         self._sim = base.sim
         self.dt: float = self._sim.dt
-        self.sensor_std: np.ndarray = base.sensor_params.std()
+        self.sensor_std: np.ndarray = base.sensors.channel_values("noise")
 
     def samples(self) -> np.ndarray:
         """(N, substeps, 13) sensor samples of the last step's sub-steps (a view)."""
@@ -234,7 +262,9 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     The detector's model is its own: ``airframe`` and ``actuators`` default to the nominal
     Aerosonde and servos, whatever plant the episode flies (with ``plant_uncertainty``
     the realised plant differs from them, as a real aircraft differs from its model). It
-    takes the sensors' noise levels from the env's ``SensorParams`` (their data sheet).
+    takes the sensors' noise levels from the env's suite (their data sheet); it flies the
+    ``"paper"`` suite (``UASFault-v0``'s default) and refuses another with an error naming
+    what it lacks (:func:`check_detector_sensors`).
 
     Args:
         env: a ``UASFault-v0`` environment (possibly wrapped).
@@ -262,7 +292,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         if not isinstance(base, UASFaultEnv):
             raise ValueError("UKFBankObservation needs a UASFault-v0 environment "
                              f"(got {type(base).__name__})")
-        feed = EnvFeed(base)
+        feed = EnvFeed(base, type(self).__name__)
         self.engine = engine
         self.replace_measurements = replace_measurements
         self.bank = UKFBank(1, feed.dt, feed.sensor_std, airframe=airframe,

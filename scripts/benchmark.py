@@ -48,7 +48,7 @@ from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import preset
 from uasfault_env.params import AerosondeParams
 from uasfault_env.randomness import BLOCK
-from uasfault_env.sensors import SensorParams
+from uasfault_env.sensors import SensorSuite
 from uasfault_env.simulator import Simulator
 from uasfault_env.wind import WindParams
 
@@ -150,7 +150,7 @@ def bench_simulator(num: int, steps: int, repeats: int) -> tuple[float, float]:
     step). The kernel-alone figure times :meth:`Simulator.advance_reserved` within one
     noise block, so the generators' drawing of the normals is left out.
     """
-    sim = Simulator(num, AerosondeParams(), ActuatorParams(), SensorParams(),
+    sim = Simulator(num, AerosondeParams(), ActuatorParams(), SensorSuite.paper(),
                     WindParams(turbulence="moderate"), dt=0.01)
     tp = uasfault_env.trim(27.5, 200.0)
     surfaces = np.array([0.0, 0.0, tp.elevator, tp.elevator, tp.throttle])

@@ -581,7 +581,7 @@ def _check_info(info: dict[str, Any]) -> None:
     assert tuple(info["true_state"]) == TRUE_STATE_KEYS
     assert all(isinstance(v, float) for v in info["true_state"].values())
     m = info["measurement"]
-    assert isinstance(m, np.ndarray) and m.dtype == np.float64 and m.shape == (12,)
+    assert isinstance(m, np.ndarray) and m.dtype == np.float64 and m.shape == (13,)
     assert set(info["actuators"]) == ACTUATOR_KEYS
     assert all(isinstance(v, float) for v in info["actuators"].values())
     assert tuple(info["faults"]) == SIDES
@@ -636,7 +636,8 @@ def test_noiseless_measurement_equals_truth(action_mode: str) -> None:
         for i, name in enumerate(MEASUREMENT_ORDER[:11]):
             assert m[i] == ts[name], f"step {k}: measurement {name} {m[i]} != {ts[name]}"
         assert math.isfinite(m[11]) and m[11] > 0.0  # thrust, N
-        np.testing.assert_array_equal(obs[:12], m.astype(np.float32))
+        assert m[12] == -ts["down"]  # barometric altitude, m
+        np.testing.assert_array_equal(obs[:12], m[:12].astype(np.float32))
         expected_errors = [ts["airspeed"] - ref["airspeed"], -ts["down"] - ref["altitude"],
                            ts["phi"] - ref["roll"]]
         np.testing.assert_allclose(obs[12:15], expected_errors, atol=1e-4)

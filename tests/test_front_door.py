@@ -150,13 +150,23 @@ def test_copies_keep_every_array_view_attached(how: str) -> None:
         twin = COPIERS[how](wrapper)
         tbase = twin.unwrapped
         pairs = [(o, t) for o, t in ((base.sim, tbase.sim), (base.flight, tbase.flight),
+                                     (base.sim.sensing, tbase.sim.sensing),
                                      (wrapper.bank, twin.bank),
                                      (wrapper.decision, twin.decision))]
         assert _shared_pairs(wrapper.bank) and _shared_pairs(wrapper.decision)
         for original, copied in pairs:
             assert _shared_pairs(copied) == _shared_pairs(original), type(original).__name__
-        # The simulator's last measurement is its sub-step buffer's last row.
-        assert np.shares_memory(tbase.sim.meas, tbase.sim.meas_sub)
+        # The step kernel's arguments are still the copy's own arrays.
+        for name, array in tbase.sim.step_args._asdict().items():
+            if isinstance(array, np.ndarray):
+                assert any(array is a for a in (*vars(tbase.sim).values(),
+                                                *vars(tbase.sim.sensing).values(),
+                                                tbase.sim.fault_noise.buffer,
+                                                tbase.sim.fault_noise.cursor,
+                                                tbase.sim.wind_noise.buffer,
+                                                tbase.sim.wind_noise.cursor,
+                                                tbase.sim.sensor_noise.buffer,
+                                                tbase.sim.sensor_noise.cursor)), name
 
 
 # ----------------------------------------------------------------------------------------
@@ -470,7 +480,7 @@ def test_parameter_dataclasses_refuse_non_numbers_naming_the_field(
 
 
 WRONG_TYPES = [
-    ({"sensors": "noisy"}, r"sensors must be a SensorParams or None"),
+    ({"sensors": {"u": 0.3}}, r"sensors must be a preset name .*SensorSuite"),
     ({"task": {"airspeed": 25.0}}, r"task must be a TaskParams or None"),
     ({"airframe": "x"}, r"airframe must be an AerosondeParams or None"),
     ({"actuators": {}}, r"actuators must be an ActuatorParams or None"),

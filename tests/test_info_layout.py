@@ -33,8 +33,11 @@ AIR_COLUMNS = {"airspeed": 0, "alpha": 1, "beta": 2}
 CHANNEL_COLUMNS = {"aileron_left": 0, "aileron_right": 1, "elevator_left": 2,
                    "elevator_right": 3, "throttle": 4}
 SURFACES = ("aileron_left", "aileron_right", "elevator_left", "elevator_right")
-TOP_KEYS = ["time", "true_state", "measurement", "measurement_substeps", "actuators",
-            "faults", "reward_terms", "references", "termination"]
+TOP_KEYS = ["time", "true_state", "measurement", "measurement_stamp", "measurement_time",
+            "measurement_substeps", "actuators", "faults", "reward_terms", "references",
+            "termination", "sensor_faults"]
+PAPER_CHANNELS = ("u", "v", "w", "p", "q", "r", "phi", "theta", "airspeed", "alpha", "beta",
+                  "thrust", "altitude")
 
 
 def expected_info(env: UASFaultEnv) -> dict[str, Any]:
@@ -58,7 +61,9 @@ def expected_info(env: UASFaultEnv) -> dict[str, Any]:
         "time": float(sim.t[0]),
         "true_state": {**{k: float(x[j]) for k, j in STATE_COLUMNS.items()},
                        **{k: float(air[j]) for k, j in AIR_COLUMNS.items()}},
-        "measurement": sim.meas_sub[0, -1, :12].copy(),
+        "measurement": sim.meas_sub[0, -1].copy(),
+        "measurement_stamp": np.full(13, sim.t[0]),
+        "measurement_time": np.full(13, sim.t[0]),
         "measurement_substeps": sim.meas_sub[0].copy(),
         "actuators": {k: float(v) for k, v in actuators.items()},
         "faults": {s: kinds[int(sim.kinds[0, j])] for j, s in enumerate(SURFACES)},
@@ -67,6 +72,7 @@ def expected_info(env: UASFaultEnv) -> dict[str, Any]:
         "references": dict(zip(("airspeed", "altitude", "roll"), fl.refs[0].tolist(),
                                strict=True)),
         "termination": TERMINATION_REASONS[int(fl.reason[0])],
+        "sensor_faults": dict.fromkeys(PAPER_CHANNELS, "none"),
     }
 
 
@@ -105,7 +111,7 @@ def test_table_is_contiguous_and_covers_the_documented_keys() -> None:
         assert segment.offset == offset, segment
         assert segment.width == (0 if segment.dtype == "array" else len(segment.keys))
         offset += segment.width
-    assert info_layout.ROW_WIDTH == offset == 1 + 15 + 20 + 4 + 5 + 3 + 1
+    assert info_layout.row_width(PAPER_CHANNELS) == offset == 1 + 15 + 20 + 4 + 5 + 3 + 1 + 13
     top: list[str] = []
     for segment in info_layout.INFO_LAYOUT:
         names = [segment.group] if segment.group is not None else list(segment.keys)
@@ -141,7 +147,8 @@ def test_every_info_key_read_from_the_table_equals_the_simulator_state(substeps:
                       dt=0.01 / substeps, substeps=substeps)
     obs, info = env.reset(seed=5)
     assert same({k: v for k, v in info.items()
-                 if k not in ("scheduled_faults", "plant")}, expected_info(env))
+                 if k not in ("scheduled_faults", "scheduled_sensor_faults", "plant")},
+                expected_info(env))
     action = obs[15:18].copy()
     kinds_seen, terminated, k = set(), False, 0
     while not terminated:

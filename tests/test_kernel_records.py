@@ -17,7 +17,7 @@ from detectors import bank, bank_kernel, decision, ukf
 from uasfault_env import simulator
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.params import AerosondeParams
-from uasfault_env.sensors import SensorParams
+from uasfault_env.sensors import SensorSuite
 from uasfault_env.wind import WindParams
 
 
@@ -49,7 +49,7 @@ def test_record_fields_are_the_kernel_parameters(
 
 
 def test_simulator_step_args_are_its_own_arrays() -> None:
-    sim = simulator.Simulator(3, AerosondeParams(), ActuatorParams(), SensorParams(),
+    sim = simulator.Simulator(3, AerosondeParams(), ActuatorParams(), SensorSuite.small_uas(),
                               WindParams(turbulence="moderate"), dt=0.01, substeps=2)
     args = sim.step_args
     own = {"x": sim.x, "pos": sim.pos, "healthy": sim.healthy, "cmd": sim.cmd, "t": sim.t,
@@ -58,13 +58,17 @@ def test_simulator_step_args_are_its_own_arrays() -> None:
            "fault_buf": sim.fault_noise.buffer, "fault_cursor": sim.fault_noise.cursor,
            "turb": sim.turb, "gust": sim.gust, "sigma_w": sim.sigma_w,
            "wind_buf": sim.wind_noise.buffer, "wind_cursor": sim.wind_noise.cursor,
-           "wind_ned": sim.wind_ned, "std": sim.std, "scale": sim.scale, "bias": sim.bias,
+           "wind_ned": sim.wind_ned, "spec": sim.sensing.spec, "cal": sim.sensing.cal,
+           "sensor_state": sim.sensing.state, "history": sim.sensing.history,
+           "sensor_table": sim.sensing.table, "sensor_kinds": sim.sensing.kinds,
+           "latest": sim.sensing.latest, "stamp": sim.sensing.stamp,
+           "measured": sim.sensing.measured,
            "sensor_buf": sim.sensor_noise.buffer, "sensor_cursor": sim.sensor_noise.cursor,
            "meas": sim.meas_sub, "air": sim.air}
     for name, array in own.items():
         assert getattr(args, name) is array, name
     assert args.kp_record.shape == (3,)
-    assert (args.dt, args.substeps) == (0.01, 2)
+    assert (args.dt, args.substeps, args.accel) == (0.01, 2, True)
     # The kernel is called with the record's values, in its order, as a plain tuple.
     assert type(sim._kernel_args) is tuple
     assert all(a is b for a, b in zip(sim._kernel_args, args, strict=True))

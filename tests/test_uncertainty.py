@@ -22,11 +22,11 @@ import pytest
 from scipy import stats
 
 import uasfault_env
-from uasfault_env import AerosondeParams, PlantUncertainty, RealisedPlant, SensorParams
+from uasfault_env import AerosondeParams, PlantUncertainty, RealisedPlant, SensorParams, SensorSuite
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import FaultSampler
 from uasfault_env.sensors import SENSOR_CHANNELS
-from uasfault_env.uncertainty import AERO_FIELDS, CONTROL_FIELDS, MASS_FIELDS, N_DRAWS
+from uasfault_env.uncertainty import AERO_FIELDS, CONTROL_FIELDS, MASS_FIELDS, n_draws
 
 NOMINAL = AerosondeParams()
 SERVOS = ActuatorParams()
@@ -47,7 +47,7 @@ def reset_plant(seed: int, uncertainty: Any = SPREADS, **kwargs: Any) -> dict[st
 
 def test_from_spread_is_the_documented_mapping() -> None:
     u = PlantUncertainty.from_spread(0.1)
-    assert dataclasses.astuple(u) == pytest.approx((0.1, 0.1, 0.1, 0.1, 0.1, 0.01, 1.0))
+    assert dataclasses.astuple(u) == pytest.approx((0.1, 0.1, 0.1, 0.1, 0.1, 0.01, 1.0, 0.1))
     env = gym.make("UASFault-v0", plant_uncertainty=0.1)
     assert env.unwrapped.plant_uncertainty == u  # type: ignore[attr-defined]
     assert not PlantUncertainty().enabled and PlantUncertainty(cg=0.1).enabled
@@ -131,7 +131,7 @@ def test_draws_are_independent_and_uniform() -> None:
     unit = SensorParams().std()
     u = []
     for seed in range(500):
-        p = SPREADS.draw(np.random.default_rng(seed), NOMINAL, SERVOS, SensorParams())
+        p = SPREADS.draw(np.random.default_rng(seed), NOMINAL, SERVOS, SensorSuite.paper())
         row = [(getattr(p.airframe, n) / getattr(NOMINAL, n) - 1) / getattr(SPREADS, g)
                for n, g in GROUPS.items() if getattr(NOMINAL, n) != 0.0]
         row += list((np.subtract(p.airframe.cg, NOMINAL.cg)[[0, 2]])
@@ -142,7 +142,8 @@ def test_draws_are_independent_and_uniform() -> None:
         row += list(np.array(p.sensor_bias) / unit / SPREADS.sensor_bias)
         u.append(row)
     a = np.array(u)
-    assert a.shape[1] == N_DRAWS - 2  # cy_p and cy_r are 0: nothing to spread
+    # cy_p and cy_r are 0, and so are the paper's 7 groups' delays: nothing to spread
+    assert a.shape[1] == n_draws(SensorSuite.paper()) - 2 - 7
     for k in range(a.shape[1]):
         assert stats.kstest(a[:, k], stats.uniform(-1, 2).cdf).pvalue > 1e-4, k
     corr = np.corrcoef(a.T)
@@ -154,7 +155,7 @@ def test_plant_is_drawn_from_the_fourth_child_of_the_episode_seed() -> None:
     for seed in (0, 7):
         plant = reset_plant(seed)
         expected = SPREADS.draw(np.random.default_rng(seed).spawn(4)[3], NOMINAL, SERVOS,
-                                SensorParams())
+                                SensorSuite.paper())
         assert plant["airframe"] == expected.airframe
         for key, value in (("sensor_scale", expected.sensor_scale),
                            ("sensor_bias", expected.sensor_bias)):

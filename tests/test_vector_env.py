@@ -335,9 +335,10 @@ def test_info_arrays_masks_and_reward_terms() -> None:
     assert all(isinstance(f, tuple) for f in info["scheduled_faults"])
     _, reward, _, _, info = envs.step(actions(1, n, 3, 0, 1.0)[0])
     assert "scheduled_faults" not in info
-    assert info["time"].shape == (n,) and info["measurement"].shape == (n, 12)
+    assert info["time"].shape == (n,) and info["measurement"].shape == (n, 13)
     assert info["measurement_substeps"].shape == (n, k, 13)
-    assert np.array_equal(info["measurement_substeps"][:, -1, :12], info["measurement"])
+    assert np.array_equal(info["measurement_substeps"][:, -1], info["measurement"])
+    assert np.array_equal(info["measurement_stamp"], np.repeat(info["time"][:, None], 13, 1))
     for group in ("true_state", "actuators", "faults", "reward_terms", "references"):
         for key, value in info[group].items():
             if not key.startswith("_"):

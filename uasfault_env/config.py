@@ -13,9 +13,9 @@ surfaces' travel) is checked by :class:`~uasfault_env.env.FlightBatch` when it t
 Example:
     >>> from uasfault_env.config import EnvConfig
     >>> cfg = EnvConfig(faults="none", wind="moderate", substeps=2)
-    >>> cfg.control_dt, cfg.wind.turbulence, cfg.sensor_params.u
-    (0.02, 'moderate', 0.3)
-    >>> EnvConfig.build(cfg, noise=False).sensor_params.u
+    >>> cfg.control_dt, cfg.wind.turbulence, cfg.sensor_suite.body_velocity.noise
+    (0.02, 'moderate', (0.3, 0.3, 1.2))
+    >>> EnvConfig.build(cfg, noise=False, sensors="small-uas").sensor_suite.gyro.noise
     0.0
 """
 
@@ -30,7 +30,8 @@ from uasfault_env.actuators import ActuatorParams
 from uasfault_env.faults import PRESETS, Fault, FaultSampler, compile_faults
 from uasfault_env.params import AerosondeParams
 from uasfault_env.references import Manoeuvres, as_manoeuvres
-from uasfault_env.sensors import SensorParams
+from uasfault_env.sensor_faults import SensorFault, compile_sensor_faults
+from uasfault_env.sensors import SensorParams, SensorSpec, SensorSuite, resolve_sensors
 from uasfault_env.simulator import FAULT_CAPACITY
 from uasfault_env.task import TaskParams
 from uasfault_env.uncertainty import PlantUncertainty, as_uncertainty
@@ -45,35 +46,48 @@ from uasfault_env.validation import (
 from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 
 ACTION_MODES = ("effective", "surfaces")
-FaultSpec = str | Sequence[Fault]
+FaultSpec = str | Sequence[Fault | SensorFault]
 WindSpec = WindParams | str | None
 
 
-def check_faults(spec: object, field: str) -> None:
+def split_faults(spec: Sequence[Fault | SensorFault]
+                 ) -> tuple[tuple[Fault, ...], tuple[SensorFault, ...]]:
+    """A sequence of faults as its actuator faults and its sensor faults (in order)."""
+    return (tuple(f for f in spec if isinstance(f, Fault)),
+            tuple(f for f in spec if isinstance(f, SensorFault)))
+
+
+def check_faults(spec: object, field: str, channels: Sequence[str] | None = None) -> None:
     """Raise ``ValueError`` (naming ``field``) unless ``spec`` is a valid fault spec.
 
-    Valid: ``"random"``, ``"none"``, a preset name, or a sequence of :class:`Fault` that
-    fits the fault table.
+    Valid: ``"random"``, ``"none"``, a preset name, or a sequence of :class:`Fault` and
+    :class:`~uasfault_env.sensor_faults.SensorFault` that fits the fault tables (the
+    sensor faults on ``channels``, the suite's, when given).
     """
     if isinstance(spec, str):
         if spec not in ("random", "none", *PRESETS):
             raise ValueError(f"{field}: unknown preset {spec!r}; known presets: "
-                             f"{sorted(PRESETS)}, or 'random', 'none', a sequence of Fault")
+                             f"{sorted(PRESETS)}, or 'random', 'none', a sequence of Fault "
+                             f"and SensorFault")
         return
-    if not (isinstance(spec, Sequence) and all(isinstance(f, Fault) for f in spec)):
+    if not (isinstance(spec, Sequence)
+            and all(isinstance(f, (Fault, SensorFault)) for f in spec)):
         raise ValueError(f"{field} must be 'random', 'none', a preset name or a sequence "
-                         f"of Fault, got {spec!r}")
+                         f"of Fault and SensorFault, got {spec!r}")
+    actuator, sensor = split_faults(spec)
     try:
-        compile_faults(spec, FAULT_CAPACITY)
+        compile_faults(actuator, FAULT_CAPACITY)
     except ValueError as err:
         raise ValueError(f"{field}: {err}") from None
+    if channels is not None:
+        compile_sensor_faults(sensor, tuple(channels), field=field)
 
 
 def per_env_specs(spec: object) -> TypeGuard[list[FaultSpec] | tuple[FaultSpec, ...]]:
     """Whether ``spec`` is a list of per-environment fault specs (a non-empty list or
-    tuple holding no :class:`Fault`), not one spec."""
+    tuple holding no :class:`Fault` or SensorFault), not one spec."""
     return (isinstance(spec, (list, tuple)) and len(spec) > 0
-            and not any(isinstance(s, Fault) for s in spec))
+            and not any(isinstance(s, (Fault, SensorFault)) for s in spec))
 
 
 def resolve_wind(spec: object, field: str) -> WindParams:
@@ -100,9 +114,11 @@ class EnvConfig:
     ``wind`` a :class:`WindParams` or a tuple of them (one per environment),
     ``plant_uncertainty`` a :class:`PlantUncertainty`, ``manoeuvres`` a
     :class:`Manoeuvres` or None, ``dt`` and ``duration`` floats, ``substeps`` an int.
-    ``sensors`` stays as given (None: by ``noise``); :attr:`sensor_params` is the
-    resolved one. ``faults`` and ``wind`` may be lists of N specs, one per environment:
-    only the vector environment accepts them, and checks N.
+    ``sensors`` stays as given (None: the environment's default suite, ``"paper"`` here);
+    :attr:`sensor_suite` is the resolved :class:`~uasfault_env.sensors.SensorSuite`
+    (``noise=False``: without noise or biases). ``faults``, ``wind`` and ``sensors`` may be
+    lists of N specs, one per environment: only the vector environment accepts them, and
+    checks N (the suites' channels must be equal).
 
     Raises:
         ValueError: a value out of range or unknown, naming the field (a wrong type raises
@@ -111,8 +127,8 @@ class EnvConfig:
 
     action_mode: str = "effective"  #: "effective" or "surfaces"
     faults: FaultSpec | Sequence[FaultSpec] = "random"
-    noise: bool = True  #: the paper's sensor noise (when ``sensors`` is None)
-    sensors: SensorParams | None = None
+    noise: bool = True  #: the sensors' noise and biases (False: none)
+    sensors: SensorSpec | Sequence[SensorSpec] = None
     wind: WindParams | tuple[WindParams, ...] = field(default_factory=WindParams)
     airframe: AerosondeParams = field(default_factory=AerosondeParams)
     actuators: ActuatorParams = field(default_factory=ActuatorParams)
@@ -123,8 +139,10 @@ class EnvConfig:
     dt: float = 0.01  #: simulation step (s), in (0, 0.1]
     substeps: int = 1  #: simulation steps per control step
     duration: float = 100.0  #: episode length (s)
-    #: The sensors flown: ``sensors``, else the paper's noise or none by ``noise``.
-    sensor_params: SensorParams = field(init=False, repr=False, compare=False)
+    #: The sensors flown: ``sensors`` resolved (a tuple of N for a list), with or without
+    #: noise by ``noise``.
+    sensor_suite: SensorSuite | tuple[SensorSuite, ...] = field(init=False, repr=False,
+                                                                 compare=False)
 
     def __post_init__(self) -> None:
         def put(name: str, value: object) -> None:
@@ -135,8 +153,6 @@ class EnvConfig:
         put("duration", check_real(self.duration, "duration", low=0.0, unit="s"))
         check_choice(self.action_mode, "action_mode", ACTION_MODES)
         put("noise", check_bool(self.noise, "noise"))
-        check_optional(self.sensors, SensorParams, "sensors", "the paper's noise, or none "
-                       "with noise=False")
         airframe = check_optional(self.airframe, AerosondeParams, "airframe",
                                   "the nominal Aerosonde")
         put("airframe", AerosondeParams() if airframe is None else airframe)
@@ -148,23 +164,48 @@ class EnvConfig:
         sampler = check_optional(self.sampler, FaultSampler, "sampler",
                                  "the default fault sampler")
         put("sampler", FaultSampler() if sampler is None else sampler)
-        put("sensor_params", self.sensors if self.sensors is not None
-            else SensorParams() if self.noise else SensorParams.noiseless())
+        if isinstance(self.sensors, list):
+            put("sensors", tuple(self.sensors))
+        if isinstance(self.sensors, tuple):
+            suites = tuple(resolve_sensors(s, self.noise, f"sensors[{k}]")
+                           for k, s in enumerate(self.sensors))
+            for k, suite in enumerate(suites):
+                suite.check_rates(self.dt, f"sensors[{k}]")
+            put("sensor_suite", suites)
+        else:
+            suite = resolve_sensors(self.sensors, self.noise)
+            suite.check_rates(self.dt)
+            put("sensor_suite", suite)
         if isinstance(self.wind, (list, tuple)):
             put("wind", tuple(resolve_wind(w, f"wind[{k}]") for k, w in enumerate(self.wind)))
         else:
             put("wind", resolve_wind(self.wind, "wind"))
+        channels = self.suites[0].channels
         if per_env_specs(self.faults):
             for k, spec in enumerate(self.faults):
-                check_faults(spec, f"faults[{k}]")
+                check_faults(spec, f"faults[{k}]", channels)
             put("faults", tuple(self.faults))
         else:
-            check_faults(self.faults, "faults")
+            check_faults(self.faults, "faults", channels)
         uncertainty = as_uncertainty(self.plant_uncertainty)
         if uncertainty.enabled:
             uncertainty.check_airframe(self.airframe)
         put("plant_uncertainty", uncertainty)
         put("manoeuvres", as_manoeuvres(self.manoeuvres))
+
+    @property
+    def suites(self) -> tuple[SensorSuite, ...]:
+        """:attr:`sensor_suite` as a tuple (one suite, or one per environment)."""
+        suite = self.sensor_suite
+        return suite if isinstance(suite, tuple) else (suite,)
+
+    @property
+    def sensor_params(self) -> SensorParams | None:
+        """The noise levels of a ``"paper"``-form suite (its channels, every step), as a
+        :class:`~uasfault_env.sensors.SensorParams`; None for another suite."""
+        suite = self.suites[0]
+        return SensorParams(*suite.channel_values("noise").tolist()) if suite.paper_form \
+            else None
 
     @property
     def control_dt(self) -> float:

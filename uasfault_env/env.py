@@ -9,7 +9,7 @@ itself, :class:`FlightBatch`, works on N aircraft at once, so that this single e
 from __future__ import annotations
 
 import math
-from typing import Any, SupportsFloat
+from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -17,7 +17,7 @@ from gymnasium import spaces
 from numba import njit
 
 from uasfault_env import info_layout as layout
-from uasfault_env.actuators import ActuatorParams
+from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.config import (
     ACTION_MODES,
     EnvConfig,
@@ -26,6 +26,7 @@ from uasfault_env.config import (
     check_faults,
     per_env_specs,
     resolve_wind,
+    split_faults,
 )
 from uasfault_env.faults import Fault, FaultSampler, preset
 from uasfault_env.params import AerosondeParams
@@ -36,9 +37,18 @@ from uasfault_env.references import (
     ReferenceSchedule,
     follow_schedules,
 )
-from uasfault_env.sensors import MEASUREMENT_NAMES, SensorParams
+from uasfault_env.sensor_faults import SensorFault
+from uasfault_env.sensors import SensorParams, SensorSuite
 from uasfault_env.simulator import Simulator
-from uasfault_env.task import OBSERVATION_NAMES, REWARD_TERMS, TaskParams, evaluate, observe
+from uasfault_env.task import (
+    OBSERVATION_NAMES,
+    REWARD_TERMS,
+    TaskParams,
+    evaluate,
+    observation_columns,
+    observation_names,
+    observe,
+)
 from uasfault_env.trim import TrimPoint, trim
 from uasfault_env.uncertainty import PlantUncertainty, RealisedPlant
 from uasfault_env.validation import check_actions
@@ -49,10 +59,14 @@ from uasfault_env.wind import TURBULENCE_LEVELS, WindParams
 #: themselves (:func:`episode_steps`), whatever the step; this is only that number at the
 #: defaults (the registration has no ``max_episode_steps`` of its own).
 MAX_EPISODE_STEPS = 10_000
-__all__ = ["ACTION_MODES", "MAX_EPISODE_STEPS", "OBSERVATION_NAMES", "EnvConfig", "FaultSpec",
-           "FlightBatch", "UASFaultEnv", "WindSpec", "check_actions", "check_faults",
-           "episode_steps", "info_row", "render_snapshot", "resolve_wind"]
-_read_row = layout.row_reader()
+__all__ = ["ACTION_COMPONENTS", "ACTION_MODES", "MAX_EPISODE_STEPS", "OBSERVATION_NAMES",
+           "EnvConfig", "FaultSpec", "FlightBatch", "UASFaultEnv", "UASFaultV1Env", "WindSpec",
+           "check_actions", "check_faults", "episode_steps", "info_row", "render_snapshot",
+           "resolve_wind", "with_default_sensors"]
+
+
+#: The components of an action, per action mode (the observation's ``prev_<component>``).
+ACTION_COMPONENTS = {"effective": ("aileron", "elevator", "throttle"), "surfaces": CHANNELS}
 
 
 def action_matrix(mode: str, actuators: ActuatorParams) -> tuple[np.ndarray, np.ndarray]:
@@ -98,13 +112,13 @@ def _apply(actions: np.ndarray, action: np.ndarray, prev_action: np.ndarray, m: 
 def _pack_rows(start: int, stop: int, t: np.ndarray, x: np.ndarray, air: np.ndarray,
                pos: np.ndarray, cmd: np.ndarray, healthy: np.ndarray, kinds: np.ndarray,
                terms: np.ndarray, refs: np.ndarray, reason: np.ndarray,
-               out: np.ndarray) -> None:
+               sensor_kinds: np.ndarray, out: np.ndarray) -> None:
     """Rows ``start:stop``'s info numbers into the same rows of ``out`` (N,
-    :data:`~uasfault_env.info_layout.ROW_WIDTH`), at the offsets of
-    :data:`~uasfault_env.info_layout.INFO_LAYOUT`: time, 12 states, air data, 5 positions,
+    :func:`~uasfault_env.info_layout.row_width`), at the offsets of
+    :func:`~uasfault_env.info_layout.info_layout`: time, 12 states, air data, 5 positions,
     5 commands, the effective aileron and elevator and their commands, 4 healthy surfaces
     and the effective healthy aileron and elevator, fault kind codes, reward terms,
-    references, the termination code."""
+    references, the termination code, each channel's sensor-fault kind code."""
     for i in range(start, stop):
         row = out[i]
         row[layout.TIME] = t[i]
@@ -129,19 +143,37 @@ def _pack_rows(start: int, stop: int, t: np.ndarray, x: np.ndarray, air: np.ndar
         for j in range(refs.shape[1]):
             row[layout.REFERENCES + j] = refs[i, j]
         row[layout.TERMINATION] = reason[i]
+        for j in range(sensor_kinds.shape[1]):
+            row[layout.SENSOR_FAULTS + j] = sensor_kinds[i, j]
 
 
 # --- fault specifications ---------------------------------------------------------------
 def resolve_faults(spec: FaultSpec, sampler: FaultSampler, duration: float,
-                   rng: np.random.Generator) -> tuple[Fault, ...]:
-    """The faults of one episode: sampled (``"random"``, from ``rng``), a preset or as given."""
+                   rng: np.random.Generator, sensors: SensorSuite,
+                   ) -> tuple[tuple[Fault, ...], tuple[SensorFault, ...]]:
+    """The actuator and sensor faults of one episode: sampled (``"random"``, from ``rng``;
+    sensor faults only when the sampler has ``sensor_faults``), a preset or as given."""
     if spec == "random":
-        return sampler.sample(rng, duration)
+        faults = sampler.sample(rng, duration)
+        if sampler.sensor_faults is None:
+            return faults, ()
+        return faults, sampler.sensor_faults.sample(rng, duration, sensors,
+                                                    sensor_scales(sensors))
     if spec == "none":
-        return ()
+        return (), ()
     if isinstance(spec, str):
-        return preset(spec)
-    return tuple(spec)
+        return preset(spec), ()
+    return split_faults(spec)
+
+
+def sensor_scales(sensors: SensorSuite) -> np.ndarray:
+    """Each channel's scale of error, its noise-on preset's where the suite has none
+    (the unit of sampled sensor faults)."""
+    from uasfault_env.sensors import channel_sigma_fallback
+
+    sigma = sensors.sigma()
+    out: np.ndarray = np.where(sigma > 0.0, sigma, channel_sigma_fallback(sensors.channels))
+    return out
 
 
 def episode_steps(duration: float, step: float) -> int:
@@ -179,9 +211,20 @@ class Configured:
         return self.config.actuators
 
     @property
-    def sensor_params(self) -> SensorParams:
-        """The sensors' noise levels."""
+    def sensor_params(self) -> SensorParams | None:
+        """The noise levels of a ``"paper"``-form suite (None for another)."""
         return self.config.sensor_params
+
+    @property
+    def sensors(self) -> SensorSuite:
+        """The sensor suite flown (environment 0's, for a vector env mixing suites)."""
+        return self.config.suites[0]
+
+    @property
+    def sensor_channels(self) -> tuple[str, ...]:
+        """The suite's channels: the order of ``info["measurement"]`` and of every
+        ``info["measurement_*"]`` array's last axis."""
+        return self.config.suites[0].channels
 
     @property
     def wind_params(self) -> WindParams | tuple[WindParams, ...]:
@@ -229,7 +272,8 @@ class FlightBatch(Configured):
             attributes (:class:`Configured`).
         sim: the :class:`~uasfault_env.simulator.Simulator`.
         refs: (N, 3) current references. action, prev_action: (N, A) normalised actions.
-        terms: (N, 5) reward terms. reason: (N,) termination codes. obs: (N, 15 + A) float32.
+        terms: (N, 5) reward terms. reason: (N,) termination codes. obs: (N, D) float32,
+            D the length of :attr:`observation_names`.
         trim_point, trim_surfaces, trim_action: the nominal plant's trim (the start of
             every episode without plant uncertainty).
         winds: the N aircraft's :class:`~uasfault_env.wind.WindParams`.
@@ -237,6 +281,9 @@ class FlightBatch(Configured):
             of its current episode (None without manoeuvres).
         control_dt: the control step, ``dt * substeps`` (s). episode_steps: control steps
             in ``duration`` (:func:`episode_steps`).
+        suites: the N aircraft's :class:`~uasfault_env.sensors.SensorSuite`.
+        observation_names: every entry of an observation (:func:`~uasfault_env.task.
+            observation_names`).
     """
 
     def __init__(self, num: int, config: EnvConfig | None = None, /, **kwargs: Any) -> None:
@@ -254,8 +301,18 @@ class FlightBatch(Configured):
         self.faults = config.faults
         self.map, self.offset = action_matrix(config.action_mode, self.actuator_params)
         self.n_actions = self.map.shape[1]
-        self.sim = Simulator(num, self.airframe, self.actuator_params, self.sensor_params,
+        suites = config.suites
+        if len(suites) not in (1, num):
+            raise ValueError(f"sensors: a per-environment list needs num_envs={num} "
+                             f"entries, got {len(suites)}")
+        self.suites = suites if len(suites) == num else suites * num
+        self.sim = Simulator(num, self.airframe, self.actuator_params, self.suites,
                              self.winds, config.dt, config.substeps)
+        channels = self.sim.channels
+        self.observation_names = observation_names(channels,
+                                                   ACTION_COMPONENTS[config.action_mode])
+        self._observed, self._errors = observation_columns(channels)
+        self._read_row = layout.row_reader(channels)
         try:
             self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
                                               params=self.airframe,
@@ -275,8 +332,8 @@ class FlightBatch(Configured):
         self.terms = np.zeros((num, len(REWARD_TERMS)))
         self.reward = np.zeros(num)
         self.reason = np.zeros(num, dtype=np.int64)
-        self.obs = np.zeros((num, 15 + self.n_actions), dtype=np.float32)
-        self._rows = np.zeros((num, layout.ROW_WIDTH))  # packed info rows
+        self.obs = np.zeros((num, len(self.observation_names)), dtype=np.float32)
+        self._rows = np.zeros((num, layout.row_width(channels)))  # packed info rows
         self.schedules: list[ReferenceSchedule | None] = [None] * num
         capacity = 0
         if self.manoeuvres is not None:
@@ -285,6 +342,14 @@ class FlightBatch(Configured):
         self._schedule_times = np.full((num, capacity), np.inf)
         self._schedule_values = np.zeros((num, capacity, len(REFERENCE_NAMES)))
         self._schedule_cursor = np.zeros(num, dtype=np.int64)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The info reader is generated code (not picklable): a copy gets its own.
+        return {k: v for k, v in self.__dict__.items() if k != "_read_row"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._read_row = layout.row_reader(self.sim.channels)
 
     @property
     def plants(self) -> tuple[RealisedPlant, ...]:
@@ -336,9 +401,10 @@ class FlightBatch(Configured):
                              f"spreads")
         return tp
 
-    def reset_aircraft(self, index: int, spec: FaultSpec,
-                       rng: np.random.Generator) -> tuple[Fault, ...]:
-        """Start aircraft ``index``'s episode at trim; return its scheduled faults.
+    def reset_aircraft(self, index: int, spec: FaultSpec, rng: np.random.Generator,
+                       ) -> tuple[tuple[Fault, ...], tuple[SensorFault, ...]]:
+        """Start aircraft ``index``'s episode at trim; return its scheduled actuator and
+        sensor faults.
 
         ``rng`` is the episode's generator: references (and the manoeuvres), faults and
         the simulator's streams come from its first three spawned children, in that
@@ -352,21 +418,24 @@ class FlightBatch(Configured):
         if self.manoeuvres is not None:
             self._set_schedule(index, self.manoeuvres.schedule(
                 ref_rng, self.refs[index].copy(), self.duration))
-        scheduled = resolve_faults(spec, self.sampler, self.duration, fault_rng)
+        suite = self.suites[index]
+        scheduled, sensor_faults = resolve_faults(spec, self.sampler, self.duration,
+                                                  fault_rng, suite)
         plant = None
         tp, surfaces, action = self.trim_point, self.trim_surfaces, self.trim_action
         if uncertain:
             plant = self.plant_uncertainty.draw(children[3], self.airframe,
-                                                self.actuator_params, self.sensor_params)
+                                                self.actuator_params, suite)
             tp = self._trim_plant(plant)
             surfaces, action = self._trim_controls(tp)
-        self.sim.reset_aircraft(index, tp.state, surfaces, scheduled, sim_rng, plant)
+        self.sim.reset_aircraft(index, tp.state, surfaces, scheduled, sim_rng, plant,
+                                sensor_faults)
         self.action[index] = action
         self.prev_action[index] = action
         self.terms[index] = 0.0
         self.reward[index] = 0.0
         self.reason[index] = 0
-        return scheduled
+        return scheduled, sensor_faults
 
     def _set_schedule(self, index: int, schedule: ReferenceSchedule) -> None:
         """Load aircraft ``index``'s reference changes (those at t <= 0 take effect now)."""
@@ -403,8 +472,8 @@ class FlightBatch(Configured):
         self.observe()
 
     def observe(self) -> None:
-        """Fill :attr:`obs` from the current measurements."""
-        observe(self.sim.meas, self.refs, self.action, self.obs)
+        """Fill :attr:`obs` from the latest samples."""
+        observe(self.sim.meas, self._observed, self._errors, self.refs, self.action, self.obs)
 
     def rewards(self) -> np.ndarray:
         """(N,) rewards: the sum of each row's terms."""
@@ -414,7 +483,8 @@ class FlightBatch(Configured):
         """Pack rows ``start:stop`` of the info numbers into :attr:`_rows`."""
         sim = self.sim
         _pack_rows(start, stop, sim.t, sim.x, sim.air, sim.pos, sim.cmd, sim.healthy,
-                   sim.kinds, self.terms, self.refs, self.reason, self._rows)
+                   sim.kinds, self.terms, self.refs, self.reason, sim.sensing.kinds,
+                   self._rows)
 
     def info(self) -> dict[str, Any]:
         """Every aircraft's info as arrays (row i = aircraft i), fresh copies.
@@ -423,11 +493,12 @@ class FlightBatch(Configured):
         an object array of str) and each array gains a leading N axis. Read from the
         packed rows by :func:`~uasfault_env.info_layout.read_batch`.
         """
-        sim = self.sim
+        sim, sen = self.sim, self.sim.sensing
         self._pack(0, self.num)
         return layout.read_batch(self._rows, {
-            "measurement": sim.meas[:, :len(MEASUREMENT_NAMES)].copy(),
-            "measurement_substeps": sim.meas_sub.copy()})
+            "measurement": sen.latest.copy(), "measurement_stamp": sen.stamp.copy(),
+            "measurement_time": sen.measured.copy(),
+            "measurement_substeps": sim.meas_sub.copy()}, sim.channels)
 
     def row_info(self, index: int) -> dict[str, Any]:
         """Aircraft ``index``'s info as one environment's (Python scalars, fresh arrays).
@@ -436,11 +507,11 @@ class FlightBatch(Configured):
         environment calls this every step): row ``index`` packed, then read by the reader
         :func:`~uasfault_env.info_layout.row_reader` wrote from the same table.
         """
-        sim = self.sim
+        sim, sen = self.sim, self.sim.sensing
         self._pack(index, index + 1)
-        return _read_row(self._rows[index].tolist(),
-                         sim.meas[index, :len(MEASUREMENT_NAMES)].copy(),
-                         sim.meas_sub[index].copy())
+        return self._read_row(self._rows[index].tolist(), sen.latest[index].copy(),
+                              sen.stamp[index].copy(), sen.measured[index].copy(),
+                              sim.meas_sub[index].copy())
 
 
 def info_row(info: dict[str, Any], index: int) -> dict[str, Any]:
@@ -462,11 +533,15 @@ def info_row(info: dict[str, Any], index: int) -> dict[str, Any]:
     return out
 
 
-def _refuse_per_env(wind: object, faults: object) -> None:
+def _refuse_per_env(wind: object, faults: object, sensors: object) -> None:
     """``ValueError`` for the lists of one spec per environment (for ``gym.make_vec``)."""
     if isinstance(wind, (list, tuple)):
         raise ValueError(f"wind must be a WindParams or one of {TURBULENCE_LEVELS} (a "
                          f"list, one per environment, is for gym.make_vec), got {wind!r}")
+    if isinstance(sensors, (list, tuple)):
+        raise ValueError(f"sensors must be a preset name, a SensorSuite or a SensorParams "
+                         f"(a list, one per environment, is for gym.make_vec), got "
+                         f"{sensors!r}")
     if per_env_specs(faults):
         check_faults(faults, "faults")  # raises: a list of specs is not a spec
 
@@ -499,9 +574,16 @@ class FlightEnv(Configured):
         """Control steps in ``duration`` (:func:`episode_steps`)."""
         return self.flight.episode_steps
 
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """Every entry of an observation, in order (the class docstring's table)."""
+        return self.flight.observation_names
+
 
 class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
-    """Fly the Aerosonde at the paper's cruise while its ailerons and elevators fail.
+    """``UASFault-v0``: fly the Aerosonde at the paper's cruise while its ailerons and
+    elevators fail (``UASFault-v1``, :class:`UASFaultV1Env`, is the same env flying a
+    small UAS's sensors by default).
 
     The aircraft starts trimmed at the reference cruise (27.5 m/s, 200 m, wings level). Each
     step advances ``substeps`` simulation steps of ``dt`` (default one step of 0.01 s, the
@@ -541,7 +623,11 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     Positive effective aileron ``(left - right)/2`` rolls right; positive effective elevator
     ``(left + right)/2`` (trailing edge down) pitches the nose down.
 
-    **Observation** (``Box(-inf, inf)``, float32, shape ``(15 + A,)``, A actions):
+    **Observation** (``Box(-inf, inf)``, float32): the latest sample of every channel of
+    the sensor suite but the barometric altitude (in :attr:`sensor_channels` order), the
+    errors to the references, then the previous action; :attr:`observation_names` names
+    every entry. With the ``"paper"`` suite (``UASFault-v0``'s default), shape
+    ``(15 + A,)``, A actions:
 
     =====  ===================  ====================================================
     index  name                 meaning (unit)
@@ -554,9 +640,32 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     12     airspeed_error       measured airspeed - reference (m/s)
     13     altitude_error       barometric altitude - reference (m)
     14     roll_error           measured roll - reference (rad)
-    15-    previous action      the last normalised action applied (after reset: the
+    15-    prev_<component>     the last normalised action applied (after reset: the
                                 trim action, so a controller can take over at trim)
     =====  ===================  ====================================================
+
+    With ``"small-uas"`` (``UASFault-v1``'s default), shape ``(20 + A,)``:
+
+    =====  ==============================================  ============================
+    index  name                                            meaning (unit)
+    =====  ==============================================  ============================
+    0-2    p, q, r                                         gyros (rad/s)
+    3-5    accel_x, accel_y, accel_z                       specific force (m/s^2)
+    6-8    phi, theta, psi                                 the autopilot's attitude
+                                                           (rad)
+    9-11   gnss_v_north, gnss_v_east, gnss_v_down          GNSS velocity (m/s, 5 Hz,
+                                                           0.12 s late)
+    12-14  gnss_north, gnss_east, gnss_down                GNSS position (m, idem)
+    15     airspeed                                        pitot (m/s)
+    16     rpm                                             motor (rev/min)
+    17-19  airspeed_error, altitude_error, roll_error      as above (the baro's
+                                                           altitude)
+    20-    prev_<component>                                the previous action
+    =====  ==============================================  ============================
+
+    (``"small-uas-vanes"`` adds ``alpha, beta`` after ``airspeed``: shape ``(22 + A,)``.)
+    A channel holds its latest sample between samples (NaN before its first); channels,
+    rates, delays, noise and sources: :mod:`uasfault_env.sensors`.
 
     **Reward**: the terms of :mod:`uasfault_env.task` (alive bonus minus saturated squared
     tracking errors and an action-rate penalty), each in ``info["reward_terms"]``; they sum
@@ -571,10 +680,15 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     **Faults** (``faults=`` or ``reset(options={"faults": ...})``): ``"random"`` (drawn by
     ``sampler`` each reset), ``"none"``, a preset name (``"paper-floating"``,
     ``"paper-lock-in-place"``) or a sequence of :class:`~uasfault_env.faults.Fault` (at most
-    8 physical-surface rows: an effective-surface fault takes two).
+    8 physical-surface rows: an effective-surface fault takes two) and
+    :class:`~uasfault_env.sensor_faults.SensorFault` (at most 8, on the suite's channels).
 
-    **Sensors**: ``noise=False`` switches the paper's noise off; an explicit ``sensors``
-    (:class:`~uasfault_env.sensors.SensorParams`) takes precedence over ``noise``.
+    **Sensors** (``sensors=``): a preset name (``"paper"``, ``"small-uas"``,
+    ``"small-uas-vanes"``), a :class:`~uasfault_env.sensors.SensorSuite`, or a
+    :class:`~uasfault_env.sensors.SensorParams` (the paper's suite at those noise levels);
+    None: the version's default (``"paper"`` here). ``noise=False`` takes every suite's
+    noise and biases out (an explicit ``SensorParams`` keeps its noise, as it always has).
+    A rate above the simulation rate ``1 / dt`` raises ``ValueError`` naming the group.
 
     **Conditions** (all off by default; the default episode is the paper's):
 
@@ -596,33 +710,47 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     =====================  ==============================================================
 
     **Info**, every step: ``true_state`` (dict: north, east, down, u, v, w, phi, theta,
-    psi, p, q, r, airspeed, alpha, beta; SI, rad), ``measurement`` (float64 array,
-    ``MEASUREMENT_NAMES`` order), ``measurement_substeps`` (float64 (substeps, 13): every
-    sub-step's measurement, then barometric altitude in m, for detectors), ``actuators``
+    psi, p, q, r, airspeed, alpha, beta; SI, rad), ``measurement`` (float64 (C,): each
+    channel's latest sample, :attr:`sensor_channels` order), ``measurement_stamp`` (C,:
+    when that sample reached the autopilot, s: what a log records), ``measurement_time``
+    (C,: the instant it measured, s, its stamp less the realised delay: for scoring and
+    tests, never for a detector), ``measurement_substeps`` (float64 (substeps, C): what
+    every sub-step delivered, NaN where a channel delivered nothing; after a reset the
+    reset's samples in every row), ``actuators``
     (dict, rad: aileron, elevator, aileron_cmd, elevator_cmd, each physical surface and
     its ``*_cmd``; throttle, throttle_cmd as fractions; the fault-free ground truth
     ``*_healthy`` for the four surfaces and ``aileron_healthy``, ``elevator_healthy``:
     where the surfaces would be if healthy, the episode's servos driven by the same
     commands), ``faults`` (dict per physical surface: active kind or "none"),
     ``reward_terms`` (zeros after reset), ``references`` (the current ones), ``time`` (s),
-    ``termination``; after reset also ``scheduled_faults`` and ``plant`` (the episode's
-    plant: ``airframe``, an :class:`~uasfault_env.params.AerosondeParams`; ``actuators``,
-    dict of (5,) arrays ``tau`` (s) and ``rate`` (rad/s, throttle 1/s) per channel;
-    ``sensor_scale`` and ``sensor_bias``, (13,) arrays in ``measurement_substeps`` order).
+    ``termination``, ``sensor_faults`` (dict per channel: active sensor-fault kind or
+    "none"); after reset also ``scheduled_faults``, ``scheduled_sensor_faults`` and
+    ``plant`` (the episode's plant: ``airframe``, an :class:`~uasfault_env.params.
+    AerosondeParams`; ``actuators``, dict of (5,) arrays ``tau`` (s) and ``rate`` (rad/s,
+    throttle 1/s) per channel; ``sensor_scale``, ``sensor_bias`` and ``sensor_delay`` (s),
+    (C,) arrays in channel order).
 
     **Seeding**: ``reset(seed=...)`` seeds one generator; references (and manoeuvres),
-    faults, and the simulator's streams (turbulence, floating faults, sensor noise) come
-    from three children spawned from it, the realised plant from a fourth when the plant
-    is uncertain (without uncertainty nothing is drawn for it). Same seed and actions give
-    bit-identical trajectories.
+    faults, and the simulator's streams (turbulence, floating faults, sensor noise, the
+    sensors' turn-on biases and initial errors) come from three children spawned from it,
+    the realised plant from a fourth when the plant is uncertain (without uncertainty
+    nothing is drawn for it). Same seed and actions give bit-identical trajectories.
 
     Version history: v0 (0.1.0) first release; since then ``plant_uncertainty``,
     ``manoeuvres`` and the ``*_healthy`` info; episodes that end at ``duration`` seconds
     (the env's own truncation instead of the registration's 10,000 steps), :attr:`dt`,
     and checked argument types; with the default episode unchanged (the same trajectories
     bit for bit); ``metadata["render_fps"]`` of ``1 / dt`` (it was 25: videos at a
-    quarter of the flight's speed).
+    quarter of the flight's speed); sensor suites (``sensors=`` a name or a
+    ``SensorSuite``) and sensor faults, with ``info["measurement"]`` holding every channel
+    (the altitude too: 13 entries on ``"paper"``), ``measurement_stamp``,
+    ``measurement_time``, ``sensor_faults``, ``scheduled_sensor_faults`` and
+    ``plant["sensor_delay"]``, the paper's flights unchanged bit for bit. v1: the same
+    environment with ``sensors="small-uas"`` by default.
     """
+
+    #: The suite flown when ``sensors`` is None (``UASFault-v1``: ``"small-uas"``).
+    default_sensors: ClassVar[str] = "paper"
 
     # Gymnasium declares metadata as a plain attribute, so it cannot be a ClassVar here.
     #: ``render_fps`` is each instance's frames per second of flight, ``1 / dt``.
@@ -634,9 +762,11 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
-        _refuse_per_env(kwargs.get("wind"), kwargs.get("faults"))  # as given
-        config = EnvConfig.build(config, **kwargs)
-        _refuse_per_env(config.wind, config.faults)
+        _refuse_per_env(kwargs.get("wind"), kwargs.get("faults"),
+                        kwargs.get("sensors"))  # as given
+        config = with_default_sensors(EnvConfig.build(config, **kwargs),
+                                      self.default_sensors)
+        _refuse_per_env(config.wind, config.faults, config.sensors)
         self.render_mode = render_mode
         self.config = config
         self.flight = fl = FlightBatch(1, config)
@@ -646,9 +776,11 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
         self._limit = fl.episode_steps * fl.sim.substeps  # simulation steps per episode
         n_act = fl.n_actions
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(15 + n_act,),
+        self.observation_space = spaces.Box(-np.inf, np.inf,
+                                            shape=(len(fl.observation_names),),
                                             dtype=np.float32)
         self._scheduled: tuple[Fault, ...] = ()
+        self._scheduled_sensors: tuple[SensorFault, ...] = ()
         self._renderer: Any = None
         self._last_info: dict[str, Any] = {}
 
@@ -671,11 +803,13 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
         if unknown:
             raise ValueError(f"reset options: unknown keys {sorted(unknown)}; allowed: ['faults']")
         spec = options.get("faults", self.flight.faults)
-        check_faults(spec, "options['faults']")
-        self._scheduled = self.flight.reset_aircraft(0, spec, self.np_random)
+        check_faults(spec, "options['faults']", self.sensor_channels)
+        self._scheduled, self._scheduled_sensors = self.flight.reset_aircraft(
+            0, spec, self.np_random)
         self.flight.observe()
         info = self._info()
         info["scheduled_faults"] = self._scheduled
+        info["scheduled_sensor_faults"] = self._scheduled_sensors
         info["plant"] = self.plant.info()
         return self.flight.obs[0].copy(), info
 
@@ -714,6 +848,21 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+class UASFaultV1Env(UASFaultEnv):
+    """``UASFault-v1``: :class:`UASFaultEnv` flying the ``"small-uas"`` suite by default
+    (no vanes, no thrust gauge; :mod:`uasfault_env.sensors`). Every keyword, suite and
+    behaviour is ``UASFault-v0``'s."""
+
+    default_sensors: ClassVar[str] = "small-uas"
+
+
+def with_default_sensors(config: EnvConfig, name: str) -> EnvConfig:
+    """``config`` flying the suite ``name`` when its ``sensors`` is None."""
+    if config.sensors is None and name != "paper":
+        return EnvConfig.build(config, sensors=name)
+    return config
 
 
 def render_snapshot(info: dict[str, Any], actuators: ActuatorParams) -> dict[str, Any]:

@@ -51,6 +51,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from uasfault_env.sensor_faults import SensorFaultSampler
+
 __all__ = [
     "COL_END",
     "COL_FAULT",
@@ -478,6 +480,9 @@ class FaultSampler:
         effectiveness_range: Loss-of-effectiveness remaining fraction range.
         bias_range: Bias magnitude range, rad; the sign is +/- with equal probability.
         max_tries: Window redraws allowed when no target surface is free.
+        sensor_faults: Sensor faults to draw too (opt-in): a
+            :class:`~uasfault_env.sensor_faults.SensorFaultSampler`, drawn by the
+            environment after the actuator faults, from the same generator; None: none.
     """
 
     p_nominal: float = 0.2
@@ -494,8 +499,13 @@ class FaultSampler:
     effectiveness_range: tuple[float, float] = (0.0, 0.8)
     bias_range: tuple[float, float] = (math.radians(1.0), math.radians(6.0))
     max_tries: int = 20
+    sensor_faults: SensorFaultSampler | None = None
 
     def __post_init__(self) -> None:
+        if self.sensor_faults is not None and not isinstance(self.sensor_faults,
+                                                             SensorFaultSampler):
+            raise ValueError(f"FaultSampler 'sensor_faults' must be a SensorFaultSampler or "
+                             f"None, got {self.sensor_faults!r}")
         for name in ("p_nominal", "p_permanent", "p_lock_at_onset"):
             _check_probability(name, getattr(self, name))
         for name in ("max_faults", "max_tries"):

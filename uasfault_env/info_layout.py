@@ -2,16 +2,23 @@
 
 Every step the single environment packs one aircraft's numbers into a float64 row in one
 compiled call (:func:`uasfault_env.env.pack_rows`) and builds its ``info`` from it; the
-vector environment packs all N rows the same way and reads columns. :data:`INFO_LAYOUT`
-is the one table both sides derive from: the order of ``info``'s keys, which of them are
-packed (their offset and width in the row) and how each value is read back (``dtype``):
+vector environment packs all N rows the same way and reads columns. :func:`info_layout`
+of the suite's channels is the one table both sides derive from: the order of ``info``'s
+keys, which of them are packed (their offset and width in the row) and how each value is
+read back (``dtype``):
 
 * ``"float"``: the packed number itself (a Python float in the single env's info);
 * ``"kind"``: a fault kind code, read as its name in :data:`FAULT_KIND_NAMES`;
+* ``"sensor_kind"``: a sensor-fault kind code, read as its name in
+  :data:`~uasfault_env.sensor_faults.SENSOR_FAULT_NAMES`;
 * ``"reason"``: a termination code, read as its name in
   :data:`~uasfault_env.task.TERMINATION_REASONS`;
 * ``"array"``: not packed (width 0): an array handed to the reader as it is
-  (``measurement``, ``measurement_substeps``).
+  (``measurement``, ``measurement_stamp``, ``measurement_time``,
+  ``measurement_substeps``).
+
+Every segment but the last (``sensor_faults``, one entry per channel) has the same offset
+whatever the suite (:data:`INFO_LAYOUT` is the ``"paper"`` suite's table).
 
 The packing kernel writes each :class:`Segment` at its offset (the module constants below,
 ``STATE``, ``AIR``, ... are those offsets); :func:`row_reader` and :func:`read_batch` turn
@@ -20,6 +27,7 @@ rows back into ``info`` by the same table.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
@@ -29,11 +37,16 @@ from uasfault_env.actuators import CHANNELS
 from uasfault_env.dynamics import STATE_NAMES
 from uasfault_env.faults import FAULT_KINDS, PHYSICAL_SURFACES
 from uasfault_env.references import REFERENCE_NAMES
+from uasfault_env.sensor_faults import SENSOR_FAULT_NAMES
+from uasfault_env.sensors import SENSOR_CHANNELS
 from uasfault_env.task import REWARD_TERMS, TERMINATION_REASONS
 
 #: Fault kind names by code (0 = no fault), as ``info["faults"]`` reports them.
 FAULT_KIND_NAMES = ("none", *FAULT_KINDS)
-DTYPES = ("float", "kind", "reason", "array")
+DTYPES = ("float", "kind", "sensor_kind", "reason", "array")
+#: The unpacked arrays of the measurement segment, in ``info``'s order.
+MEASUREMENT_ARRAYS = ("measurement", "measurement_stamp", "measurement_time",
+                      "measurement_substeps")
 
 
 class Segment(NamedTuple):
@@ -70,13 +83,17 @@ def _layout(*specs: tuple[str, str | None, tuple[str, ...], str]) -> tuple[Segme
     return tuple(out)
 
 
-#: ``info``'s keys in order: (segment name, group, keys, dtype). The group's entries of
-#: consecutive segments form one dict.
-INFO_LAYOUT = _layout(
+def info_layout(channels: tuple[str, ...]) -> tuple[Segment, ...]:
+    """``info``'s keys in order for a suite of ``channels``: (segment name, group, keys,
+    dtype) with offsets. The group's entries of consecutive segments form one dict."""
+    return _layout(*_FIXED, ("sensor_faults", "sensor_faults", channels, "sensor_kind"))
+
+
+_FIXED: tuple[tuple[str, str | None, tuple[str, ...], str], ...] = (
     ("time", None, ("time",), "float"),  # s
     ("state", "true_state", STATE_NAMES, "float"),  # the 12 plant states, SI and rad
     ("air", "true_state", ("airspeed", "alpha", "beta"), "float"),  # m/s, rad, rad
-    ("measurement", None, ("measurement", "measurement_substeps"), "array"),
+    ("measurement", None, MEASUREMENT_ARRAYS, "array"),
     ("position", "actuators", CHANNELS, "float"),  # rad, throttle fraction
     ("command", "actuators", tuple(f"{c}_cmd" for c in CHANNELS), "float"),
     # the effective aileron (left - right) / 2 and elevator (left + right) / 2
@@ -89,9 +106,9 @@ INFO_LAYOUT = _layout(
     ("references", "references", REFERENCE_NAMES, "float"),
     ("termination", None, ("termination",), "reason"),
 )
+#: The ``"paper"`` suite's table.
+INFO_LAYOUT = info_layout(SENSOR_CHANNELS)
 SEGMENTS: Mapping[str, Segment] = {s.name: s for s in INFO_LAYOUT}
-#: Numbers in a packed row.
-ROW_WIDTH = INFO_LAYOUT[-1].stop
 # Offsets of the segments in the packed row (compile-time constants of the packing kernel).
 TIME = SEGMENTS["time"].offset
 STATE = SEGMENTS["state"].offset
@@ -105,14 +122,25 @@ FAULTS = SEGMENTS["faults"].offset
 TERMS = SEGMENTS["terms"].offset
 REFERENCES = SEGMENTS["references"].offset
 TERMINATION = SEGMENTS["termination"].offset
+SENSOR_FAULTS = SEGMENTS["sensor_faults"].offset
 _KIND_ARRAY = np.array(FAULT_KIND_NAMES, dtype=object)
+_SENSOR_KIND_ARRAY = np.array(SENSOR_FAULT_NAMES, dtype=object)
 _REASON_ARRAY = np.array(TERMINATION_REASONS, dtype=object)
 
 
-def _entries() -> list[tuple[str | None, list[tuple[str, Segment, int]]]]:
+def row_width(channels: tuple[str, ...]) -> int:
+    """Numbers in a packed row for a suite of ``channels``."""
+    return SENSOR_FAULTS + len(channels)
+
+
+Entries = list[tuple[str | None, list[tuple[str, Segment, int]]]]
+
+
+@functools.lru_cache(maxsize=16)
+def _entries(channels: tuple[str, ...]) -> Entries:
     """(group, [(key, segment, offset of the key)]) in ``info``'s order."""
-    out: list[tuple[str | None, list[tuple[str, Segment, int]]]] = []
-    for s in INFO_LAYOUT:
+    out: Entries = []
+    for s in info_layout(channels):
         items = [(k, s, s.offset + (j if s.width else 0)) for j, k in enumerate(s.keys)]
         if s.group is not None and out and out[-1][0] == s.group:
             out[-1][1].extend(items)
@@ -123,12 +151,14 @@ def _entries() -> list[tuple[str | None, list[tuple[str, Segment, int]]]]:
     return out
 
 
-def row_reader() -> Callable[..., dict[str, Any]]:
-    """A function ``read(values, measurement, measurement_substeps)`` making one
-    environment's ``info`` from a packed row as a list of floats (``row.tolist()``) and
-    the two measurement arrays (taken as they are).
+@functools.lru_cache(maxsize=16)
+def row_reader(channels: tuple[str, ...] = SENSOR_CHANNELS) -> Callable[..., dict[str, Any]]:
+    """A function ``read(values, measurement, measurement_stamp, measurement_time,
+    measurement_substeps)`` making one environment's ``info`` from a packed row as a list
+    of floats (``row.tolist()``) and the measurement arrays (taken as they are), for a
+    suite of ``channels``.
 
-    Its source is written from :data:`INFO_LAYOUT`: the row unpacked into locals, then one
+    Its source is written from :func:`info_layout`: the row unpacked into locals, then one
     dict display (three times faster to build than ``dict(zip(...))``, which matters on
     the single environment's step).
     """
@@ -137,31 +167,34 @@ def row_reader() -> Callable[..., dict[str, Any]]:
             return key
         if segment.dtype == "kind":
             return f"_kinds[int(v{offset})]"
+        if segment.dtype == "sensor_kind":
+            return f"_sensor_kinds[int(v{offset})]"
         if segment.dtype == "reason":
             return f"_reasons[int(v{offset})]"
         return f"v{offset}"
 
     parts = []
-    for group, items in _entries():
+    for group, items in _entries(channels):
         if group is None:
             key, segment, offset = items[0]
             parts.append(f"{key!r}: {value(key, segment, offset)}")
         else:
             inner = ", ".join(f"{k!r}: {value(k, s, o)}" for k, s, o in items)
             parts.append(f"{group!r}: {{{inner}}}")
-    arrays = [k for s in INFO_LAYOUT if s.dtype == "array" for k in s.keys]
-    unpack = ", ".join(f"v{j}" for j in range(ROW_WIDTH))
-    source = (f"def read(values, {', '.join(arrays)}):\n"
+    unpack = ", ".join(f"v{j}" for j in range(row_width(channels)))
+    source = (f"def read(values, {', '.join(MEASUREMENT_ARRAYS)}):\n"
               f"    ({unpack},) = values\n"
               f"    return {{{', '.join(parts)}}}\n")
-    namespace: dict[str, Any] = {"_kinds": FAULT_KIND_NAMES, "_reasons": TERMINATION_REASONS}
+    namespace: dict[str, Any] = {"_kinds": FAULT_KIND_NAMES, "_reasons": TERMINATION_REASONS,
+                                 "_sensor_kinds": SENSOR_FAULT_NAMES}
     exec(compile(source, f"<{__name__}.row_reader>", "exec"), namespace)
     read: Callable[..., dict[str, Any]] = namespace["read"]
     return read
 
 
-def read_batch(rows: np.ndarray, arrays: Mapping[str, np.ndarray]) -> dict[str, Any]:
-    """N environments' ``info`` from (N, :data:`ROW_WIDTH`) packed rows: every number an
+def read_batch(rows: np.ndarray, arrays: Mapping[str, np.ndarray],
+               channels: tuple[str, ...] = SENSOR_CHANNELS) -> dict[str, Any]:
+    """N environments' ``info`` from (N, :func:`row_width`) packed rows: every number an
     (N,) float64 array (names object arrays of str), ``arrays`` (the unpacked keys) as
     given; the same keys in the same order as :func:`row_reader`'s."""
     columns = rows.T.copy()  # each key's (N,) values contiguous
@@ -171,12 +204,14 @@ def read_batch(rows: np.ndarray, arrays: Mapping[str, np.ndarray]) -> dict[str, 
             return arrays[key]
         if segment.dtype == "kind":
             return _KIND_ARRAY[columns[offset].astype(np.int64)]
+        if segment.dtype == "sensor_kind":
+            return _SENSOR_KIND_ARRAY[columns[offset].astype(np.int64)]
         if segment.dtype == "reason":
             return _REASON_ARRAY[columns[offset].astype(np.int64)]
         return columns[offset]
 
     out: dict[str, Any] = {}
-    for group, items in _ENTRIES:
+    for group, items in _entries(channels):
         if group is None:
             key, segment, offset = items[0]
             out[key] = value(key, segment, offset)
@@ -184,5 +219,3 @@ def read_batch(rows: np.ndarray, arrays: Mapping[str, np.ndarray]) -> dict[str, 
             out[group] = {k: value(k, s, o) for k, s, o in items}
     return out
 
-
-_ENTRIES = _entries()

@@ -11,8 +11,9 @@ Per simulation step of ``dt`` starting at time ``t``, for every aircraft:
    same servos driven by the same commands, without faults: fault-detection ground truth);
 2. the Dryden turbulence advances one step (when on for that aircraft);
 3. the plant is integrated with RK4, surfaces, throttle and wind held over the step;
-4. the sensors sample the new state (every sub-step, so a detector can run at the
-   simulation rate): ``scale * truth + bias + std * noise`` per channel.
+4. the sensors of the aircraft's suite sample the new state (:mod:`uasfault_env.sensing`:
+   each channel at its rate, delay and lag; the ``"paper"`` suite's every sub-step, so a
+   detector can run at the simulation rate: ``scale * truth + bias + std * noise``).
 """
 
 from __future__ import annotations
@@ -47,7 +48,15 @@ from uasfault_env.dynamics import (
 from uasfault_env.faults import TABLE_WIDTH, Fault, compile_faults
 from uasfault_env.params import KERNEL_DTYPE, AerosondeParams
 from uasfault_env.randomness import NormalStream
-from uasfault_env.sensors import NOISE_WIDTH, SensorParams
+from uasfault_env.sensing import (
+    TRUTH_WIDTH,
+    SensorModel,
+    active_kinds,
+    sample_channels,
+    sense_truth,
+)
+from uasfault_env.sensor_faults import SensorFault, compile_sensor_faults
+from uasfault_env.sensors import SensorSuite
 from uasfault_env.uncertainty import RealisedPlant
 from uasfault_env.wind import (
     STATE_DIM,
@@ -70,16 +79,19 @@ def _advance(x: np.ndarray, pos: np.ndarray, healthy: np.ndarray, cmd: np.ndarra
              fstate: np.ndarray, kinds: np.ndarray, fault_buf: np.ndarray,
              fault_cursor: np.ndarray, turb: np.ndarray, gust: np.ndarray,
              sigma_w: np.ndarray, wind_buf: np.ndarray, wind_cursor: np.ndarray,
-             wind_ned: np.ndarray, kp_record: np.ndarray, std: np.ndarray, scale: np.ndarray,
-             bias: np.ndarray, sensor_buf: np.ndarray, sensor_cursor: np.ndarray,
-             meas: np.ndarray, air: np.ndarray) -> None:
+             wind_ned: np.ndarray, kp_record: np.ndarray, spec: np.ndarray, cal: np.ndarray,
+             sensor_state: np.ndarray, history: np.ndarray, sensor_table: np.ndarray,
+             sensor_kinds: np.ndarray, latest: np.ndarray, stamp: np.ndarray,
+             measured: np.ndarray, accel: bool, sensor_buf: np.ndarray,
+             sensor_cursor: np.ndarray, meas: np.ndarray, air: np.ndarray) -> None:
     work = np.empty((5, PLANT_STATES))
+    truth = np.empty(TRUTH_WIDTH)
     for i in range(x.shape[0]):
         kp = kp_record[i]  # this aircraft's airframe (see params.kernel_record)
         # This aircraft's rows, sliced once (a view per call, not per sub-step).
         xi, pi, cmd_i, gain_i, step_i = x[i], pos[i], cmd[i], gain[i], max_step[i]
         healthy_i, turb_i, gust_i, wind_i = healthy[i], turb[i], gust[i], wind_ned[i]
-        k, b, air_i = scale[i], bias[i], air[i]  # sensor scale factors and biases
+        air_i = air[i]
         turbulent = sigma_w[i] > 0.0
         for sub in range(substeps):
             aircraft_actuator_step(i, pos, cmd, t[i], dt, gain_i, step_i, lo, hi, table,
@@ -100,17 +112,13 @@ def _advance(x: np.ndarray, pos: np.ndarray, healthy: np.ndarray, cmd: np.ndarra
             air_i[1] = alpha
             air_i[2] = beta
             air_i[3] = thrust
-            row = sensor_buf[i, sensor_cursor[i]]
+            sense_truth(xi, air_i, wind_i, gust_i, aileron, elevator, pi[4], accel, kp,
+                        work[0], truth)
+            sample_channels(steps[i], dt, truth, spec[i], cal[i], sensor_state[i], history[i],
+                            sensor_table[i], sensor_buf[i, sensor_cursor[i]], latest[i],
+                            stamp[i], measured[i], meas[i, sub])
             sensor_cursor[i] += 1
-            out = meas[i, sub]
-            for j in range(3):
-                out[j] = k[j] * xi[3 + j] + b[j] + std[j] * row[j]  # u v w
-                out[3 + j] = k[3 + j] * xi[9 + j] + b[3 + j] + std[3 + j] * row[3 + j]  # p q r
-            out[6] = k[6] * xi[6] + b[6] + std[6] * row[6]  # phi
-            out[7] = k[7] * xi[7] + b[7] + std[7] * row[7]  # theta
-            for j in range(4):  # Va alpha beta thrust
-                out[8 + j] = k[8 + j] * air_i[j] + b[8 + j] + std[8 + j] * row[8 + j]
-            out[12] = k[12] * -xi[DOWN] + b[12] + std[12] * row[12]  # altitude
+        active_kinds(t[i], sensor_table[i], sensor_kinds[i])
 
 
 @njit(cache=True, parallel=True)
@@ -121,7 +129,9 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, healthy: np.nda
                     fault_buf: np.ndarray, fault_cursor: np.ndarray, turb: np.ndarray,
                     gust: np.ndarray, sigma_w: np.ndarray, wind_buf: np.ndarray,
                     wind_cursor: np.ndarray, wind_ned: np.ndarray, kp_record: np.ndarray,
-                    std: np.ndarray, scale: np.ndarray, bias: np.ndarray,
+                    spec: np.ndarray, cal: np.ndarray, sensor_state: np.ndarray,
+                    history: np.ndarray, sensor_table: np.ndarray, sensor_kinds: np.ndarray,
+                    latest: np.ndarray, stamp: np.ndarray, measured: np.ndarray, accel: bool,
                     sensor_buf: np.ndarray, sensor_cursor: np.ndarray, meas: np.ndarray,
                     air: np.ndarray) -> None:
     """:func:`_advance` over contiguous chunks of aircraft in parallel threads.
@@ -135,9 +145,10 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, healthy: np.nda
         _advance(x[a:b], pos[a:b], healthy[a:b], cmd[a:b], t[a:b], steps[a:b], dt, substeps,
                  gain[a:b], max_step[a:b], lo, hi, table[a:b], fstate[a:b], kinds[a:b],
                  fault_buf[a:b], fault_cursor[a:b], turb[a:b], gust[a:b], sigma_w[a:b],
-                 wind_buf[a:b], wind_cursor[a:b], wind_ned[a:b], kp_record[a:b], std,
-                 scale[a:b], bias[a:b], sensor_buf[a:b], sensor_cursor[a:b], meas[a:b],
-                 air[a:b])
+                 wind_buf[a:b], wind_cursor[a:b], wind_ned[a:b], kp_record[a:b], spec[a:b],
+                 cal[a:b], sensor_state[a:b], history[a:b], sensor_table[a:b],
+                 sensor_kinds[a:b], latest[a:b], stamp[a:b], measured[a:b], accel,
+                 sensor_buf[a:b], sensor_cursor[a:b], meas[a:b], air[a:b])
 
 
 class StepArgs(NamedTuple):
@@ -170,12 +181,19 @@ class StepArgs(NamedTuple):
     wind_cursor: np.ndarray  #: (N,) int64 next unread row of ``wind_buf``
     wind_ned: np.ndarray  #: (N, 3) steady wind, NED (m/s)
     kp_record: np.ndarray  #: (N,) airframes (:data:`~uasfault_env.params.KERNEL_DTYPE`)
-    std: np.ndarray  #: (13,) sensor noise standard deviations, shared
-    scale: np.ndarray  #: (N, 13) sensor scale factors
-    bias: np.ndarray  #: (N, 13) sensor biases
+    spec: np.ndarray  #: (N, C, SPEC_WIDTH) the channels (:class:`~uasfault_env.sensing.Spec`)
+    cal: np.ndarray  #: (N, C, CAL_WIDTH) their calibration on each plant
+    sensor_state: np.ndarray  #: (N, C, STATE_WIDTH) their lags, bias processes, schedule
+    history: np.ndarray  #: (N, H, C) the delayed channels' truth
+    sensor_table: np.ndarray  #: (N, capacity, SF_WIDTH) compiled sensor faults
+    sensor_kinds: np.ndarray  #: (N, C) int64 active sensor-fault kind per channel
+    latest: np.ndarray  #: (N, C) each channel's latest sample
+    stamp: np.ndarray  #: (N, C) when it arrived (s)
+    measured: np.ndarray  #: (N, C) the instant it measured (s)
+    accel: bool  #: whether the truth includes the specific force
     sensor_buf: np.ndarray  #: the sensor noise block
     sensor_cursor: np.ndarray  #: (N,) int64 next unread row of ``sensor_buf``
-    meas: np.ndarray  #: (N, substeps, 13) the step's measurements (``meas_sub``)
+    meas: np.ndarray  #: (N, substeps, C) the step's samples (``meas_sub``, NaN: none)
     air: np.ndarray  #: (N, 4) airspeed (m/s), alpha, beta (rad), thrust (N)
 
 
@@ -183,38 +201,44 @@ class Simulator:
     """N aircraft with actuators, faults, wind and sensors, advanced in one compiled call.
 
     Every aircraft flies its own plant (:class:`~uasfault_env.uncertainty.RealisedPlant`:
-    airframe, servo constants, sensor scale factors and biases), the nominal one built
-    from the arguments until :meth:`reset_aircraft` gives it another, and its own wind.
+    airframe, servo constants, sensor scale factors, biases and delays), the nominal one
+    built from the arguments until :meth:`reset_aircraft` gives it another, and its own
+    wind.
 
     Args:
         num: number of aircraft N.
-        airframe, actuators, sensors: nominal component parameters (travel limits and
-            noise levels are shared by every aircraft).
+        airframe, actuators: nominal component parameters (travel limits are shared by
+            every aircraft).
+        sensors: one :class:`~uasfault_env.sensors.SensorSuite` for all, or a sequence of
+            N with equal channels.
         wind: one :class:`~uasfault_env.wind.WindParams` for all, or a sequence of N.
         dt: simulation step (s).
         substeps: simulation steps per :meth:`step`.
 
-    Attributes (arrays, row i = aircraft i):
+    Attributes (arrays, row i = aircraft i; C the suite's channels):
         x: (N, 13) plant states (see :mod:`uasfault_env.dynamics`).
         pos, cmd: (N, 5) actuator positions and commands (rad; throttle fraction).
         healthy: (N, 4) where each control surface would be if healthy: the aircraft's
             servo model driven by ``cmd``, without faults (rad).
         t: (N,) time (s), ``steps * dt``; steps: (N,) simulation steps since reset.
         kinds: (N, 4) active fault kind code per physical surface.
-        meas_sub: (N, substeps, 13) measurements of the last step's sub-steps,
-            ``MEASUREMENT_NAMES`` order then barometric altitude (m); ``meas`` is the last.
+        sensing: the :class:`~uasfault_env.sensing.SensorModel` (channels, their states,
+            the latest samples and their stamps, the sensor faults).
+        meas_sub: (N, substeps, C) the samples each sub-step of the last step delivered
+            (NaN where a channel delivered none; after a reset, the reset's samples in
+            every row); ``meas`` (N, C): each channel's latest sample.
         air: (N, 4) true airspeed (m/s), alpha, beta (rad), thrust (N).
         gust: (N, 3) turbulence velocity, body axes (m/s); wind_ned: (N, 3) steady wind.
         sigma_w: (N,) vertical turbulence intensity (m/s; 0 = turbulence off).
         tau, rate: (N, 5) servo time constants (s) and rate limits (rad/s, throttle 1/s).
-        scale, bias: (N, 13) sensor scale factors and biases (``meas_sub`` order).
         plants: the N aircraft's :class:`~uasfault_env.uncertainty.RealisedPlant`.
         step_args: :class:`StepArgs`, the step kernel's arguments by name.
         winds: the N aircraft's :class:`~uasfault_env.wind.WindParams`.
     """
 
     def __init__(self, num: int, airframe: AerosondeParams, actuators: ActuatorParams,
-                 sensors: SensorParams, wind: WindParams | Sequence[WindParams], dt: float,
+                 sensors: SensorSuite | Sequence[SensorSuite],
+                 wind: WindParams | Sequence[WindParams], dt: float,
                  substeps: int = 1) -> None:
         self.num = num
         self.dt = float(dt)
@@ -222,11 +246,17 @@ class Simulator:
         self.winds = (wind,) * num if isinstance(wind, WindParams) else tuple(wind)
         if len(self.winds) != num or not all(isinstance(w, WindParams) for w in self.winds):
             raise ValueError(f"wind must be a WindParams or a sequence of {num}, got {wind!r}")
+        suites = (sensors,) * num if isinstance(sensors, SensorSuite) else tuple(sensors)
+        if len(suites) != num or not all(isinstance(s, SensorSuite) for s in suites):
+            raise ValueError(f"sensors must be a SensorSuite or a sequence of {num}, "
+                             f"got {sensors!r}")
+        self.sensing = SensorModel(suites, self.dt)
         self._turbulence = {w.turbulence: DrydenTurbulence(w, self.dt) for w in self.winds}
         self.sigma_w = np.array([vertical_intensity(w.turbulence) for w in self.winds])
         self.wind_ned = np.array([w.steady_ned for w in self.winds], dtype=np.float64)
-        self._nominal = RealisedPlant.nominal(airframe, actuators)
-        self.plants: list[RealisedPlant] = [self._nominal] * num
+        nominal = {s: RealisedPlant.nominal(airframe, actuators, s) for s in set(suites)}
+        self._nominal = [nominal[s] for s in suites]
+        self.plants: list[RealisedPlant] = list(self._nominal)
         kp = airframe.kernel()
         self._kernel_params = [kp] * num
         self._kernel_record = np.array([tuple(kp)] * num, dtype=KERNEL_DTYPE)
@@ -235,9 +265,6 @@ class Simulator:
         self.rate = np.tile(rate, (num, 1))
         self.gain = np.tile(servo_gains(tau, self.dt), (num, 1))
         self.max_step = np.tile(rate * self.dt, (num, 1))
-        self.std = sensors.std()
-        self.scale = np.ones((num, NOISE_WIDTH))
-        self.bias = np.zeros((num, NOISE_WIDTH))
         self.x = np.zeros((num, PLANT_STATES))
         self.pos = np.zeros((num, N_CHANNELS))
         self.healthy = np.zeros((num, N_SURFACES))
@@ -249,16 +276,19 @@ class Simulator:
         self.kinds = np.zeros((num, N_SURFACES), dtype=np.int64)
         self.turb = np.zeros((num, STATE_DIM))
         self.gust = np.zeros((num, 3))
-        self.meas_sub = np.zeros((num, self.substeps, NOISE_WIDTH))
+        self.meas_sub = np.zeros((num, self.substeps, len(self.sensing.channels)))
         self.air = np.zeros((num, 4))
         self.fault_noise = NormalStream(num, FAULT_CAPACITY)
         turbulent = bool((self.sigma_w > 0.0).any())
         self.wind_noise = NormalStream(num, STATE_DIM if turbulent else 0)
-        self.sensor_noise = NormalStream(num, NOISE_WIDTH)
+        self.sensor_noise = NormalStream(num, self.sensing.width)
+        self._truth = np.zeros(TRUTH_WIDTH)
+        self._work = np.zeros(PLANT_STATES)
         # The step kernel's arguments, built once (the arrays are updated in place, never
         # rebound): 31 attribute reads a step cost a microsecond for one aircraft. The
         # kernel is called with a plain tuple of the record (star-unpacking a NamedTuple
         # copies it into a tuple first: 0.35 us a call).
+        sen = self.sensing
         self.step_args = StepArgs(
             x=self.x, pos=self.pos, healthy=self.healthy, cmd=self.cmd, t=self.t,
             steps=self.steps, dt=self.dt, substeps=self.substeps, gain=self.gain,
@@ -267,17 +297,22 @@ class Simulator:
             fault_cursor=self.fault_noise.cursor, turb=self.turb, gust=self.gust,
             sigma_w=self.sigma_w, wind_buf=self.wind_noise.buffer,
             wind_cursor=self.wind_noise.cursor, wind_ned=self.wind_ned,
-            kp_record=self._kernel_record, std=self.std, scale=self.scale, bias=self.bias,
-            sensor_buf=self.sensor_noise.buffer, sensor_cursor=self.sensor_noise.cursor,
-            meas=self.meas_sub, air=self.air)
+            kp_record=self._kernel_record, spec=sen.spec, cal=sen.cal,
+            sensor_state=sen.state, history=sen.history, sensor_table=sen.table,
+            sensor_kinds=sen.kinds, latest=sen.latest, stamp=sen.stamp,
+            measured=sen.measured, accel=sen.accel, sensor_buf=self.sensor_noise.buffer,
+            sensor_cursor=self.sensor_noise.cursor, meas=self.meas_sub, air=self.air)
         self._kernel_args: tuple[Any, ...] = tuple(self.step_args)
 
     @property
     def meas(self) -> np.ndarray:
-        """(N, 13) the last sub-step's measurements: a view of :attr:`meas_sub`, made on
-        each read (an attribute holding the view would not survive a copy: pickle and
-        deepcopy copy a view's numbers, not its link to the array it views)."""
-        return self.meas_sub[:, -1, :]
+        """(N, C) each channel's latest sample (:attr:`sensing`'s ``latest``)."""
+        return self.sensing.latest
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """The sensor channels (C), in the order of :attr:`meas` and :attr:`meas_sub`."""
+        return self.sensing.channels
 
     def set_plant(self, index: int, plant: RealisedPlant) -> None:
         """Give aircraft ``index`` the airframe, servo constants and sensor calibration of
@@ -293,12 +328,13 @@ class Simulator:
         self.rate[index] = rate
         self.gain[index] = servo_gains(tau, self.dt)
         self.max_step[index] = rate * self.dt
-        self.scale[index] = plant.sensor_scale
-        self.bias[index] = plant.sensor_bias
+        self.sensing.calibrate(index, plant.sensor_scale, plant.sensor_bias,
+                               plant.sensor_delay)
 
     def reset_aircraft(self, index: int, state: np.ndarray, surfaces: np.ndarray,
                        faults: Sequence[Fault], rng: np.random.Generator,
-                       plant: RealisedPlant | None = None) -> None:
+                       plant: RealisedPlant | None = None,
+                       sensor_faults: Sequence[SensorFault] = ()) -> None:
         """Put aircraft ``index`` at ``state`` with actuators at ``surfaces`` and new faults.
 
         The velocity of ``state`` is taken relative to the air (a trim state); the local
@@ -306,9 +342,11 @@ class Simulator:
         aircraft's plant from now on (None: the nominal one).
 
         ``rng`` seeds this aircraft's fault, wind and sensor streams (spawned children, so
-        each stream is independent of how much the others draw) and the turbulence state.
+        each stream is independent of how much the others draw), the turbulence state and
+        the sensors' turn-on biases and initial errors.
         """
-        self.set_plant(index, plant or self._nominal)
+        sensor_table = compile_sensor_faults(sensor_faults, self.channels)
+        self.set_plant(index, plant or self._nominal[index])
         fault_rng, wind_rng, sensor_rng = rng.spawn(3)
         self.x[index] = state
         self.pos[index] = surfaces
@@ -337,14 +375,16 @@ class Simulator:
         x[U:W + 1] += wind_body + self.gust[index]
         self.air[index] = air_outputs(self.x[index], self.wind_ned[index], self.gust[index],
                                       self._kernel_params[index])
-        self._sample_sensors(index)
-
-    def _sample_sensors(self, index: int) -> None:
-        """Measure aircraft ``index`` without advancing it (the reset observation)."""
-        row = self.sensor_noise.take(index)
-        x = self.x[index]
-        truth = np.concatenate([x[3:6], x[9:12], x[6:8], self.air[index], [-x[DOWN]]])
-        self.meas_sub[index] = self.scale[index] * truth + self.bias[index] + self.std * row
+        # Turn-on biases and initial errors before the stream takes the generator over.
+        sen = self.sensing
+        init = sensor_rng.standard_normal(sen.init_draws(index))
+        pos = self.pos[index]
+        sense_truth(x, self.air[index], self.wind_ned[index], self.gust[index],
+                    0.5 * (pos[0] - pos[1]), 0.5 * (pos[2] + pos[3]), pos[4], sen.accel,
+                    self._kernel_record[index], self._work, self._truth)
+        sen.reset(index, self._truth, init, sensor_table, self.sensor_noise.take(index),
+                  self.meas_sub[index, -1])
+        self.meas_sub[index] = self.meas_sub[index, -1]
 
     def step(self) -> None:
         """Advance every aircraft by ``substeps`` steps with the commands in ``cmd``."""

@@ -21,6 +21,7 @@ so the reward lies in ``[alive - w_airspeed - w_altitude - w_roll - 4 w_effort, 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from enum import IntEnum
 from typing import NamedTuple
@@ -31,7 +32,7 @@ from numba import njit
 from uasfault_env.dynamics import DOWN, PHI, THETA
 from uasfault_env.param_checks import store_floats
 from uasfault_env.references import REFERENCE_NAMES
-from uasfault_env.sensors import MEASUREMENT_NAMES, SENSOR_CHANNELS
+from uasfault_env.sensors import MEASUREMENT_NAMES
 
 
 class RewardTerm(IntEnum):
@@ -235,28 +236,55 @@ def evaluate(x: np.ndarray, air: np.ndarray, refs: np.ndarray, action: np.ndarra
         reason[i] = code
 
 
-#: The observation's entries before the previous action: the measurements, then the
-#: errors to the references (measured minus reference).
+#: The ``"paper"`` suite's observation entries before the previous action: its
+#: measurements, then the errors to the references (measured minus reference).
 OBSERVATION_NAMES = (*MEASUREMENT_NAMES, "airspeed_error", "altitude_error", "roll_error")
+#: The errors to the references, after the channels in every observation.
+ERROR_NAMES = ("airspeed_error", "altitude_error", "roll_error")
 #: Columns of the references (``refs``), as :data:`~uasfault_env.references.REFERENCE_NAMES`.
 R_AIRSPEED, R_ALTITUDE, R_ROLL = (REFERENCE_NAMES.index(n)
                                   for n in ("airspeed", "altitude", "roll"))
-_M_AIRSPEED, _M_ALTITUDE, _M_PHI = (SENSOR_CHANNELS.index(n)
-                                    for n in ("airspeed", "altitude", "phi"))
-_MEASURED = len(MEASUREMENT_NAMES)
-_ERRORS = OBSERVATION_NAMES.index("airspeed_error")
-_ACTIONS = len(OBSERVATION_NAMES)
+#: The channels the errors measure (airspeed, altitude, roll).
+ERROR_CHANNELS = ("airspeed", "altitude", "phi")
+#: The channel the observation holds only as its error (the barometric altitude).
+ERROR_ONLY = "altitude"
+
+
+def observed_channels(channels: Sequence[str]) -> tuple[str, ...]:
+    """The channels of a suite the observation holds: all but the barometric altitude
+    (which it holds as ``altitude_error``)."""
+    return tuple(c for c in channels if c != ERROR_ONLY)
+
+
+def observation_names(channels: Sequence[str], actions: Sequence[str]) -> tuple[str, ...]:
+    """Every entry of the observation of a suite of ``channels`` with the action
+    components ``actions``: the observed channels (:func:`observed_channels`), the errors
+    to the references (:data:`ERROR_NAMES`), then the previous action (``prev_<component>``)."""
+    return (*observed_channels(channels), *ERROR_NAMES, *(f"prev_{a}" for a in actions))
+
+
+def observation_columns(channels: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """The channel indices :func:`observe` copies into the observation, and those of the
+    errors' channels (:data:`ERROR_CHANNELS`)."""
+    names = tuple(channels)
+    observed = np.array([names.index(c) for c in observed_channels(names)], dtype=np.int64)
+    errors = np.array([names.index(c) for c in ERROR_CHANNELS], dtype=np.int64)
+    return observed, errors
 
 
 @njit(cache=True)
-def observe(meas: np.ndarray, refs: np.ndarray, action: np.ndarray, out: np.ndarray) -> None:
-    """Fill the (N, 15 + A) float32 observations (layout in the environment's docstring)."""
+def observe(meas: np.ndarray, observed: np.ndarray, errors: np.ndarray, refs: np.ndarray,
+            action: np.ndarray, out: np.ndarray) -> None:
+    """Fill the (N, K + 3 + A) float32 observations: the latest samples ``meas`` (N, C) of
+    the ``observed`` channels (K), the errors to the references of the channels
+    ``errors`` (airspeed, altitude, roll), then the previous action (N, A)."""
     n, a = action.shape
+    k = observed.shape[0]
     for i in range(n):
-        for j in range(_MEASURED):
-            out[i, j] = meas[i, j]
-        out[i, _ERRORS] = meas[i, _M_AIRSPEED] - refs[i, R_AIRSPEED]
-        out[i, _ERRORS + 1] = meas[i, _M_ALTITUDE] - refs[i, R_ALTITUDE]
-        out[i, _ERRORS + 2] = meas[i, _M_PHI] - refs[i, R_ROLL]
+        for j in range(k):
+            out[i, j] = meas[i, observed[j]]
+        out[i, k] = meas[i, errors[0]] - refs[i, R_AIRSPEED]
+        out[i, k + 1] = meas[i, errors[1]] - refs[i, R_ALTITUDE]
+        out[i, k + 2] = meas[i, errors[2]] - refs[i, R_ROLL]
         for j in range(a):
-            out[i, _ACTIONS + j] = action[i, j]
+            out[i, k + 3 + j] = action[i, j]

@@ -20,24 +20,29 @@ group              realised value
                    ``cg_x + cg * chord * U`` (a fraction of the mean aerodynamic chord)
 ``servo``          each channel's servo time constant and rate limit (5 channels,
                    drawn apart): ``tau * (1 + servo U)``, ``rate * (1 + servo U)``
-``sensor_scale``   each sensed channel's scale factor (:data:`~uasfault_env.sensors.
-                   SENSOR_CHANNELS`): ``1 + sensor_scale U``
-``sensor_bias``    each sensed channel's bias: ``sensor_bias * sigma * U``, ``sigma`` the
-                   channel's noise standard deviation (:class:`~uasfault_env.sensors.
-                   SensorParams`), or the paper's where that one is 0 (noise off)
+``sensor_scale``   each channel's scale factor (the suite's channels, :mod:`uasfault_env.
+                   sensors`): ``1 + sensor_scale U``
+``sensor_bias``    each channel's bias: ``sensor_bias * sigma * U``, ``sigma`` the
+                   channel's scale of error (its noise standard deviation, else its
+                   Gauss-Markov spread: :meth:`~uasfault_env.sensors.SensorSuite.sigma`),
+                   or its preset's with the noise on where that one is 0 (noise off)
+``sensor_delay``   each channel group's delay: ``delay * (1 + sensor_delay U)``, one draw
+                   per group carried (quantised to the simulation step when flown)
 =================  ====================================================================
 
 The sensors then measure ``scale * truth + bias + std * noise`` (:mod:`uasfault_env.
 sensors`). A single number ``s`` stands for :meth:`PlantUncertainty.from_spread`:
-``s`` in every plant group, ``s / 10`` in the scale factors and ``10 s`` noise standard
-deviations of bias (10 % gives 1 % scale factors and biases of one standard deviation).
+``s`` in every plant group and the delays, ``s / 10`` in the scale factors and ``10 s``
+noise standard deviations of bias (10 % gives 1 % scale factors, biases of one standard
+deviation and delays 10 % off).
 
-Draws. :meth:`PlantUncertainty.draw` takes :data:`N_DRAWS` uniforms from the generator in
+Draws. :meth:`PlantUncertainty.draw` takes :func:`n_draws` uniforms from the generator in
 one call, in the order of the table (the fields of :data:`AERO_FIELDS`,
 :data:`CONTROL_FIELDS`, :data:`MASS_FIELDS`, CG x then z, the 5 time constants, the 5 rate
-limits, the 13 scale factors, the 13 biases), whatever the spreads: a group's realised
-values do not depend on the other groups' spreads. The environment gives the plant its
-own child of the episode's generator, and draws nothing at all when every spread is 0.
+limits, a scale factor and a bias per channel, a delay per channel group), whatever the
+spreads: a group's realised values do not depend on the other groups' spreads. The
+environment gives the plant its own child of the episode's generator, and draws nothing at
+all when every spread is 0.
 """
 
 from __future__ import annotations
@@ -51,7 +56,7 @@ import numpy as np
 
 from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.params import AerosondeParams
-from uasfault_env.sensors import SENSOR_CHANNELS, SensorParams
+from uasfault_env.sensors import GROUPS, SensorSuite, channel_sigma_fallback
 
 #: The ``aero`` group: aerodynamic derivatives (and the Oswald factor) of
 #: :class:`~uasfault_env.params.AerosondeParams`, control derivatives excluded.
@@ -62,11 +67,16 @@ AERO_FIELDS = ("cl0", "cl_alpha", "cl_q", "cl_alpha_dot", "cd_min", "oswald", "c
 CONTROL_FIELDS = ("cl_de", "cd_de", "cd_da", "cy_da", "cm_de", "cl_da", "cn_da")
 #: The ``mass`` group: mass and inertia tensor.
 MASS_FIELDS = ("mass", "jx", "jy", "jz", "jxz")
-#: Uniform draws per realised plant.
-N_DRAWS = (len(AERO_FIELDS) + len(CONTROL_FIELDS) + len(MASS_FIELDS) + 2
-           + 2 * len(CHANNELS) + 2 * len(SENSOR_CHANNELS))
+#: Uniform draws per realised plant before the sensors'.
+AIRFRAME_DRAWS = (len(AERO_FIELDS) + len(CONTROL_FIELDS) + len(MASS_FIELDS) + 2
+                  + 2 * len(CHANNELS))
 #: Groups whose spread is relative and must stay below 1 (a sign must not flip).
-_RELATIVE = ("aero", "control", "mass", "servo", "sensor_scale")
+_RELATIVE = ("aero", "control", "mass", "servo", "sensor_scale", "sensor_delay")
+
+
+def n_draws(sensors: SensorSuite) -> int:
+    """Uniform draws per realised plant flying ``sensors``."""
+    return AIRFRAME_DRAWS + 2 * len(sensors.channels) + len(sensors.groups())
 
 
 @dataclass(frozen=True)
@@ -82,6 +92,7 @@ class PlantUncertainty:
         servo: relative spread of servo time constants and rate limits, in [0, 1).
         sensor_scale: relative spread of the sensor scale factors, in [0, 1).
         sensor_bias: sensor bias, in noise standard deviations of its channel, >= 0.
+        sensor_delay: relative spread of the sensor delays, in [0, 1).
     """
 
     aero: float = 0.0
@@ -91,6 +102,7 @@ class PlantUncertainty:
     servo: float = 0.0
     sensor_scale: float = 0.0
     sensor_bias: float = 0.0
+    sensor_delay: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -109,8 +121,9 @@ class PlantUncertainty:
 
     @classmethod
     def from_spread(cls, spread: float) -> PlantUncertainty:
-        """One relative spread ``s`` (in [0, 1)): ``s`` for the airframe and servo groups,
-        ``s / 10`` for the sensor scale factors, ``10 s`` standard deviations of bias."""
+        """One relative spread ``s`` (in [0, 1)): ``s`` for the airframe and servo groups
+        and the sensor delays, ``s / 10`` for the sensor scale factors, ``10 s`` standard
+        deviations of bias."""
         if isinstance(spread, bool) or not isinstance(spread, (int, float, np.integer,
                                                                np.floating)):
             raise ValueError(f"plant_uncertainty must be a number in [0, 1) or a "
@@ -119,7 +132,7 @@ class PlantUncertainty:
         if not (math.isfinite(s) and 0.0 <= s < 1.0):
             raise ValueError(f"plant_uncertainty: a single spread must be in [0, 1), got {s!r}")
         return cls(aero=s, control=s, mass=s, cg=s, servo=s, sensor_scale=s / 10.0,
-                   sensor_bias=10.0 * s)
+                   sensor_bias=10.0 * s, sensor_delay=s)
 
     @property
     def enabled(self) -> bool:
@@ -137,10 +150,10 @@ class PlantUncertainty:
                              f"{limit:.4f}")
 
     def draw(self, rng: np.random.Generator, airframe: AerosondeParams,
-             actuators: ActuatorParams, sensors: SensorParams) -> RealisedPlant:
-        """One realised plant about the nominal ``airframe``, ``actuators`` and the
-        ``sensors``' noise levels (:data:`N_DRAWS` uniforms from ``rng``)."""
-        u = iter(rng.uniform(-1.0, 1.0, size=N_DRAWS).tolist())
+             actuators: ActuatorParams, sensors: SensorSuite) -> RealisedPlant:
+        """One realised plant about the nominal ``airframe``, ``actuators`` and
+        ``sensors`` (:func:`n_draws` uniforms from ``rng``)."""
+        u = iter(rng.uniform(-1.0, 1.0, size=n_draws(sensors)).tolist())
         changes: dict[str, Any] = {}
         for names, spread in ((AERO_FIELDS, self.aero), (CONTROL_FIELDS, self.control),
                               (MASS_FIELDS, self.mass)):
@@ -152,12 +165,17 @@ class PlantUncertainty:
         tau, rate, _, _ = actuators.arrays()
         tau_r = tuple(float(v) * (1.0 + self.servo * next(u)) for v in tau)
         rate_r = tuple(float(v) * (1.0 + self.servo * next(u)) for v in rate)
-        scale = tuple(1.0 + self.sensor_scale * next(u) for _ in SENSOR_CHANNELS)
-        std = sensors.std()
-        unit = np.where(std > 0.0, std, SensorParams().std()).tolist()
-        bias = tuple(self.sensor_bias * sigma * next(u) for sigma in unit)
+        channels = sensors.channels
+        scale = tuple(1.0 + self.sensor_scale * next(u) for _ in channels)
+        sigma = sensors.sigma()
+        unit = np.where(sigma > 0.0, sigma, channel_sigma_fallback(channels)).tolist()
+        bias = tuple(self.sensor_bias * s * next(u) for s in unit)
+        delay: list[float] = []
+        for name, group in sensors.groups():
+            d = group.delay * (1.0 + self.sensor_delay * next(u))
+            delay.extend([d] * len(GROUPS[name]))
         return RealisedPlant(dataclasses.replace(airframe, **changes), tau_r, rate_r, scale,
-                             bias)
+                             bias, tuple(delay))
 
 
 def _pd_limit(airframe: AerosondeParams) -> float:
@@ -174,8 +192,9 @@ class RealisedPlant:
         airframe: the realised airframe.
         tau: servo time constant per actuator channel (``CHANNELS`` order), s.
         rate: servo rate limit per channel, rad/s (throttle 1/s).
-        sensor_scale: scale factor per sensed channel (``SENSOR_CHANNELS`` order).
-        sensor_bias: bias per sensed channel, in that channel's unit.
+        sensor_scale: scale factor per channel of the suite flown (its order).
+        sensor_bias: bias per channel, in that channel's unit.
+        sensor_delay: delay per channel, s (before the simulation step quantises it).
     """
 
     airframe: AerosondeParams
@@ -183,30 +202,36 @@ class RealisedPlant:
     rate: tuple[float, ...]
     sensor_scale: tuple[float, ...]
     sensor_bias: tuple[float, ...]
+    sensor_delay: tuple[float, ...]
 
     def __post_init__(self) -> None:
         for name, n in (("tau", len(CHANNELS)), ("rate", len(CHANNELS)),
-                        ("sensor_scale", len(SENSOR_CHANNELS)),
-                        ("sensor_bias", len(SENSOR_CHANNELS))):
+                        ("sensor_bias", len(self.sensor_scale)),
+                        ("sensor_delay", len(self.sensor_scale))):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"RealisedPlant.{name} must have {n} entries, "
                                  f"got {len(getattr(self, name))}")
 
     @classmethod
-    def nominal(cls, airframe: AerosondeParams, actuators: ActuatorParams) -> RealisedPlant:
-        """The plant as configured: nominal servos and ideal sensor scale and bias."""
+    def nominal(cls, airframe: AerosondeParams, actuators: ActuatorParams,
+                sensors: SensorSuite) -> RealisedPlant:
+        """The plant as configured: nominal servos, ideal sensor scale and bias, the
+        sensors' nominal delays."""
         tau, rate, _, _ = actuators.arrays()
-        ones = (1.0,) * len(SENSOR_CHANNELS)
-        zeros = (0.0,) * len(SENSOR_CHANNELS)
-        return cls(airframe, tuple(tau.tolist()), tuple(rate.tolist()), ones, zeros)
+        n = len(sensors.channels)
+        delay = tuple(sensors.channel_values("delay").tolist())
+        return cls(airframe, tuple(tau.tolist()), tuple(rate.tolist()), (1.0,) * n,
+                   (0.0,) * n, delay)
 
     def info(self) -> dict[str, Any]:
         """``info["plant"]``: ``airframe``, ``actuators`` (``tau``, ``rate``: (5,) arrays),
-        ``sensor_scale`` and ``sensor_bias`` ((13,) arrays), fresh copies."""
+        ``sensor_scale``, ``sensor_bias`` and ``sensor_delay`` ((C,) arrays, the suite's
+        channels), fresh copies."""
         return {"airframe": self.airframe,
                 "actuators": {"tau": np.array(self.tau), "rate": np.array(self.rate)},
                 "sensor_scale": np.array(self.sensor_scale),
-                "sensor_bias": np.array(self.sensor_bias)}
+                "sensor_bias": np.array(self.sensor_bias),
+                "sensor_delay": np.array(self.sensor_delay)}
 
 
 def as_uncertainty(value: object) -> PlantUncertainty:

@@ -23,7 +23,7 @@ Example:
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -33,10 +33,16 @@ from gymnasium.vector.utils import batch_space
 
 from uasfault_env.actuators import CHANNELS
 from uasfault_env.config import EnvConfig, FaultSpec, check_faults, per_env_specs
-from uasfault_env.env import FlightBatch, FlightEnv, info_row, render_snapshot
+from uasfault_env.env import (
+    FlightBatch,
+    FlightEnv,
+    info_row,
+    render_snapshot,
+    with_default_sensors,
+)
 from uasfault_env.faults import Fault
 from uasfault_env.references import ReferenceSchedule
-from uasfault_env.sensors import SENSOR_CHANNELS
+from uasfault_env.sensor_faults import SensorFault
 from uasfault_env.uncertainty import RealisedPlant
 from uasfault_env.validation import check_actions, check_int
 
@@ -85,13 +91,18 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
 
     **Info**: the single env's keys as arrays, row i = environment i, each followed by a
     ``_key`` boolean mask (Gymnasium's vector layout): scalars become (N,) arrays (names
-    are object arrays of str), ``measurement`` is (N, 12), ``measurement_substeps``
-    (N, substeps, 13); ``true_state``, ``actuators``, ``faults``, ``reward_terms`` and
-    ``references`` are dicts of (N,) arrays. ``scheduled_faults`` (object array of fault
-    tuples) and ``plant`` (``airframe`` an object array; ``actuators`` with ``tau`` and
-    ``rate`` (N, 5); ``sensor_scale`` and ``sensor_bias`` (N, 13)) are present, and masked,
-    for the environments that reset in that call (rows of the others are None or 0, as
+    are object arrays of str), ``measurement``, ``measurement_stamp`` and
+    ``measurement_time`` are (N, C), ``measurement_substeps`` (N, substeps, C);
+    ``true_state``, ``actuators``, ``faults``, ``reward_terms``, ``references`` and
+    ``sensor_faults`` are dicts of (N,) arrays. ``scheduled_faults`` and
+    ``scheduled_sensor_faults`` (object arrays of fault tuples) and ``plant`` (``airframe``
+    an object array; ``actuators`` with ``tau`` and ``rate`` (N, 5); ``sensor_scale``,
+    ``sensor_bias`` and ``sensor_delay`` (N, C)) are present, and masked, for the
+    environments that reset in that call (rows of the others are None or 0, as
     Gymnasium's ``SyncVectorEnv`` fills them).
+
+    **Sensors**: one suite for all, or (``sensors=[...]``) one per environment, whose
+    channels must be equal (``ValueError`` otherwise).
 
     **Seeding**: ``reset(seed=s)`` gives environment i the generator ``seeding.np_random(s
     + i)`` (a list of N seeds also works), exactly as a single env reset with seed
@@ -122,6 +133,8 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
     #: ``render_fps`` and ``autoreset_mode`` are each instance's (``1 / dt``, its mode).
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"],  # noqa: RUF012
                                 "render_fps": 100, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    #: The suite flown when ``sensors`` is None (``UASFault-v1``: ``"small-uas"``).
+    default_sensors: ClassVar[str] = "paper"
 
     def __init__(
         self,
@@ -148,7 +161,8 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self.num_envs = num_envs
         self.render_mode = render_mode
         self.autoreset_mode = mode
-        self.flight = fl = FlightBatch(num_envs, config, **kwargs)
+        config = with_default_sensors(EnvConfig.build(config, **kwargs), self.default_sensors)
+        self.flight = fl = FlightBatch(num_envs, config)
         # One frame per control step, as the single env (real-time videos).
         self.metadata = {**self.metadata, "autoreset_mode": mode,
                          "render_fps": round(1.0 / fl.control_dt)}
@@ -158,7 +172,8 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
                                   else min(max_episode_steps, fl.episode_steps))
         n_act = fl.n_actions
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(15 + n_act,),
+        self.single_observation_space = spaces.Box(-np.inf, np.inf,
+                                                   shape=(len(fl.observation_names),),
                                                    dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -167,6 +182,7 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self._ended = np.zeros(num_envs, dtype=np.bool_)  # episode over, not reset yet
         self._scheduled: list[tuple[Fault, ...]] = [()] * num_envs
+        self._scheduled_sensors: list[tuple[SensorFault, ...]] = [()] * num_envs
         self._reset_once = False
         self._renderer: Any = None
         self._last_info: dict[str, Any] = {}
@@ -179,9 +195,9 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
                 raise ValueError(f"{field}: a per-environment list needs num_envs="
                                  f"{self.num_envs} specs, got {len(spec)}")
             for k, s in enumerate(spec):
-                check_faults(s, f"{field}[{k}]")
+                check_faults(s, f"{field}[{k}]", self.sensor_channels)
             return list(spec)
-        check_faults(spec, field)
+        check_faults(spec, field, self.sensor_channels)
         return [spec] * self.num_envs  # type: ignore[list-item]
 
     @property
@@ -324,7 +340,8 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         for i in rows.tolist():
             gen = self._generators[i]
             assert gen is not None
-            self._scheduled[i] = self.flight.reset_aircraft(i, specs[i], gen)
+            self._scheduled[i], self._scheduled_sensors[i] = self.flight.reset_aircraft(
+                i, specs[i], gen)
         self._elapsed[rows] = 0
         self._ended[rows] = False
 
@@ -333,20 +350,33 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         return out
 
     def _reset_info(self, rows: np.ndarray) -> dict[str, Any]:
-        """``scheduled_faults`` and ``plant`` of the environments in ``rows``, masked."""
-        n = self.num_envs
+        """``scheduled_faults``, ``scheduled_sensor_faults`` and ``plant`` of the
+        environments in ``rows``, masked."""
+        n, c = self.num_envs, len(self.sensor_channels)
         scheduled = np.full(n, None, dtype=object)
+        scheduled_sensors = np.full(n, None, dtype=object)
         airframe = np.full(n, None, dtype=object)
         tau, rate = np.zeros((n, len(CHANNELS))), np.zeros((n, len(CHANNELS)))
-        scale, bias = np.zeros((n, len(SENSOR_CHANNELS))), np.zeros((n, len(SENSOR_CHANNELS)))
+        scale, bias, delay = np.zeros((n, c)), np.zeros((n, c)), np.zeros((n, c))
         plants = self.flight.sim.plants
         for i in rows.tolist():
             scheduled[i] = self._scheduled[i]
+            scheduled_sensors[i] = self._scheduled_sensors[i]
             p = plants[i]
             airframe[i] = p.airframe
             tau[i], rate[i], scale[i], bias[i] = p.tau, p.rate, p.sensor_scale, p.sensor_bias
+            delay[i] = p.sensor_delay
         mask = np.zeros(n, dtype=np.bool_)
         mask[rows] = True
         plant = {"airframe": airframe, "actuators": {"tau": tau, "rate": rate},
-                 "sensor_scale": scale, "sensor_bias": bias}
-        return with_masks({"scheduled_faults": scheduled, "plant": plant}, mask)
+                 "sensor_scale": scale, "sensor_bias": bias, "sensor_delay": delay}
+        return with_masks({"scheduled_faults": scheduled,
+                           "scheduled_sensor_faults": scheduled_sensors, "plant": plant},
+                          mask)
+
+
+class UASFaultV1VectorEnv(UASFaultVectorEnv):
+    """``UASFault-v1`` as a vector environment: :class:`UASFaultVectorEnv` flying the
+    ``"small-uas"`` suite by default."""
+
+    default_sensors: ClassVar[str] = "small-uas"
