@@ -12,9 +12,9 @@ flights it survives, which differ between controllers). Every number is determin
 the scenarios' seeds (the environment and the controller are seeded from the scenario; the
 order of the scenarios and the number of workers do not matter).
 
-Each scenario's flight: ``gym.make("UASFault-v0", faults=list(s.faults), wind=s.turbulence,
+Each scenario's flight: ``gym.make("UASFault-v0", faults=s.env_faults, wind=s.turbulence,
 action_mode=<the controller's>, duration=s.duration, plant_uncertainty=s.plant_uncertainty
-or None)`` (the episode lasts ``s.duration``),
+or None, sensors=s.sensors)`` (the episode lasts ``s.duration``),
 wrapped in :class:`detectors.wrappers.UKFBankObservation` when ``detector=True``; then
 ``env.reset(seed=s.seed)``, ``controller.reset(seed=s.seed)`` and one ``controller.act``
 per step until termination or the time limit. The action mode is the controller's
@@ -30,7 +30,8 @@ Per-scenario result fields (:data:`RESULT_FIELDS`)
     ======================  ===============================================================
     controller, scenario    names; ``seed``, ``turbulence``, ``plant_uncertainty``,
                             ``condition``, ``duration`` (s), ``faults`` (Fault keyword
-                            dicts), ``kinds`` copied from the scenario
+                            dicts), ``kinds``, ``sensors`` (the suite's preset name)
+                            copied from the scenario
     recoverable             the scenario's recoverability label
     survived                no termination before the time limit
     termination             the env's reason ("" when survived): ground, airspeed, alpha,
@@ -80,6 +81,7 @@ from detectors.metrics import RunRecorder
 from detectors.metrics import evaluate as detector_figures
 from detectors.wrappers import DETECTOR_OBSERVATION, UKFBankObservation
 from uasfault_env.env import UASFaultEnv
+from uasfault_env.sensors import SensorSuite, suite_name
 from uasfault_env.task import TaskParams
 
 __all__ = [
@@ -102,7 +104,7 @@ CONTROLLER_SPECS = ("pid", "ftpid", "sb3:PATH")
 """Controller specification strings :func:`make_factory` understands."""
 RESULT_FIELDS = (
     "controller", "scenario", "seed", "turbulence", "plant_uncertainty", "condition",
-    "duration", "faults", "kinds",
+    "duration", "faults", "kinds", "sensors",
     "recoverable", "survived", "termination", "time_flown", "airspeed_error",
     "altitude_error", "roll_error", "effort", "reward", "detector", "detection_delay",
     "detected", "false_alarms", "missed_detections", "hours",
@@ -123,20 +125,20 @@ class ControllerUnavailableError(RuntimeError):
     """A controller named by a spec string cannot be built here (missing module or file)."""
 
 
-def _pid() -> Controller:
+def _pid(sensors: str = "paper") -> Controller:
     from agents.pid import PIDAutopilot
 
-    return PIDAutopilot()
+    return PIDAutopilot(sensors=sensors)
 
 
-def _ftpid() -> Controller:
+def _ftpid(sensors: str = "paper") -> Controller:
     try:
         from agents.ftpid import FaultTolerantPID
     except ImportError as err:
         raise ControllerUnavailableError(
             f"controller 'ftpid' needs agents.ftpid.FaultTolerantPID, which cannot be "
             f"imported here: {err}") from None
-    controller: Controller = FaultTolerantPID()
+    controller: Controller = FaultTolerantPID(sensors=sensors)
     return controller
 
 
@@ -160,31 +162,52 @@ def _sb3(path: str) -> Controller:
     return controller
 
 
-def make_factory(spec: str) -> ControllerFactory:
-    """A picklable zero-argument factory for a controller spec (:data:`CONTROLLER_SPECS`).
+def make_factory(spec: str, sensors: str = "paper") -> ControllerFactory:
+    """A picklable zero-argument factory for a controller spec (:data:`CONTROLLER_SPECS`)
+    flying the sensor suite ``sensors`` (a preset name).
 
     ``"pid"``: :class:`agents.pid.PIDAutopilot`; ``"ftpid"``:
-    :class:`agents.ftpid.FaultTolerantPID`; ``"sb3:PATH"``:
-    ``agents.sb3_policy.SB3Policy.load(PATH)`` (loaded once per process). The factory is
-    checked by building one controller, so a missing module fails here, with a clear
+    :class:`agents.ftpid.FaultTolerantPID` (both built for ``sensors``); ``"sb3:PATH"``:
+    ``agents.sb3_policy.SB3Policy.load(PATH)`` (loaded once per process; it flies the suite
+    it was trained on, which must be ``sensors``). The factory is checked by building one
+    controller, so a missing module fails here, with a clear
     :class:`ControllerUnavailableError`.
 
     Raises:
-        ValueError: on an unknown spec.
+        ValueError: on an unknown spec, or a policy trained on another suite.
         ControllerUnavailableError: when the controller's module or file is missing.
     """
     factory: ControllerFactory
     if spec == "pid":
-        factory = _pid
+        factory = functools.partial(_pid, sensors) if sensors != "paper" else _pid
     elif spec == "ftpid":
-        factory = _ftpid
+        factory = functools.partial(_ftpid, sensors) if sensors != "paper" else _ftpid
     elif spec.startswith("sb3:") and len(spec) > 4:
         # An absolute path: worker processes (Ray's too) may run in another directory.
         factory = functools.partial(_sb3, str(Path(spec[4:]).resolve()))
     else:
         raise ValueError(f"unknown controller {spec!r}; expected one of {CONTROLLER_SPECS}")
-    factory()
+    check_sensors(factory(), sensors, spec)
     return factory
+
+
+def sensors_of(controller: object) -> str | None:
+    """The preset name of the sensor suite ``controller`` reads (its ``sensors``
+    attribute: a suite or a name), or None when it does not say."""
+    value = getattr(controller, "sensors", None)
+    if isinstance(value, SensorSuite):
+        return suite_name(value)
+    return value if isinstance(value, str) else None
+
+
+def check_sensors(controller: object, sensors: str, name: str) -> None:
+    """``ValueError`` (naming the controller) when it reads another sensor suite than
+    ``sensors``."""
+    own = sensors_of(controller)
+    if own is not None and own != sensors:
+        raise ValueError(f"controller {name!r} reads the sensor suite {own!r}, but the "
+                         f"flight flies {sensors!r}: build it for that suite (a policy "
+                         f"flies the suite it was trained on)")
 
 
 def needs_detector(controller: object) -> bool:
@@ -213,9 +236,9 @@ def check_detector(factory: ControllerFactory, detector: bool, name: str) -> Non
 
 def _make_env(scenario: Scenario, detector: bool, action_mode: str) -> gym.Env[Any, Any]:
     env: gym.Env[Any, Any] = gym.make(
-        "UASFault-v0", faults=list(scenario.faults), wind=scenario.turbulence,
+        "UASFault-v0", faults=scenario.env_faults, wind=scenario.turbulence,
         action_mode=action_mode, duration=scenario.duration,
-        plant_uncertainty=scenario.plant_uncertainty or None)
+        plant_uncertainty=scenario.plant_uncertainty or None, sensors=scenario.sensors)
     if detector:
         env = UKFBankObservation(env)
     return env
@@ -239,6 +262,7 @@ def fly(controller: Controller, scenario: Scenario, detector: bool = True,
     """Fly ``controller`` through one scenario; the result dict of the module docstring."""
     task = TaskParams()
     action_mode = str(getattr(controller, "action_mode", "effective"))
+    check_sensors(controller, scenario.sensors, name)
     env = _make_env(scenario, detector, action_mode)
     base = env.unwrapped
     assert isinstance(base, UASFaultEnv)
@@ -306,6 +330,7 @@ def result(name: str, scenario: Scenario, detector: bool, flight: Flight,
         "duration": scenario.duration,
         "faults": [f.to_dict() for f in scenario.faults],
         "kinds": list(scenario.kinds),
+        "sensors": scenario.sensors,
         "recoverable": scenario.recoverable,
         "survived": flight.survived,
         "termination": flight.termination,

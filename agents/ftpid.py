@@ -105,10 +105,11 @@ from typing import Any
 
 import numpy as np
 
-from agents.pid import _ACTION, _IDX, BatchPIDAutopilot, PIDAutopilot, PIDGains, clip
+from agents.pid import BatchPIDAutopilot, PIDAutopilot, PIDGains, clip
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.param_checks import store_floats
 from uasfault_env.portable_linalg import lstsq
+from uasfault_env.sensors import SensorSpec
 
 #: Detector kinds after which a surface no longer follows its command.
 LOST_KINDS = ("lock_in_place", "hard_over", "floating")
@@ -129,13 +130,6 @@ def detector_outputs(info: object, who: str, wrap: str) -> Mapping[str, Any]:
         raise MissingDetectorError(f"{who} needs the fault detector's outputs in "
                                    f"info['detector']: wrap {wrap}")
     return det
-
-
-def climb_rate(va: float, alpha: float, beta: float, phi: float, theta: float) -> float:
-    """Climb rate (m/s, up) from the air data: airspeed (m/s) and angles (rad)."""
-    return va * (math.cos(alpha) * math.cos(beta) * math.sin(theta)
-                 - (math.sin(beta) * math.sin(phi)
-                    + math.sin(alpha) * math.cos(beta) * math.cos(phi)) * math.cos(theta))
 
 
 def unload_bank(climb: float, va: float, params: FTParams) -> float:
@@ -223,6 +217,8 @@ class FaultTolerantPID(PIDAutopilot):
         dt: the controller's period (s), the environment's ``env.unwrapped.dt``; None keeps
             ``gains.dt`` (0.01 s by default). Checked as :class:`~agents.pid.PIDAutopilot`
             checks it.
+        sensors: the environment's sensor suite, as :class:`~agents.pid.PIDAutopilot`
+            reads it (the climb rate from the air data with vanes, else from the GNSS).
 
     Attributes (read after :meth:`act`, for logging): ``status`` maps each surface to its
     mode (``"healthy"``, ``"bias"``, ``"loe"``, ``"lost"``) and, when known, failed side;
@@ -242,15 +238,26 @@ class FaultTolerantPID(PIDAutopilot):
 
     def __init__(self, gains: PIDGains | None = None, action_mode: str = "effective",
                  params: FTParams | None = None,
-                 actuators: ActuatorParams | None = None, dt: float | None = None) -> None:
+                 actuators: ActuatorParams | None = None, dt: float | None = None,
+                 sensors: SensorSpec = None) -> None:
         self.params = params or FTParams()
         self.actuators = actuators or ActuatorParams()
         act = self.actuators
         super().__init__(gains, action_mode=action_mode, aileron_limit=act.aileron_limit,
-                         elevator_limit=act.elevator_limit, dt=dt)
+                         elevator_limit=act.elevator_limit, dt=dt, sensors=sensors)
         if self.gains.longitudinal != "altitude" or self.gains.lateral == "paper":
             raise ValueError("FaultTolerantPID reconfigures the altitude/airspeed and roll "
                              "loops; the 'paper' loop structure is not supported")
+        self.reader.require(type(self).__name__, climb=True)
+
+    @classmethod
+    def from_env(cls, env: Any, gains: PIDGains | None = None, **kwargs: Any) -> Any:
+        """A controller for ``env`` (possibly wrapped): its action mode, control step,
+        servos and sensor suite, with ``gains`` and the other keywords."""
+        base = env.unwrapped
+        settings = {"action_mode": base.action_mode, "dt": base.dt,
+                    "actuators": base.actuator_params, "sensors": base.sensors}
+        return cls(gains, **{**settings, **kwargs})
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
@@ -273,7 +280,7 @@ class FaultTolerantPID(PIDAutopilot):
                 of ``"surfaces"`` mode has no batched form) and the loops the default.
         """
         return BatchFaultTolerantPID(num, self.gains, self.params, self.actuators,
-                                     self.action_mode)
+                                     self.action_mode, sensors=self.sensors)
 
     @property
     def status(self) -> dict[str, tuple[str, str | None]]:
@@ -394,16 +401,15 @@ class FaultTolerantPID(PIDAutopilot):
         if elevator_short and not self.throttle_for_altitude:
             self.throttle_for_altitude = True
             self._i_throttle = self._i_airspeed
-            self._va_lp = float(obs[_IDX["airspeed"]])
+            self._va_lp = float(obs[self._idx["airspeed"]])
         elif not elevator_short and self.throttle_for_altitude:
             self.throttle_for_altitude = False
             self._i_airspeed = self._i_throttle
             # Re-trim the pitch loop where the aircraft now flies.
-            self._i_altitude = float(obs[_IDX["theta"]]) - self._pitch_trim
-        va, phi = float(obs[_IDX["airspeed"]]), float(obs[_IDX["phi"]])
+            self._i_altitude = float(obs[self._idx["theta"]]) - self._pitch_trim
+        va, phi = float(obs[self._idx["airspeed"]]), float(obs[self._idx["phi"]])
         if self.throttle_for_altitude:
-            climb = climb_rate(va, obs[_IDX["alpha"]], obs[_IDX["beta"]], phi,
-                               obs[_IDX["theta"]])
+            climb = self.reader.climb(obs)
             throttle = self._altitude_throttle(obs, climb)
             bank = unload_bank(climb, va, p)
         else:
@@ -436,8 +442,8 @@ class FaultTolerantPID(PIDAutopilot):
     def _altitude_throttle(self, obs: np.ndarray, climb: float) -> float:
         """Altitude -> throttle (PID with damping on the ``climb`` rate, m/s)."""
         p, dt = self.params, self.gains.dt
-        e_alt = -float(obs[_IDX["altitude_error"]])
-        va = obs[_IDX["airspeed"]]
+        e_alt = -float(obs[self._idx["altitude_error"]])
+        va = obs[self._idx["airspeed"]]
         self._va_lp += dt / (p.airspeed_tau + dt) * (va - self._va_lp)
         raw = (self._i_throttle + p.kp_altitude_throttle * e_alt
                - p.kd_altitude_throttle * climb - p.kv_airspeed_throttle * (va - self._va_lp))
@@ -490,7 +496,7 @@ class FaultTolerantPID(PIDAutopilot):
     # --- per-side servo replica -------------------------------------------------------
     def _init_replica(self, obs: np.ndarray) -> None:
         if self.action_mode == "surfaces":
-            a = obs[_ACTION:_ACTION + 4]
+            a = obs[self._action:self._action + 4]
             lim = np.array([self.aileron_limit, self.aileron_limit,
                             self.elevator_limit, self.elevator_limit])
             self._servo = a * lim
@@ -526,18 +532,21 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
         num: number of environments N.
         gains, params, actuators: as :class:`FaultTolerantPID` (the default loops only).
         action_mode: ``"effective"`` only (``ValueError`` otherwise).
-        dt: the controller's period (s), as :class:`FaultTolerantPID`.
+        dt, sensors: the controller's period (s) and sensor suite, as
+            :class:`FaultTolerantPID`.
     """
 
     def __init__(self, num: int, gains: PIDGains | None = None,
                  params: FTParams | None = None, actuators: ActuatorParams | None = None,
-                 action_mode: str = "effective", dt: float | None = None) -> None:
+                 action_mode: str = "effective", dt: float | None = None,
+                 sensors: SensorSpec = None) -> None:
         if action_mode != "effective":
             raise ValueError(f"BatchFaultTolerantPID flies action_mode='effective' only (the "
                              f"side identification of 'surfaces' mode is per environment), "
                              f"got {action_mode!r}")
-        one = FaultTolerantPID(gains, action_mode, params, actuators, dt)  # validates
-        super().__init__(num, one.gains, action_mode, one.aileron_limit, one.elevator_limit)
+        one = FaultTolerantPID(gains, action_mode, params, actuators, dt, sensors)  # validates
+        super().__init__(num, one.gains, action_mode, one.aileron_limit, one.elevator_limit,
+                         sensors=one.sensors)
         self.params = one.params
         self.actuators = one.actuators
         self._mode = np.zeros((2, num), dtype=np.int8)  # aileron, elevator: _HEALTHY...
@@ -624,9 +633,7 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
         bank = np.zeros(self.num)
         if tfa.any():
             rows = np.flatnonzero(tfa)
-            climb = [climb_rate(*row) for row in zip(
-                *(col[k][rows].tolist() for k in ("airspeed", "alpha", "beta", "phi", "theta")),
-                strict=True)]
+            climb = self.reader.climbs(col, rows)
             throttle[rows] = self._altitude_throttle(col, rows, np.array(climb))
             bank[rows] = [unload_bank(c, v, p)
                           for c, v in zip(climb, col["airspeed"][rows].tolist(), strict=True)]

@@ -30,6 +30,13 @@ gains. Integrators start at the trim the environment reports on reset (the previ
 entries of the first observation), so the autopilot takes over a trimmed aircraft without
 a transient.
 
+Sensors. The autopilot reads the observation by name (:class:`~agents.observation.
+ObservationReader`), so it flies every sensor suite from what the suite measures:
+airspeed from the pitot, altitude from the barometer (the observation's errors), roll and
+pitch from the attitude channels, rates from the gyros, sideslip from the vanes or, where
+there are none, the lateral accelerometer. Build it for the env's suite and action mode
+with :meth:`PIDAutopilot.from_env` (or ``sensors=``; default ``"paper"``).
+
 Action modes. In ``"effective"`` mode the action is (aileron, elevator, throttle); in
 ``"surfaces"`` mode the effective commands are mixed to the four physical surfaces
 (aileron left = +a, right = -a; both elevator sides = e), so that the effective aileron
@@ -81,13 +88,14 @@ from typing import Any
 
 import numpy as np
 
+from agents.observation import ObservationReader
 from uasfault_env.actuators import ActuatorParams
-from uasfault_env.env import ACTION_MODES, OBSERVATION_NAMES
+from uasfault_env.env import ACTION_MODES
 from uasfault_env.param_checks import store_floats
+from uasfault_env.params import AerosondeParams
+from uasfault_env.sensors import SensorSpec, SensorSuite
 from uasfault_env.validation import check_real
 
-_IDX = {name: i for i, name in enumerate(OBSERVATION_NAMES)}
-_ACTION = len(OBSERVATION_NAMES)  # first previous-action entry
 #: Number of actions per action mode.
 N_ACTIONS = {"effective": 3, "surfaces": 5}
 #: Entries a detector wrapper (:class:`detectors.wrappers.UKFBankObservation`) appends.
@@ -192,9 +200,15 @@ class PIDAutopilot:
         dt: the controller's period (s), the environment's control step
             ``env.unwrapped.dt``; None keeps ``gains.dt`` (0.01 s by default, the
             default environment's step).
+        sensors: the environment's sensor suite (a preset name, a ``SensorSuite`` or a
+            ``SensorParams``; None: ``"paper"``), whose observation it reads by name.
+        airframe: the model of the sideslip estimate from the accelerometers (suites
+            without vanes; default the nominal Aerosonde).
 
     The observation may carry a detector's entries after the environment's (as from
-    :class:`detectors.wrappers.UKFBankObservation`); they are ignored here.
+    :class:`detectors.wrappers.UKFBankObservation`); they are ignored here. An
+    observation of another length than the suite's raises ``ValueError`` naming the
+    suite it was built for.
 
     The period is checked against the environment's: on the first step of an episode
     whose ``info["time"]`` has advanced, :meth:`act` raises :class:`PeriodMismatchError`
@@ -208,12 +222,16 @@ class PIDAutopilot:
         >>> obs, *_ = env.step(pilot.act(obs, info))
         >>> PIDAutopilot.preset("paper", action_mode="surfaces").gains.lateral
         'paper'
+        >>> v1 = gym.make("UASFault-v1", faults="none")
+        >>> PIDAutopilot.from_env(v1).sensors.gnss_velocity.rate
+        5.0
     """
 
     def __init__(self, gains: PIDGains | None = None, action_mode: str = "effective",
                  aileron_limit: float = _ACTUATORS.aileron_limit,
                  elevator_limit: float = _ACTUATORS.elevator_limit,
-                 dt: float | None = None) -> None:
+                 dt: float | None = None, sensors: SensorSpec = None,
+                 airframe: AerosondeParams | None = None) -> None:
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
         for name, value in (("aileron_limit", aileron_limit),
@@ -227,7 +245,30 @@ class PIDAutopilot:
         self.n_actions = N_ACTIONS[action_mode]
         self.aileron_limit = aileron_limit
         self.elevator_limit = elevator_limit
+        self.airframe = airframe
+        self.reader = ObservationReader(sensors, action_mode, airframe)
+        if self.gains.lateral in ("sideslip", "paper"):
+            self.reader.require(type(self).__name__, sideslip=True)
+        self._idx = self.reader.index
+        self._action = self.reader.action
         self.reset()
+
+    @property
+    def sensors(self) -> SensorSuite:
+        """The sensor suite whose observation this autopilot reads."""
+        return self.reader.sensors
+
+    @classmethod
+    def from_env(cls, env: Any, gains: PIDGains | None = None, **kwargs: Any) -> Any:
+        """An autopilot for ``env`` (a ``UASFault`` env, single or vector, possibly
+        wrapped): its action mode, control step, travel limits and sensor suite, with
+        ``gains`` and the other keywords of the constructor."""
+        base = env.unwrapped
+        acts = base.actuator_params
+        settings = {"action_mode": base.action_mode, "dt": base.dt,
+                    "aileron_limit": acts.aileron_limit,
+                    "elevator_limit": acts.elevator_limit, "sensors": base.sensors}
+        return cls(gains, **{**settings, **kwargs})
 
     @classmethod
     def preset(cls, name: str = "default", **kwargs: Any) -> PIDAutopilot:
@@ -240,13 +281,15 @@ class PIDAutopilot:
         whose actions equals this autopilot's on environment i; ``ValueError`` unless it
         flies the ``"default"`` loop structure."""
         return BatchPIDAutopilot(num, self.gains, self.action_mode, self.aileron_limit,
-                                 self.elevator_limit)
+                                 self.elevator_limit, sensors=self.sensors,
+                                 airframe=self.airframe)
 
     def with_gains(self, **overrides: Any) -> PIDAutopilot:
         """A fresh autopilot of the same kind with some gains replaced."""
         return type(self)(replace(self.gains, **overrides), action_mode=self.action_mode,
                           aileron_limit=self.aileron_limit,
-                          elevator_limit=self.elevator_limit)
+                          elevator_limit=self.elevator_limit, sensors=self.sensors,
+                          airframe=self.airframe)
 
     # --- protocol -------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
@@ -309,17 +352,18 @@ class PIDAutopilot:
         roll loop's command after the outer loops' limit (a fault-tolerant manoeuvre's,
         see :class:`~agents.ftpid.FaultTolerantPID`; not with the ``"paper"`` loops)."""
         g = self.gains
-        phi, theta = obs[_IDX["phi"]], obs[_IDX["theta"]]
-        q, r, beta = obs[_IDX["q"]], obs[_IDX["r"]], obs[_IDX["beta"]]
-        roll_ref = phi - obs[_IDX["roll_error"]]
+        i = self._idx
+        phi, theta = obs[i["phi"]], obs[i["theta"]]
+        q, r = obs[i["q"]], obs[i["r"]]
+        roll_ref = phi - obs[i["roll_error"]]
         if g.lateral == "paper":
-            return self._paper_lateral(beta)
+            return self._paper_lateral(self.reader.sideslip(obs))
         if g.lateral == "heading":
             self._heading += g.dt * (q * math.sin(phi) + r * math.cos(phi)) / math.cos(theta)
             roll_cmd = clip(roll_ref - g.kp_heading * self._heading,
                             -g.max_roll_command, g.max_roll_command)
         elif g.lateral == "sideslip":
-            e_beta = -beta
+            e_beta = -self.reader.sideslip(obs)
             raw = roll_ref + self._i_lateral + g.kp_sideslip * e_beta
             roll_cmd = clip(raw, -g.max_roll_command, g.max_roll_command)
             if roll_cmd == raw or (roll_cmd > raw) == (e_beta > 0):
@@ -331,8 +375,8 @@ class PIDAutopilot:
     def roll_loop(self, obs: np.ndarray, roll_cmd: float, integrate: bool = True) -> float:
         """Roll -> effective aileron (PI + rate damping), limited to the travel."""
         g = self.gains
-        e_roll = roll_cmd - obs[_IDX["phi"]]
-        raw = self._i_roll + g.kp_roll * e_roll - g.kd_roll * obs[_IDX["p"]]
+        e_roll = roll_cmd - obs[self._idx["phi"]]
+        raw = self._i_roll + g.kp_roll * e_roll - g.kd_roll * obs[self._idx["p"]]
         lim = self.aileron_limit
         aileron = clip(raw, -lim, lim)
         if integrate and (aileron == raw or (aileron > raw) == (e_roll > 0)):
@@ -342,7 +386,7 @@ class PIDAutopilot:
     def pitch_command(self, obs: np.ndarray, integrate: bool = True) -> float:
         """Altitude -> pitch command (PI about the take-over pitch), limited (rad)."""
         g = self.gains
-        e_alt = -obs[_IDX["altitude_error"]]
+        e_alt = -obs[self._idx["altitude_error"]]
         raw = self._pitch_trim + self._i_altitude + g.kp_altitude * e_alt
         lim = g.max_pitch_command
         theta_cmd = clip(raw, self._pitch_trim - lim, self._pitch_trim + lim)
@@ -353,14 +397,14 @@ class PIDAutopilot:
     def pitch_loop(self, obs: np.ndarray, theta_cmd: float) -> float:
         """Pitch -> effective elevator (PD), limited. Positive elevator pitches nose down."""
         g = self.gains
-        raw = (self._elevator_trim - g.kp_pitch * (theta_cmd - obs[_IDX["theta"]])
-               + g.kd_pitch * obs[_IDX["q"]])
+        raw = (self._elevator_trim - g.kp_pitch * (theta_cmd - obs[self._idx["theta"]])
+               + g.kd_pitch * obs[self._idx["q"]])
         return clip(raw, -self.elevator_limit, self.elevator_limit)
 
     def airspeed_loop(self, obs: np.ndarray, integrate: bool = True) -> float:
         """Airspeed -> throttle (PI), limited to [0, 1]."""
         g = self.gains
-        e_va = -obs[_IDX["airspeed_error"]]
+        e_va = -obs[self._idx["airspeed_error"]]
         raw = self._i_airspeed + g.kp_airspeed * e_va
         throttle = clip(raw, 0.0, 1.0)
         if integrate and (throttle == raw or (throttle > raw) == (e_va > 0)):
@@ -380,7 +424,7 @@ class PIDAutopilot:
 
     def _paper_longitudinal(self, obs: np.ndarray) -> tuple[float, float]:
         g = self.gains
-        e = obs[_IDX["airspeed_error"]]  # measured - reference
+        e = obs[self._idx["airspeed_error"]]  # measured - reference
         if g.paper_literal_sign:
             e = -e
         if math.isnan(self._va_prev):
@@ -418,22 +462,17 @@ class PIDAutopilot:
                 0.5 * (float(thr) + 1.0))
 
     def _check(self, observation: np.ndarray) -> np.ndarray:
-        obs = np.asarray(observation, dtype=np.float64)
-        n = _ACTION + self.n_actions
-        if obs.ndim != 1 or obs.shape[0] not in (n, n + DETECTOR_ENTRIES):
-            raise ValueError(
-                f"{type(self).__name__} ({self.action_mode!r} action mode) expects an "
-                f"observation of shape ({n},), or ({n + DETECTOR_ENTRIES},) with a detector's "
-                f"entries; got {obs.shape}. Is action_mode the environment's?")
-        return obs
+        out: np.ndarray = self.reader.check(observation, DETECTOR_ENTRIES,
+                                            type(self).__name__)
+        return out
 
     def _start(self, obs: np.ndarray) -> None:
         """Take over at the environment's trim (previous action of the reset observation)."""
-        ail, ele, thr = self.trim_from_action(obs[_ACTION:_ACTION + self.n_actions])
+        ail, ele, thr = self.trim_from_action(obs[self._action:self._action + self.n_actions])
         self._aileron_trim = self._i_roll = ail
         self._elevator_trim = ele
         self._throttle_trim = self._i_airspeed = thr
-        self._pitch_trim = float(obs[_IDX["theta"]])
+        self._pitch_trim = float(obs[self._idx["theta"]])
         self._started = True
 
 
@@ -447,7 +486,8 @@ class BatchPIDAutopilot:
         num: number of environments N.
         gains: as :class:`PIDAutopilot`; ``lateral`` must be ``"roll"`` and
             ``longitudinal`` ``"altitude"``.
-        action_mode, aileron_limit, elevator_limit, dt: as :class:`PIDAutopilot`.
+        action_mode, aileron_limit, elevator_limit, dt, sensors, airframe: as
+            :class:`PIDAutopilot`.
 
     :meth:`act` takes the vector env's ``info`` optionally; given it, the period is checked
     against ``info["time"]`` as :class:`PIDAutopilot` does.
@@ -456,8 +496,10 @@ class BatchPIDAutopilot:
     def __init__(self, num: int, gains: PIDGains | None = None, action_mode: str = "effective",
                  aileron_limit: float = _ACTUATORS.aileron_limit,
                  elevator_limit: float = _ACTUATORS.elevator_limit,
-                 dt: float | None = None) -> None:
-        one = PIDAutopilot(gains, action_mode, aileron_limit, elevator_limit, dt)  # validates
+                 dt: float | None = None, sensors: SensorSpec = None,
+                 airframe: AerosondeParams | None = None) -> None:
+        one = PIDAutopilot(gains, action_mode, aileron_limit, elevator_limit, dt, sensors,
+                           airframe)  # validates
         if one.gains.lateral != "roll" or one.gains.longitudinal != "altitude":
             raise ValueError("BatchPIDAutopilot flies the default loops only: gains.lateral "
                              "must be 'roll' and gains.longitudinal 'altitude', got "
@@ -470,6 +512,9 @@ class BatchPIDAutopilot:
         self.n_actions = one.n_actions
         self.aileron_limit = aileron_limit
         self.elevator_limit = elevator_limit
+        self.reader = one.reader
+        self._idx = one.reader.index
+        self._action = one.reader.action
         self._started = np.zeros(num, dtype=np.bool_)
         self._i_roll = np.zeros(num)
         self._i_altitude = np.zeros(num)
@@ -504,16 +549,12 @@ class BatchPIDAutopilot:
         by name (float64)."""
         if info is not None and not self._period_checked:
             self._check_period(info)
-        obs = np.asarray(observations, dtype=np.float64)
-        n = _ACTION + self.n_actions
-        if obs.ndim != 2 or obs.shape[0] != self.num or obs.shape[1] not in (
-                n, n + DETECTOR_ENTRIES):
-            raise ValueError(f"observations must have shape ({self.num}, {n}) or "
-                             f"({self.num}, {n + DETECTOR_ENTRIES}), got {obs.shape}")
+        obs = self.reader.check(observations, DETECTOR_ENTRIES, type(self).__name__,
+                                batch=self.num)
         new = ~self._started
         if new.any():
             self._start(obs, new)
-        return {name: obs[:, i] for name, i in _IDX.items()}
+        return {name: obs[:, i] for name, i in self._idx.items()}
 
     def _pitch_command(self, col: dict[str, np.ndarray], integrate: np.ndarray) -> np.ndarray:
         """Altitude -> pitch command (PI about the take-over pitch), limited (rad); the
@@ -588,7 +629,7 @@ class BatchPIDAutopilot:
 
     def _start(self, obs: np.ndarray, rows: np.ndarray) -> None:
         """Take over rows at the environment's trim (as :meth:`PIDAutopilot._start`)."""
-        a = obs[rows, _ACTION:_ACTION + self.n_actions]
+        a = obs[rows, self._action:self._action + self.n_actions]
         if self.action_mode == "effective":
             ail, ele, thr = a[:, 0], a[:, 1], a[:, 2]
         else:
@@ -596,6 +637,6 @@ class BatchPIDAutopilot:
         self._i_roll[rows] = ail * self.aileron_limit
         self._elevator_trim[rows] = ele * self.elevator_limit
         self._i_airspeed[rows] = 0.5 * (thr + 1.0)
-        self._pitch_trim[rows] = obs[rows, _IDX["theta"]]
+        self._pitch_trim[rows] = obs[rows, self._idx["theta"]]
         self._i_altitude[rows] = 0.0
         self._started[rows] = True

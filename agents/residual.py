@@ -57,6 +57,7 @@ from agents.gate import FaultGate, check_gate
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
 from detectors.wrappers import DETECTOR_OBSERVATION
 from uasfault_env.env import UASFaultEnv
+from uasfault_env.sensors import SensorSpec
 from uasfault_env.vector_env import UASFaultVectorEnv
 
 #: Default authority of the residual, in normalised action units.
@@ -67,13 +68,14 @@ ACTION_MODE = "effective"
 BASES = ("pid", "ftpid")
 
 
-def make_base(base: str, dt: float | None = None) -> PIDAutopilot:
+def make_base(base: str, dt: float | None = None, sensors: SensorSpec = None) -> PIDAutopilot:
     """A fresh base controller: ``"pid"`` (fault-blind) or ``"ftpid"`` (fault-tolerant),
-    running at period ``dt`` (s; None: 0.01 s, the default env's step)."""
+    running at period ``dt`` (s; None: 0.01 s, the default env's step) on the observation
+    of the suite ``sensors`` (None: ``"paper"``)."""
     if base == "pid":
-        return PIDAutopilot(dt=dt)
+        return PIDAutopilot(dt=dt, sensors=sensors)
     if base == "ftpid":
-        return FaultTolerantPID(dt=dt)
+        return FaultTolerantPID(dt=dt, sensors=sensors)
     raise ValueError(f"base must be one of {BASES}, got {base!r}")
 
 
@@ -183,7 +185,7 @@ class ResidualPIDAction(gym.Wrapper[np.ndarray, np.ndarray, np.ndarray, np.ndarr
         if not isinstance(inner, UASFaultEnv):
             raise ValueError(f"ResidualPIDAction needs a UASFault-v0 environment, got "
                              f"{type(inner).__name__}")
-        pilot = make_base(base, inner.dt)
+        pilot = make_base(base, inner.dt, inner.sensors)
         _check_action_space(env.action_space, inner.action_mode, "ResidualPIDAction")
         RecordConstructorArgs.__init__(self, residual_scale=scale, base=base,
                                        gate=fault_gate)
@@ -254,7 +256,7 @@ class ResidualPIDVectorAction(VectorWrapper, RecordConstructorArgs):
         if not isinstance(inner, UASFaultVectorEnv):
             raise ValueError(f"ResidualPIDVectorAction needs a UASFault-v0 vector environment "
                              f"(gym.make_vec), got {type(inner).__name__}")
-        pilot = make_base(base, inner.dt).batch(env.num_envs)
+        pilot = make_base(base, inner.dt, inner.sensors).batch(env.num_envs)
         _check_action_space(env.single_action_space, inner.action_mode,
                             "ResidualPIDVectorAction")
         RecordConstructorArgs.__init__(self, residual_scale=scale, base=base,

@@ -9,7 +9,8 @@ file                 content
 ``model.zip``        the SB3 model (PPO or SAC)
 ``vecnormalize.pkl`` SB3's ``VecNormalize`` observation statistics from training
 ``config.json``      the training configuration: algorithm, detector, action (direct or
-                     residual, and ``residual_scale``), observation size, ...
+                     residual, and ``residual_scale``), sensor suite (``env.sensors``, a
+                     preset name; absent: ``"paper"``), observation size, ...
 ===================  ===================================================================
 
 The controller rebuilds the observation pipeline of training: the raw observation of
@@ -63,6 +64,7 @@ from agents.residual import (
     compose,
     make_base,
 )
+from uasfault_env.sensors import resolve_sensors
 
 MODEL_FILE = "model.zip"
 STATS_FILE = "vecnormalize.pkl"
@@ -115,6 +117,12 @@ class SB3Policy:
         self.detector = bool(env.get("detector"))
         self.action = str(env.get("action"))
         self.action_mode = str(env.get("action_mode", ACTION_MODE))
+        try:
+            #: The sensor suite the policy was trained on (a preset name).
+            self.sensors = str(env.get("sensors", "paper"))
+            resolve_sensors(self.sensors, field="sensors")
+        except ValueError as err:
+            raise ValueError(f"{path}: config {err}") from None
         self.observation_size = int(config.get("observation_size", -1))
         if self.action not in ("direct", "residual"):
             raise ValueError(f"{path}: config action must be 'direct' or 'residual', "
@@ -134,7 +142,7 @@ class SB3Policy:
             self.residual_scale = check_residual_scale(env.get("residual_scale"))
             self.base = str(env.get("base", "pid"))
             try:
-                self.pilot = make_base(self.base)
+                self.pilot = make_base(self.base, sensors=self.sensors)
             except ValueError as err:
                 raise ValueError(f"{path}: config {err}") from None
             if self.base == "ftpid" and not self.detector:
@@ -223,8 +231,8 @@ class SB3Policy:
             hint = ("with the detector (detectors.wrappers.UKFBankObservation)"
                     if self.detector else "without the detector")
             raise ValueError(f"SB3Policy {self.path}: observation must have shape "
-                             f"({self.observation_size},): the policy was trained {hint}; "
-                             f"got {obs.shape}")
+                             f"({self.observation_size},): the policy was trained {hint} "
+                             f"on the sensor suite {self.sensors!r}; got {obs.shape}")
         return obs
 
 

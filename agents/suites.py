@@ -93,6 +93,7 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import math
@@ -114,6 +115,8 @@ from uasfault_env.faults import (
     compile_faults,
 )
 from uasfault_env.params import AerosondeParams
+from uasfault_env.sensor_faults import SensorFault, compile_sensor_faults
+from uasfault_env.sensors import PRESETS as SENSOR_PRESETS
 from uasfault_env.simulator import FAULT_CAPACITY
 from uasfault_env.steady import SteadyFlight, level_flight
 from uasfault_env.task import TaskParams
@@ -148,6 +151,7 @@ __all__ = [
     "test_suite",
     "train_sampler",
     "validation_suite",
+    "with_sensors",
 ]
 
 TURBULENCE: tuple[str, ...] = TURBULENCE_LEVELS
@@ -225,6 +229,10 @@ class Scenario:
         recoverability: a one-line justification of the label.
         plant_uncertainty: relative spread of the plant each flight draws from its seed
             (the env's ``plant_uncertainty``; 0: the nominal Aerosonde), in [0, 0.5].
+        sensors: the sensor suite flown, a preset name of :data:`uasfault_env.sensors.
+            PRESETS` (the env's ``sensors``; default ``"paper"``).
+        sensor_faults: sensor faults the flight schedules besides ``faults`` (they do not
+            enter the recoverability label, which is the plant's).
     """
 
     name: str
@@ -235,6 +243,8 @@ class Scenario:
     recoverable: bool
     recoverability: str = ""
     plant_uncertainty: float = 0.0
+    sensors: str = "paper"
+    sensor_faults: tuple[SensorFault, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -267,6 +277,17 @@ class Scenario:
             raise ValueError(f"Scenario {self.name!r}: 'plant_uncertainty' must be a relative "
                              f"spread in [0, 0.5], got {u!r}")
         object.__setattr__(self, "plant_uncertainty", float(u))
+        if self.sensors not in SENSOR_PRESETS:
+            raise ValueError(f"Scenario {self.name!r}: 'sensors' must be one of "
+                             f"{list(SENSOR_PRESETS)}, got {self.sensors!r}")
+        if not (isinstance(self.sensor_faults, tuple)
+                and all(isinstance(f, SensorFault) for f in self.sensor_faults)):
+            raise ValueError(f"Scenario {self.name!r}: 'sensor_faults' must be a tuple of "
+                             f"SensorFault, got {self.sensor_faults!r}")
+        try:
+            compile_sensor_faults(self.sensor_faults, SENSOR_PRESETS[self.sensors].channels)
+        except ValueError as err:
+            raise ValueError(f"Scenario {self.name!r}: {err}") from None
 
     @property
     def condition(self) -> str:
@@ -284,9 +305,15 @@ class Scenario:
         """The earliest fault onset, s (None when nominal)."""
         return min((f.start for f in self.faults), default=None)
 
+    @property
+    def env_faults(self) -> list[Fault | SensorFault]:
+        """Every fault of the flight, as the env's ``faults`` takes them."""
+        return [*self.faults, *self.sensor_faults]
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-friendly dict; ``Scenario.from_dict(s.to_dict()) == s``."""
-        return {
+        """JSON-friendly dict; ``Scenario.from_dict(s.to_dict()) == s`` (``sensors`` and
+        ``sensor_faults`` written only when they are not the defaults)."""
+        out: dict[str, Any] = {
             "name": self.name,
             "faults": [f.to_dict() for f in self.faults],
             "seed": self.seed,
@@ -296,15 +323,22 @@ class Scenario:
             "recoverability": self.recoverability,
             "plant_uncertainty": self.plant_uncertainty,
         }
+        if self.sensors != "paper":
+            out["sensors"] = self.sensors
+        if self.sensor_faults:
+            out["sensor_faults"] = [f.to_dict() for f in self.sensor_faults]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], index: int = 0) -> Scenario:
         """Build a scenario from a dict such as :meth:`to_dict` returns.
 
-        Required: ``faults`` (list of :class:`Fault` keyword dicts), ``seed``, ``duration``
-        (s) and ``turbulence``. Optional: ``name`` (default ``"scenario-<index>"``),
-        ``plant_uncertainty`` (default 0) and ``recoverable`` with ``recoverability``; the
-        label is computed when absent.
+        Required: ``faults`` (list of :class:`Fault` keyword dicts; a dict with a
+        ``channel`` is a :class:`~uasfault_env.sensor_faults.SensorFault`), ``seed``,
+        ``duration`` (s) and ``turbulence``. Optional: ``name`` (default
+        ``"scenario-<index>"``), ``plant_uncertainty`` (default 0), ``sensors`` (a preset
+        name, default ``"paper"``), ``sensor_faults`` (SensorFault keyword dicts) and
+        ``recoverable`` with ``recoverability``; the label is computed when absent.
 
         Raises:
             ValueError: on a missing or unknown key or an invalid value.
@@ -316,24 +350,32 @@ class Scenario:
         if missing:
             raise ValueError(f"scenario {index}: missing required field(s) {missing}")
         allowed = {"name", "faults", "seed", "duration", "turbulence", "recoverable",
-                   "recoverability", "plant_uncertainty"}
+                   "recoverability", "plant_uncertainty", "sensors", "sensor_faults"}
         unknown = sorted(set(data) - allowed)
         if unknown:
             raise ValueError(f"scenario {index}: unknown field(s) {unknown}; allowed: "
                              f"{sorted(allowed)}")
-        if not isinstance(data["faults"], list):
-            raise ValueError(f"scenario {index}: 'faults' must be a list of Fault dicts")
+        for key in ("faults", "sensor_faults"):
+            if not isinstance(data.get(key, []), list):
+                raise ValueError(f"scenario {index}: {key!r} must be a list of fault dicts")
+        entries = [*data["faults"], *data.get("sensor_faults", [])]
         try:
-            faults = tuple(Fault.from_dict(f) for f in data["faults"])
+            faults = tuple(Fault.from_dict(f) for f in entries
+                           if not (isinstance(f, Mapping) and "channel" in f))
+            sensor_faults = tuple(SensorFault.from_dict(f) for f in entries
+                                  if isinstance(f, Mapping) and "channel" in f)
         except (TypeError, ValueError) as err:
             raise ValueError(f"scenario {index}: {err}") from None
         name = data.get("name") or f"scenario-{index}"
         spread = data.get("plant_uncertainty", 0.0)
+        sensors = data.get("sensors", "paper")
         if "recoverable" in data:
             return cls(name, faults, data["seed"], data["duration"], data["turbulence"],
-                       data["recoverable"], str(data.get("recoverability", "")), spread)
+                       data["recoverable"], str(data.get("recoverability", "")), spread,
+                       sensors, sensor_faults)
         return make_scenario(faults, data["seed"], data["duration"], data["turbulence"],
-                             name=name, plant_uncertainty=spread)
+                             name=name, plant_uncertainty=spread, sensors=sensors,
+                             sensor_faults=sensor_faults)
 
 
 def condition_name(turbulence: str, plant_uncertainty: float) -> str:
@@ -343,7 +385,8 @@ def condition_name(turbulence: str, plant_uncertainty: float) -> str:
 
 def make_scenario(faults: Iterable[Fault], seed: int, duration: float = DURATION,
                   turbulence: str = "none", name: str | None = None,
-                  plant_uncertainty: float = 0.0) -> Scenario:
+                  plant_uncertainty: float = 0.0, sensors: str = "paper",
+                  sensor_faults: Iterable[SensorFault] = ()) -> Scenario:
     """A :class:`Scenario` with its recoverability label computed (:func:`recoverability`).
 
     ``name`` defaults to a description of the faults and the condition (the turbulence,
@@ -356,7 +399,8 @@ def make_scenario(faults: Iterable[Fault], seed: int, duration: float = DURATION
         where = (turbulence if not plant_uncertainty
                  else f"{turbulence}+{plant_uncertainty:.0%}")
         name = f"{what}|{where}|seed{seed}"
-    return Scenario(name, faults, seed, duration, turbulence, ok, note, plant_uncertainty)
+    return Scenario(name, faults, seed, duration, turbulence, ok, note, plant_uncertainty,
+                    sensors, tuple(sensor_faults))
 
 
 def _describe(fault: Fault) -> str:
@@ -499,22 +543,30 @@ SUITES: dict[str, Callable[[], list[Scenario]]] = {
 """The named suites :func:`load_suite` knows."""
 
 
-def load_suite(path_or_name: str | Path) -> list[Scenario]:
+def load_suite(path_or_name: str | Path, sensors: str | None = None) -> list[Scenario]:
     """A named suite (:data:`SUITES`: ``"test"``, ``"validation"``, ``"standard"``,
-    ``"nominal"``) or a JSON file listing scenarios.
+    ``"nominal"``) or a JSON file listing scenarios, flown on the sensor suite ``sensors``
+    when given (a preset name; else each scenario's).
 
-    The file holds a list of scenario objects (or ``{"scenarios": [...]}``), each as
-    :meth:`Scenario.from_dict` reads it, for example::
+    The file holds a list of scenario objects, or ``{"scenarios": [...]}`` with optionally
+    ``"sensors"`` (the suite of every scenario that names none; absent: ``"paper"``),
+    each as :meth:`Scenario.from_dict` reads it, for example::
 
-        [{"faults": [{"surface": "elevator", "kind": "bias", "start": 5.0,
-                      "bias": 0.05}], "seed": 3, "duration": 20, "turbulence": "moderate",
-          "plant_uncertainty": 0.1}]
+        {"sensors": "small-uas",
+         "scenarios": [{"faults": [{"surface": "elevator", "kind": "bias", "start": 5.0,
+                                    "bias": 0.05},
+                                   {"channel": "airspeed", "kind": "stuck", "start": 8.0}],
+                        "seed": 3, "duration": 20, "turbulence": "moderate",
+                        "plant_uncertainty": 0.1}]}
 
     Raises:
         ValueError: on an unknown name, unreadable JSON or an invalid scenario.
     """
+    if sensors is not None and sensors not in SENSOR_PRESETS:
+        raise ValueError(f"sensors must be one of {list(SENSOR_PRESETS)}, got {sensors!r}")
     if str(path_or_name) in SUITES:
-        return SUITES[str(path_or_name)]()
+        suite = SUITES[str(path_or_name)]()
+        return suite if sensors is None else with_sensors(suite, sensors)
     path = Path(path_or_name)
     if not path.is_file():
         raise ValueError(f"suite must be one of {sorted(SUITES)} or a JSON file; "
@@ -523,15 +575,27 @@ def load_suite(path_or_name: str | Path) -> list[Scenario]:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as err:
         raise ValueError(f"suite file {str(path)!r} is not valid JSON: {err}") from None
+    default = "paper"
     if isinstance(data, dict) and "scenarios" in data:
+        unknown = sorted(set(data) - {"scenarios", "sensors"})
+        if unknown:
+            raise ValueError(f"suite file {str(path)!r}: unknown field(s) {unknown}; "
+                             f"allowed: ['scenarios', 'sensors']")
+        default = data.get("sensors", "paper")
         data = data["scenarios"]
     if not isinstance(data, list):
         raise ValueError(f"suite file {str(path)!r} must hold a list of scenarios")
-    suite = [Scenario.from_dict(item, i) for i, item in enumerate(data)]
+    suite = [Scenario.from_dict({"sensors": default, **item} if isinstance(item, dict)
+                                else item, i) for i, item in enumerate(data)]
     names = [s.name for s in suite]
     if len(set(names)) != len(names):
         raise ValueError(f"suite file {str(path)!r}: scenario names must be unique")
-    return suite
+    return suite if sensors is None else with_sensors(suite, sensors)
+
+
+def with_sensors(scenarios: Iterable[Scenario], sensors: str) -> list[Scenario]:
+    """The scenarios flown on the sensor suite ``sensors`` (a preset name)."""
+    return [dataclasses.replace(s, sensors=sensors) for s in scenarios]
 
 
 def train_sampler(episode_seconds: float = DURATION) -> FaultSampler:

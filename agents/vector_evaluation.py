@@ -3,10 +3,10 @@ batch in one ``UASFault-v0`` vector env, each controller in its batched form.
 
 :func:`evaluate_batched` gives the per-scenario results of
 :func:`agents.evaluation.evaluate` (the same dicts, bit for bit: ``tests/test_batch.py``)
-for several controllers at once. The flights that share an action mode, a duration and a
-plant uncertainty (the vector env's settings) fly together, at most ``batch`` of them per
-vector env: ``gym.make_vec("UASFault-v0", num_envs=n, faults=[...], wind=[...])`` with
-each row's scenario faults and turbulence, wrapped in
+for several controllers at once. The flights that share an action mode, a duration, a
+plant uncertainty and a sensor suite (the vector env's settings) fly together, at most
+``batch`` of them per vector env: ``gym.make_vec("UASFault-v0", num_envs=n, faults=[...],
+wind=[...], sensors=...)`` with each row's scenario faults and turbulence, wrapped in
 :class:`detectors.UKFBankVectorObservation`, reset with each row's scenario seed (row i
 flies the single env seeded ``seed_i``: :mod:`uasfault_env.vector_env`). Each controller
 flies its rows through ``controller.batch(rows)`` (:class:`agents.base.BatchController`)
@@ -36,7 +36,14 @@ import numpy as np
 import uasfault_env  # noqa: F401  (registers UASFault-v0)
 from agents.base import BatchController, Controller
 from agents.campaign import Executor
-from agents.evaluation import ControllerFactory, Flight, check_detector, make_factory, result
+from agents.evaluation import (
+    ControllerFactory,
+    Flight,
+    check_detector,
+    check_sensors,
+    make_factory,
+    result,
+)
 from agents.statistics import seed_report
 from agents.suites import Scenario, load_suite
 from detectors import UKFBankVectorObservation
@@ -126,7 +133,8 @@ class _Record:
 @dataclass(frozen=True)
 class Chunk:
     """The flights of one vector env: rows sorted by controller, all of one action mode,
-    duration and plant uncertainty; picklable (for worker processes and Ray tasks)."""
+    duration, plant uncertainty and sensor suite; picklable (for worker processes and Ray
+    tasks)."""
 
     factories: Mapping[str, ControllerFactory]
     rows: tuple[_Row, ...]
@@ -140,10 +148,11 @@ def fly_chunk(chunk: Chunk) -> list[dict[str, Any]]:
     n = len(rows)
     first = rows[0].scenario
     envs: Any = gym.make_vec("UASFault-v0", num_envs=n, action_mode=action_mode,
-                             faults=[list(r.scenario.faults) for r in rows],
+                             faults=[r.scenario.env_faults for r in rows],
                              wind=[r.scenario.turbulence for r in rows],
                              duration=first.duration,
-                             plant_uncertainty=first.plant_uncertainty or None)
+                             plant_uncertainty=first.plant_uncertainty or None,
+                             sensors=first.sensors)
     if detector:
         envs = UKFBankVectorObservation(envs)
     base = envs.unwrapped
@@ -239,14 +248,16 @@ def plan(factories: Mapping[str, ControllerFactory], scenarios: Iterable[Scenari
          detector: bool = True, batch: int = DEFAULT_BATCH, parallel: int = 1,
          ) -> list[Chunk]:
     """The vector envs that fly every controller through every scenario (module
-    docstring): flights grouped by action mode, duration and plant uncertainty, a group
+    docstring): flights grouped by action mode, duration, plant uncertainty and sensor
+    suite, a group
     split into chunks of equal size, at most ``batch`` flights each and at least
     ``parallel`` chunks in all when the groups are fewer (for as many workers).
 
     Raises:
         ValueError: on a bad ``batch``, a scenario that is not a :class:`Scenario`, a
-            controller without a batched form, or one that needs the detector when
-            ``detector`` is False.
+            controller without a batched form, one that needs the detector when
+            ``detector`` is False, or one built for another sensor suite than a
+            scenario's.
     """
     for name, value in (("batch", batch), ("parallel", parallel)):
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
@@ -255,18 +266,19 @@ def plan(factories: Mapping[str, ControllerFactory], scenarios: Iterable[Scenari
     for s in suite:
         if not isinstance(s, Scenario):
             raise ValueError(f"scenarios must be Scenario objects, got {s!r}")
-    groups: dict[tuple[str, float, float], list[_Row]] = {}
+    groups: dict[tuple[str, float, float, str], list[_Row]] = {}
     for name, factory in factories.items():
         check_detector(factory, detector, name)
         one = factory()
         batched(one, 1)
         mode = str(getattr(one, "action_mode", "effective"))
         for k, s in enumerate(suite):
-            groups.setdefault((mode, s.duration, s.plant_uncertainty), []).append(
+            check_sensors(one, s.sensors, name)
+            groups.setdefault((mode, s.duration, s.plant_uncertainty, s.sensors), []).append(
                 _Row(name, k, s))
     chunks = []
     per_group = -(-parallel // max(len(groups), 1))
-    for (mode, _, _), rows in groups.items():
+    for (mode, *_), rows in groups.items():
         pieces = min(max(-(-len(rows) // batch), per_group), len(rows))
         size = -(-len(rows) // pieces)
         chunks += [Chunk(dict(factories), tuple(rows[a:a + size]), detector, mode)

@@ -194,7 +194,7 @@ class EnvFeed:
             (:func:`check_detector_sensors`).
     """
 
-    def __init__(self, base: FlyingEnv, who: str) -> None:
+    def __init__(self, base: FlyingEnv, who: str = "the detector") -> None:
         suites = set(base.flight.suites)
         if len(suites) > 1:
             raise ValueError(f"{who} needs one sensor suite for every environment; the "

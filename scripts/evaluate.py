@@ -10,7 +10,10 @@ Run, for example::
 ``--suite``: ``test`` (default), ``validation``, ``standard`` (the suite before issue 14),
 ``nominal`` or a JSON file of scenarios (see :func:`agents.suites.load_suite`).
 ``--limit K`` flies only the first K scenarios; ``--no-detector`` flies without the
-UKF-bank wrapper (fault-tolerant controllers need it).
+UKF-bank wrapper (fault-tolerant controllers need it). ``--sensors SUITE`` flies every
+scenario on that sensor suite (a preset: ``paper``, ``small-uas``, ``small-uas-vanes``;
+default each scenario's, ``paper`` for the named suites); the detector flies only the
+``paper`` suite yet, so other suites need ``--no-detector``.
 
 By default every controller flies the suite in its batched form on the native vector env,
 all controllers together, at most ``--batch`` flights per vector env
@@ -56,8 +59,9 @@ from agents.evaluation import (
     summarise,
     summarise_by_condition,
 )
-from agents.suites import SUITES, load_suite
+from agents.suites import SUITES, Scenario, load_suite
 from agents.vector_evaluation import DEFAULT_BATCH, evaluate_batched
+from uasfault_env.sensors import PRESETS as SENSOR_PRESETS
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -84,6 +88,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--limit", type=int, default=None, help="first K scenarios only")
     parser.add_argument("--no-detector", action="store_true",
                         help="fly without the UKF-bank detector wrapper")
+    parser.add_argument("--sensors", choices=list(SENSOR_PRESETS), default=None,
+                        help="the sensor suite of every scenario (default: each "
+                             "scenario's, paper for the named suites)")
     parser.add_argument("--merge", type=Path, action="append", default=[],
                         help="also report the results of an earlier --json run on the same "
                              "suite (repeatable; its controllers are not flown again)")
@@ -101,6 +108,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.limit is not None and args.limit < 1:
         parser.error("--limit must be >= 1")
     return args
+
+
+def suite_sensors(suite: list[Scenario], detector: bool) -> str:
+    """The one sensor suite the scenarios fly; ``ValueError`` when they mix suites, or
+    when the detector flies and cannot use it."""
+    names = sorted({s.sensors for s in suite})
+    if len(names) != 1:
+        raise ValueError(f"the scenarios fly {len(names)} sensor suites {names}: evaluate "
+                         f"each apart (--sensors)")
+    if detector and not SENSOR_PRESETS[names[0]].paper_form:
+        raise ValueError(f"the detector flies only the 'paper' sensor suite yet: add "
+                         f"--no-detector to fly {names[0]!r}")
+    return names[0]
 
 
 def plot(summaries: dict[str, dict[str, Any]], path: Path) -> None:
@@ -149,22 +169,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     try:
-        suite = load_suite(args.suite)
+        suite = load_suite(args.suite, args.sensors)
     except ValueError as err:
         print(f"evaluate.py: {err}", file=sys.stderr)
         return 2
     if args.limit is not None:
         suite = suite[:args.limit]
-    try:
-        factories = {spec: make_factory(spec) for spec in args.controller}
-    except (ControllerUnavailableError, ValueError) as err:
-        print(f"evaluate.py: {err}", file=sys.stderr)
-        return 2
     detector = not args.no_detector
     try:
+        sensors = suite_sensors(suite, detector)
+        factories = {spec: make_factory(spec, sensors) for spec in args.controller}
         for spec, factory in factories.items():
             check_detector(factory, detector, spec)
-    except ValueError as err:
+    except (ControllerUnavailableError, ValueError) as err:
         print(f"evaluate.py: {err}", file=sys.stderr)
         return 2
     results: list[dict[str, Any]] = []
@@ -219,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         payload = {"suite": str(args.suite), "limit": args.limit, "detector": detector,
+                   "sensors": sensors,
                    "controllers": args.controller,
                    "mode": "per-env" if args.per_env else "batched",
                    "batch": None if args.per_env else args.batch,

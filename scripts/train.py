@@ -124,6 +124,7 @@ from agents.vector_evaluation import evaluate_seeds
 from detectors import UKFBankVectorObservation
 from detectors.wrappers import ACTUATORS
 from uasfault_env.faults import FAULT_KINDS, PRESETS, SURFACES, FaultSampler
+from uasfault_env.sensors import PRESETS as SENSOR_PRESETS
 from uasfault_env.task import TaskParams
 from uasfault_env.wind import TURBULENCE_LEVELS
 
@@ -262,6 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "uniformly over the list, so that a target listed k times is "
                              "drawn k times as often (default: the sampler's; --faults "
                              f"train: {','.join(TARGETS)})")
+    parser.add_argument("--sensors", choices=list(SENSOR_PRESETS), default="paper",
+                        help="the sensor suite flown (default paper; the detector flies "
+                             "only paper yet)")
     parser.add_argument("--plant-uncertainty", type=float, default=0.0,
                         help="relative spread of each episode's plant (0: nominal); the "
                              f"training suite's: {TRAIN_PLANT_UNCERTAINTY}")
@@ -401,6 +405,9 @@ def validate(args: argparse.Namespace) -> None:
     if args.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
     check_residual_scale(args.residual_scale)
+    if args.detector and not SENSOR_PRESETS[args.sensors].paper_form:
+        raise ValueError(f"--detector flies only the 'paper' sensor suite yet, not "
+                         f"--sensors {args.sensors}")
     if args.action == "residual" and args.base == "ftpid" and not args.detector:
         raise ValueError("--base ftpid reads the detector's outputs: add --detector")
     if args.gate and not (args.action == "residual" and args.detector):
@@ -450,6 +457,7 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
         "fault_sampler": args.faults if sampler is not None else None,
         "turbulence": levels[0] if len(levels) == 1 else levels,
         "plant_uncertainty": float(args.plant_uncertainty),
+        "sensors": args.sensors,
         "duration": float(args.episode_seconds),
         "max_episode_steps": steps,
         "sampler": sampler,
@@ -473,6 +481,7 @@ def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> V
         "duration": env_cfg["duration"], "max_episode_steps": env_cfg["max_episode_steps"],
         "action_mode": env_cfg["action_mode"],
         "plant_uncertainty": env_cfg.get("plant_uncertainty") or None,
+        "sensors": env_cfg.get("sensors", "paper"),
         "task": training_task(list(env_cfg.get("task", {}).items())),
     }
     if env_cfg["sampler"] is not None:

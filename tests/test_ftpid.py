@@ -22,9 +22,9 @@ from agents.ftpid import (
     FaultTolerantPID,
     FTParams,
     MissingDetectorError,
-    climb_rate,
     unload_bank,
 )
+from agents.observation import climb_rate
 from agents.suites import standard_suite
 from detectors.wrappers import UKFBankObservation
 from uasfault_env.env import UASFaultEnv
