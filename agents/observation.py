@@ -7,8 +7,9 @@ does not measure directly:
 * **sideslip**: the vane's ``beta`` where the suite carries vanes, else from the lateral
   accelerometer: the side force balances ``m a_y = q S CY_beta beta`` (``q = rho Va^2 /
   2`` from the pitot, ``rho`` the ISA density at the GNSS altitude, or at the task's 200 m
-  without GNSS), the control side force left out (``CY_da`` 0.075 per rad of aileron: 0.3
-  deg of sideslip at 3 deg of aileron);
+  without GNSS), the control side force left out (``CY_da`` 0.075 per rad of aileron;
+  measured without noise: within 0.1 deg with the aileron steady, 0.5 deg while the
+  references roll the aircraft);
 * **climb rate** (m/s, up): from the air data where the suite carries vanes (``Va (cos a cos
   b sin t - (sin b sin f + sin a cos b cos f) cos t)``, flat-Earth kinematics), else the
   GNSS's ``-gnss_v_down`` (0.12 s late).

@@ -25,7 +25,9 @@ import pytest
 from conftest import fly_episode
 
 from agents import Controller, PIDAutopilot
+from agents.pid import PIDGains
 from uasfault_env.env import UASFaultEnv
+from uasfault_env.faults import Fault
 
 DEG = math.pi / 180.0
 STEPS_100_S = 10_000  # at the env's default dt = 0.01 s
@@ -263,3 +265,73 @@ def test_batch_pid_rejects_other_loops_and_shapes() -> None:
         BatchPIDAutopilot(2, PIDGains(lateral="heading"))
     with pytest.raises(ValueError, match="observations"):
         BatchPIDAutopilot(2).act(np.zeros((3, 18)))
+
+
+@pytest.mark.slow
+def test_pid_holds_the_cruise_on_the_small_uas_as_on_the_paper_sensors() -> None:
+    """Built from the env, the PID flies the small UAS (no vanes, no thrust gauge, GNSS
+    late) for 100 s in moderate turbulence on a plant 10 % off, holding altitude and roll
+    within 3 m and 2 deg of what it holds on the paper's sensors in the same air and plant
+    (the same seed)."""
+    import gymnasium as gym
+
+    worst = {}
+    for version in ("UASFault-v0", "UASFault-v1"):
+        env = gym.make(version, faults="none", wind="moderate", plant_uncertainty=0.1)
+        flight = fly_episode(env, PIDAutopilot.from_env(env), seed=4)
+        flight.assert_survived(100.0)
+        worst[version] = (np.abs(flight.true("down") + 200.0).max(),
+                          np.abs(flight.true("phi")).max())
+    assert worst["UASFault-v1"][0] < worst["UASFault-v0"][0] + 3.0, worst
+    assert worst["UASFault-v1"][1] < worst["UASFault-v0"][1] + math.radians(2.0), worst
+
+
+def test_pid_reads_every_suite_by_name() -> None:
+    """One built for the paper's observation refuses another suite's, naming both; built
+    from the env, the batched form equals the single one row by row on the small UAS."""
+    import gymnasium as gym
+
+    env = gym.make("UASFault-v1", faults="none")
+    assert PIDAutopilot.from_env(env).sensors.channels[:3] == ("p", "q", "r")
+    obs, info = env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expects an observation of shape \(18,\).*the "
+                                         r"sensor suite 'paper'.*got \(23,\).*from_env"):
+        PIDAutopilot().act(obs, info)
+    vec = gym.make_vec("UASFault-v1", num_envs=3, faults="random", wind="light")
+    batch = PIDAutopilot.from_env(vec).batch(3)
+    singles = [PIDAutopilot.from_env(vec) for _ in range(3)]
+    vobs, vinfo = vec.reset(seed=1)
+    for _ in range(200):
+        actions = batch.act(vobs, vinfo)
+        for i, one in enumerate(singles):
+            assert np.array_equal(actions[i], one.act(vobs[i], {"time": vinfo["time"][i]}))
+        vobs, *_, vinfo = vec.step(actions)
+
+
+def test_sideslip_without_vanes_comes_from_the_lateral_accelerometer() -> None:
+    """On the small UAS (no vanes) the sideslip estimate, m a_y / (q S CY_beta), follows the
+    true sideslip of a flight with the aileron locked 1.1 deg off (noise off: the model's
+    own error, within 0.3 deg), and the sideslip loops fly on it."""
+    import gymnasium as gym
+
+    from agents.observation import ObservationReader
+
+    env = gym.make("UASFault-v1", noise=False, duration=20.0,
+                   faults=[Fault("aileron", "lock_in_place", 2.0, position=0.02)])
+    reader = ObservationReader("small-uas")
+    flight = fly_episode(env, PIDAutopilot.from_env(env), seed=0)
+    flight.assert_survived(20.0)
+    estimate = np.array([reader.sideslip(o) for o in flight.observations[1:]])
+    beta = flight.true("beta")
+    assert np.abs(beta).max() > math.radians(0.5)  # something to follow
+    assert np.abs(estimate - beta).max() < math.radians(0.3)
+    sideslip = PIDAutopilot.from_env(env, PIDGains(lateral="sideslip"))
+    fly_episode(gym.make("UASFault-v1", faults="none", duration=30.0), sideslip,
+                seed=2).assert_survived(30.0)
+    with pytest.raises(ValueError, match=r"reads the sideslip: the sensor suite 'custom' "
+                                         r"carries neither vanes nor accelerometers"):
+        import dataclasses
+
+        from uasfault_env.sensors import PRESETS
+        PIDAutopilot(PIDGains(lateral="paper"),
+                     sensors=dataclasses.replace(PRESETS["small-uas"], accel=None))

@@ -431,3 +431,23 @@ def test_shipped_policy_flies_the_nominal_cruise(path: Path) -> None:
     assert truncated
     # Bounds of a held cruise: 2 m/s, 10 m, 10 deg.
     assert worst[0] < 2.0 and worst[1] < 10.0 and worst[2] < np.radians(10.0), worst
+
+
+def test_a_policy_flies_the_sensor_suite_it_was_trained_on(residual_dir: Path,
+                                                           tmp_path: Path) -> None:
+    """The config records the suite (absent: the paper's); another suite's observation is
+    refused naming the suite, and the evaluation refuses to fly it on another suite."""
+    from agents.evaluation import make_factory
+
+    policy = SB3Policy.load(residual_dir)
+    assert policy.sensors == "paper"
+    with pytest.raises(ValueError, match=r"reads the sensor suite 'paper', but the flight "
+                                         r"flies 'small-uas'"):
+        make_factory(f"sb3:{residual_dir}", "small-uas")
+    small = gym.make("UASFault-v1", faults="none")
+    obs, info = small.reset(seed=0)
+    with pytest.raises(ValueError, match=r"on the sensor suite 'paper'; got \(23,\)"):
+        policy.act(obs, info)
+    _with_env(residual_dir, tmp_path / "other", sensors="noisy")
+    with pytest.raises(ValueError, match=r"config sensors: unknown preset 'noisy'"):
+        SB3Policy.load(tmp_path / "other")
