@@ -17,10 +17,16 @@ Measured in one run, so that ratios are free of machine drift:
 5. ``simulator_1024``: whole simulator steps for N = 1024 (aircraft-steps/s), and
    ``simulator_kernel_1024``: its compiled kernel alone (without the generators' drawing
    of the normals);
-6. memory per environment of the vector env with the bank, at N = 4096.
+6. memory per environment of the vector env with the bank, at N = 4096;
+7. the sensor suites: ``env_step_small_uas`` (``UASFault-v1``'s default suite) timed in
+   alternation with the paper's env step, their cost ratio
+   ``ratio_cost_small_uas_over_paper`` (the median of per-repeat ratios), and
+   ``vector_small_uas_N`` (the vector env on the small UAS, no detector) for N = 256 and
+   4096 with their cost ratio per env-step.
 
-Every scenario flies paper-floating faults with the paper's sensor noise. Targets (issues
-2-4) are printed with the ratio to them; a missed target says by how much.
+Every scenario flies paper-floating faults, with the paper's sensor noise but in 7. Targets
+(issues 2-4 and the sensor suites') are printed with the ratio to them; a missed target
+says by how much.
 """
 
 from __future__ import annotations
@@ -62,6 +68,8 @@ TARGETS: list[tuple[str, float, bool]] = [
     ("vector_bank_1024", 200_000.0, True),
     ("ratio_cost_4096_over_256", 1.2, False),
     ("memory_bytes_per_env", 20_000.0, False),
+    ("ratio_cost_small_uas_over_paper", 1.3, False),
+    ("ratio_small_uas_cost_4096_over_256", 1.2, False),
 ]
 
 
@@ -77,13 +85,23 @@ def _median_rate(run: Callable[[], None], items: int, repeats: int) -> float:
     return statistics.median(_timed_rate(run, items) for _ in range(repeats))
 
 
-def _single_env(engine: str | None) -> tuple[gym.Env[np.ndarray, np.ndarray], np.ndarray]:
-    """One env, bare (engine None) or with the bank, reset; and a trim action."""
-    env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults="paper-floating")
+def _trim(env: Any, obs: np.ndarray) -> np.ndarray:
+    """The trim action: the previous-action entries of a reset observation."""
+    start = env.unwrapped.observation_names.index("prev_aileron")
+    out: np.ndarray = obs[start:start + 3].copy()
+    return out
+
+
+def _single_env(engine: str | None, sensors: str = "paper",
+                ) -> tuple[gym.Env[np.ndarray, np.ndarray], np.ndarray]:
+    """One env, bare (engine None) or with the bank, on the sensor suite ``sensors``,
+    reset; and a trim action."""
+    env: gym.Env[np.ndarray, np.ndarray] = gym.make("UASFault-v0", faults="paper-floating",
+                                                    sensors=sensors)
     if engine is not None:
         env = UKFBankObservation(env, engine=engine)
     obs, _ = env.reset(seed=0)
-    return env, obs[15:18].copy()
+    return env, _trim(env, obs)
 
 
 def _stepper(env: gym.Env[np.ndarray, np.ndarray], action: np.ndarray,
@@ -118,16 +136,31 @@ def bench_single_engines(steps: int, filterpy: tuple[Callable[[], None], int],
     return statistics.median(rates[0]), statistics.median(rates[1]), ratio
 
 
+def bench_suites(steps: int, repeats: int) -> tuple[float, float]:
+    """Env steps/s on the small UAS's suite, and the median over repeats of its cost per
+    step over the paper suite's, the two timed in alternation."""
+    runs = [_stepper(*_single_env(None, sensors), steps) for sensors in ("paper",
+                                                                         "small-uas")]
+    rates: list[list[float]] = [[], []]
+    for _ in range(repeats):
+        for k, run in enumerate(runs):
+            rates[k].append(_timed_rate(run, steps))
+    ratio = statistics.median(p / s for p, s in zip(*rates, strict=True))
+    return statistics.median(rates[1]), ratio
+
+
 def bench_vector(num: int, steps: int, repeats: int,
                  reference: tuple[Callable[[], None], int] | None = None,
-                 ) -> tuple[float, float]:
-    """Env-steps/s of the vector env with the bank; with a ``reference`` run (and its step
-    count) timed after each repeat, also the median of the per-repeat ratios of the two
-    rates (else NaN)."""
-    env = UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=num,
-                                                faults="paper-floating"))
+                 sensors: str | None = None) -> tuple[float, float]:
+    """Env-steps/s of the vector env with the bank (with ``sensors``, on that suite
+    without the bank); with a ``reference`` run (and its step count) timed after each
+    repeat, also the median of the per-repeat ratios of the two rates (else NaN)."""
+    env: Any = gym.make_vec("UASFault-v0", num_envs=num, faults="paper-floating",
+                            sensors=sensors)
+    if sensors is None:
+        env = UKFBankVectorObservation(env)
     obs, _ = env.reset(seed=0)
-    action = np.tile(obs[0, 15:18], (num, 1))
+    action = np.tile(_trim(env, obs[0]), (num, 1))
 
     def run() -> None:
         for _ in range(steps):
@@ -233,6 +266,14 @@ def main() -> None:
         1024, max(10, int(50 * scale)), repeats)
     f["ratio_cost_4096_over_256"] = f["us_per_env_step_4096"] / f["us_per_env_step_256"]
     f["memory_bytes_per_env"] = memory_per_env(4096)
+    f["env_step_small_uas"], f["ratio_cost_small_uas_over_paper"] = bench_suites(
+        int(5000 * scale), paired)
+    for num in (256, 4096):
+        steps = BLOCK * max(1, round(scale * 20_000 / num / BLOCK))
+        f[f"vector_small_uas_{num}"], _ = bench_vector(num, steps, repeats,
+                                                        sensors="small-uas")
+    f["ratio_small_uas_cost_4096_over_256"] = (f["vector_small_uas_256"]
+                                               / f["vector_small_uas_4096"])
 
     info = machine()
     print("machine: " + ", ".join(f"{k} {v}" for k, v in info.items()))

@@ -993,3 +993,37 @@ def test_reset_in_wind_starts_trimmed_relative_to_the_air() -> None:
         assert ts["airspeed"] == pytest.approx(env.task.airspeed, abs=1e-9)
         assert ts["alpha"] == pytest.approx(tp.alpha, abs=1e-9)
         assert ts["beta"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_sensor_faults_are_accepted_as_reset_options_with_their_ground_truth() -> None:
+    from uasfault_env.sensor_faults import SensorFault
+
+    env = UASFaultEnv(faults="none")
+    fault = SensorFault("theta", "bias", 0.05, 0.08, bias=0.1)
+    obs, info = env.reset(seed=0, options={"faults": [fault]})
+    assert info["scheduled_sensor_faults"] == (fault,) and info["scheduled_faults"] == ()
+    seen = []
+    for _ in range(10):
+        obs, _, _, _, info = env.step(obs[15:18])
+        seen.append(info["sensor_faults"]["theta"])
+        assert set(info["sensor_faults"].values()) <= {"none", "bias"}
+    assert seen == ["none"] * 4 + ["bias"] * 3 + ["none"] * 3
+    with pytest.raises(ValueError, match=r"options\['faults'\]: a SensorFault on channel "
+                                         r"'psi', which the suite flown does not carry"):
+        env.reset(seed=0, options={"faults": [SensorFault("psi", "stuck", 1.0)]})
+
+
+def test_a_vector_env_mixes_suites_only_with_equal_channels() -> None:
+    from uasfault_env.sensors import SensorParams
+    from uasfault_env.vector_env import UASFaultVectorEnv
+
+    envs = UASFaultVectorEnv(2, sensors=["paper", SensorParams(u=0.6)], faults="none")
+    obs, _ = envs.reset(seed=0)
+    single = UASFaultEnv(sensors=SensorParams(u=0.6), faults="none")
+    assert np.array_equal(single.reset(seed=1)[0], obs[1])
+    with pytest.raises(ValueError, match=r"sensors\[1\]: a vector env mixes suites only "
+                                         r"with equal channels"):
+        UASFaultVectorEnv(2, sensors=["paper", "small-uas"])
+    with pytest.raises(ValueError, match=r"sensors: a per-environment list needs "
+                                         r"num_envs=3 entries, got 2"):
+        UASFaultVectorEnv(3, sensors=["paper", "paper"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import subprocess
@@ -233,3 +234,37 @@ def test_script_reports_unavailable_controller(tmp_path: Path) -> None:
                             "nominal", "--limit", "1", timeout=60)
     assert proc.returncode == 2
     assert "sb3" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_script_flies_a_sensor_suite(tmp_path: Path) -> None:
+    """``--sensors``, or the suite file's ``"sensors"``: every scenario on that suite (the
+    PID built for it), reported in the results; the detector refused on it."""
+    suite = tmp_path / "suite.json"
+    suite.write_text(json.dumps({"sensors": "small-uas", "scenarios": [
+        {"faults": [{"channel": "airspeed", "kind": "bias", "start": 0.5, "bias": 2.0}],
+         "seed": 1, "duration": 2.0, "turbulence": "light"}]}))
+    out = tmp_path / "results.json"
+    proc = _evaluate_script(tmp_path, "--controller", "pid", "--suite", str(suite),
+                            "--no-detector", "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["sensors"] == "small-uas" and data["results"][0]["sensors"] == "small-uas"
+    proc = _evaluate_script(tmp_path, "--controller", "pid", "--suite", "nominal",
+                            "--limit", "1", "--sensors", "small-uas-vanes", "--no-detector",
+                            "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(out.read_text())["results"][0]["sensors"] == "small-uas-vanes"
+    proc = _evaluate_script(tmp_path, "--controller", "pid", "--suite", str(suite))
+    assert proc.returncode == 2
+    assert "the detector flies only the 'paper' sensor suite yet" in proc.stderr
+
+
+def test_a_flight_on_a_sensor_suite_needs_a_controller_built_for_it() -> None:
+    scenario = make_scenario([], seed=1, duration=1.0, sensors="small-uas")
+    with pytest.raises(ValueError, match=r"reads the sensor suite 'paper', but the flight "
+                                         r"flies 'small-uas'"):
+        evaluate("pid", [scenario], detector=False)
+    (r,) = evaluate(functools.partial(PIDAutopilot, sensors="small-uas"), [scenario],
+                    detector=False, name="pid")
+    assert r["survived"] and r["sensors"] == "small-uas"

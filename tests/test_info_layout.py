@@ -109,9 +109,10 @@ def test_table_is_contiguous_and_covers_the_documented_keys() -> None:
     offset = 0
     for segment in info_layout.INFO_LAYOUT:
         assert segment.offset == offset, segment
-        assert segment.width == (0 if segment.dtype == "array" else len(segment.keys))
+        assert segment.width == (0 if segment.dtype in ("array", "sensor_kind")
+                                 else len(segment.keys))
         offset += segment.width
-    assert info_layout.row_width(PAPER_CHANNELS) == offset == 1 + 15 + 20 + 4 + 5 + 3 + 1 + 13
+    assert info_layout.ROW_WIDTH == offset == 1 + 15 + 20 + 4 + 5 + 3 + 1
     top: list[str] = []
     for segment in info_layout.INFO_LAYOUT:
         names = [segment.group] if segment.group is not None else list(segment.keys)

@@ -58,11 +58,12 @@ def test_simulator_step_args_are_its_own_arrays() -> None:
            "fault_buf": sim.fault_noise.buffer, "fault_cursor": sim.fault_noise.cursor,
            "turb": sim.turb, "gust": sim.gust, "sigma_w": sim.sigma_w,
            "wind_buf": sim.wind_noise.buffer, "wind_cursor": sim.wind_noise.cursor,
-           "wind_ned": sim.wind_ned, "spec": sim.sensing.spec, "cal": sim.sensing.cal,
-           "sensor_state": sim.sensing.state, "history": sim.sensing.history,
-           "sensor_table": sim.sensing.table, "sensor_kinds": sim.sensing.kinds,
-           "latest": sim.sensing.latest, "stamp": sim.sensing.stamp,
-           "measured": sim.sensing.measured,
+           "wind_ned": sim.wind_ned, "spec": sim.sensing.spec, "suite": sim.sensing.suite,
+           "cal": sim.sensing.cal, "delay": sim.sensing.delay,
+           "sensor_state": sim.sensing.state,
+           "history": sim.sensing.history, "sensor_table": sim.sensing.table,
+           "sensor_kinds": sim.sensing.kinds, "latest": sim.sensing.latest,
+           "stamp": sim.sensing.stamp,
            "sensor_buf": sim.sensor_noise.buffer, "sensor_cursor": sim.sensor_noise.cursor,
            "meas": sim.meas_sub, "air": sim.air}
     for name, array in own.items():

@@ -449,16 +449,26 @@ def test_every_suite_is_deterministic_and_the_vector_env_is_the_single_env(senso
 
 
 def test_detector_wrappers_never_read_the_measurement_time() -> None:
-    """The detector's outputs are the same when the instants the samples measured are
-    scrambled after every step (they are for scoring, not for a detector)."""
+    """The instants the samples measured are for scoring, not for a detector: with them
+    replaced in every info by an object that fails when read, the detector's outputs are
+    the same."""
     from detectors.wrappers import UKFBankObservation
 
+    class Unreadable:
+        def __getattr__(self, name: str) -> Any:
+            raise AssertionError("the detector read info['measurement_time']")
+
+        def __getitem__(self, key: Any) -> Any:
+            raise AssertionError("the detector read info['measurement_time']")
+
     class Scramble(gym.Wrapper[Any, Any, Any, Any]):
+        def reset(self, **kwargs: Any) -> Any:
+            obs, info = self.env.reset(**kwargs)
+            return obs, {**info, "measurement_time": Unreadable()}
+
         def step(self, action: Any) -> Any:
-            out = self.env.step(action)
-            self.env.unwrapped.sim.sensing.measured[:] = np.nan
-            out[4]["measurement_time"][:] = -1.0
-            return out
+            *out, info = self.env.step(action)
+            return (*out, {**info, "measurement_time": Unreadable()})
 
     outputs = []
     for scramble in (False, True):

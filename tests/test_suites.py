@@ -34,6 +34,7 @@ from uasfault_env.actuators import ActuatorParams
 from uasfault_env.aerodynamics import aero_forces
 from uasfault_env.faults import FAULT_KINDS, Fault
 from uasfault_env.params import GRAVITY, AerosondeParams
+from uasfault_env.sensor_faults import SensorFault
 from uasfault_env.task import TaskParams
 from uasfault_env.trim import trim
 from uasfault_env.wind import TURBULENCE_LEVELS
@@ -252,6 +253,50 @@ def test_json_scenarios_accept_every_turbulence_level(tmp_path) -> None:
     assert [s.turbulence for s in suite] == ["none", "light", "moderate", "severe"]
     assert set(TURBULENCE_LEVELS) == {"none", "light", "moderate", "severe"}
     assert Scenario.from_dict(suite[3].to_dict()) == suite[3]
+
+
+def test_sensor_suites_and_sensor_faults_in_json(tmp_path) -> None:
+    """A file's ``"sensors"`` flies its scenarios on that suite (a scenario's own wins);
+    a fault dict with a ``channel`` is a sensor fault; both round-trip, and a named suite
+    takes a suite too (``load_suite(name, sensors)``)."""
+    path = tmp_path / "small.json"
+    path.write_text(json.dumps({"sensors": "small-uas", "scenarios": [
+        {"faults": [{"surface": "elevator", "kind": "bias", "start": 1.0, "bias": 0.02},
+                    {"channel": "airspeed", "kind": "stuck", "start": 2.0, "end": 4.0}],
+         "seed": 3, "duration": 10, "turbulence": "none"},
+        {"faults": [], "seed": 4, "duration": 5.0, "turbulence": "none",
+         "sensors": "small-uas-vanes",
+         "sensor_faults": [{"channel": "alpha", "kind": "noise", "start": 1.0,
+                            "factor": 3.0}]},
+    ]}))
+    first, second = load_suite(path)
+    assert first.sensors == "small-uas" and second.sensors == "small-uas-vanes"
+    assert first.faults == (Fault("elevator", "bias", 1.0, bias=0.02),)
+    assert first.sensor_faults == (SensorFault("airspeed", "stuck", 2.0, 4.0),)
+    assert second.sensor_faults == (SensorFault("alpha", "noise", 1.0, factor=3.0),)
+    for s in (first, second):
+        assert Scenario.from_dict(s.to_dict()) == s
+    assert "sensors" not in make_scenario_paper().to_dict()  # the default is left out
+    assert {s.sensors for s in load_suite("test", "small-uas")} == {"small-uas"}
+    assert [s.name for s in load_suite("test", "small-uas")] == [s.name for s in
+                                                                  load_suite("test")]
+    one = [{"faults": [], "seed": 1, "duration": 2.0, "turbulence": "none"}]
+    alpha = [{"faults": [{"channel": "alpha", "kind": "bias", "start": 1.0, "bias": 0.1}],
+              "seed": 1, "duration": 2.0, "turbulence": "none", "sensors": "small-uas"}]
+    for bad, match in (({"sensors": "vanes", "scenarios": one}, "'sensors' must be one of"),
+                       ({"sensor": "small-uas", "scenarios": one},
+                        r"unknown field\(s\) \['sensor'\]"),
+                       (alpha, "does not carry")):
+        path.write_text(json.dumps(bad))
+        with pytest.raises(ValueError, match=match):
+            load_suite(path)
+    with pytest.raises(ValueError, match="sensors must be one of"):
+        load_suite("test", "vanes")
+
+
+def make_scenario_paper() -> Scenario:
+    return Scenario.from_dict({"faults": [], "seed": 1, "duration": 2.0,
+                               "turbulence": "none"})
 
 
 @pytest.mark.parametrize("bad, match", [

@@ -764,3 +764,25 @@ def test_seed_campaign_writes_per_seed_results_and_the_bootstrap_report(
     assert report["all"]["paired_scenarios"] in ([2, 2], [1, 2], [2, 1], [1, 1])
     proc = _run("--seeds", "3-1", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and "--seeds" in proc.stderr
+
+
+def test_sensors_flag_reaches_the_config_and_the_training_env(tmp_path: Path) -> None:
+    train = _train_script()
+    args = train.build_parser().parse_args(["--faults", "none", "--num-envs", "2",
+                                            "--sensors", "small-uas", "--out", "x"])
+    train.validate(args)
+    cfg = train.env_config(args, 2)
+    assert cfg["sensors"] == "small-uas"
+    venv = train.make_training_env(json.loads(json.dumps(cfg)), 0.99, tmp_path)
+    base = venv.venv.venv.env.unwrapped  # VecNormalize > VecMonitor > SB3VecEnv
+    assert base.sensor_channels[:3] == ("p", "q", "r")
+    assert venv.observation_space.shape == (23,)
+    venv.close()
+    assert train.env_config(train.build_parser().parse_args(["--out", "x"]), 2)[
+        "sensors"] == "paper"
+    bad = train.build_parser().parse_args(["--detector", "--sensors", "small-uas",
+                                           "--out", "x"])
+    with pytest.raises(ValueError, match=r"--detector flies only the 'paper' sensor suite"):
+        train.validate(bad)
+    with pytest.raises(SystemExit):
+        train.build_parser().parse_args(["--sensors", "vanes", "--out", "x"])

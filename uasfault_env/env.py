@@ -112,13 +112,13 @@ def _apply(actions: np.ndarray, action: np.ndarray, prev_action: np.ndarray, m: 
 def _pack_rows(start: int, stop: int, t: np.ndarray, x: np.ndarray, air: np.ndarray,
                pos: np.ndarray, cmd: np.ndarray, healthy: np.ndarray, kinds: np.ndarray,
                terms: np.ndarray, refs: np.ndarray, reason: np.ndarray,
-               sensor_kinds: np.ndarray, out: np.ndarray) -> None:
+               out: np.ndarray) -> None:
     """Rows ``start:stop``'s info numbers into the same rows of ``out`` (N,
-    :func:`~uasfault_env.info_layout.row_width`), at the offsets of
-    :func:`~uasfault_env.info_layout.info_layout`: time, 12 states, air data, 5 positions,
+    :data:`~uasfault_env.info_layout.ROW_WIDTH`), at the offsets of
+    :data:`~uasfault_env.info_layout.INFO_LAYOUT`: time, 12 states, air data, 5 positions,
     5 commands, the effective aileron and elevator and their commands, 4 healthy surfaces
     and the effective healthy aileron and elevator, fault kind codes, reward terms,
-    references, the termination code, each channel's sensor-fault kind code."""
+    references, the termination code."""
     for i in range(start, stop):
         row = out[i]
         row[layout.TIME] = t[i]
@@ -143,8 +143,6 @@ def _pack_rows(start: int, stop: int, t: np.ndarray, x: np.ndarray, air: np.ndar
         for j in range(refs.shape[1]):
             row[layout.REFERENCES + j] = refs[i, j]
         row[layout.TERMINATION] = reason[i]
-        for j in range(sensor_kinds.shape[1]):
-            row[layout.SENSOR_FAULTS + j] = sensor_kinds[i, j]
 
 
 # --- fault specifications ---------------------------------------------------------------
@@ -333,7 +331,7 @@ class FlightBatch(Configured):
         self.reward = np.zeros(num)
         self.reason = np.zeros(num, dtype=np.int64)
         self.obs = np.zeros((num, len(self.observation_names)), dtype=np.float32)
-        self._rows = np.zeros((num, layout.row_width(channels)))  # packed info rows
+        self._rows = np.zeros((num, layout.ROW_WIDTH))  # packed info rows
         self.schedules: list[ReferenceSchedule | None] = [None] * num
         capacity = 0
         if self.manoeuvres is not None:
@@ -483,8 +481,7 @@ class FlightBatch(Configured):
         """Pack rows ``start:stop`` of the info numbers into :attr:`_rows`."""
         sim = self.sim
         _pack_rows(start, stop, sim.t, sim.x, sim.air, sim.pos, sim.cmd, sim.healthy,
-                   sim.kinds, self.terms, self.refs, self.reason, sim.sensing.kinds,
-                   self._rows)
+                   sim.kinds, self.terms, self.refs, self.reason, self._rows)
 
     def info(self) -> dict[str, Any]:
         """Every aircraft's info as arrays (row i = aircraft i), fresh copies.
@@ -497,8 +494,8 @@ class FlightBatch(Configured):
         self._pack(0, self.num)
         return layout.read_batch(self._rows, {
             "measurement": sen.latest.copy(), "measurement_stamp": sen.stamp.copy(),
-            "measurement_time": sen.measured.copy(),
-            "measurement_substeps": sim.meas_sub.copy()}, sim.channels)
+            "measurement_time": sen.measured(),
+            "measurement_substeps": sim.meas_sub.copy()}, sen.kinds, sim.channels)
 
     def row_info(self, index: int) -> dict[str, Any]:
         """Aircraft ``index``'s info as one environment's (Python scalars, fresh arrays).
@@ -510,8 +507,8 @@ class FlightBatch(Configured):
         sim, sen = self.sim, self.sim.sensing
         self._pack(index, index + 1)
         return self._read_row(self._rows[index].tolist(), sen.latest[index].copy(),
-                              sen.stamp[index].copy(), sen.measured[index].copy(),
-                              sim.meas_sub[index].copy())
+                              sen.stamp[index].copy(), sen.measured(index),
+                              sim.meas_sub[index].copy(), sen.kinds[index].tolist())
 
 
 def info_row(info: dict[str, Any], index: int) -> dict[str, Any]:

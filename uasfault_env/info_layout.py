@@ -9,7 +9,8 @@ read back (``dtype``):
 
 * ``"float"``: the packed number itself (a Python float in the single env's info);
 * ``"kind"``: a fault kind code, read as its name in :data:`FAULT_KIND_NAMES`;
-* ``"sensor_kind"``: a sensor-fault kind code, read as its name in
+* ``"sensor_kind"``: not packed: a channel's sensor-fault kind code, from the simulator's
+  codes handed to the reader, read as its name in
   :data:`~uasfault_env.sensor_faults.SENSOR_FAULT_NAMES`;
 * ``"reason"``: a termination code, read as its name in
   :data:`~uasfault_env.task.TERMINATION_REASONS`;
@@ -17,8 +18,9 @@ read back (``dtype``):
   (``measurement``, ``measurement_stamp``, ``measurement_time``,
   ``measurement_substeps``).
 
-Every segment but the last (``sensor_faults``, one entry per channel) has the same offset
-whatever the suite (:data:`INFO_LAYOUT` is the ``"paper"`` suite's table).
+The packed row is the same whatever the suite: only the unpacked ``sensor_faults``, one
+entry per channel, depends on the suite's channels (:data:`INFO_LAYOUT` is the
+``"paper"`` suite's table).
 
 The packing kernel writes each :class:`Segment` at its offset (the module constants below,
 ``STATE``, ``AIR``, ... are those offsets); :func:`row_reader` and :func:`read_batch` turn
@@ -44,6 +46,8 @@ from uasfault_env.task import REWARD_TERMS, TERMINATION_REASONS
 #: Fault kind names by code (0 = no fault), as ``info["faults"]`` reports them.
 FAULT_KIND_NAMES = ("none", *FAULT_KINDS)
 DTYPES = ("float", "kind", "sensor_kind", "reason", "array")
+#: The dtypes handed to the reader rather than packed in the row.
+UNPACKED = ("array", "sensor_kind")
 #: The unpacked arrays of the measurement segment, in ``info``'s order.
 MEASUREMENT_ARRAYS = ("measurement", "measurement_stamp", "measurement_time",
                       "measurement_substeps")
@@ -63,7 +67,7 @@ class Segment(NamedTuple):
     @property
     def width(self) -> int:
         """Numbers this segment takes in the packed row."""
-        return 0 if self.dtype == "array" else len(self.keys)
+        return 0 if self.dtype in UNPACKED else len(self.keys)
 
     @property
     def stop(self) -> int:
@@ -122,15 +126,11 @@ FAULTS = SEGMENTS["faults"].offset
 TERMS = SEGMENTS["terms"].offset
 REFERENCES = SEGMENTS["references"].offset
 TERMINATION = SEGMENTS["termination"].offset
-SENSOR_FAULTS = SEGMENTS["sensor_faults"].offset
+#: Numbers in a packed row (whatever the suite).
+ROW_WIDTH = SEGMENTS["termination"].stop
 _KIND_ARRAY = np.array(FAULT_KIND_NAMES, dtype=object)
 _SENSOR_KIND_ARRAY = np.array(SENSOR_FAULT_NAMES, dtype=object)
 _REASON_ARRAY = np.array(TERMINATION_REASONS, dtype=object)
-
-
-def row_width(channels: tuple[str, ...]) -> int:
-    """Numbers in a packed row for a suite of ``channels``."""
-    return SENSOR_FAULTS + len(channels)
 
 
 Entries = list[tuple[str | None, list[tuple[str, Segment, int]]]]
@@ -138,10 +138,11 @@ Entries = list[tuple[str | None, list[tuple[str, Segment, int]]]]
 
 @functools.lru_cache(maxsize=16)
 def _entries(channels: tuple[str, ...]) -> Entries:
-    """(group, [(key, segment, offset of the key)]) in ``info``'s order."""
+    """(group, [(key, segment, offset of the key)]) in ``info``'s order (an unpacked
+    segment's keys: their index in the segment)."""
     out: Entries = []
     for s in info_layout(channels):
-        items = [(k, s, s.offset + (j if s.width else 0)) for j, k in enumerate(s.keys)]
+        items = [(k, s, s.offset + j if s.width else j) for j, k in enumerate(s.keys)]
         if s.group is not None and out and out[-1][0] == s.group:
             out[-1][1].extend(items)
         elif s.group is not None:
@@ -154,9 +155,10 @@ def _entries(channels: tuple[str, ...]) -> Entries:
 @functools.lru_cache(maxsize=16)
 def row_reader(channels: tuple[str, ...] = SENSOR_CHANNELS) -> Callable[..., dict[str, Any]]:
     """A function ``read(values, measurement, measurement_stamp, measurement_time,
-    measurement_substeps)`` making one environment's ``info`` from a packed row as a list
-    of floats (``row.tolist()``) and the measurement arrays (taken as they are), for a
-    suite of ``channels``.
+    measurement_substeps, sensor_kinds)`` making one environment's ``info`` from a packed
+    row as a list of floats (``row.tolist()``), the measurement arrays (taken as they are)
+    and each channel's sensor-fault kind code (a list of ints), for a suite of
+    ``channels``.
 
     Its source is written from :func:`info_layout`: the row unpacked into locals, then one
     dict display (three times faster to build than ``dict(zip(...))``, which matters on
@@ -168,7 +170,7 @@ def row_reader(channels: tuple[str, ...] = SENSOR_CHANNELS) -> Callable[..., dic
         if segment.dtype == "kind":
             return f"_kinds[int(v{offset})]"
         if segment.dtype == "sensor_kind":
-            return f"_sensor_kinds[int(v{offset})]"
+            return f"_sensor_kinds[s{offset}]"
         if segment.dtype == "reason":
             return f"_reasons[int(v{offset})]"
         return f"v{offset}"
@@ -181,9 +183,11 @@ def row_reader(channels: tuple[str, ...] = SENSOR_CHANNELS) -> Callable[..., dic
         else:
             inner = ", ".join(f"{k!r}: {value(k, s, o)}" for k, s, o in items)
             parts.append(f"{group!r}: {{{inner}}}")
-    unpack = ", ".join(f"v{j}" for j in range(row_width(channels)))
-    source = (f"def read(values, {', '.join(MEASUREMENT_ARRAYS)}):\n"
+    unpack = ", ".join(f"v{j}" for j in range(ROW_WIDTH))
+    codes = ", ".join(f"s{j}" for j in range(len(channels)))
+    source = (f"def read(values, {', '.join(MEASUREMENT_ARRAYS)}, sensor_kinds):\n"
               f"    ({unpack},) = values\n"
+              f"    ({codes},) = sensor_kinds\n"
               f"    return {{{', '.join(parts)}}}\n")
     namespace: dict[str, Any] = {"_kinds": FAULT_KIND_NAMES, "_reasons": TERMINATION_REASONS,
                                  "_sensor_kinds": SENSOR_FAULT_NAMES}
@@ -192,11 +196,12 @@ def row_reader(channels: tuple[str, ...] = SENSOR_CHANNELS) -> Callable[..., dic
     return read
 
 
-def read_batch(rows: np.ndarray, arrays: Mapping[str, np.ndarray],
+def read_batch(rows: np.ndarray, arrays: Mapping[str, np.ndarray], sensor_kinds: np.ndarray,
                channels: tuple[str, ...] = SENSOR_CHANNELS) -> dict[str, Any]:
-    """N environments' ``info`` from (N, :func:`row_width`) packed rows: every number an
-    (N,) float64 array (names object arrays of str), ``arrays`` (the unpacked keys) as
-    given; the same keys in the same order as :func:`row_reader`'s."""
+    """N environments' ``info`` from (N, :data:`ROW_WIDTH`) packed rows, the measurement
+    ``arrays`` (taken as given) and the (N, C) sensor-fault kind codes: every number an
+    (N,) float64 array (names object arrays of str); the same keys in the same order as
+    :func:`row_reader`'s."""
     columns = rows.T.copy()  # each key's (N,) values contiguous
 
     def value(key: str, segment: Segment, offset: int) -> Any:
@@ -205,7 +210,7 @@ def read_batch(rows: np.ndarray, arrays: Mapping[str, np.ndarray],
         if segment.dtype == "kind":
             return _KIND_ARRAY[columns[offset].astype(np.int64)]
         if segment.dtype == "sensor_kind":
-            return _SENSOR_KIND_ARRAY[columns[offset].astype(np.int64)]
+            return _SENSOR_KIND_ARRAY[sensor_kinds[:, offset]]
         if segment.dtype == "reason":
             return _REASON_ARRAY[columns[offset].astype(np.int64)]
         return columns[offset]

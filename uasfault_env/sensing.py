@@ -57,12 +57,10 @@ from uasfault_env.params import KernelParams
 from uasfault_env.sensor_faults import (
     SENSOR_FAULT_CAPACITY,
     SENSOR_KIND_CODES,
-    SF_BIAS,
     SF_CHANNEL,
     SF_END,
-    SF_FACTOR,
     SF_KIND,
-    SF_RATE,
+    SF_PARAMETER,
     SF_START,
     SF_WIDTH,
 )
@@ -96,9 +94,16 @@ class Spec(IntEnum):
     WALK_SLOT = 10  #: column of the walk's normal (-1: none)
     MARKOV_SLOT = 11  #: column of the Gauss-Markov normal (-1: none)
     WRAP = 12  #: 1: an angle kept in [-pi, pi) (heading)
+    HISTORY_SLOT = 13  #: column of the truth history (-1: never delayed)
+    LAG_STATE = 14  #: column of the lagged truth in the aircraft's state (-1: no lag)
+    WALK_STATE = 15  #: column of the random walk's bias (-1: none)
+    MARKOV_STATE = 16  #: column of the Gauss-Markov error (-1: none)
+    TURN_ON_STATE = 17  #: column of this episode's turn-on bias (-1: none)
 
 
 SPEC_WIDTH = len(Spec)
+#: The state columns a channel may hold, in the order :func:`state_slots` numbers them.
+STATE_COLUMNS = (Spec.LAG_STATE, Spec.WALK_STATE, Spec.MARKOV_STATE, Spec.TURN_ON_STATE)
 
 
 class Cal(IntEnum):
@@ -106,24 +111,23 @@ class Cal(IntEnum):
 
     SCALE = 0
     BIAS = 1
-    DELAY_STEPS = 2  #: the realised delay in simulation steps
 
 
 CAL_WIDTH = len(Cal)
 
 
-class State(IntEnum):
-    """Columns of a channel's state (:attr:`SensorModel.state`)."""
-
-    LAG = 0  #: the lagged truth
-    WALK = 1  #: the random walk's bias
-    MARKOV = 2  #: the Gauss-Markov error
-    TURN_ON = 3  #: this episode's turn-on bias
-    COUNT = 4  #: samples scheduled so far (the next is due at COUNT * PERIOD)
-    LAST = 5  #: the time the bias processes were last advanced (s)
 
 
-STATE_WIDTH = len(State)
+def _slots(masks: Sequence[np.ndarray], first: int = 0) -> tuple[list[np.ndarray], int]:
+    """Consecutive columns from ``first`` for the channels of each mask in turn (-1 where
+    a mask is False), and the column after the last."""
+    out, k = [], first
+    for mask in masks:
+        slots = np.full(mask.shape[0], -1.0)
+        for c in np.flatnonzero(mask):
+            slots[c], k = k, k + 1
+        out.append(slots)
+    return out, k
 
 
 def noise_slots(suite: SensorSuite) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -131,22 +135,22 @@ def noise_slots(suite: SensorSuite) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     normal (-1: none), and the row width: white slots 0..C-1, then one per walk and one
     per Gauss-Markov process in channel order."""
     n = len(suite.channels)
-    walk, markov = suite.channel_values("random_walk"), suite.channel_values("markov")
-    white = np.arange(n, dtype=np.float64)
-    width = n
-    walk_slot = np.full(n, -1.0)
-    markov_slot = np.full(n, -1.0)
-    for c in range(n):
-        if walk[c] > 0.0:
-            walk_slot[c], width = width, width + 1
-    for c in range(n):
-        if markov[c] > 0.0:
-            markov_slot[c], width = width, width + 1
-    return white, walk_slot, markov_slot, width
+    (walk, markov), width = _slots([suite.channel_values("random_walk") > 0.0,
+                                   suite.channel_values("markov") > 0.0], n)
+    return np.arange(n, dtype=np.float64), walk, markov, width
 
 
-def spec_rows(suite: SensorSuite, dt: float) -> np.ndarray:
-    """The (C, :data:`SPEC_WIDTH`) spec rows of ``suite`` at simulation step ``dt`` (s)."""
+def state_slots(suite: SensorSuite) -> tuple[list[np.ndarray], int]:
+    """The state columns of each channel's lag, random walk, Gauss-Markov error and
+    turn-on bias (:data:`STATE_COLUMNS` order; -1: none), and the state's width: only the
+    processes a suite has hold state."""
+    return _slots([suite.channel_values(name) > 0.0
+                   for name in ("lag", "random_walk", "markov", "turn_on")])
+
+
+def spec_rows(suite: SensorSuite, dt: float, delayed: Sequence[str]) -> np.ndarray:
+    """The (C, :data:`SPEC_WIDTH`) spec rows of ``suite`` at simulation step ``dt`` (s),
+    the channels ``delayed`` (in any suite of the model) holding history slots in order."""
     channels = suite.channels
     rows = np.zeros((len(channels), SPEC_WIDTH))
     rows[:, Spec.SOURCE] = [ALL_CHANNELS.index(c) for c in channels]
@@ -166,12 +170,15 @@ def spec_rows(suite: SensorSuite, dt: float) -> np.ndarray:
     rows[:, Spec.WALK_SLOT] = walk_slot
     rows[:, Spec.MARKOV_SLOT] = markov_slot
     rows[:, Spec.WRAP] = [1.0 if c == "psi" else 0.0 for c in channels]
+    rows[:, Spec.HISTORY_SLOT] = [delayed.index(c) if c in delayed else -1 for c in channels]
+    for column, slots in zip(STATE_COLUMNS, state_slots(suite)[0], strict=True):
+        rows[:, column] = slots
     return rows
 
 
 def delay_steps(delays: Sequence[float] | np.ndarray, dt: float) -> np.ndarray:
-    """Delays (s) as whole simulation steps (the nearest)."""
-    return np.rint(np.asarray(delays, dtype=np.float64) / dt)
+    """Delays (s) as whole simulation steps (the nearest), int32."""
+    return np.rint(np.asarray(delays, dtype=np.float64) / dt).astype(np.int32)
 
 
 @njit(cache=True)
@@ -231,34 +238,43 @@ def active_kinds(t: float, table: np.ndarray, kinds: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def sample_due(step: int, dt: float, period: float) -> bool:
+    """Whether a channel sampled every ``period`` s from t = 0 (0: every step) samples at
+    simulation step ``step``: the first step at or after each multiple of the period."""
+    if period == 0.0 or step == 0:
+        return True
+    eps = 1e-9
+    return math.floor(step * dt / period + eps) != math.floor((step - 1) * dt / period + eps)
+
+
+@njit(cache=True)
 def sample_channels(step: int, dt: float, truth: np.ndarray, spec: np.ndarray,
-                    cal: np.ndarray, state: np.ndarray, history: np.ndarray,
-                    table: np.ndarray, noise: np.ndarray, latest: np.ndarray,
-                    stamp: np.ndarray, measured: np.ndarray, out: np.ndarray) -> None:
+                    cal: np.ndarray, delay: np.ndarray, state: np.ndarray,
+                    history: np.ndarray, table: np.ndarray, noise: np.ndarray,
+                    latest: np.ndarray, stamp: np.ndarray, out: np.ndarray) -> None:
     """One aircraft's channels at simulation step ``step`` (time ``step * dt``): lag,
-    history, and a sample of each channel due (module docstring) into ``out`` (C,) and
-    ``latest``, ``stamp`` (s) and ``measured`` (the instant measured, s); NaN in ``out``
-    where no sample arrives. ``noise`` is the step's row of standard normals."""
+    history, and a sample of each channel due (module docstring) into ``out`` (C,),
+    ``latest`` and ``stamp`` (the time it arrives, s); NaN in ``out`` where no sample
+    arrives. ``cal`` and ``delay`` are the channels' calibration and realised delays (steps)
+    on the aircraft's plant; ``noise`` is the step's row of standard normals."""
     t = step * dt
     depth = history.shape[0]
     for c in range(spec.shape[0]):
-        sp, cl, st = spec[c], cal[c], state[c]
+        sp, cl = spec[c], cal[c]
         x = truth[int(sp[Spec.SOURCE])]
-        if sp[Spec.LAG_GAIN] < 1.0:
-            st[State.LAG] += sp[Spec.LAG_GAIN] * (x - st[State.LAG])
-            x = st[State.LAG]
-        d = int(cl[Cal.DELAY_STEPS])
+        lag = int(sp[Spec.LAG_STATE])
+        if lag >= 0:
+            state[lag] += sp[Spec.LAG_GAIN] * (x - state[lag])
+            x = state[lag]
+        d = int(delay[c])
+        slot = int(sp[Spec.HISTORY_SLOT])
+        if slot >= 0:
+            history[step % depth, slot] = x
+        if not sample_due(step, dt, sp[Spec.PERIOD]):
+            out[c] = math.nan
+            continue
         if d > 0:
-            history[step % depth, c] = x
-        period = sp[Spec.PERIOD]
-        if period > 0.0:
-            if t < st[State.COUNT] * period - 1e-9 * dt:
-                out[c] = math.nan
-                continue
-            while st[State.COUNT] * period <= t + 1e-9 * dt:
-                st[State.COUNT] += 1.0
-        if d > 0:
-            x = history[(step - d) % depth, c]
+            x = history[(step - d) % depth, slot]
         tm = t - d * dt
         row, code = -1, 0  # the sensor fault acting on what this sample measures
         for k in range(table.shape[0]):
@@ -270,27 +286,29 @@ def sample_channels(step: int, dt: float, truth: np.ndarray, spec: np.ndarray,
         if code == _DROPOUT:
             out[c] = math.nan
             continue
-        gap = t - st[State.LAST]
-        st[State.LAST] = t
-        walk_slot, markov_slot = int(sp[Spec.WALK_SLOT]), int(sp[Spec.MARKOV_SLOT])
-        if walk_slot >= 0 and gap > 0.0:
-            st[State.WALK] += sp[Spec.WALK] * math.sqrt(gap) * noise[walk_slot]
-        if markov_slot >= 0 and gap > 0.0:
+        gap = t - stamp[c]  # since the previous sample (NaN before the first)
+        walk, markov = int(sp[Spec.WALK_STATE]), int(sp[Spec.MARKOV_STATE])
+        turn_on = int(sp[Spec.TURN_ON_STATE])
+        if walk >= 0 and gap > 0.0:
+            state[walk] += sp[Spec.WALK] * math.sqrt(gap) * noise[int(sp[Spec.WALK_SLOT])]
+        if markov >= 0 and gap > 0.0:
             a = math.exp(-gap / sp[Spec.MARKOV_TAU])
-            st[State.MARKOV] = (a * st[State.MARKOV]
-                                + sp[Spec.MARKOV] * math.sqrt(1.0 - a * a) * noise[markov_slot])
+            state[markov] = (a * state[markov] + sp[Spec.MARKOV] * math.sqrt(1.0 - a * a)
+                             * noise[int(sp[Spec.MARKOV_SLOT])])
         std = sp[Spec.NOISE]
         if sp[Spec.FRACTION] > 0.0:
             std += sp[Spec.FRACTION] * abs(x)
         if code == _NOISE:
-            std *= table[row, SF_FACTOR]
+            std *= table[row, SF_PARAMETER]
         y = cl[Cal.SCALE] * x + cl[Cal.BIAS] + std * noise[int(sp[Spec.NOISE_SLOT])]
-        if st[State.TURN_ON] != 0.0 or walk_slot >= 0 or markov_slot >= 0:
-            y += st[State.TURN_ON] + st[State.WALK] + st[State.MARKOV]
+        if turn_on >= 0 or walk >= 0 or markov >= 0:
+            y += ((state[turn_on] if turn_on >= 0 else 0.0)
+                  + (state[walk] if walk >= 0 else 0.0)
+                  + (state[markov] if markov >= 0 else 0.0))
         if code == _BIAS:
-            y += table[row, SF_BIAS]
+            y += table[row, SF_PARAMETER]
         elif code == _DRIFT:
-            y += table[row, SF_RATE] * (tm - table[row, SF_START])
+            y += table[row, SF_PARAMETER] * (tm - table[row, SF_START])
         elif code == _STUCK and not math.isnan(stamp[c]):
             y = latest[c]  # held (a channel stuck before its first sample delivers it)
         if sp[Spec.WRAP] != 0.0:
@@ -298,7 +316,6 @@ def sample_channels(step: int, dt: float, truth: np.ndarray, spec: np.ndarray,
         out[c] = y
         latest[c] = y
         stamp[c] = t
-        measured[c] = tm
 
 
 class SensorModel:
@@ -312,14 +329,18 @@ class SensorModel:
 
     Attributes (row i = aircraft i; C channels):
         channels: the channel names.
-        spec: (N, C, :data:`SPEC_WIDTH`) what each channel is.
-        cal: (N, C, :data:`CAL_WIDTH`) scale, bias and realised delay on the plant.
-        state: (N, C, :data:`STATE_WIDTH`) lag, bias processes, schedule.
-        history: (N, H, C) the last H steps of the (lagged) truth of delayed channels.
+        spec: (K, C, :data:`SPEC_WIDTH`) what each channel is, for each of the K distinct
+            suites; suite: (N,) int64, the row of ``spec`` aircraft i flies.
+        cal: (N, C, :data:`CAL_WIDTH`) scale and bias on the plant; delay: (N, C) int32
+            the realised delays, in simulation steps.
+        state: (N, S) the lags, bias processes and turn-on biases the suites have
+            (:func:`state_slots`; the ``"paper"`` suite has none: S = 0).
+        history: (N, H, D) the last H steps of the (lagged) truth of the D channels some
+            suite delays (none: D = 0).
         table: (N, :data:`~uasfault_env.sensor_faults.SENSOR_FAULT_CAPACITY`, SF_WIDTH)
-            compiled sensor faults. kinds: (N, C) int64 active fault kind per channel.
-        latest, stamp, measured: (N, C) each channel's latest sample, the time it arrived
-            and the instant it measured (s).
+            compiled sensor faults. kinds: (N, C) int8 active fault kind per channel.
+        latest, stamp: (N, C) each channel's latest sample and the time it arrived (s; NaN
+            before its first); :meth:`measured` the instants they measured.
         width: standard normals a simulation step draws (the stream's row).
         accel: whether some aircraft carries accelerometers (the truth then includes the
             specific force).
@@ -328,7 +349,6 @@ class SensorModel:
     def __init__(self, suites: Sequence[SensorSuite], dt: float,
                  max_delay_spread: float = 1.0) -> None:
         num = len(suites)
-        self.suites = tuple(suites)
         self.channels = suites[0].channels
         for k, s in enumerate(suites):
             if s.channels != self.channels:
@@ -337,26 +357,31 @@ class SensorModel:
                                  f"{list(self.channels)}")
         n = len(self.channels)
         self.dt = float(dt)
-        self.spec = np.stack([spec_rows(s, self.dt) for s in suites])
-        self.width = max(noise_slots(s)[3] for s in suites)
-        delays = np.stack([s.channel_values("delay") for s in suites])
-        self.nominal_delay = delays  # (N, C) the data sheet's delays (s)
-        depth = int(np.max(delay_steps(delays * (1.0 + max_delay_spread), self.dt))) + 2
+        distinct = list(dict.fromkeys(suites))
+        delays = np.stack([s.channel_values("delay") for s in distinct])
+        delayed = [c for k, c in enumerate(self.channels) if delays[:, k].max() > 0.0]
+        self.spec = np.stack([spec_rows(s, self.dt, delayed) for s in distinct])
+        self.suite = np.array([distinct.index(s) for s in suites], dtype=np.int64)
+        self.width = max(noise_slots(s)[3] for s in distinct)
+        depth = int(np.max(delay_steps(delays * (1.0 + max_delay_spread), self.dt))) + 1
         self.cal = np.zeros((num, n, CAL_WIDTH))
         self.cal[:, :, Cal.SCALE] = 1.0
-        self.cal[:, :, Cal.DELAY_STEPS] = delay_steps(delays, self.dt)
-        self.state = np.zeros((num, n, STATE_WIDTH))
-        self.history = np.zeros((num, depth, n))
+        self.delay = delay_steps(delays, self.dt)[self.suite]
+        self.state = np.zeros((num, max(state_slots(s)[1] for s in distinct)))
+        self.history = np.zeros((num, depth, len(delayed)))
         self.table = np.zeros((num, SENSOR_FAULT_CAPACITY, SF_WIDTH))
-        self.kinds = np.zeros((num, n), dtype=np.int64)
+        self.kinds = np.zeros((num, n), dtype=np.int8)
         self.latest = np.zeros((num, n))
         self.stamp = np.zeros((num, n))
-        self.measured = np.zeros((num, n))
-        self.accel = any(s.accel is not None for s in suites)
-        self.turn_on_index = [np.flatnonzero(self.spec[i, :, Spec.TURN_ON] > 0.0)
-                              for i in range(num)]
-        self.markov_index = [np.flatnonzero(self.spec[i, :, Spec.MARKOV] > 0.0)
-                             for i in range(num)]
+        self.accel = any(s.accel is not None for s in distinct)
+        self._turn_on = [np.flatnonzero(spec[:, Spec.TURN_ON] > 0.0) for spec in self.spec]
+        self._markov = [np.flatnonzero(spec[:, Spec.MARKOV] > 0.0) for spec in self.spec]
+
+    def measured(self, rows: slice | int = slice(None)) -> np.ndarray:
+        """The instants the latest samples of aircraft ``rows`` measured (s): their stamps
+        less the realised delays (NaN before a channel's first sample)."""
+        out: np.ndarray = self.stamp[rows] - self.delay[rows] * self.dt
+        return out
 
     def calibrate(self, index: int, scale: Sequence[float], bias: Sequence[float],
                   delay: Sequence[float]) -> None:
@@ -367,12 +392,13 @@ class SensorModel:
         if steps.max(initial=0.0) >= self.history.shape[1]:
             raise ValueError(f"a realised sensor delay of {max(delay):g} s exceeds the "
                              f"history kept ({self.history.shape[1] - 1} steps)")
-        self.cal[index, :, Cal.DELAY_STEPS] = steps
+        self.delay[index] = steps
 
     def init_draws(self, index: int) -> int:
         """Standard normals a reset of aircraft ``index`` draws (turn-on biases, then the
         Gauss-Markov errors' initial values)."""
-        return len(self.turn_on_index[index]) + len(self.markov_index[index])
+        k = self.suite[index]
+        return len(self._turn_on[k]) + len(self._markov[k])
 
     def reset(self, index: int, truth: np.ndarray, init: np.ndarray, table: np.ndarray,
               noise: np.ndarray, out: np.ndarray) -> None:
@@ -380,19 +406,27 @@ class SensorModel:
         it, as if flown there for ever) with the normals ``init`` (:meth:`init_draws`) and
         the sensor faults ``table``, and deliver the reset sample of every channel at
         t = 0 into ``out`` (C,), reading the stream's row ``noise``."""
-        spec, state = self.spec[index], self.state[index]
+        k = self.suite[index]
+        spec, state = self.spec[k], self.state[index]
         state[:] = 0.0
-        state[:, State.LAG] = truth[spec[:, Spec.SOURCE].astype(np.int64)]
-        self.history[index] = state[:, State.LAG]
-        k = len(self.turn_on_index[index])
-        on, markov = self.turn_on_index[index], self.markov_index[index]
-        state[on, State.TURN_ON] = spec[on, Spec.TURN_ON] * init[:k]
-        state[markov, State.MARKOV] = spec[markov, Spec.MARKOV] * init[k:]
+        x = truth[spec[:, Spec.SOURCE].astype(np.int64)]
+
+        def put(column: Spec, values: np.ndarray, into: np.ndarray) -> None:
+            slots = spec[:, column].astype(np.int64)
+            into[..., slots[slots >= 0]] = values[slots >= 0]
+
+        put(Spec.LAG_STATE, x, state)
+        put(Spec.HISTORY_SLOT, x, self.history[index])
+        drawn = np.zeros(len(x))
+        on, markov = self._turn_on[k], self._markov[k]
+        drawn[on] = spec[on, Spec.TURN_ON] * init[:len(on)]
+        put(Spec.TURN_ON_STATE, drawn, state)
+        drawn[markov] = spec[markov, Spec.MARKOV] * init[len(on):]
+        put(Spec.MARKOV_STATE, drawn, state)
         self.table[index] = table
         self.latest[index] = math.nan  # until a channel's first sample
         self.stamp[index] = math.nan
-        self.measured[index] = math.nan
-        sample_channels(0, self.dt, truth, spec, self.cal[index], state, self.history[index],
-                        self.table[index], noise, self.latest[index], self.stamp[index],
-                        self.measured[index], out)
+        sample_channels(0, self.dt, truth, spec, self.cal[index], self.delay[index], state,
+                        self.history[index], self.table[index], noise, self.latest[index],
+                        self.stamp[index], out)
         active_kinds(0.0, self.table[index], self.kinds[index])

@@ -52,9 +52,10 @@ KIND_PARAMETER = {"bias": "bias", "drift": "rate", "stuck": None, "dropout": Non
 #: Rows of the compiled table per aircraft.
 SENSOR_FAULT_CAPACITY = 8
 
-# Columns of the compiled table (one row per fault).
-SF_CHANNEL, SF_KIND, SF_START, SF_END, SF_BIAS, SF_RATE, SF_FACTOR = range(7)
-SF_WIDTH = 7
+# Columns of the compiled table (one row per fault); SF_PARAMETER holds the kind's own
+# parameter (KIND_PARAMETER: bias, rate or factor).
+SF_CHANNEL, SF_KIND, SF_START, SF_END, SF_PARAMETER = range(5)
+SF_WIDTH = 5
 _DEFAULTS = {"bias": 0.0, "rate": 0.0, "factor": 1.0}
 
 
@@ -191,8 +192,9 @@ def compile_sensor_faults(faults: Sequence[SensorFault], channels: Sequence[str]
             if other.channel == f.channel and f.start < other_end and other.start < end:
                 raise ValueError(f"{field}: two sensor faults on channel {f.channel!r} at "
                                  f"the same time ({other!r} and {f!r})")
-        table[k] = (channels.index(f.channel), f.code, f.start, end, f.bias, f.rate,
-                    f.factor)
+        own = KIND_PARAMETER[f.kind]
+        table[k] = (channels.index(f.channel), f.code, f.start, end,
+                    getattr(f, own) if own else 0.0)
     return table
 
 

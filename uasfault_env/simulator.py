@@ -79,10 +79,10 @@ def _advance(x: np.ndarray, pos: np.ndarray, healthy: np.ndarray, cmd: np.ndarra
              fstate: np.ndarray, kinds: np.ndarray, fault_buf: np.ndarray,
              fault_cursor: np.ndarray, turb: np.ndarray, gust: np.ndarray,
              sigma_w: np.ndarray, wind_buf: np.ndarray, wind_cursor: np.ndarray,
-             wind_ned: np.ndarray, kp_record: np.ndarray, spec: np.ndarray, cal: np.ndarray,
-             sensor_state: np.ndarray, history: np.ndarray, sensor_table: np.ndarray,
-             sensor_kinds: np.ndarray, latest: np.ndarray, stamp: np.ndarray,
-             measured: np.ndarray, accel: bool, sensor_buf: np.ndarray,
+             wind_ned: np.ndarray, kp_record: np.ndarray, spec: np.ndarray, suite: np.ndarray,
+             cal: np.ndarray, delay: np.ndarray, sensor_state: np.ndarray, history: np.ndarray,
+             sensor_table: np.ndarray, sensor_kinds: np.ndarray, latest: np.ndarray,
+             stamp: np.ndarray, accel: bool, sensor_buf: np.ndarray,
              sensor_cursor: np.ndarray, meas: np.ndarray, air: np.ndarray) -> None:
     work = np.empty((5, PLANT_STATES))
     truth = np.empty(TRUTH_WIDTH)
@@ -114,9 +114,10 @@ def _advance(x: np.ndarray, pos: np.ndarray, healthy: np.ndarray, cmd: np.ndarra
             air_i[3] = thrust
             sense_truth(xi, air_i, wind_i, gust_i, aileron, elevator, pi[4], accel, kp,
                         work[0], truth)
-            sample_channels(steps[i], dt, truth, spec[i], cal[i], sensor_state[i], history[i],
-                            sensor_table[i], sensor_buf[i, sensor_cursor[i]], latest[i],
-                            stamp[i], measured[i], meas[i, sub])
+            sample_channels(steps[i], dt, truth, spec[suite[i]], cal[i], delay[i],
+                            sensor_state[i], history[i], sensor_table[i],
+                            sensor_buf[i, sensor_cursor[i]], latest[i], stamp[i],
+                            meas[i, sub])
             sensor_cursor[i] += 1
         active_kinds(t[i], sensor_table[i], sensor_kinds[i])
 
@@ -129,9 +130,10 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, healthy: np.nda
                     fault_buf: np.ndarray, fault_cursor: np.ndarray, turb: np.ndarray,
                     gust: np.ndarray, sigma_w: np.ndarray, wind_buf: np.ndarray,
                     wind_cursor: np.ndarray, wind_ned: np.ndarray, kp_record: np.ndarray,
-                    spec: np.ndarray, cal: np.ndarray, sensor_state: np.ndarray,
-                    history: np.ndarray, sensor_table: np.ndarray, sensor_kinds: np.ndarray,
-                    latest: np.ndarray, stamp: np.ndarray, measured: np.ndarray, accel: bool,
+                    spec: np.ndarray, suite: np.ndarray, cal: np.ndarray, delay: np.ndarray,
+                    sensor_state: np.ndarray, history: np.ndarray, sensor_table: np.ndarray,
+                    sensor_kinds: np.ndarray, latest: np.ndarray, stamp: np.ndarray,
+                    accel: bool,
                     sensor_buf: np.ndarray, sensor_cursor: np.ndarray, meas: np.ndarray,
                     air: np.ndarray) -> None:
     """:func:`_advance` over contiguous chunks of aircraft in parallel threads.
@@ -145,9 +147,10 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, healthy: np.nda
         _advance(x[a:b], pos[a:b], healthy[a:b], cmd[a:b], t[a:b], steps[a:b], dt, substeps,
                  gain[a:b], max_step[a:b], lo, hi, table[a:b], fstate[a:b], kinds[a:b],
                  fault_buf[a:b], fault_cursor[a:b], turb[a:b], gust[a:b], sigma_w[a:b],
-                 wind_buf[a:b], wind_cursor[a:b], wind_ned[a:b], kp_record[a:b], spec[a:b],
-                 cal[a:b], sensor_state[a:b], history[a:b], sensor_table[a:b],
-                 sensor_kinds[a:b], latest[a:b], stamp[a:b], measured[a:b], accel,
+                 wind_buf[a:b], wind_cursor[a:b], wind_ned[a:b], kp_record[a:b], spec,
+                 suite[a:b], cal[a:b], delay[a:b], sensor_state[a:b], history[a:b],
+                 sensor_table[a:b],
+                 sensor_kinds[a:b], latest[a:b], stamp[a:b], accel,
                  sensor_buf[a:b], sensor_cursor[a:b], meas[a:b], air[a:b])
 
 
@@ -181,15 +184,16 @@ class StepArgs(NamedTuple):
     wind_cursor: np.ndarray  #: (N,) int64 next unread row of ``wind_buf``
     wind_ned: np.ndarray  #: (N, 3) steady wind, NED (m/s)
     kp_record: np.ndarray  #: (N,) airframes (:data:`~uasfault_env.params.KERNEL_DTYPE`)
-    spec: np.ndarray  #: (N, C, SPEC_WIDTH) the channels (:class:`~uasfault_env.sensing.Spec`)
-    cal: np.ndarray  #: (N, C, CAL_WIDTH) their calibration on each plant
-    sensor_state: np.ndarray  #: (N, C, STATE_WIDTH) their lags, bias processes, schedule
-    history: np.ndarray  #: (N, H, C) the delayed channels' truth
+    spec: np.ndarray  #: (K, C, SPEC_WIDTH) the K suites' channels (sensing.Spec columns)
+    suite: np.ndarray  #: (N,) int64 the row of ``spec`` each aircraft flies
+    cal: np.ndarray  #: (N, C, CAL_WIDTH) the channels' scale and bias on each plant
+    delay: np.ndarray  #: (N, C) int32 their realised delays (simulation steps)
+    sensor_state: np.ndarray  #: (N, S) their lags and bias processes (sensing.state_slots)
+    history: np.ndarray  #: (N, H, D) the delayed channels' truth
     sensor_table: np.ndarray  #: (N, capacity, SF_WIDTH) compiled sensor faults
-    sensor_kinds: np.ndarray  #: (N, C) int64 active sensor-fault kind per channel
+    sensor_kinds: np.ndarray  #: (N, C) int8 active sensor-fault kind per channel
     latest: np.ndarray  #: (N, C) each channel's latest sample
     stamp: np.ndarray  #: (N, C) when it arrived (s)
-    measured: np.ndarray  #: (N, C) the instant it measured (s)
     accel: bool  #: whether the truth includes the specific force
     sensor_buf: np.ndarray  #: the sensor noise block
     sensor_cursor: np.ndarray  #: (N,) int64 next unread row of ``sensor_buf``
@@ -297,10 +301,11 @@ class Simulator:
             fault_cursor=self.fault_noise.cursor, turb=self.turb, gust=self.gust,
             sigma_w=self.sigma_w, wind_buf=self.wind_noise.buffer,
             wind_cursor=self.wind_noise.cursor, wind_ned=self.wind_ned,
-            kp_record=self._kernel_record, spec=sen.spec, cal=sen.cal,
+            kp_record=self._kernel_record, spec=sen.spec, suite=sen.suite, cal=sen.cal,
+            delay=sen.delay,
             sensor_state=sen.state, history=sen.history, sensor_table=sen.table,
-            sensor_kinds=sen.kinds, latest=sen.latest, stamp=sen.stamp,
-            measured=sen.measured, accel=sen.accel, sensor_buf=self.sensor_noise.buffer,
+            sensor_kinds=sen.kinds, latest=sen.latest, stamp=sen.stamp, accel=sen.accel,
+            sensor_buf=self.sensor_noise.buffer,
             sensor_cursor=self.sensor_noise.cursor, meas=self.meas_sub, air=self.air)
         self._kernel_args: tuple[Any, ...] = tuple(self.step_args)
 
