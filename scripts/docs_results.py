@@ -138,8 +138,8 @@ def how_made(run: dict[str, Any]) -> str:
     """The sentence that says which command made a kept run, and how long it took."""
     wall = run.get("wall_time_s")
     took = f" ({wall:.0f} s on {run['machine']['cpus']} cores)" if wall else ""
-    note = f" {run['note']}" if run.get("note") else ""
-    return f"Made by{took}:\n\n```bash\n{run['command']}\n```\n{note}".rstrip() + "\n"
+    note = f"\n{run['note']}\n" if run.get("note") else ""
+    return f"Made by{took}:\n\n```bash\n{run['command']}\n```\n{note}"
 
 
 # --- controllers ---------------------------------------------------------------------------
@@ -340,11 +340,10 @@ def speed_table(data: dict[str, Any], keys: tuple[str, ...] | None = None) -> st
         if key not in figures or (keys is not None and key not in keys):
             continue
         value = figures[key]
-        shown = f"{value:,.1f}" if unit == "x" else f"{value:,.0f}"
+        shown = f"{value:,.{2 if value < 10 else 1}f}" if unit == "x" else f"{value:,.0f}"
         target = targets.get(key)
-        goal = "-" if target is None else (
-            f"<= {target:,.4g}" if key in ("ratio_cost_4096_over_256", "memory_bytes_per_env")
-            else f">= {target:,.4g}")
+        bound = "<=" if key in ("ratio_cost_4096_over_256", "memory_bytes_per_env") else ">="
+        goal = "-" if target is None else f"{bound} {target:,.{0 if target >= 100 else 1}f}"
         rows.append([what, f"{shown} {unit}", goal])
     return table(["figure", "measured", "target"], rows)
 
