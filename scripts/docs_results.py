@@ -186,7 +186,7 @@ def controllers_page(run: dict[str, Any]) -> str:
         "normalised mean absolute errors (airspeed / 3 m/s, altitude / 20 m, roll / 20 deg) "
         "and their sum, compared on the scenarios that every controller survives.", "",
         controllers_table(data), "",
-        "![Survival and tracking of each controller](img/controllers.png)", "",
+        "![Survival of each controller by condition and by fault kind](img/controllers.png)", "",
         "## Every figure", "", "The whole suite:", "", markdown_table(data["summaries"]), "",
     ]
     for cond in conditions(data["by_condition"]):
