@@ -75,10 +75,12 @@ nav:
       - Campaigns on Ray: tutorials/ray.md
   - Guide:
       - Design and modelling choices: guide/design.md
+      - Sensor suites and sensor faults: guide/sensors.md
   - Results:
       - results/index.md
       - Controllers: results/controllers.md
       - Fault detection: results/detection.md
+      - The PID on a small UAS's sensors: results/sensors.md
       - Speed: results/speed.md
   - History:
       - history/index.md

@@ -15,7 +15,8 @@ wrote and the command that wrote it. Three steps::
 ``build --check`` writes nothing and exits 1 if a page or README table differs from what
 the JSON gives (``tests/test_docs.py`` runs it). Kinds of run (``NAME``): ``controllers``
 (``scripts/evaluate.py --json``; the per-flight rows are left out of the copy, the
-summaries kept), ``detection`` (``scripts/fdi_benchmark.py``'s ``campaign.json``; the
+summaries kept), ``sensors_paper`` and ``sensors_small_uas`` (the same, the PID on each
+sensor suite), ``detection`` (``scripts/fdi_benchmark.py``'s ``campaign.json``; the
 per-fault records are left out, every condition's figures and ROC points kept),
 ``speed`` (``scripts/benchmark.py --json``) and ``paper`` (the text that
 ``./scripts/demo`` prints, kept as it was printed).
@@ -36,7 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "results"
 PAGES = ROOT / "docs" / "pages" / "results"
 README = ROOT / "README.md"
-KINDS = ("controllers", "detection", "speed", "paper")
+KINDS = ("controllers", "sensors_paper", "sensors_small_uas", "detection", "speed", "paper")
+#: The sensor-suite comparison's kept runs: (kind, the suite's name).
+SENSOR_RUNS = (("sensors_paper", "paper"), ("sensors_small_uas", "small-uas"))
 GENERATED = ("<!-- Written by scripts/docs_results.py from docs/results/{name}.json: "
              "do not edit. -->")
 
@@ -73,13 +76,21 @@ SPEED = (
     ("simulator_kernel_1024", "simulator kernel, N = 1024", "aircraft-steps/s"),
     ("memory_bytes_per_env", "memory per environment (vector env with the detector)",
      "bytes"),
+    ("env_step_small_uas", "one env step on the small UAS's sensors (`UASFault-v1`)",
+     "steps/s"),
+    ("ratio_cost_small_uas_over_paper", "cost per step, small UAS over the paper's sensors",
+     "x"),
+    ("vector_small_uas_4096", "vector env on the small UAS's sensors, N = 4096",
+     "env-steps/s"),
+    ("ratio_small_uas_cost_4096_over_256", "cost per env-step on the small UAS, N = 4096 "
+     "over N = 256", "x"),
 )
 
 
 # --- the kept runs -----------------------------------------------------------------------
 def slim(name: str, data: Any) -> Any:
     """What of a run's output is kept in ``docs/results/`` (small files only)."""
-    if name == "controllers":
+    if name == "controllers" or name.startswith("sensors_"):
         flights = len(data.get("results", []))
         return {**{k: v for k, v in data.items() if k != "results"},
                 "flights_left_out": flights}
@@ -233,13 +244,17 @@ def controllers_figure(run: dict[str, Any], path: Path) -> None:
 
 
 # --- detection -----------------------------------------------------------------------------
-def detection_table(data: dict[str, Any]) -> str:
-    """The campaign's headline figures per condition."""
+#: The conditions README's detection table shows (the page shows every one).
+README_CONDITIONS = ("none/0%", "none/10%", "moderate/10%", "severe/10%")
+
+
+def detection_table(data: dict[str, Any], only: tuple[str, ...] | None = None) -> str:
+    """The campaign's headline figures per condition (those of ``only``, if given)."""
     rows = [[f"`{r['condition']}`", f"{r['false_alarms_per_hour']:.2f}",
              f"{pct(r['detected_fraction'])} of {r['detectable']}",
              num(r["delay_median"], ".2f"), num(r["delay_p95"], ".2f"),
              pct(r["kind_correct_fraction"], 0)]
-            for r in data["conditions"]]
+            for r in data["conditions"] if only is None or r["condition"] in only]
     return table(["turbulence / plant error", "false alarms per hour", "detected",
                   "median delay (s)", "95th percentile delay (s)", "kind correct"], rows)
 
@@ -388,6 +403,55 @@ def speed_figure(run: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+# --- sensor suites -------------------------------------------------------------------------
+def sensors_table(kept: dict[str, dict[str, Any]]) -> str:
+    """The PID's recoverable survival and tracking per condition, on each suite."""
+    runs = [(suite, kept[kind]["data"]) for kind, suite in SENSOR_RUNS if kind in kept]
+    conds = conditions(runs[0][1]["by_condition"])
+    rows = []
+    for cond in [*conds, "all"]:
+        row = [f"`{cond}`" if cond != "all" else "the whole suite"]
+        for _, data in runs:
+            s = (data["summaries"] if cond == "all" else data["by_condition"][cond])["pid"]
+            survived = round(s["survival_rate_recoverable"] * s["recoverable"])
+            row += [f"{pct(s['survival_rate_recoverable'])} ({survived} of "
+                    f"{s['recoverable']})", num(s["tracking_error"])]
+        rows.append(row)
+    head = ["condition"] + [f"{label} on `{suite}`" for suite, _ in runs
+                            for label in ("survival, recoverable", "tracking error")]
+    return table(head, rows)
+
+
+def one_flight(kept: dict[str, dict[str, Any]]) -> str:
+    """How many points of survival one flight is, per condition."""
+    data = kept[SENSOR_RUNS[0][0]]["data"]["by_condition"]
+    parts = [f"{100 / data[c]['pid']['recoverable']:.1f} points in `{c}` "
+             f"({data[c]['pid']['recoverable']} recoverable scenarios)"
+             for c in conditions(data)]
+    return "One flight is " + " and ".join(parts) + "."
+
+
+def sensors_page(kept: dict[str, dict[str, Any]]) -> str:
+    """The page comparing the PID on the paper's sensors and a small UAS's."""
+    made = "\n".join(f"On `{suite}`: " + how_made(kept[kind]) for kind, suite in SENSOR_RUNS
+                     if kind in kept)
+    return "\n".join([
+        "# The PID on the sensors a small UAS has", "",
+        "The fault-blind `PIDAutopilot` on the frozen `test` suite (105 fault scenarios of "
+        "100 s, still air on the nominal plant and moderate turbulence on a plant 10 % off), "
+        "flown on the seed paper's sensors (`paper`: the measured states and air data, "
+        "vanes at 0.1 deg and a thrust gauge, every channel at 100 Hz) and on a "
+        "Pixhawk-class small UAS's (`small-uas`: IMU, the autopilot's attitude, GNSS at 5 Hz "
+        "0.12 s late, pitot, barometer, motor RPM; no vanes, no thrust gauge), without the "
+        "detector (it flies only the paper's suite yet). The PID reads the same loops from "
+        "either: airspeed from the pitot, altitude from the barometer, attitude and rates.",
+        "", made,
+        "Survival counts the scenarios labelled recoverable; the tracking error is the sum "
+        "of the normalised mean absolute errors (airspeed / 3 m/s, altitude / 20 m, roll / "
+        "20 deg) over the flights each suite survives. " + one_flight(kept), "",
+        sensors_table(kept), ""])
+
+
 # --- build ---------------------------------------------------------------------------------
 def index_page(kept: dict[str, dict[str, Any]]) -> str:
     """The results index: which page, from which run."""
@@ -397,6 +461,8 @@ def index_page(kept: dict[str, dict[str, Any]]) -> str:
                                       ("detection", "Fault detection", "detection.md"),
                                       ("paper", "The seed paper's experiments",
                                        "detection.md#the-seed-papers-experiments"),
+                                      ("sensors_small_uas", "The PID on a small UAS's sensors",
+                                       "sensors.md"),
                                       ("speed", "Speed", "speed.md"))
             if name in kept]
     return "\n".join([
@@ -420,25 +486,31 @@ def pages(kept: dict[str, dict[str, Any]]) -> dict[str, str]:
         out["detection.md"] = detection_page(kept["detection"], kept.get("paper"))
     if "speed" in kept:
         out["speed.md"] = speed_page(kept["speed"])
+    if all(kind in kept for kind, _ in SENSOR_RUNS):
+        out["sensors.md"] = sensors_page(kept)
     return {name: GENERATED.format(name=_source(name)) + "\n\n" + text
             for name, text in out.items()}
 
 
 def _source(page: str) -> str:
     return {"controllers.md": "controllers", "detection.md": "detection",
-            "speed.md": "speed"}.get(page, "*")
+            "speed.md": "speed", "sensors.md": "sensors_*"}.get(page, "*")
 
 
 def readme_blocks(kept: dict[str, dict[str, Any]]) -> dict[str, str]:
     """README's results tables, each with the command that made it."""
     makers: dict[str, Callable[[dict[str, Any]], str]] = {
-        "controllers": controllers_table, "detection": detection_table,
+        "controllers": controllers_table,
+        "detection": lambda data: detection_table(data, README_CONDITIONS),
         "speed": lambda data: speed_table(data, README_SPEED)}
     out = {}
     for name, maker in makers.items():
         if name in kept:
             run = kept[name]
             out[name] = (f"```bash\n{run['command']}\n```\n\n{maker(run['data'])}")
+    if all(kind in kept for kind, _ in SENSOR_RUNS):
+        commands = "\n".join(kept[kind]["command"] for kind, _ in SENSOR_RUNS)
+        out["sensors"] = f"```bash\n{commands}\n```\n\n{sensors_table(kept)}"
     return out
 
 

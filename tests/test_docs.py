@@ -154,3 +154,18 @@ def test_home_page_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                 capsys: pytest.CaptureFixture[str]) -> None:
     out = run_page(PAGES / "index.md", tmp_path, monkeypatch, capsys)
     assert re.fullmatch(r"\d+\.\d s, \w[\w ]*\n", out)
+
+
+def test_sensors_guide_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """The guide's examples run, and the channels it names are the suite's."""
+    namespace: dict[str, object] = {}
+    code, _ = blocks(PAGES / "guide" / "sensors.md")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "sensors.md", "exec"), namespace)
+    env = namespace["env"]
+    assert env.unwrapped.sensors.gnss_velocity.rate == 10.0  # type: ignore[attr-defined]
+    text = (PAGES / "guide" / "sensors.md").read_text()
+    from uasfault_env.sensors import PRESETS
+    for channel in PRESETS["small-uas-vanes"].channels:
+        assert re.search(rf"`[^`]*\b{channel}\b[^`]*`", text), channel
