@@ -600,3 +600,28 @@ def test_sampled_sensor_faults_are_opt_in_and_leave_the_actuator_draws_alone() -
             if sigma is not None:
                 assert 3.0 * sigma <= abs(fault.bias) <= 10.0 * sigma
     assert kinds == {"bias", "drift", "stuck", "dropout", "noise"} and len(channels) > 8
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_copy_made_mid_flight_on_the_small_uas_flies_on_identically(how: str) -> None:
+    import copy
+    import pickle
+
+    copier = {"pickle": lambda e: pickle.loads(pickle.dumps(e)), "deepcopy": copy.deepcopy}
+    env = gym.make("UASFault-v1", sensors="small-uas-vanes", wind="moderate",
+                   plant_uncertainty=0.1, faults=[
+                       uasfault_env.SensorFault("gnss_east", "dropout", 0.5, 1.5),
+                       uasfault_env.SensorFault("airspeed", "drift", 0.2, rate=0.5)])
+    pilot = PIDAutopilot.from_env(env)
+    obs, info = env.reset(seed=6)
+    for _ in range(37):  # mid GNSS interval, lag and walks running
+        obs, *_, info = env.step(pilot.act(obs, info))
+    twin, twin_pilot = copier[how](env), copy.deepcopy(pilot)
+    twin_obs, twin_info = obs.copy(), info
+    for _ in range(200):
+        obs, *_, info = env.step(pilot.act(obs, info))
+        twin_obs, *_, twin_info = twin.step(twin_pilot.act(twin_obs, twin_info))
+        assert np.array_equal(obs, twin_obs)
+        assert np.array_equal(info["measurement_substeps"], twin_info["measurement_substeps"],
+                              equal_nan=True)
+        assert info["sensor_faults"] == twin_info["sensor_faults"]
