@@ -69,7 +69,7 @@ def test_simulator_step_args_are_its_own_arrays() -> None:
     for name, array in own.items():
         assert getattr(args, name) is array, name
     assert args.kp_record.shape == (3,)
-    assert (args.dt, args.substeps, args.accel) == (0.01, 2, True)
+    assert (args.dt, args.substeps, args.needs) == (0.01, 2, 3)
     # The kernel is called with the record's values, in its order, as a plain tuple.
     assert type(sim._kernel_args) is tuple
     assert all(a is b for a, b in zip(sim._kernel_args, args, strict=True))

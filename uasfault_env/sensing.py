@@ -73,6 +73,12 @@ TRUTH_WIDTH = len(ALL_CHANNELS)
  T_N, T_E, T_D, T_AIRSPEED, T_ALPHA, T_BETA, T_THRUST, T_ALTITUDE, T_RPM) = range(TRUTH_WIDTH)
 assert ALL_CHANNELS[T_AX] == "accel_x" and ALL_CHANNELS[T_RPM] == "rpm"
 _RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
+#: What :func:`sense_truth` computes beyond the paper's channels (bits of ``needs``): the
+#: navigation quantities (heading, NED velocity and position, shaft speed), the specific
+#: force (one more evaluation of the plant's derivatives).
+NEEDS_NAVIGATION, NEEDS_ACCEL = 1, 2
+_NAVIGATION = ("psi", "gnss_v_north", "gnss_v_east", "gnss_v_down", "gnss_north",
+               "gnss_east", "gnss_down", "rpm")
 
 _BIAS, _DRIFT, _STUCK, _DROPOUT, _NOISE = (SENSOR_KIND_CODES[k] for k in (
     "bias", "drift", "stuck", "dropout", "noise"))
@@ -191,37 +197,42 @@ def wrap_angle(a: float) -> float:
 
 @njit(cache=True)
 def sense_truth(x: np.ndarray, air: np.ndarray, wind_ned: np.ndarray, gust: np.ndarray,
-                aileron: float, elevator: float, throttle: float, accel: bool,
+                aileron: float, elevator: float, throttle: float, needs: int,
                 kp: KernelParams, work: np.ndarray, truth: np.ndarray) -> None:
-    """Every quantity a channel can measure (``truth``, :data:`TRUTH_WIDTH`) at one
-    aircraft's state ``x``, air data ``air`` (airspeed, alpha, beta, thrust) and wind;
-    the specific force only when ``accel`` (one more evaluation of the plant's
+    """The quantities the channels measure (``truth``, :data:`TRUTH_WIDTH`) at one
+    aircraft's state ``x``, air data ``air`` (airspeed, alpha, beta, thrust) and wind:
+    the paper's channels always, the navigation quantities and the specific force as the
+    bits of ``needs`` say (:data:`NEEDS_NAVIGATION`, :data:`NEEDS_ACCEL`; the others are
+    left as they were). The specific force takes one more evaluation of the plant's
     derivatives, into ``work`` (13,), with the surfaces and throttle held as over the
-    step)."""
-    phi, theta, psi = x[PHI], x[THETA], x[PSI]
+    step."""
+    phi, theta = x[PHI], x[THETA]
     u, v, w, p, q, r = x[U], x[V], x[W], x[P], x[Q], x[R]
     truth[T_U], truth[T_V], truth[T_W] = u, v, w
     truth[T_P], truth[T_Q], truth[T_R] = p, q, r
-    truth[T_PHI], truth[T_THETA], truth[T_PSI] = phi, theta, wrap_angle(psi)
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    truth[T_VN] = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w
-    truth[T_VE] = ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w
-    truth[T_VD] = -st * u + sf * ct * v + cf * ct * w
-    truth[T_N], truth[T_E], truth[T_D] = x[NORTH], x[EAST], x[DOWN]
+    truth[T_PHI], truth[T_THETA] = phi, theta
     truth[T_AIRSPEED], truth[T_ALPHA], truth[T_BETA], truth[T_THRUST] = (
         air[0], air[1], air[2], air[3])
     truth[T_ALTITUDE] = -x[DOWN]
-    truth[T_RPM] = x[OMEGA] * _RAD_S_TO_RPM
-    if accel:
+    if needs == 0:
+        return
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    if needs & NEEDS_NAVIGATION:
+        psi = x[PSI]
+        truth[T_PSI] = wrap_angle(psi)
+        cp, sp = math.cos(psi), math.sin(psi)
+        truth[T_VN] = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w
+        truth[T_VE] = ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w
+        truth[T_VD] = -st * u + sf * ct * v + cf * ct * w
+        truth[T_N], truth[T_E], truth[T_D] = x[NORTH], x[EAST], x[DOWN]
+        truth[T_RPM] = x[OMEGA] * _RAD_S_TO_RPM
+    if needs & NEEDS_ACCEL:
         # Specific force = (aerodynamic + thrust force) / m = dV/dt + omega x V - g, body axes.
         plant_derivatives(x, aileron, elevator, throttle, wind_ned, gust, kp, work)
         g = kp.g
         truth[T_AX] = work[U] + q * w - r * v + g * st
         truth[T_AY] = work[V] + r * u - p * w - g * sf * ct
         truth[T_AZ] = work[W] + p * v - q * u - g * cf * ct
-    else:
-        truth[T_AX] = truth[T_AY] = truth[T_AZ] = 0.0
 
 
 @njit(cache=True)
@@ -259,48 +270,53 @@ def sample_channels(step: int, dt: float, truth: np.ndarray, spec: np.ndarray,
     on the aircraft's plant; ``noise`` is the step's row of standard normals."""
     t = step * dt
     depth = history.shape[0]
+    faulted = table.shape[0] > 0 and table[0, SF_KIND] != 0.0  # rows fill from the top
     for c in range(spec.shape[0]):
-        sp, cl = spec[c], cal[c]
-        x = truth[int(sp[Spec.SOURCE])]
-        lag = int(sp[Spec.LAG_STATE])
+        x = truth[int(spec[c, Spec.SOURCE])]
+        lag = int(spec[c, Spec.LAG_STATE])
         if lag >= 0:
-            state[lag] += sp[Spec.LAG_GAIN] * (x - state[lag])
+            state[lag] += spec[c, Spec.LAG_GAIN] * (x - state[lag])
             x = state[lag]
         d = int(delay[c])
-        slot = int(sp[Spec.HISTORY_SLOT])
+        slot = int(spec[c, Spec.HISTORY_SLOT])
         if slot >= 0:
             history[step % depth, slot] = x
-        if not sample_due(step, dt, sp[Spec.PERIOD]):
+        if not sample_due(step, dt, spec[c, Spec.PERIOD]):
             out[c] = math.nan
             continue
         if d > 0:
             x = history[(step - d) % depth, slot]
         tm = t - d * dt
         row, code = -1, 0  # the sensor fault acting on what this sample measures
-        for k in range(table.shape[0]):
-            if table[k, SF_KIND] == 0.0:
-                break
-            if int(table[k, SF_CHANNEL]) == c and table[k, SF_START] <= tm < table[k, SF_END]:
-                row, code = k, int(table[k, SF_KIND])
-                break
+        if faulted:
+            for k in range(table.shape[0]):
+                if table[k, SF_KIND] == 0.0:
+                    break
+                if (int(table[k, SF_CHANNEL]) == c
+                        and table[k, SF_START] <= tm < table[k, SF_END]):
+                    row, code = k, int(table[k, SF_KIND])
+                    break
         if code == _DROPOUT:
             out[c] = math.nan
             continue
-        gap = t - stamp[c]  # since the previous sample (NaN before the first)
-        walk, markov = int(sp[Spec.WALK_STATE]), int(sp[Spec.MARKOV_STATE])
-        turn_on = int(sp[Spec.TURN_ON_STATE])
-        if walk >= 0 and gap > 0.0:
-            state[walk] += sp[Spec.WALK] * math.sqrt(gap) * noise[int(sp[Spec.WALK_SLOT])]
-        if markov >= 0 and gap > 0.0:
-            a = math.exp(-gap / sp[Spec.MARKOV_TAU])
-            state[markov] = (a * state[markov] + sp[Spec.MARKOV] * math.sqrt(1.0 - a * a)
-                             * noise[int(sp[Spec.MARKOV_SLOT])])
-        std = sp[Spec.NOISE]
-        if sp[Spec.FRACTION] > 0.0:
-            std += sp[Spec.FRACTION] * abs(x)
+        walk, markov = int(spec[c, Spec.WALK_STATE]), int(spec[c, Spec.MARKOV_STATE])
+        turn_on = int(spec[c, Spec.TURN_ON_STATE])
+        if walk >= 0 or markov >= 0:
+            gap = t - stamp[c]  # since the previous sample (NaN before the first)
+            if walk >= 0 and gap > 0.0:
+                state[walk] += (spec[c, Spec.WALK] * math.sqrt(gap)
+                                * noise[int(spec[c, Spec.WALK_SLOT])])
+            if markov >= 0 and gap > 0.0:
+                a = math.exp(-gap / spec[c, Spec.MARKOV_TAU])
+                state[markov] = (a * state[markov]
+                                 + spec[c, Spec.MARKOV] * math.sqrt(1.0 - a * a)
+                                 * noise[int(spec[c, Spec.MARKOV_SLOT])])
+        std = spec[c, Spec.NOISE]
+        if spec[c, Spec.FRACTION] > 0.0:
+            std += spec[c, Spec.FRACTION] * abs(x)
         if code == _NOISE:
             std *= table[row, SF_PARAMETER]
-        y = cl[Cal.SCALE] * x + cl[Cal.BIAS] + std * noise[int(sp[Spec.NOISE_SLOT])]
+        y = cal[c, Cal.SCALE] * x + cal[c, Cal.BIAS] + std * noise[int(spec[c, Spec.NOISE_SLOT])]
         if turn_on >= 0 or walk >= 0 or markov >= 0:
             y += ((state[turn_on] if turn_on >= 0 else 0.0)
                   + (state[walk] if walk >= 0 else 0.0)
@@ -311,11 +327,18 @@ def sample_channels(step: int, dt: float, truth: np.ndarray, spec: np.ndarray,
             y += table[row, SF_PARAMETER] * (tm - table[row, SF_START])
         elif code == _STUCK and not math.isnan(stamp[c]):
             y = latest[c]  # held (a channel stuck before its first sample delivers it)
-        if sp[Spec.WRAP] != 0.0:
+        if spec[c, Spec.WRAP] != 0.0:
             y = wrap_angle(y)
         out[c] = y
         latest[c] = y
         stamp[c] = t
+
+
+@njit(cache=True)
+def measurement_times(stamp: np.ndarray, delay: np.ndarray, dt: float) -> np.ndarray:
+    """The instants samples measured: their ``stamp`` (s) less their ``delay`` (steps of
+    ``dt`` s), a new array."""
+    return stamp - delay * dt
 
 
 class SensorModel:
@@ -342,8 +365,8 @@ class SensorModel:
         latest, stamp: (N, C) each channel's latest sample and the time it arrived (s; NaN
             before its first); :meth:`measured` the instants they measured.
         width: standard normals a simulation step draws (the stream's row).
-        accel: whether some aircraft carries accelerometers (the truth then includes the
-            specific force).
+        needs: what :func:`sense_truth` computes beyond the paper's channels (the bits
+            :data:`NEEDS_NAVIGATION`, :data:`NEEDS_ACCEL`).
     """
 
     def __init__(self, suites: Sequence[SensorSuite], dt: float,
@@ -367,20 +390,25 @@ class SensorModel:
         self.cal = np.zeros((num, n, CAL_WIDTH))
         self.cal[:, :, Cal.SCALE] = 1.0
         self.delay = delay_steps(delays, self.dt)[self.suite]
+        self._delayed = self.delay.any(axis=1).tolist()  # per aircraft
         self.state = np.zeros((num, max(state_slots(s)[1] for s in distinct)))
         self.history = np.zeros((num, depth, len(delayed)))
         self.table = np.zeros((num, SENSOR_FAULT_CAPACITY, SF_WIDTH))
         self.kinds = np.zeros((num, n), dtype=np.int8)
         self.latest = np.zeros((num, n))
         self.stamp = np.zeros((num, n))
-        self.accel = any(s.accel is not None for s in distinct)
+        carried = set(self.channels)
+        self.needs = ((NEEDS_NAVIGATION if carried & set(_NAVIGATION) else 0)
+                      | (NEEDS_ACCEL if "accel_x" in carried else 0))
         self._turn_on = [np.flatnonzero(spec[:, Spec.TURN_ON] > 0.0) for spec in self.spec]
         self._markov = [np.flatnonzero(spec[:, Spec.MARKOV] > 0.0) for spec in self.spec]
 
     def measured(self, rows: slice | int = slice(None)) -> np.ndarray:
         """The instants the latest samples of aircraft ``rows`` measured (s): their stamps
-        less the realised delays (NaN before a channel's first sample)."""
-        out: np.ndarray = self.stamp[rows] - self.delay[rows] * self.dt
+        less the realised delays (NaN before a channel's first sample), a new array."""
+        if isinstance(rows, int) and not self._delayed[rows]:
+            return self.stamp[rows].copy()  # no delay: the stamps (the single env's step)
+        out: np.ndarray = measurement_times(self.stamp[rows], self.delay[rows], self.dt)
         return out
 
     def calibrate(self, index: int, scale: Sequence[float], bias: Sequence[float],
@@ -389,6 +417,7 @@ class SensorModel:
         self.cal[index, :, Cal.SCALE] = scale
         self.cal[index, :, Cal.BIAS] = bias
         steps = delay_steps(delay, self.dt)
+        self._delayed[index] = bool(steps.any())
         if steps.max(initial=0.0) >= self.history.shape[1]:
             raise ValueError(f"a realised sensor delay of {max(delay):g} s exceeds the "
                              f"history kept ({self.history.shape[1] - 1} steps)")

@@ -82,10 +82,10 @@ def _advance(x: np.ndarray, pos: np.ndarray, healthy: np.ndarray, cmd: np.ndarra
              wind_ned: np.ndarray, kp_record: np.ndarray, spec: np.ndarray, suite: np.ndarray,
              cal: np.ndarray, delay: np.ndarray, sensor_state: np.ndarray, history: np.ndarray,
              sensor_table: np.ndarray, sensor_kinds: np.ndarray, latest: np.ndarray,
-             stamp: np.ndarray, accel: bool, sensor_buf: np.ndarray,
+             stamp: np.ndarray, needs: int, sensor_buf: np.ndarray,
              sensor_cursor: np.ndarray, meas: np.ndarray, air: np.ndarray) -> None:
     work = np.empty((5, PLANT_STATES))
-    truth = np.empty(TRUTH_WIDTH)
+    truth = np.zeros(TRUTH_WIDTH)
     for i in range(x.shape[0]):
         kp = kp_record[i]  # this aircraft's airframe (see params.kernel_record)
         # This aircraft's rows, sliced once (a view per call, not per sub-step).
@@ -112,7 +112,7 @@ def _advance(x: np.ndarray, pos: np.ndarray, healthy: np.ndarray, cmd: np.ndarra
             air_i[1] = alpha
             air_i[2] = beta
             air_i[3] = thrust
-            sense_truth(xi, air_i, wind_i, gust_i, aileron, elevator, pi[4], accel, kp,
+            sense_truth(xi, air_i, wind_i, gust_i, aileron, elevator, pi[4], needs, kp,
                         work[0], truth)
             sample_channels(steps[i], dt, truth, spec[suite[i]], cal[i], delay[i],
                             sensor_state[i], history[i], sensor_table[i],
@@ -133,7 +133,7 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, healthy: np.nda
                     spec: np.ndarray, suite: np.ndarray, cal: np.ndarray, delay: np.ndarray,
                     sensor_state: np.ndarray, history: np.ndarray, sensor_table: np.ndarray,
                     sensor_kinds: np.ndarray, latest: np.ndarray, stamp: np.ndarray,
-                    accel: bool,
+                    needs: int,
                     sensor_buf: np.ndarray, sensor_cursor: np.ndarray, meas: np.ndarray,
                     air: np.ndarray) -> None:
     """:func:`_advance` over contiguous chunks of aircraft in parallel threads.
@@ -150,7 +150,7 @@ def _advance_chunks(chunks: int, x: np.ndarray, pos: np.ndarray, healthy: np.nda
                  wind_buf[a:b], wind_cursor[a:b], wind_ned[a:b], kp_record[a:b], spec,
                  suite[a:b], cal[a:b], delay[a:b], sensor_state[a:b], history[a:b],
                  sensor_table[a:b],
-                 sensor_kinds[a:b], latest[a:b], stamp[a:b], accel,
+                 sensor_kinds[a:b], latest[a:b], stamp[a:b], needs,
                  sensor_buf[a:b], sensor_cursor[a:b], meas[a:b], air[a:b])
 
 
@@ -194,7 +194,7 @@ class StepArgs(NamedTuple):
     sensor_kinds: np.ndarray  #: (N, C) int8 active sensor-fault kind per channel
     latest: np.ndarray  #: (N, C) each channel's latest sample
     stamp: np.ndarray  #: (N, C) when it arrived (s)
-    accel: bool  #: whether the truth includes the specific force
+    needs: int  #: what the truth includes beyond the paper's (sensing.NEEDS_* bits)
     sensor_buf: np.ndarray  #: the sensor noise block
     sensor_cursor: np.ndarray  #: (N,) int64 next unread row of ``sensor_buf``
     meas: np.ndarray  #: (N, substeps, C) the step's samples (``meas_sub``, NaN: none)
@@ -304,7 +304,7 @@ class Simulator:
             kp_record=self._kernel_record, spec=sen.spec, suite=sen.suite, cal=sen.cal,
             delay=sen.delay,
             sensor_state=sen.state, history=sen.history, sensor_table=sen.table,
-            sensor_kinds=sen.kinds, latest=sen.latest, stamp=sen.stamp, accel=sen.accel,
+            sensor_kinds=sen.kinds, latest=sen.latest, stamp=sen.stamp, needs=sen.needs,
             sensor_buf=self.sensor_noise.buffer,
             sensor_cursor=self.sensor_noise.cursor, meas=self.meas_sub, air=self.air)
         self._kernel_args: tuple[Any, ...] = tuple(self.step_args)
@@ -385,7 +385,7 @@ class Simulator:
         init = sensor_rng.standard_normal(sen.init_draws(index))
         pos = self.pos[index]
         sense_truth(x, self.air[index], self.wind_ned[index], self.gust[index],
-                    0.5 * (pos[0] - pos[1]), 0.5 * (pos[2] + pos[3]), pos[4], sen.accel,
+                    0.5 * (pos[0] - pos[1]), 0.5 * (pos[2] + pos[3]), pos[4], sen.needs,
                     self._kernel_record[index], self._work, self._truth)
         sen.reset(index, self._truth, init, sensor_table, self.sensor_noise.take(index),
                   self.meas_sub[index, -1])
