@@ -38,7 +38,7 @@ from uasfault_env.references import (
     follow_schedules,
 )
 from uasfault_env.sensor_faults import SensorFault
-from uasfault_env.sensors import SensorParams, SensorSuite
+from uasfault_env.sensors import SensorParams, SensorSuite, channel_sigma_fallback
 from uasfault_env.simulator import Simulator
 from uasfault_env.task import (
     OBSERVATION_NAMES,
@@ -167,8 +167,6 @@ def resolve_faults(spec: FaultSpec, sampler: FaultSampler, duration: float,
 def sensor_scales(sensors: SensorSuite) -> np.ndarray:
     """Each channel's scale of error, its noise-on preset's where the suite has none
     (the unit of sampled sensor faults)."""
-    from uasfault_env.sensors import channel_sigma_fallback
-
     sigma = sensors.sigma()
     out: np.ndarray = np.where(sigma > 0.0, sigma, channel_sigma_fallback(sensors.channels))
     return out

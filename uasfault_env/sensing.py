@@ -85,7 +85,7 @@ _BIAS, _DRIFT, _STUCK, _DROPOUT, _NOISE = (SENSOR_KIND_CODES[k] for k in (
 
 
 class Spec(IntEnum):
-    """Columns of a channel's spec row (:attr:`SensorModel.spec`, (N, C, width))."""
+    """Columns of a channel's spec row (:attr:`SensorModel.spec`, (K, C, width))."""
 
     SOURCE = 0  #: index into the truth (:data:`TRUTH_WIDTH`)
     PERIOD = 1  #: s between samples; 0: every simulation step
@@ -390,7 +390,7 @@ class SensorModel:
         self.cal = np.zeros((num, n, CAL_WIDTH))
         self.cal[:, :, Cal.SCALE] = 1.0
         self.delay = delay_steps(delays, self.dt)[self.suite]
-        self._delayed = self.delay.any(axis=1).tolist()  # per aircraft
+        self._delayed = [bool(row.any()) for row in self.delay]  # per aircraft
         self.state = np.zeros((num, max(state_slots(s)[1] for s in distinct)))
         self.history = np.zeros((num, depth, len(delayed)))
         self.table = np.zeros((num, SENSOR_FAULT_CAPACITY, SF_WIDTH))

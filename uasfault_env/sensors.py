@@ -117,7 +117,7 @@ from typing import Any
 
 import numpy as np
 
-from uasfault_env.param_checks import ArgumentTypeError, describe, is_real, store_floats
+from uasfault_env.param_checks import ArgumentTypeError, describe, store_floats
 
 #: Order of the paper's measurement vector (its measured states and air data, thrust).
 MEASUREMENT_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta",
@@ -494,17 +494,3 @@ def check_channels(names: object, field: str) -> tuple[str, ...]:
         raise ValueError(f"{field}: unknown channel(s) {unknown}; channels are "
                          f"{list(ALL_CHANNELS)}")
     return tuple(names)
-
-
-def as_number(value: object, field: str) -> float:
-    """``value`` as a float if it is a real number, else an error naming ``field``."""
-    if not is_real(value):
-        raise ArgumentTypeError(f"{field} must be a number, got {describe(value)}")
-    return float(value)
-
-
-def suite_to_dict(suite: SensorSuite) -> dict[str, Any]:
-    """A JSON-friendly description of ``suite`` (its name, channels and groups)."""
-    return {"name": suite_name(suite), "channels": list(suite.channels),
-            "vibration": suite.vibration,
-            "groups": {name: dataclasses.asdict(group) for name, group in suite.groups()}}
