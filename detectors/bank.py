@@ -202,7 +202,79 @@ def state_estimate(x: np.ndarray, from_ukf1: np.ndarray, out: np.ndarray) -> Non
             out[i, j] = x[2 * i if from_ukf1[j] else 2 * i + 1, j]
 
 
-class UKFBank:
+class FilterPairs:
+    """What the banks share: two UKFs per aircraft (filter ``2i``, UKF1 of aircraft i,
+    estimates its effective aileron; ``2i + 1``, UKF2, its elevator), their engine, and
+    their read-outs (views of the bank's buffers, valid until the next ``step``; copy them
+    to keep them). A bank sets ``_x``, ``_P`` (2N, n), (2N, n, n), ``_delta_hat``,
+    ``_delta_std`` (N, 2) and ``_repairs`` (2N,) int64."""
+
+    _x: np.ndarray
+    _P: np.ndarray
+    _delta_hat: np.ndarray
+    _delta_std: np.ndarray
+    _repairs: np.ndarray
+
+    def __init__(self, num: int, dt: float, engine: str) -> None:
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        if not (isinstance(num, int) and num >= 1):
+            raise ValueError(f"num must be an integer >= 1, got {num!r}")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be > 0 s, got {dt!r}")
+        self.num = num
+        self.dt = float(dt)
+        self.engine = engine
+
+    # --- read-outs ---------------------------------------------------------------------
+    @property
+    def x_hat(self) -> np.ndarray:
+        """(N, 8) rigid-body state estimates ``u v w p q r phi theta``.
+
+        ``u v w`` is the velocity relative to the air (the ground velocity in still air).
+        Lateral states (v, p, r, phi) come from UKF1, which estimates the aileron that
+        drives them; longitudinal states (u, w, q, theta) from UKF2, which estimates the
+        elevator. (Each filter treats the other surface as a known input, so its own
+        estimate of the states that surface drives is over-confident.)
+        """
+        out = np.empty((self.num, 8))
+        state_estimate(self._x, FROM_UKF1, out)
+        return out
+
+    @property
+    def delta_hat(self) -> np.ndarray:
+        """(N, 2) effective aileron (UKF1) and elevator (UKF2) estimates, rad."""
+        return self._delta_hat
+
+    @property
+    def delta_std(self) -> np.ndarray:
+        """(N, 2) standard deviations of the surface estimates, rad."""
+        return self._delta_std
+
+    @property
+    def states(self) -> np.ndarray:
+        """(2N, n) every filter's state (filter 2i: UKF1 of aircraft i)."""
+        return self._x
+
+    @property
+    def covariances(self) -> np.ndarray:
+        """(2N, n, n) every filter's covariance."""
+        return self._P
+
+    @property
+    def repairs(self) -> int:
+        """Covariance repairs so far (batched engine; filterpy raises instead)."""
+        return int(self._repairs.sum())
+
+    @property
+    def repair_counts(self) -> np.ndarray:
+        """(2N,) int64 each filter's covariance repairs so far (filter 2i: UKF1 of
+        aircraft i; updated in place)."""
+        return self._repairs
+
+
+
+class UKFBank(FilterPairs):
     """Two UKFs per aircraft estimating the effective aileron and elevator.
 
     Args:
@@ -228,15 +300,7 @@ class UKFBank:
     def __init__(self, num: int, dt: float, sensor_std: np.ndarray,
                  airframe: AerosondeParams | None = None, params: BankParams | None = None,
                  engine: str = "batched") -> None:
-        if engine not in ENGINES:
-            raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-        if not (isinstance(num, int) and num >= 1):
-            raise ValueError(f"num must be an integer >= 1, got {num!r}")
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be > 0 s, got {dt!r}")
-        self.num = num
-        self.dt = float(dt)
-        self.engine = engine
+        FilterPairs.__init__(self, num, dt, engine)
         self.params = params or BankParams()
         self.kernel_params: KernelParams = (airframe or AerosondeParams()).kernel()
         self._kernel_record = kernel_record(self.kernel_params)
@@ -452,42 +516,8 @@ class UKFBank:
     def _read_out(self) -> None:
         _surface_readout(self._x, self._P, self._delta_hat, self._delta_std)
 
-    # --- read-outs ---------------------------------------------------------------------
-    @property
-    def x_hat(self) -> np.ndarray:
-        """(N, 8) rigid-body state estimates ``u v w p q r phi theta``.
-
-        ``u v w`` is the velocity relative to the air (the ground velocity in still air).
-        Lateral states (v, p, r, phi) come from UKF1, which estimates the aileron that
-        drives them; longitudinal states (u, w, q, theta) from UKF2, which estimates the
-        elevator. (Each filter treats the other surface as a known input, so its own
-        estimate of the states that surface drives is over-confident.)
-        """
-        out = np.empty((self.num, 8))
-        state_estimate(self._x, FROM_UKF1, out)
+    def angle_of_attack(self, samples: np.ndarray) -> np.ndarray:
+        """(N,) the angle of attack the decision's calibration regresses on (rad): the
+        vane's, in the sensor samples (N, 13)."""
+        out: np.ndarray = samples[:, ALPHA]
         return out
-
-    @property
-    def delta_hat(self) -> np.ndarray:
-        """(N, 2) effective aileron (UKF1) and elevator (UKF2) estimates, rad."""
-        return self._delta_hat
-
-    @property
-    def delta_std(self) -> np.ndarray:
-        """(N, 2) standard deviations of the surface estimates, rad."""
-        return self._delta_std
-
-    @property
-    def states(self) -> np.ndarray:
-        """(2N, 9) every filter's augmented state (filter 2i: UKF1 of aircraft i)."""
-        return self._x
-
-    @property
-    def covariances(self) -> np.ndarray:
-        """(2N, 9, 9) every filter's covariance."""
-        return self._P
-
-    @property
-    def repairs(self) -> int:
-        """Covariance repairs so far (batched engine; filterpy raises instead)."""
-        return int(self._repairs.sum())

@@ -76,7 +76,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import get_num_threads, njit, prange
 
-from detectors.layout import ALPHA, INPUT_INCREMENT, INPUT_SUSPECT
+from detectors.layout import INPUT_INCREMENT, INPUT_SUSPECT
 from uasfault_env.actuators import CHANNELS, N_CHANNELS, ActuatorParams, servo_gains, servo_step
 from uasfault_env.faults import (
     FAULT_KINDS,
@@ -394,7 +394,7 @@ def _learn(st: np.ndarray, phi: np.ndarray, residual: float, forget: float,
 
 @njit(cache=True, inline="always")
 def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
-                delta_std: np.ndarray, samples: np.ndarray, const: np.ndarray,
+                delta_std: np.ndarray, alpha: np.ndarray, const: np.ndarray,
                 state: np.ndarray, flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
                 hist_count: np.ndarray) -> None:
     """:func:`decide` for aircraft ``i``, the fields of its record unpacked."""
@@ -415,7 +415,7 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         st = state[i, j]
         ref = st[REFERENCE]
         st[TRIM] += min(dt / const[_TRIM_TIME], 1.0) * (ref - st[TRIM])
-        phi[0], phi[1] = 1.0, samples[i, ALPHA] - const[_CAL_ALPHA]
+        phi[0], phi[1] = 1.0, alpha[i] - const[_CAL_ALPHA]
         offset = 0.0
         for a in range(N_REGRESSORS):
             offset += st[THETA + a] * phi[a]
@@ -501,7 +501,7 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
 
 @njit(cache=True)
 def decide(decision: tuple[Any, ...], delta_hat: np.ndarray, delta_std: np.ndarray,
-           samples: np.ndarray) -> None:
+           alpha: np.ndarray) -> None:
     """Advance the decision state of N aircraft by one sample, after :func:`healthy_step`
     and the bank.
 
@@ -511,34 +511,35 @@ def decide(decision: tuple[Any, ...], delta_hat: np.ndarray, delta_std: np.ndarr
             ``kind``, ``hist`` (calibrated estimate and reference histories, ring buffers;
             rows ``H_ESTIMATE``, ``H_REFERENCE``) and ``hist_count`` are advanced in place.
         delta_hat, delta_std: (N, 2) estimates and their standard deviations (rad).
-        samples: (N, 13) the sensor samples (the angle of attack is a regressor).
+        alpha: (N,) the angles of attack (rad; the calibration's regressor): measured by
+            vanes, or the bank's estimate.
     """
     _, _, steps, dt, const, state, flag, kind, hist, hist_count = decision
     for i in range(delta_hat.shape[0]):  # (_decide_one inlined: one function to compile)
-        _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind,
+        _decide_one(i, steps, dt, delta_hat, delta_std, alpha, const, state, flag, kind,
                     hist, hist_count)
 
 
 @njit(cache=True, parallel=True)
 def decide_parallel(decision: tuple[Any, ...], delta_hat: np.ndarray, delta_std: np.ndarray,
-                    samples: np.ndarray) -> None:
+                    alpha: np.ndarray) -> None:
     """:func:`decide` with chunks of :data:`_CHUNK` aircraft in parallel threads (same
     results)."""
     num = delta_hat.shape[0]
     for c in prange((num + _CHUNK - 1) // _CHUNK):
         _decide_range(c * _CHUNK, min(num, (c + 1) * _CHUNK), decision, delta_hat, delta_std,
-                      samples)
+                      alpha)
 
 
 @njit(cache=True)
 def _decide_range(lo: int, hi: int, decision: tuple[Any, ...], delta_hat: np.ndarray,
-                  delta_std: np.ndarray, samples: np.ndarray) -> None:
+                  delta_std: np.ndarray, alpha: np.ndarray) -> None:
     """:func:`decide` for aircraft ``lo..hi-1``, called (not inlined) by
     :func:`decide_parallel`: numba 0.68.1 loses the writes to arrays unpacked from a tuple
     argument within a ``prange`` loop, inlined code's included, and keeps those of a call."""
     _, _, steps, dt, const, state, flag, kind, hist, hist_count = decision
     for i in range(lo, hi):
-        _decide_one(i, steps, dt, delta_hat, delta_std, samples, const, state, flag, kind,
+        _decide_one(i, steps, dt, delta_hat, delta_std, alpha, const, state, flag, kind,
                     hist, hist_count)
 
 
@@ -654,9 +655,11 @@ class FaultDecision:
         healthy_step(self.dt, commands, self._servo, self.state, self.inputs)
         return self.inputs
 
-    def step(self, samples: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:
-        """One sample: the sensor samples (N, 13) and the bank's estimates after it."""
-        self._decide(self._kernel_args, delta_hat, delta_std, samples)
+    def step(self, alpha: np.ndarray, delta_hat: np.ndarray, delta_std: np.ndarray) -> None:
+        """One sample: the angles of attack (N,; rad: the bank's
+        :meth:`~detectors.bank.UKFBank.angle_of_attack`) and the bank's estimates after
+        it."""
+        self._decide(self._kernel_args, delta_hat, delta_std, alpha)
 
     def kernel_state(self) -> DecisionKernelState:
         """The record :func:`decide` takes (as a plain tuple), and the state arguments of

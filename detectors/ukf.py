@@ -336,6 +336,43 @@ def _predict_parallel(sig_f: Any, Wm: Any, Wc: Any, Q: Any, scale: float, x: Any
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+def posterior(x_in: Any, P_in: Any, pxzT: Any, y: Any, L: Any, W: Any, u: Any, x: Any,
+              P: Any) -> None:
+    """One filter's posterior from its prior ``x_in`` (n,), ``P_in`` (n, n), the
+    transposed cross-covariance ``pxzT`` (m, n), the innovation ``y`` (m,) and the lower
+    Cholesky factor ``L`` (m, m) of its covariance S: into ``x`` ``x_in + W^T u`` and
+    ``P`` ``P_in - W^T W`` (symmetric by construction), ``W = L^-1 Pxz^T`` and
+    ``u = L^-1 y`` (scratch (m, n) and (m,), left holding them)."""
+    m, n = pxzT.shape
+    # forward substitution: W = L^-1 Pxz^T (all columns at once) and u = L^-1 y
+    for c in range(m):
+        t = y[c]
+        for a in range(n):
+            W[c, a] = pxzT[c, a]
+        for e in range(c):
+            f = L[c, e]
+            t -= f * u[e]
+            for a in range(n):
+                W[c, a] -= f * W[e, a]
+        inv = 1.0 / L[c, c]
+        u[c] = t * inv
+        for a in range(n):
+            W[c, a] *= inv
+    for a in range(n):
+        t = x_in[a]
+        for c in range(m):
+            t += W[c, a] * u[c]
+        x[a] = t
+    for a in range(n):
+        for e in range(a, n):
+            t = 0.5 * (P_in[a, e] + P_in[e, a])
+            for c in range(m):
+                t -= W[c, a] * W[c, e]
+            P[a, e] = t
+            P[e, a] = t
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
 def _gain_and_posterior(
     b: int, x_in: Any, P_in: Any, pxzT: Any, z: Any, x: Any, P: Any, x_post: Any,
     P_post: Any, zp: Any, S: Any, K: Any, y: Any, maha: Any, loglik: Any, L: Any, W: Any,
@@ -353,33 +390,9 @@ def _gain_and_posterior(
     m, n = pxzT.shape
     r = _factor_or_repair(S[b], 1.0, L, rel, ab)
     rep[b] += r
-    # forward substitution: W = L^-1 Pxz^T (all columns at once) and u = L^-1 y
     for c in range(m):
         y[b, c] = z[b, c] - zp[b, c]
-        t = y[b, c]
-        for a in range(n):
-            W[c, a] = pxzT[c, a]
-        for e in range(c):
-            f = L[c, e]
-            t -= f * u[e]
-            for a in range(n):
-                W[c, a] -= f * W[e, a]
-        inv = 1.0 / L[c, c]
-        u[c] = t * inv
-        for a in range(n):
-            W[c, a] *= inv
-    for a in range(n):
-        t = x_in[b, a]
-        for c in range(m):
-            t += W[c, a] * u[c]
-        x[b, a] = t
-    for a in range(n):
-        for e in range(a, n):
-            t = 0.5 * (P_in[b, a, e] + P_in[b, e, a])
-            for c in range(m):
-                t -= W[c, a] * W[c, e]
-            P[b, a, e] = t
-            P[b, e, a] = t
+    posterior(x_in[b], P_in[b], pxzT, y[b], L, W, u, x[b], P[b])
     # K^T = L^-T W by backward substitution
     for c in range(m - 1, -1, -1):
         for a in range(n):

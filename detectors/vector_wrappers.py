@@ -25,6 +25,8 @@ from detectors.wrappers import (
     EnvFeed,
     check_wrapper_args,
     detector_observations,
+    make_bank,
+    step_samples,
 )
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.params import AerosondeParams
@@ -60,7 +62,8 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
 
     A sample with a non-finite entry (its environment just terminated with reason
     ``"non_finite"``) is replaced, for that environment's filters only, by its previous
-    sample, so that one diverged aircraft does not stop the batch; the single wrapper
+    sample (the paper's bank) or left out (the small UAS's, which takes each channel when
+    it arrives), so that one diverged aircraft does not stop the batch; the single wrapper
     raises there instead.
 
     Args:
@@ -101,8 +104,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         self._feed = feed
         self.engine = engine
         self.replace_measurements = replace_measurements
-        self.bank = UKFBank(n, feed.dt, feed.sensor_std, airframe=airframe,
-                            params=bank_params, engine=engine)
+        self.bank = make_bank(n, feed, engine, airframe, bank_params)
         self.decision = FaultDecision(n, feed.dt, actuators, decision_params)
         inner = env.single_observation_space
         assert isinstance(inner, spaces.Box)
@@ -114,8 +116,7 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         self._ended = np.zeros(n, dtype=np.bool_)
         self._last = np.zeros((n, feed.sensor_std.shape[0]))  # last finite sample per env
         # The bank's per-filter repair counts (2N,).
-        self._repairs = (self.bank.kernel_state().repairs if engine == "batched"
-                         else np.zeros(2 * n, dtype=np.int64))
+        self._repairs = self.bank.repair_counts
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -137,10 +138,14 @@ class UKFBankVectorObservation(VectorObservationWrapper[np.ndarray, np.ndarray, 
         """Step the environments, then run every filter over the step's sub-steps."""
         obs, rewards, terminated, truncated, info = self.env.step(actions)
         cmd, samples = self._feed.commands(), self._feed.samples()
-        for k in range(samples.shape[1]):
-            sample = self._finite(samples[:, k])
-            self.bank.step(sample, self.decision.healthy(cmd))
-            self.decision.step(sample, self.bank.delta_hat, self.bank.delta_std)
+        if isinstance(self.bank, UKFBank):
+            for k in range(samples.shape[1]):
+                sample = self._finite(samples[:, k])
+                self.bank.step(sample, self.decision.healthy(cmd))
+                self.decision.step(self.bank.angle_of_attack(sample), self.bank.delta_hat,
+                                   self.bank.delta_std)
+        else:  # it leaves out what did not arrive, or is not finite
+            step_samples(samples, cmd, self.bank, self.decision)
         if self.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP and self._ended.any():
             # These environments returned their reset observation this step: the filters
             # start over (their step above, on the reset sample, is discarded).

@@ -32,18 +32,22 @@ from detectors.decision import (
     decide,
     healthy_step,
 )
+from detectors.inertial_bank import InertialBank, unsupported
+from detectors.layout import ALPHA
 from uasfault_env._numba_cache import compile_in_child
 from uasfault_env._pickling import keep_views
 from uasfault_env.actuators import CHANNELS, ActuatorParams
 from uasfault_env.env import FlightBatch, UASFaultEnv
 from uasfault_env.params import AerosondeParams
-from uasfault_env.sensors import SENSOR_CHANNELS, SensorSuite, suite_name
+from uasfault_env.sensors import SensorSuite, suite_name
 from uasfault_env.simulator import Simulator
 from uasfault_env.validation import check_bool, check_choice, check_optional
 
 # The bank and the decision logic keep named views of packed buffers (their compiled
 # kernels' arguments): copies of a wrapper (pickle, deepcopy) must keep them attached.
 keep_views(UKFBank, FaultDecision)
+#: The banks: the paper's on vanes and a thrust gauge, or the one on a small UAS's sensors.
+Bank = UKFBank | InertialBank
 
 #: Channels of the surfaces in a command row (:data:`uasfault_env.actuators.CHANNELS`).
 _AIL_L, _AIL_R, _ELE_L, _ELE_R = (CHANNELS.index(name) for name in (
@@ -132,7 +136,7 @@ def _single_step(samples: np.ndarray, commands: np.ndarray, obs: np.ndarray, rep
         healthy_step(dt, commands, servo, decided, inputs)
         call_compiled(group_step_at, group_step_key, (
             0, pair, sample, inputs, order, kp_record, consts, R, store, repairs, buffers))
-        decide(decision, hat, std, sample)
+        decide(decision, hat, std, sample[:, ALPHA])
     _single_outputs(obs, hat, std, decided, flag, kind, states, replace, out, row, x_hat)
 
 
@@ -150,21 +154,41 @@ class FlyingEnv(Protocol):
 
 
 def check_detector_sensors(suite: SensorSuite, who: str) -> None:
-    """``ValueError`` unless the detector can fly ``suite``: the ``"paper"`` kind of
-    suite (:attr:`~uasfault_env.sensors.SensorSuite.paper_form`: its 13 channels, each
-    every simulation step without delay, lag or bias processes). The message names the
-    missing channels, or what the suite does that the detector cannot follow."""
+    """``ValueError`` unless the detector can fly ``suite``: a suite of the ``"paper"``
+    kind (:attr:`~uasfault_env.sensors.SensorSuite.paper_form`), whose samples the paper's
+    bank takes, or one that :class:`~detectors.inertial_bank.InertialBank` can fly (gyros,
+    attitude, airspeed, barometer, accelerometers or vanes, RPM or thrust, on time). The
+    message names what the suite lacks or does that the bank cannot follow
+    (:func:`detectors.inertial_bank.unsupported`)."""
     if suite.paper_form:
         return
-    missing = [c for c in SENSOR_CHANNELS if c not in suite.channels]
-    if missing:
-        why = f"it lacks the channels {missing}"
-    else:
-        why = ("its channels come at their own rates, late, filtered or with drifting "
-               "biases, which the detector does not model yet")
-    raise ValueError(f"{who} cannot use the sensor suite {suite_name(suite)!r}: {why}. The "
-                     f"detector needs the 'paper' suite's channels {list(SENSOR_CHANNELS)} "
-                     f"every simulation step: fly sensors='paper' (UASFault-v0's default)")
+    why = unsupported(suite)
+    if why:
+        raise ValueError(f"{who} cannot use the sensor suite {suite_name(suite)!r}: "
+                         f"{'; '.join(why)}")
+
+
+def make_bank(num: int, feed: EnvFeed, engine: str, airframe: AerosondeParams | None,
+              params: BankParams | None) -> Bank:
+    """The bank for the feed's suite: :class:`~detectors.bank.UKFBank` on a ``"paper"``
+    kind of suite (the sensors' noise from its data sheet), else
+    :class:`~detectors.inertial_bank.InertialBank`."""
+    if feed.suite.paper_form:
+        return UKFBank(num, feed.dt, feed.sensor_std, airframe=airframe, params=params,
+                       engine=engine)
+    return InertialBank(num, feed.dt, feed.suite, airframe=airframe, params=params,
+                        engine=engine)
+
+
+def step_samples(samples: np.ndarray, commands: np.ndarray, bank: Bank,
+                 decision: FaultDecision) -> None:
+    """Run the ``bank`` and the ``decision`` over an env step's sub-steps from Python:
+    per sample of ``samples`` (N, substeps, C), the healthy servos under the ``commands``
+    (N, 5) applied over the step, the bank's step, the decision's."""
+    for k in range(samples.shape[1]):
+        sample = samples[:, k]
+        bank.step(sample, decision.healthy(commands))
+        decision.step(bank.angle_of_attack(sample), bank.delta_hat, bank.delta_std)
 
 
 class EnvFeed:
@@ -178,10 +202,12 @@ class EnvFeed:
 
     * :attr:`dt` (s): the simulation step, the filters' step (the control step, the env's
       ``dt``, spans ``substeps`` of them);
-    * :attr:`sensor_std` (13,): the sensors' standard deviations (the suite's white
+    * :attr:`suite`: the sensor suite (the bank's data sheet);
+    * :attr:`sensor_std` (C,): the sensors' standard deviations (the suite's white
       noise: their data sheet, not the episode's realised sensors);
-    * :meth:`samples` (N, substeps, 13): the sensor samples of the last step's sub-steps
-      (``info["measurement_substeps"]``), or the reset's;
+    * :meth:`samples` (N, substeps, C): the sensor samples of the last step's sub-steps
+      (``info["measurement_substeps"]``: NaN where a channel delivered none), or the
+      reset's;
     * :meth:`commands` (N, 5): the channel commands applied over the last step
       (``info["actuators"]["<channel>_cmd"]``), or the reset's trim commands;
     * :meth:`start` (a reset's): the last sample, the effective aileron and elevator
@@ -202,10 +228,11 @@ class EnvFeed:
         check_detector_sensors(base.sensors, who)
         self._sim = base.sim
         self.dt: float = self._sim.dt
+        self.suite: SensorSuite = base.sensors
         self.sensor_std: np.ndarray = base.sensors.channel_values("noise")
 
     def samples(self) -> np.ndarray:
-        """(N, substeps, 13) sensor samples of the last step's sub-steps (a view)."""
+        """(N, substeps, C) sensor samples of the last step's sub-steps (a view)."""
         return self._sim.meas_sub
 
     def commands(self) -> np.ndarray:
@@ -213,7 +240,7 @@ class EnvFeed:
         return self._sim.cmd
 
     def start(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """After a reset: per row the last sensor sample (N, 13), the effective aileron and
+        """After a reset: per row the last sensor sample (N, C), the effective aileron and
         elevator commands (N, 2; rad) and the channel commands (N, 5) (copies)."""
         cmd = self._sim.cmd
         surfaces = np.stack([0.5 * (cmd[:, _AIL_L] - cmd[:, _AIL_R]),
@@ -238,9 +265,13 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
                          RecordConstructorArgs):
     """Append the fault detector's outputs to the observation of ``UASFault-v0``.
 
-    Every simulation sub-step, the bank of two UKFs (:class:`detectors.bank.UKFBank`)
-    estimates the effective aileron and elevator from the sensor samples, and the decision
-    logic (:class:`detectors.decision.FaultDecision`) flags and classifies faults.
+    Every simulation sub-step, the bank of two UKFs estimates the effective aileron and
+    elevator from the sensor samples, and the decision logic
+    (:class:`detectors.decision.FaultDecision`) flags and classifies faults. The bank is
+    the paper's (:class:`detectors.bank.UKFBank`, on vanes and a thrust gauge) on a
+    ``"paper"`` kind of suite, else the one on a small UAS's sensors
+    (:class:`detectors.inertial_bank.InertialBank`: gyros, accelerometers, attitude, pitot,
+    barometer, RPM, each channel when it arrives).
 
     Observation: the env's, then ``DETECTOR_OBSERVATION``: estimated effective aileron and
     elevator (rad), their standard deviations (rad), the normalised residuals against the
@@ -262,9 +293,9 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
     The detector's model is its own: ``airframe`` and ``actuators`` default to the nominal
     Aerosonde and servos, whatever plant the episode flies (with ``plant_uncertainty``
     the realised plant differs from them, as a real aircraft differs from its model). It
-    takes the sensors' noise levels from the env's suite (their data sheet); it flies the
-    ``"paper"`` suite (``UASFault-v0``'s default) and refuses another with an error naming
-    what it lacks (:func:`check_detector_sensors`).
+    takes the sensors' noise levels and biases' spreads from the env's suite (their data
+    sheet), never the episode's realised sensors, and refuses a suite it cannot fly with an
+    error naming what it lacks (:func:`check_detector_sensors`).
 
     Args:
         env: a ``UASFault-v0`` environment (possibly wrapped).
@@ -295,8 +326,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         feed = EnvFeed(base, type(self).__name__)
         self.engine = engine
         self.replace_measurements = replace_measurements
-        self.bank = UKFBank(1, feed.dt, feed.sensor_std, airframe=airframe,
-                            params=bank_params, engine=engine)
+        self.bank = make_bank(1, feed, engine, airframe, bank_params)
         self.decision = FaultDecision(1, feed.dt, actuators, decision_params)
         inner = env.observation_space
         assert isinstance(inner, spaces.Box)
@@ -305,14 +335,14 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         self._size = n
         self._feed = feed
         self._row = np.zeros(INFO_WIDTH)  # the info's numbers (INFO_ROW)
-        # The compiled step's state arguments (batched engine: bank and decision in one call).
-        # (plain tuples: see BankKernelState).
+        # The compiled step's state arguments (the paper's bank, batched engine: bank and
+        # decision in one call; plain tuples: see BankKernelState).
         self._kernel_state = ((tuple(self.bank.kernel_state()),
                                tuple(self.decision.kernel_state()))
-                              if engine == "batched" else None)
+                              if engine == "batched" and isinstance(self.bank, UKFBank)
+                              else None)
         # The bank's per-filter repair counts.
-        self._repairs = (self.bank.kernel_state().repairs if engine == "batched"
-                         else np.zeros(2, dtype=np.int64))
+        self._repairs = self.bank.repair_counts
         # Where the bank's step is compiled (an address of this process, found at the
         # first step: see _single_step), and the number that names its argument types.
         self._group_step = (0, 0)
@@ -336,10 +366,7 @@ class UKFBankObservation(gym.ObservationWrapper[np.ndarray, np.ndarray, np.ndarr
         obs, reward, terminated, truncated, info = self.env.step(action)
         samples, commands = self._feed.samples(), self._feed.commands()
         if self._kernel_state is None:
-            for k in range(samples.shape[1]):
-                sample = samples[:, k]
-                self.bank.step(sample, self.decision.healthy(commands))
-                self.decision.step(sample, self.bank.delta_hat, self.bank.delta_std)
+            step_samples(samples, commands, self.bank, self.decision)
             out, info["detector"] = self._outputs(obs)
         else:
             if not self._group_step[0]:

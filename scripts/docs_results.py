@@ -443,7 +443,7 @@ def sensors_page(kept: dict[str, dict[str, Any]]) -> str:
         "vanes at 0.1 deg and a thrust gauge, every channel at 100 Hz) and on a "
         "Pixhawk-class small UAS's (`small-uas`: IMU, the autopilot's attitude, GNSS at 5 Hz "
         "0.12 s late, pitot, barometer, motor RPM; no vanes, no thrust gauge), without the "
-        "detector (it flies only the paper's suite yet). The PID reads the same loops from "
+        "detector. The PID reads the same loops from "
         "either: airspeed from the pitot, altitude from the barometer, attitude and rates.",
         "", made,
         "Survival counts the scenarios labelled recoverable; the tracking error is the sum "

@@ -110,16 +110,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def suite_sensors(suite: list[Scenario], detector: bool) -> str:
-    """The one sensor suite the scenarios fly; ``ValueError`` when they mix suites, or
-    when the detector flies and cannot use it."""
+def suite_sensors(suite: list[Scenario]) -> str:
+    """The one sensor suite the scenarios fly; ``ValueError`` when they mix suites."""
     names = sorted({s.sensors for s in suite})
     if len(names) != 1:
         raise ValueError(f"the scenarios fly {len(names)} sensor suites {names}: evaluate "
                          f"each apart (--sensors)")
-    if detector and not SENSOR_PRESETS[names[0]].paper_form:
-        raise ValueError(f"the detector flies only the 'paper' sensor suite yet: add "
-                         f"--no-detector to fly {names[0]!r}")
     return names[0]
 
 
@@ -177,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         suite = suite[:args.limit]
     detector = not args.no_detector
     try:
-        sensors = suite_sensors(suite, detector)
+        sensors = suite_sensors(suite)
         factories = {spec: make_factory(spec, sensors) for spec in args.controller}
         for spec, factory in factories.items():
             check_detector(factory, detector, spec)

@@ -405,9 +405,6 @@ def validate(args: argparse.Namespace) -> None:
     if args.checkpoint_every < 0:
         raise ValueError(f"--checkpoint-every must be >= 0, got {args.checkpoint_every}")
     check_residual_scale(args.residual_scale)
-    if args.detector and not SENSOR_PRESETS[args.sensors].paper_form:
-        raise ValueError(f"--detector flies only the 'paper' sensor suite yet, not "
-                         f"--sensors {args.sensors}")
     if args.action == "residual" and args.base == "ftpid" and not args.detector:
         raise ValueError("--base ftpid reads the detector's outputs: add --detector")
     if args.gate and not (args.action == "residual" and args.detector):

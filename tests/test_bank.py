@@ -207,7 +207,7 @@ def test_estimates_hold_in_turbulence(wind: str):
         act = info["actuators"]
         sample = info["measurement_substeps"][-1][np.newaxis]
         bank.step(sample, decision.healthy(np.array([[act[f"{c}_cmd"] for c in CHANNELS]])))
-        decision.step(sample, bank.delta_hat, bank.delta_std)
+        decision.step(bank.angle_of_attack(sample), bank.delta_hat, bank.delta_std)
         assert not decision.flag.any()
         err.append(bank.delta_hat[0] - [act["aileron"], act["elevator"]])
     rms = np.degrees(np.sqrt(np.mean(np.array(err[200:]) ** 2, axis=0)))

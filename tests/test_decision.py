@@ -23,6 +23,7 @@ from numba import get_num_threads
 
 from detectors import decision as decision_module
 from detectors.decision import KIND_NAMES, DecisionParams, FaultDecision
+from detectors.layout import ALPHA
 from uasfault_env.actuators import ActuatorParams
 
 DEG = math.pi / 180.0
@@ -78,7 +79,7 @@ def fly(fd: FaultDecision, cmd: np.ndarray, estimate: Any, steps: int,
     for k in range(1, steps + 1):
         out["inputs"].append(fd.healthy(cmd).copy())
         out["reference"].append(fd.reference.copy())
-        fd.step(samples, estimate(k, fd.reference.copy()), np.full((num, 2), std))
+        fd.step(samples[:, ALPHA], estimate(k, fd.reference.copy()), np.full((num, 2), std))
         out["flag"].append(fd.flag.copy())
         out["detection"].append(fd.detection_time.copy())
         out["onset"].append(fd.onset_time.copy())
@@ -216,7 +217,7 @@ def test_false_alarms_of_white_residuals_match_siegmund():
     samples = np.tile(SAMPLE, (num, 1))
     for k in range(1, warm + 1200):
         fd.healthy(cmd)
-        fd.step(samples, fd.reference + sigma * rng.standard_normal((num, 2)),
+        fd.step(samples[:, ALPHA], fd.reference + sigma * rng.standard_normal((num, 2)),
                 np.full((num, 2), 0.1 * DEG))
         if k > warm:
             zs.append(fd.z.copy())
@@ -270,7 +271,7 @@ def test_calibration_learns_a_model_error_and_still_flags_a_fault():
             hat += a * ref
         if k + 1 >= on:
             hat[0, 1] += 2.0 * DEG
-        fd.step(sample[np.newaxis], hat, np.full((1, 2), 0.1 * DEG))
+        fd.step(sample[np.newaxis, ALPHA], hat, np.full((1, 2), 0.1 * DEG))
         refs.append(ref[0])
         flags.append(fd.flag[0].copy())
         if k == warm - 1:
@@ -354,7 +355,7 @@ def test_kinds_of_synthetic_histories(actuator: int):
             col[6] = 0.9 * (ref[6, actuator] + 3.0 * DEG)
         fd.healthy(cmd_k)
         np.testing.assert_allclose(fd.reference, ref, rtol=0, atol=1e-15)
-        fd.step(samples, hat, std)
+        fd.step(samples[:, ALPHA], hat, std)
         kinds.append([fd.kind_names(i)[actuator] for i in range(num)])
         flags.append(fd.flag[:, actuator].copy())
         assert np.all((fd.confidence >= 0.0) & (fd.confidence <= 1.0))
@@ -392,7 +393,7 @@ def test_parallel_decision_equals_the_serial_one():
             if k >= 300:
                 hat[::2, 0] += size[::2]
                 hat[1::2, 1] += size[1::2] * math.sin(0.05 * k)
-            fd.step(samples, hat, std)
+            fd.step(samples[:, ALPHA], hat, std)
     assert runs[0].flag.any() and (runs[0].kind > 0).any()
     for name in ("flag", "kind", "state"):
         np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name))

@@ -41,14 +41,16 @@ EXPECTED_CHECKER_WARNINGS = ("unwrapped", "infinity")
 
 
 def make(faults: str = "paper-lock-in-place", **kwargs: Any) -> UKFBankObservation:
-    env_kwargs = {k: kwargs.pop(k) for k in ("substeps", "noise") if k in kwargs}
+    env_kwargs = {k: kwargs.pop(k) for k in ("substeps", "noise", "sensors") if k in kwargs}
     return UKFBankObservation(gym.make("UASFault-v0", faults=faults, **env_kwargs), **kwargs)
 
 
 def fly(env: gym.Env, steps: int, seed: int, dt: float = 0.01
         ) -> tuple[list[np.ndarray], list[dict[str, Any]]]:
-    """Reset with ``seed`` and fly ``steps`` under the PID autopilot; the step outputs."""
-    flight = fly_episode(env, PIDAutopilot(PIDGains(dt=dt)), seed=seed, steps=steps)
+    """Reset with ``seed`` and fly ``steps`` under the PID autopilot (for the env's
+    sensors); the step outputs."""
+    pilot = PIDAutopilot(PIDGains(dt=dt), sensors=env.unwrapped.sensors)
+    flight = fly_episode(env, pilot, seed=seed, steps=steps)
     assert not (flight.terminated or flight.truncated), flight.info["termination"]
     return flight.observations, flight.infos
 
@@ -256,7 +258,7 @@ def test_bank_steps_every_sub_step():
         cmd = np.array([[info["actuators"][f"{c}_cmd"] for c in CHANNELS]])
         for sample in info["measurement_substeps"]:
             bank.step(sample[np.newaxis], decision.healthy(cmd))
-            decision.step(sample[np.newaxis], bank.delta_hat, bank.delta_std)
+            decision.step(bank.angle_of_attack(sample[np.newaxis]), bank.delta_hat, bank.delta_std)
         det, act = info["detector"], info["actuators"]
         np.testing.assert_allclose([det["delta_hat"][a] for a in ACTUATORS], bank.delta_hat[0],
                                    rtol=1e-12, atol=1e-15)
@@ -276,9 +278,10 @@ def test_bank_steps_every_sub_step():
 
 
 # ------------------------------------------------------------------ 6. engines and arguments
-def test_filterpy_engine_agrees_with_the_batched_engine():
-    _, fast = fly(make(), 15, seed=4)
-    _, ref = fly(make(engine="filterpy"), 15, seed=4)
+@pytest.mark.parametrize("sensors", ["paper", "small-uas"])
+def test_filterpy_engine_agrees_with_the_batched_engine(sensors: str):
+    _, fast = fly(make(sensors=sensors), 15, seed=4)
+    _, ref = fly(make(engine="filterpy", sensors=sensors), 15, seed=4)
     for a, b in zip(fast, ref, strict=True):
         da, db = a["detector"], b["detector"]
         np.testing.assert_allclose(da["x_hat"], db["x_hat"], rtol=1e-9)

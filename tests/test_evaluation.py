@@ -239,7 +239,7 @@ def test_script_reports_unavailable_controller(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_script_flies_a_sensor_suite(tmp_path: Path) -> None:
     """``--sensors``, or the suite file's ``"sensors"``: every scenario on that suite (the
-    PID built for it), reported in the results; the detector refused on it."""
+    PID built for it), reported in the results; the detector flies it too."""
     suite = tmp_path / "suite.json"
     suite.write_text(json.dumps({"sensors": "small-uas", "scenarios": [
         {"faults": [{"channel": "airspeed", "kind": "bias", "start": 0.5, "bias": 2.0}],
@@ -255,9 +255,10 @@ def test_script_flies_a_sensor_suite(tmp_path: Path) -> None:
                             "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     assert json.loads(out.read_text())["results"][0]["sensors"] == "small-uas-vanes"
-    proc = _evaluate_script(tmp_path, "--controller", "pid", "--suite", str(suite))
-    assert proc.returncode == 2
-    assert "the detector flies only the 'paper' sensor suite yet" in proc.stderr
+    proc = _evaluate_script(tmp_path, "--controller", "ftpid", "--suite", str(suite),
+                            "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(out.read_text())["results"][0]["sensors"] == "small-uas"
 
 
 def test_a_flight_on_a_sensor_suite_needs_a_controller_built_for_it() -> None:

@@ -106,5 +106,5 @@ def test_decision_kernel_args_are_its_own_arrays() -> None:
     assert record.dt == 0.01
     # A step through the record moves the decision's own counters.
     fd.healthy(np.zeros((2, 5)))
-    fd.step(np.zeros((2, 13)), np.zeros((2, 2)), np.full((2, 2), 1e-3))
+    fd.step(np.zeros(2), np.zeros((2, 2)), np.full((2, 2), 1e-3))
     np.testing.assert_array_equal(fd._steps, [1, 1])

@@ -489,14 +489,15 @@ def test_detector_refuses_a_suite_it_cannot_use_naming_what_it_lacks() -> None:
     from detectors import UKFBankVectorObservation
     from detectors.wrappers import UKFBankObservation
 
-    with pytest.raises(ValueError, match=r"cannot use the sensor suite 'small-uas': it lacks "
-                                         r"the channels \['u', 'v', 'w', 'alpha', 'beta', "
-                                         r"'thrust'\]"):
-        UKFBankObservation(gym.make("UASFault-v1"))
-    with pytest.raises(ValueError, match=r"'custom': its channels come at their own rates"):
-        late = dataclasses.replace(PRESETS["paper"], airspeed=SensorGroup(rate=50.0,
-                                                                          noise=0.3))
-        UKFBankVectorObservation(gym.make_vec("UASFault-v0", num_envs=2, sensors=late))
+    blind = dataclasses.replace(PRESETS["small-uas"], accel=None)
+    with pytest.raises(ValueError, match=r"cannot use the sensor suite 'custom': it lacks "
+                                         r"the aerodynamic force or angles \(accelerometers "
+                                         r"or vanes\)"):
+        UKFBankObservation(gym.make("UASFault-v1", sensors=blind))
+    late = dataclasses.replace(PRESETS["small-uas"], airspeed=SensorGroup(
+        rate=50.0, noise=0.3, delay=0.02))
+    with pytest.raises(ValueError, match=r"'custom': the channels \['airspeed'\] come late"):
+        UKFBankVectorObservation(gym.make_vec("UASFault-v1", num_envs=2, sensors=late))
 
 
 # --------------------------------------------------------------------------- sensor faults

@@ -780,9 +780,8 @@ def test_sensors_flag_reaches_the_config_and_the_training_env(tmp_path: Path) ->
     venv.close()
     assert train.env_config(train.build_parser().parse_args(["--out", "x"]), 2)[
         "sensors"] == "paper"
-    bad = train.build_parser().parse_args(["--detector", "--sensors", "small-uas",
-                                           "--out", "x"])
-    with pytest.raises(ValueError, match=r"--detector flies only the 'paper' sensor suite"):
-        train.validate(bad)
+    detected = train.build_parser().parse_args(["--detector", "--sensors", "small-uas",
+                                                "--out", "x"])
+    train.validate(detected)  # the detector flies the small UAS's sensors too
     with pytest.raises(SystemExit):
         train.build_parser().parse_args(["--sensors", "vanes", "--out", "x"])

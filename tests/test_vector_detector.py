@@ -86,6 +86,9 @@ def assert_detector_row(vec: dict[str, Any], single: dict[str, Any], i: int, whe
     # Honest conditions, long enough episodes for flags (a short warm-up) and autoresets.
     ({**RANDOM, "wind": "severe", "plant_uncertainty": 0.1, "manoeuvres": True},
      {"decision_params": DecisionParams(warmup=0.2)}, 150, 400),
+    # The small UAS's suite (the bank on its sensors, each channel at its rate).
+    ({**RANDOM, "sensors": "small-uas", "plant_uncertainty": 0.1, "substeps": 2},
+     {"decision_params": DecisionParams(warmup=0.2)}, 100, 250),
 ])
 def test_env_i_detects_as_the_single_wrapper_seeded_s_plus_i(
         kwargs: dict[str, Any], wrapper: dict[str, Any], limit: int, steps: int) -> None:
