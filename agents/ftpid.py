@@ -105,6 +105,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.base import BatchSeed, batch_method, reset_rows
 from agents.pid import BatchPIDAutopilot, PIDAutopilot, PIDGains, clip
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.param_checks import store_floats
@@ -271,9 +272,12 @@ class FaultTolerantPID(PIDAutopilot):
         self._prev_cmd = np.zeros(4)  # last per-side commands (rad)
         self._t = 0.0
 
+    @batch_method
     def batch(self, num: int) -> BatchFaultTolerantPID:
         """This controller's batched form for ``num`` environments (fresh beliefs and
-        loops): row i of its actions equals this controller's on environment i.
+        loops): row i of its actions equals this controller's on environment i. On the
+        class, ``FaultTolerantPID.batch(num, **kwargs)`` is
+        ``FaultTolerantPID(**kwargs).batch(num)`` (:class:`~agents.base.batch_method`).
 
         Raises:
             ValueError: unless the action mode is ``"effective"`` (the side identification
@@ -559,10 +563,11 @@ class BatchFaultTolerantPID(BatchPIDAutopilot):
         self._va_lp = np.zeros(num)
         self._unload_side = np.zeros(num)  # +1 right, -1 left while unloading, else 0
 
-    def reset(self, mask: np.ndarray | None = None) -> None:
-        """Clear the beliefs and loops of the environments in ``mask`` (all when None)."""
-        super().reset(mask)
-        rows = slice(None) if mask is None else np.asarray(mask, dtype=np.bool_)
+    def reset(self, mask: np.ndarray | None = None, *, seed: BatchSeed = None) -> None:
+        """Clear the beliefs and loops of the environments in ``mask`` (all when None);
+        ``seed`` as :meth:`BatchPIDAutopilot.reset` takes it (nothing is drawn)."""
+        super().reset(mask, seed=seed)
+        rows = reset_rows(mask, self.num, type(self).__name__)
         self._mode[:, rows] = _HEALTHY
         self._bias[:, rows] = 0.0
         self._shh[:, rows] = 0.0

@@ -88,6 +88,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.base import BatchSeed, batch_method, check_batch_seed, reset_rows
 from agents.observation import ObservationReader
 from uasfault_env.actuators import ActuatorParams
 from uasfault_env.env import ACTION_MODES
@@ -276,10 +277,13 @@ class PIDAutopilot:
         ``kwargs`` go to the constructor."""
         return cls(PIDGains.preset(name), **kwargs)
 
+    @batch_method
     def batch(self, num: int) -> BatchPIDAutopilot:
         """This autopilot's batched form for ``num`` environments (fresh loops), row i of
         whose actions equals this autopilot's on environment i; ``ValueError`` unless it
-        flies the ``"default"`` loop structure."""
+        flies the ``"default"`` loop structure. On the class, ``PIDAutopilot.batch(num,
+        **kwargs)`` is ``PIDAutopilot(**kwargs).batch(num)``
+        (:class:`~agents.base.batch_method`)."""
         return BatchPIDAutopilot(num, self.gains, self.action_mode, self.aileron_limit,
                                  self.elevator_limit, sensors=self.sensors,
                                  airframe=self.airframe)
@@ -524,10 +528,12 @@ class BatchPIDAutopilot:
         self._time: np.ndarray | None = None  # the info["time"] of the previous act (s)
         self._period_checked = False
 
-    def reset(self, mask: np.ndarray | None = None) -> None:
+    def reset(self, mask: np.ndarray | None = None, *, seed: BatchSeed = None) -> None:
         """Clear the loops of the environments in ``mask`` ((N,) bool; all when None); they
-        take over again from their next observation."""
-        rows = slice(None) if mask is None else np.asarray(mask, dtype=np.bool_)
+        take over again from their next observation. ``seed`` (an int, or one per row) is
+        accepted as :meth:`PIDAutopilot.reset`'s is; the loops draw nothing."""
+        check_batch_seed(seed, self.num, type(self).__name__)
+        rows = reset_rows(mask, self.num, type(self).__name__)
         self._started[rows] = False
 
     def act(self, observations: np.ndarray,

@@ -166,8 +166,8 @@ def fly_chunk(chunk: Chunk) -> list[dict[str, Any]]:
         start += count
     task = TaskParams()
     obs, info = envs.reset(seed=[r.scenario.seed for r in rows])
-    for _, ctrl, _ in parts:
-        ctrl.reset()
+    for rows_c, ctrl, _ in parts:  # seeded as the single path seeds its controller
+        ctrl.reset(seed=[r.scenario.seed for r in rows[rows_c]])
     record = _Record(base.max_episode_steps + 1, n) if detector else None
     width = base.single_action_space.shape[0]
     prev = np.clip(np.tile(np.asarray(base.flight.trim_action, dtype=np.float64), (n, 1)),

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,9 +56,25 @@ class TrimPoint:
     residual: float
 
 
+def _airframe_argument(who: str, airframe: AerosondeParams | None,
+                       params: AerosondeParams | None) -> AerosondeParams | None:
+    """``airframe``, or the deprecated ``params=`` spelling of it (with a
+    ``DeprecationWarning``); ``TypeError`` when both are given."""
+    if params is None:
+        return airframe
+    if airframe is not None:
+        raise TypeError(f"{who}: give the airframe once, as airframe= (params= is its old "
+                        f"name)")
+    warnings.warn(f"{who}(params=...) is deprecated and will be removed in the next "
+                  f"release: use {who}(airframe=...), as everywhere else",
+                  DeprecationWarning, stacklevel=3)
+    return params
+
+
 def trim(airspeed: float = 27.5, altitude: float = 200.0, flight_path_angle: float = 0.0,
-         params: AerosondeParams | None = None, heading: float = 0.0,
-         actuators: ActuatorParams | None = None) -> TrimPoint:
+         airframe: AerosondeParams | None = None, heading: float = 0.0,
+         actuators: ActuatorParams | None = None, *,
+         params: AerosondeParams | None = None) -> TrimPoint:
     """Trim the plant for steady wings-level flight in still air.
 
     Solves for angle of attack, elevator, throttle and shaft speed
@@ -70,10 +87,12 @@ def trim(airspeed: float = 27.5, altitude: float = 200.0, flight_path_angle: flo
         airspeed: true airspeed (m/s).
         altitude: altitude above the ground/sea level (m).
         flight_path_angle: climb angle (rad), positive up.
-        params: airframe; the default Aerosonde when None.
+        airframe: the airframe; the default Aerosonde when None.
         heading: initial heading psi (rad).
         actuators: the servos whose elevator travel bounds the trim (default
             :class:`ActuatorParams`, +/-25 deg).
+        params: the old name of ``airframe`` (deprecated: a ``DeprecationWarning``;
+            removed in the next release).
 
     Returns:
         The trim point. Raises :class:`TrimError` (a ``RuntimeError`` and a
@@ -88,11 +107,12 @@ def trim(airspeed: float = 27.5, altitude: float = 200.0, flight_path_angle: flo
         raise ValueError(f"trim: airspeed must be > 0 m/s, got {airspeed}")
     if abs(flight_path_angle) >= 0.5:
         raise ValueError("trim: flight_path_angle must be within (-0.5, 0.5) rad")
-    airframe = AerosondeParams() if params is None else params
+    airframe = _airframe_argument("trim", airframe, params)
+    airframe = AerosondeParams() if airframe is None else airframe
     servos = ActuatorParams() if actuators is None else actuators
     tp, problem = _solve(airspeed, altitude, flight_path_angle, airframe, heading, servos)
     if problem:
-        lo, hi = trim_range(altitude, flight_path_angle, airframe, servos)
+        lo, hi = _trim_range(altitude, flight_path_angle, airframe, servos)
         feasible = ("no airspeed trims" if lo is None
                     else f"the feasible airspeeds are {lo:.1f} to {hi:.1f} m/s")
         raise TrimError(
@@ -131,21 +151,31 @@ def _solve(airspeed: float, altitude: float, flight_path_angle: float,
     return tp, ""
 
 
-@functools.lru_cache(maxsize=32)
 def trim_range(altitude: float = 200.0, flight_path_angle: float = 0.0,
-               params: AerosondeParams | None = None,
-               actuators: ActuatorParams | None = None) -> tuple[float | None, float | None]:
+               airframe: AerosondeParams | None = None,
+               actuators: ActuatorParams | None = None, *,
+               params: AerosondeParams | None = None) -> tuple[float | None, float | None]:
     """The feasible airspeeds (m/s) of wings-level trim at ``altitude`` (m) and
-    ``flight_path_angle`` (rad): ``(low, high)``, rounded inwards to 0.1 m/s, or
-    ``(None, None)`` when none is feasible (module docstring: throttle, elevator travel,
-    alpha and airspeed limits).
+    ``flight_path_angle`` (rad) of ``airframe`` (default the Aerosonde) within the travel
+    of ``actuators``: ``(low, high)``, rounded inwards to 0.1 m/s, or ``(None, None)``
+    when none is feasible (module docstring: throttle, elevator travel, alpha and
+    airspeed limits). ``params`` is the old name of ``airframe`` (deprecated: a
+    ``DeprecationWarning``; removed in the next release).
 
     Found by bisection (to :data:`RANGE_RESOLUTION`) from a feasible airspeed on both
     sides, so it assumes the feasible airspeeds form one interval (they do for the
     Aerosonde: the elevator and alpha bound it below, the throttle above). Cached.
     """
-    airframe = AerosondeParams() if params is None else params
-    servos = ActuatorParams() if actuators is None else actuators
+    airframe = _airframe_argument("trim_range", airframe, params)
+    return _trim_range(altitude, flight_path_angle,
+                       AerosondeParams() if airframe is None else airframe,
+                       ActuatorParams() if actuators is None else actuators)
+
+
+@functools.lru_cache(maxsize=32)
+def _trim_range(altitude: float, flight_path_angle: float, airframe: AerosondeParams,
+                servos: ActuatorParams) -> tuple[float | None, float | None]:
+    """:func:`trim_range` on resolved arguments (cached)."""
 
     def ok(va: float) -> bool:
         return not _solve(va, altitude, flight_path_angle, airframe, 0.0, servos)[1]
