@@ -94,6 +94,7 @@ Example:
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import itertools
 import json
 import math
@@ -106,6 +107,7 @@ from typing import Any
 import numpy as np
 
 from uasfault_env.actuators import ActuatorParams
+from uasfault_env.config import check_onsets, check_plant_uncertainty
 from uasfault_env.dynamics import OMEGA, U
 from uasfault_env.faults import (
     FAULT_KINDS,
@@ -126,6 +128,8 @@ from uasfault_env.wind import TURBULENCE_LEVELS
 __all__ = [
     "CONDITIONS",
     "ONSETS",
+    "REQUIRED_FIELDS",
+    "SCENARIO_FIELDS",
     "SIZES",
     "STANDARD_SEED",
     "STANDARD_SIZE",
@@ -228,7 +232,10 @@ class Scenario:
             computes it.
         recoverability: a one-line justification of the label.
         plant_uncertainty: relative spread of the plant each flight draws from its seed
-            (the env's ``plant_uncertainty``; 0: the nominal Aerosonde), in [0, 0.5].
+            (the env's ``plant_uncertainty``; 0: the nominal Aerosonde). Valid exactly
+            when the env accepts it (:func:`uasfault_env.config.check_plant_uncertainty`:
+            in [0, 1) and within the inertia bound, about 0.818): a scenario is one
+            flight of the env, so it keeps the env's limit rather than one of its own.
         sensors: the sensor suite flown, a preset name of :data:`uasfault_env.sensors.
             PRESETS` (the env's ``sensors``; default ``"paper"``).
         sensor_faults: sensor faults the flight schedules besides ``faults`` (they do not
@@ -261,6 +268,11 @@ class Scenario:
                 and d > 0.0):
             raise ValueError(f"Scenario {self.name!r}: 'duration' must be > 0 s, got {d!r}")
         object.__setattr__(self, "duration", float(d))
+        for field_name in ("faults", "sensor_faults"):
+            onsets = getattr(self, field_name)
+            if isinstance(onsets, tuple) and all(isinstance(f, (Fault, SensorFault))
+                                                 for f in onsets):
+                check_onsets(onsets, f"Scenario {self.name!r}: {field_name}", self.duration)
         try:
             compile_faults(self.faults, FAULT_CAPACITY)
         except ValueError as err:
@@ -273,9 +285,14 @@ class Scenario:
             raise ValueError(f"Scenario {self.name!r}: 'recoverable' must be a bool, "
                              f"got {self.recoverable!r}")
         u = self.plant_uncertainty
-        if not (isinstance(u, (int, float)) and not isinstance(u, bool) and 0.0 <= u <= 0.5):
+        if not (isinstance(u, (int, float)) and not isinstance(u, bool)):
             raise ValueError(f"Scenario {self.name!r}: 'plant_uncertainty' must be a relative "
-                             f"spread in [0, 0.5], got {u!r}")
+                             f"spread (a number), got {u!r}")
+        try:
+            check_plant_uncertainty(float(u))  # the env's rule
+        except ValueError as err:
+            raise ValueError(f"Scenario {self.name!r}: 'plant_uncertainty' = {u!r} is not "
+                             f"one the env flies: {err}") from None
         object.__setattr__(self, "plant_uncertainty", float(u))
         if self.sensors not in SENSOR_PRESETS:
             raise ValueError(f"Scenario {self.name!r}: 'sensors' must be one of "
@@ -341,20 +358,26 @@ class Scenario:
         ``recoverable`` with ``recoverability``; the label is computed when absent.
 
         Raises:
-            ValueError: on a missing or unknown key or an invalid value.
+            ValueError: on an unknown key (reported before any missing one, so that a
+                misspelt field is named as such, with the allowed fields
+                :data:`SCENARIO_FIELDS`), a missing key, or an invalid value (a fault
+                starting at or after ``duration`` among them).
         """
         if not isinstance(data, Mapping):
             raise ValueError(f"scenario {index}: expected a JSON object, got "
                              f"{type(data).__name__}")
-        missing = [k for k in ("faults", "seed", "duration", "turbulence") if k not in data]
+        # Unknown fields first: a misspelt field ("turbulance") is reported as itself,
+        # not as the required one it was meant to be.
+        unknown = sorted(str(k) for k in set(data) - set(SCENARIO_FIELDS))
+        if unknown:
+            hints = {k: difflib.get_close_matches(k, SCENARIO_FIELDS, n=1) for k in unknown}
+            meant = "; ".join(f"{k!r}: did you mean {m[0]!r}?" for k, m in hints.items() if m)
+            raise ValueError(f"scenario {index}: unknown field(s) {unknown}"
+                             f"{' (' + meant + ')' if meant else ''}; allowed: "
+                             f"{sorted(SCENARIO_FIELDS)}")
+        missing = [k for k in REQUIRED_FIELDS if k not in data]
         if missing:
             raise ValueError(f"scenario {index}: missing required field(s) {missing}")
-        allowed = {"name", "faults", "seed", "duration", "turbulence", "recoverable",
-                   "recoverability", "plant_uncertainty", "sensors", "sensor_faults"}
-        unknown = sorted(set(data) - allowed)
-        if unknown:
-            raise ValueError(f"scenario {index}: unknown field(s) {unknown}; allowed: "
-                             f"{sorted(allowed)}")
         for key in ("faults", "sensor_faults"):
             if not isinstance(data.get(key, []), list):
                 raise ValueError(f"scenario {index}: {key!r} must be a list of fault dicts")
@@ -376,6 +399,13 @@ class Scenario:
         return make_scenario(faults, data["seed"], data["duration"], data["turbulence"],
                              name=name, plant_uncertainty=spread, sensors=sensors,
                              sensor_faults=sensor_faults)
+
+
+REQUIRED_FIELDS = ("faults", "seed", "duration", "turbulence")
+"""The fields every scenario of a suite file names."""
+SCENARIO_FIELDS = (*REQUIRED_FIELDS, "name", "recoverable", "recoverability",
+                   "plant_uncertainty", "sensors", "sensor_faults")
+"""Every field a scenario of a suite file may hold (:meth:`Scenario.from_dict`)."""
 
 
 def condition_name(turbulence: str, plant_uncertainty: float) -> str:
@@ -560,7 +590,8 @@ def load_suite(path_or_name: str | Path, sensors: str | None = None) -> list[Sce
                         "plant_uncertainty": 0.1}]}
 
     Raises:
-        ValueError: on an unknown name, unreadable JSON or an invalid scenario.
+        ValueError: on an unknown name, an empty file or one listing no scenario,
+            unreadable JSON or an invalid scenario.
     """
     if sensors is not None and sensors not in SENSOR_PRESETS:
         raise ValueError(f"sensors must be one of {list(SENSOR_PRESETS)}, got {sensors!r}")
@@ -571,8 +602,12 @@ def load_suite(path_or_name: str | Path, sensors: str | None = None) -> list[Sce
     if not path.is_file():
         raise ValueError(f"suite must be one of {sorted(SUITES)} or a JSON file; "
                          f"{str(path)!r} is none of them")
+    text = path.read_text()
+    if not text.strip():
+        raise ValueError(f"suite file {str(path)!r} is empty: it must hold a list of "
+                         f"scenarios, or {{\"scenarios\": [...]}}")
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(text)
     except json.JSONDecodeError as err:
         raise ValueError(f"suite file {str(path)!r} is not valid JSON: {err}") from None
     default = "paper"
@@ -585,6 +620,9 @@ def load_suite(path_or_name: str | Path, sensors: str | None = None) -> list[Sce
         data = data["scenarios"]
     if not isinstance(data, list):
         raise ValueError(f"suite file {str(path)!r} must hold a list of scenarios")
+    if not data:
+        raise ValueError(f"suite file {str(path)!r} holds no scenarios: a suite needs at "
+                         f"least one")
     suite = [Scenario.from_dict({"sensors": default, **item} if isinstance(item, dict)
                                 else item, i) for i, item in enumerate(data)]
     names = [s.name for s in suite]

@@ -186,7 +186,7 @@ def test_batched_forms_reject_what_they_cannot_fly() -> None:
         PIDAutopilot.preset("paper").batch(2)
     with pytest.raises(MissingDetectorError, match="UKFBankVectorObservation"):
         BatchFaultTolerantPID(2).act(np.zeros((2, 18)), {"time": np.zeros(2)})
-    suite = _scenarios(1.0)[:1]
+    suite = _scenarios(ON + 2.0)[:1]  # its faults start within the flight
     with pytest.raises(ValueError, match="batch must be an int >= 1"):
         evaluate_batched({"pid": PIDAutopilot}, suite, batch=0)
 

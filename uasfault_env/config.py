@@ -57,12 +57,17 @@ def split_faults(spec: Sequence[Fault | SensorFault]
             tuple(f for f in spec if isinstance(f, SensorFault)))
 
 
-def check_faults(spec: object, field: str, channels: Sequence[str] | None = None) -> None:
+def check_faults(spec: object, field: str, channels: Sequence[str] | None = None,
+                 duration: float | None = None) -> None:
     """Raise ``ValueError`` (naming ``field``) unless ``spec`` is a valid fault spec.
 
     Valid: ``"random"``, ``"none"``, a preset name, or a sequence of :class:`Fault` and
     :class:`~uasfault_env.sensor_faults.SensorFault` that fits the fault tables (the
-    sensor faults on ``channels``, the suite's, when given).
+    sensor faults on ``channels``, the suite's, when given) and, when ``duration`` (s, the
+    episode's length) is given, of faults that all start before the episode ends: one
+    starting at or after it would never act, and would be scored as a missed detection.
+    A preset stays valid whatever the duration (its windows are the paper's 100 s
+    flights; a shorter episode flies those that start within it).
     """
     if isinstance(spec, str):
         if spec not in ("random", "none", *PRESETS):
@@ -74,6 +79,8 @@ def check_faults(spec: object, field: str, channels: Sequence[str] | None = None
             and all(isinstance(f, (Fault, SensorFault)) for f in spec)):
         raise ValueError(f"{field} must be 'random', 'none', a preset name or a sequence "
                          f"of Fault and SensorFault, got {spec!r}")
+    if duration is not None:
+        check_onsets(spec, field, duration)
     actuator, sensor = split_faults(spec)
     try:
         compile_faults(actuator, FAULT_CAPACITY)
@@ -81,6 +88,35 @@ def check_faults(spec: object, field: str, channels: Sequence[str] | None = None
         raise ValueError(f"{field}: {err}") from None
     if channels is not None:
         compile_sensor_faults(sensor, tuple(channels), field=field)
+
+
+def check_onsets(faults: Sequence[Fault | SensorFault], field: str, duration: float) -> None:
+    """``ValueError`` naming ``field`` and ``duration`` (s) when a fault of ``faults``
+    starts at or after the episode's end (it would never act)."""
+    for k, fault in enumerate(faults):
+        if fault.start >= duration:
+            what = (f"Fault({fault.surface!r}, {fault.kind!r})" if isinstance(fault, Fault)
+                    else f"SensorFault({fault.channel!r}, {fault.kind!r})")
+            raise ValueError(f"{field}[{k}]: {what} starts at {fault.start:g} s, at or "
+                             f"after the episode's end (duration = {duration:g} s), so it "
+                             f"would never act; its start must be < {duration:g} s")
+
+
+def check_plant_uncertainty(value: object, airframe: AerosondeParams | None = None
+                            ) -> PlantUncertainty:
+    """The env's ``plant_uncertainty`` (None, one relative spread or a
+    :class:`PlantUncertainty`) resolved and checked, or ``ValueError``.
+
+    The one rule for every entry point (the env, :class:`agents.suites.Scenario`,
+    ``scripts/train.py``): a single spread in [0, 1), where a relative spread could flip a
+    derivative's sign, and no more mass spread than keeps every drawn inertia tensor of
+    ``airframe`` (default the nominal Aerosonde, about 0.818) positive definite. Whether a
+    drawn plant trims is checked when an episode draws it.
+    """
+    uncertainty = as_uncertainty(value)
+    if uncertainty.enabled:
+        uncertainty.check_airframe(AerosondeParams() if airframe is None else airframe)
+    return uncertainty
 
 
 def per_env_specs(spec: object) -> TypeGuard[list[FaultSpec] | tuple[FaultSpec, ...]]:
@@ -183,14 +219,12 @@ class EnvConfig:
         channels = self.suites[0].channels
         if per_env_specs(self.faults):
             for k, spec in enumerate(self.faults):
-                check_faults(spec, f"faults[{k}]", channels)
+                check_faults(spec, f"faults[{k}]", channels, self.duration)
             put("faults", tuple(self.faults))
         else:
-            check_faults(self.faults, "faults", channels)
-        uncertainty = as_uncertainty(self.plant_uncertainty)
-        if uncertainty.enabled:
-            uncertainty.check_airframe(self.airframe)
-        put("plant_uncertainty", uncertainty)
+            check_faults(self.faults, "faults", channels, self.duration)
+        put("plant_uncertainty", check_plant_uncertainty(self.plant_uncertainty,
+                                                         self.airframe))
         put("manoeuvres", as_manoeuvres(self.manoeuvres))
 
     @property

@@ -311,7 +311,7 @@ class FlightBatch(Configured):
         self._read_row = layout.row_reader(channels)
         try:
             self.trim_point: TrimPoint = trim(self.task.airspeed, self.task.altitude,
-                                              params=self.airframe,
+                                              airframe=self.airframe,
                                               actuators=self.actuator_params)
         except RuntimeError as err:  # TrimError: the message names the feasible range
             raise ValueError(f"task: TaskParams.airspeed = {self.task.airspeed} m/s cannot "
@@ -371,7 +371,7 @@ class FlightBatch(Configured):
         limit = self.actuator_params.elevator_limit
         for va in m.airspeed_range:
             try:
-                tp = trim(va, self.task.altitude, params=self.airframe,
+                tp = trim(va, self.task.altitude, airframe=self.airframe,
                           actuators=self.actuator_params)
             except (RuntimeError, ValueError) as err:
                 raise ValueError(f"manoeuvres.airspeed_range: no trim at {va} m/s ({err})"
@@ -384,7 +384,7 @@ class FlightBatch(Configured):
     def _trim_plant(self, plant: RealisedPlant) -> TrimPoint:
         """The trim of a realised plant at the task's cruise, or ``ValueError``."""
         try:
-            tp = trim(self.task.airspeed, self.task.altitude, params=plant.airframe,
+            tp = trim(self.task.airspeed, self.task.altitude, airframe=plant.airframe,
                       actuators=self.actuator_params)
         except RuntimeError as err:
             raise ValueError(f"plant_uncertainty: the plant drawn for this episode has no "
@@ -676,7 +676,11 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     ``sampler`` each reset), ``"none"``, a preset name (``"paper-floating"``,
     ``"paper-lock-in-place"``) or a sequence of :class:`~uasfault_env.faults.Fault` (at most
     8 physical-surface rows: an effective-surface fault takes two) and
-    :class:`~uasfault_env.sensor_faults.SensorFault` (at most 8, on the suite's channels).
+    :class:`~uasfault_env.sensor_faults.SensorFault` (at most 8, on the suite's channels),
+    each starting before the episode's end: one starting at or after ``duration`` would
+    never act (and be scored as a missed detection), so it raises ``ValueError`` naming
+    the field and the duration. A preset is accepted whatever the duration (the paper's
+    100 s windows: a shorter episode flies the faults that start within it).
 
     **Sensors** (``sensors=``): a preset name (``"paper"``, ``"small-uas"``,
     ``"small-uas-vanes"``), a :class:`~uasfault_env.sensors.SensorSuite`, or a
@@ -697,7 +701,11 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
                            uncertainty.PlantUncertainty`: each episode flies a plant
                            drawn from its seed (airframe, servos, sensor scale factors
                            and biases) and starts trimmed on it; ``info["plant"]`` and
-                           :attr:`plant` say what was drawn
+                           :attr:`plant` say what was drawn. One spread in [0, 1) (a
+                           larger one could flip a derivative's sign) and within the
+                           airframe's inertia bound (about 0.818): the rule of
+                           :func:`~uasfault_env.config.check_plant_uncertainty`, which
+                           a suite's scenarios and ``scripts/train.py`` follow too
     ``manoeuvres``         True or a :class:`~uasfault_env.references.Manoeuvres`: the
                            references step (altitude, roll, airspeed) on a seeded
                            schedule (:attr:`reference_schedule`); observation errors,
@@ -740,8 +748,9 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
     ``SensorSuite``) and sensor faults, with ``info["measurement"]`` holding every channel
     (the altitude too: 13 entries on ``"paper"``), ``measurement_stamp``,
     ``measurement_time``, ``sensor_faults``, ``scheduled_sensor_faults`` and
-    ``plant["sensor_delay"]``, the paper's flights unchanged bit for bit. v1: the same
-    environment with ``sensors="small-uas"`` by default.
+    ``plant["sensor_delay"]``, the paper's flights unchanged bit for bit; faults starting
+    at or after the episode's end refused. v1: the same environment with
+    ``sensors="small-uas"`` by default.
     """
 
     #: The suite flown when ``sensors`` is None (``UASFault-v1``: ``"small-uas"``).
@@ -798,7 +807,7 @@ class UASFaultEnv(FlightEnv, gym.Env[np.ndarray, np.ndarray]):
         if unknown:
             raise ValueError(f"reset options: unknown keys {sorted(unknown)}; allowed: ['faults']")
         spec = options.get("faults", self.flight.faults)
-        check_faults(spec, "options['faults']", self.sensor_channels)
+        check_faults(spec, "options['faults']", self.sensor_channels, self.duration)
         self._scheduled, self._scheduled_sensors = self.flight.reset_aircraft(
             0, spec, self.np_random)
         self.flight.observe()

@@ -195,9 +195,9 @@ class UASFaultVectorEnv(FlightEnv, VectorEnv[np.ndarray, np.ndarray, np.ndarray]
                 raise ValueError(f"{field}: a per-environment list needs num_envs="
                                  f"{self.num_envs} specs, got {len(spec)}")
             for k, s in enumerate(spec):
-                check_faults(s, f"{field}[{k}]", self.sensor_channels)
+                check_faults(s, f"{field}[{k}]", self.sensor_channels, self.duration)
             return list(spec)
-        check_faults(spec, field, self.sensor_channels)
+        check_faults(spec, field, self.sensor_channels, self.duration)
         return [spec] * self.num_envs  # type: ignore[list-item]
 
     @property
