@@ -8,10 +8,40 @@ file                 content
 ===================  ===================================================================
 ``model.zip``        the SB3 model (PPO or SAC)
 ``vecnormalize.pkl`` SB3's ``VecNormalize`` observation statistics from training
-``config.json``      the training configuration: algorithm, detector, action (direct or
-                     residual, and ``residual_scale``), sensor suite (``env.sensors``, a
-                     preset name; absent: ``"paper"``), observation size, ...
+``config.json``      the training configuration (below)
 ===================  ===================================================================
+
+``config.json``: what :meth:`SB3Policy.load` reads of it (``scripts/train.py`` writes
+more: the command, versions, hyper-parameters, the training env's faults and wind):
+
+=========================  ============================================================
+key                        value
+=========================  ============================================================
+``format``                 1 (:data:`CONFIG_FORMATS`)
+``algo``                   ``"ppo"`` or ``"sac"``
+``observation_size``       entries of the observation the model takes (18 on the
+                           ``paper`` sensors, 26 with the detector)
+``env.detector``           whether the observation carries the detector's 8 entries
+                           (the env wrapped in :class:`detectors.UKFBankObservation`)
+``env.action``             ``"direct"`` (the network's action is the env's) or
+                           ``"residual"`` (added to a base autopilot's)
+``env.action_mode``        ``"effective"`` (the only one supported)
+``env.sensors``            the sensor suite, a preset name (absent: ``"paper"``)
+``env.residual_scale``     residual only: the authority, a number or one per channel
+``env.base``               residual only: ``"pid"`` (default) or ``"ftpid"``
+``env.gate``, ``gate_*``   residual only: the fault gate (:func:`agents.gate.
+                           gate_from_config`; absent: none)
+=========================  ============================================================
+
+**A model trained with plain stable-baselines3** (``model.save(...)`` on ``UASFault-v0``,
+without ``scripts/train.py``) loads too: ``SB3Policy.load("my_model.zip")``, or a
+directory holding its ``model.zip`` without ``config.json``. The config is then inferred
+and :meth:`SB3Policy.load` says so in one ``UserWarning``: the algorithm from the model's
+policy class, direct actions, no detector, ``action_mode`` ``"effective"``, the
+``paper`` sensors, and ``observation_size`` from the model's observation space; the
+observation is normalised with a ``vecnormalize.pkl`` beside the model (or the file
+``vecnormalize=`` names), else not at all. A model trained otherwise (with the detector,
+as a residual, on other sensors) needs its ``config.json``, as above.
 
 The controller rebuilds the observation pipeline of training: the raw observation of
 ``UASFault-v0`` (wrapped in :class:`detectors.wrappers.UKFBankObservation` when the config
@@ -44,6 +74,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -55,6 +86,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.actor import MLPActor
+from agents.base import BatchSeed, batch_method, check_batch_seed, reset_rows
 from agents.gate import FaultGate, gate_from_config
 from agents.pid import BatchPIDAutopilot, PIDAutopilot
 from agents.residual import (
@@ -74,18 +106,82 @@ CONFIG_FORMATS = (1,)
 _ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 
 
-def _policy_dir(path: str | Path) -> Path:
-    """The policy directory of ``path`` (the directory itself, or its ``model.zip``)."""
+def _policy_files(path: str | Path) -> tuple[Path, Path, Path | None]:
+    """The model file, the statistics file and the config file (None: a plain SB3
+    model's, none) of ``path``: a policy directory, its ``model.zip``, or a plain model's
+    ``.zip``; ``FileNotFoundError`` naming what is missing."""
     p = Path(path)
-    if p.is_file() and p.name == MODEL_FILE:
-        p = p.parent
-    if not p.is_dir():
+    if p.is_file() and p.suffix == ".zip":
+        folder, model = p.parent, p
+        config: Path | None = folder / CONFIG_FILE if p.name == MODEL_FILE else None
+    elif p.is_dir():
+        folder, model, config = p, p / MODEL_FILE, p / CONFIG_FILE
+        if not model.is_file():
+            raise FileNotFoundError(f"policy directory {str(p)!r} lacks {MODEL_FILE}")
+    else:
         raise FileNotFoundError(f"no policy directory at {str(path)!r} (expected a directory "
-                                f"with {MODEL_FILE}, {STATS_FILE}, {CONFIG_FILE})")
-    missing = [f for f in (MODEL_FILE, STATS_FILE, CONFIG_FILE) if not (p / f).is_file()]
-    if missing:
-        raise FileNotFoundError(f"policy directory {str(p)!r} lacks {', '.join(missing)}")
-    return p
+                                f"with {MODEL_FILE}, {STATS_FILE}, {CONFIG_FILE}, or a "
+                                f"model's .zip)")
+    if config is not None and not config.is_file():
+        config = None  # a plain SB3 model: the config is inferred
+    stats = folder / STATS_FILE
+    if config is not None and not stats.is_file():
+        raise FileNotFoundError(f"policy directory {str(folder)!r} lacks {STATS_FILE} "
+                                f"(scripts/train.py writes it beside {CONFIG_FILE})")
+    return model, stats, config
+
+
+def _algo_of(model_file: Path) -> str:
+    """``"ppo"`` or ``"sac"``: the algorithm a plain SB3 model's policy class is for
+    (A2C's policy is PPO's, and flies as one); ``ValueError`` for another."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.save_util import load_from_zip_file
+    from stable_baselines3.sac.policies import SACPolicy
+
+    data, _, _ = load_from_zip_file(model_file, device="cpu", load_data=True)
+    policy_class = (data or {}).get("policy_class")
+    if isinstance(policy_class, type) and issubclass(policy_class, SACPolicy):
+        return "sac"
+    if isinstance(policy_class, type) and issubclass(policy_class, ActorCriticPolicy):
+        return "ppo"
+    raise ValueError(f"{model_file}: its policy {policy_class!r} is not one this module "
+                     f"flies (PPO's ActorCriticPolicy and SAC's SACPolicy are)")
+
+
+def paper_observation_size() -> int:
+    """Entries of ``UASFault-v0``'s observation on the ``paper`` sensors without the
+    detector, in the effective action mode (18)."""
+    from uasfault_env.env import ACTION_COMPONENTS
+    from uasfault_env.sensors import PRESETS
+    from uasfault_env.task import observation_names
+
+    return len(observation_names(PRESETS["paper"].channels, ACTION_COMPONENTS[ACTION_MODE]))
+
+
+def inferred_config(model: BaseAlgorithm, algo: str) -> dict[str, Any]:
+    """The config a plain SB3 model flies with (module docstring): direct actions, no
+    detector, the effective action mode, the ``paper`` sensors, the model's observation
+    size."""
+    space = model.observation_space
+    size = int(space.shape[0]) if isinstance(space, spaces.Box) and space.shape else -1
+    return {"format": CONFIG_FORMATS[-1], "algo": algo, "observation_size": size,
+            "inferred": True,
+            "env": {"detector": False, "action": "direct", "action_mode": ACTION_MODE,
+                    "sensors": "paper"}}
+
+
+def _inferred_warning(where: Path, config: dict[str, Any], stats: bool) -> str:
+    size = config["observation_size"]
+    paper = paper_observation_size()
+    mismatch = (f"; the paper's sensors without the detector give {paper} entries, so it "
+                f"will refuse their observations" if size != paper else "")
+    normalised = ("normalised by its vecnormalize.pkl" if stats
+                  else "not normalised (no vecnormalize.pkl)")
+    return (f"{where}: no {CONFIG_FILE}: flying it as a plain stable-baselines3 "
+            f"{config['algo'].upper()} model with an inferred config: direct actions, no "
+            f"detector, action_mode 'effective', the 'paper' sensors, {size} observation "
+            f"entries, {normalised}{mismatch}; if it was trained otherwise, write a "
+            f"{CONFIG_FILE} beside it (its keys: agents/sb3_policy.py)")
 
 
 class SB3Policy:
@@ -103,12 +199,13 @@ class SB3Policy:
 
     Args:
         model: the SB3 model.
-        normalizer: its ``VecNormalize`` statistics (set to ``training=False`` here).
-        config: the training config (``config.json``).
+        normalizer: its ``VecNormalize`` statistics (set to ``training=False`` here), or
+            None: observations go to the network as they are.
+        config: the training config (``config.json``, or :func:`inferred_config`).
         path: where it was loaded from, for messages.
     """
 
-    def __init__(self, model: BaseAlgorithm, normalizer: VecNormalize,
+    def __init__(self, model: BaseAlgorithm, normalizer: VecNormalize | None,
                  config: dict[str, Any], path: Path | None = None) -> None:
         env = config.get("env", {})
         self.config = config
@@ -129,8 +226,10 @@ class SB3Policy:
                              f"got {self.action!r}")
         if self.action_mode != ACTION_MODE:
             raise ValueError(f"{path}: action_mode {self.action_mode!r} is not supported")
-        for name, space in (("model", model.observation_space),
-                            ("vecnormalize.pkl", normalizer.observation_space)):
+        checked = [("model", model.observation_space)]
+        if normalizer is not None:
+            checked.append(("vecnormalize.pkl", normalizer.observation_space))
+        for name, space in checked:
             if not (isinstance(space, spaces.Box) and space.shape == (self.observation_size,)):
                 raise ValueError(f"{path}: the {name} observation space {space} does not match "
                                  f"config observation_size {self.observation_size}")
@@ -152,8 +251,9 @@ class SB3Policy:
             if self.gate is not None and not self.detector:
                 raise ValueError(f"{path}: config gate true reads the detector's flags, but "
                                  "the config says detector false")
-        normalizer.training = False
-        normalizer.norm_reward = False
+        if normalizer is not None:
+            normalizer.training = False
+            normalizer.norm_reward = False
         self.model = model
         self.normalizer = normalizer
         try:
@@ -162,28 +262,52 @@ class SB3Policy:
             raise ValueError(f"{path}: {err}") from None
 
     @classmethod
-    def load(cls, path: str | Path) -> SB3Policy:
-        """Load a policy directory written by ``scripts/train.py`` (or its ``model.zip``).
+    def load(cls, path: str | Path, vecnormalize: str | Path | None = None) -> SB3Policy:
+        """Load a policy directory written by ``scripts/train.py`` (or its ``model.zip``),
+        or a model saved by plain stable-baselines3 (its ``.zip``, or a directory with
+        ``model.zip`` and no ``config.json``: the config is inferred, with a warning;
+        module docstring).
+
+        Args:
+            path: the directory or the model's ``.zip``.
+            vecnormalize: a plain model's ``VecNormalize`` statistics, when they are not
+                in ``vecnormalize.pkl`` beside it.
 
         Raises:
-            FileNotFoundError: when the directory or one of its three files is missing.
+            FileNotFoundError: when the directory, the model, or the statistics of a
+                directory with a ``config.json`` are missing.
             ValueError: on an unknown config format or algorithm, or files that disagree.
         """
-        p = _policy_dir(path)
-        config = json.loads((p / CONFIG_FILE).read_text())
-        if config.get("format") not in CONFIG_FORMATS:
-            raise ValueError(f"{p / CONFIG_FILE}: unknown format {config.get('format')!r}; "
-                             f"this version reads {CONFIG_FORMATS}")
-        algo = _ALGOS.get(str(config.get("algo")))
-        if algo is None:
-            raise ValueError(f"{p / CONFIG_FILE}: unknown algo {config.get('algo')!r}; "
-                             f"known: {sorted(_ALGOS)}")
-        model = algo.load(p / MODEL_FILE, device="cpu")
-        with open(p / STATS_FILE, "rb") as f:
-            normalizer = pickle.load(f)
-        if not isinstance(normalizer, VecNormalize):
-            raise ValueError(f"{p / STATS_FILE} does not hold VecNormalize statistics")
-        return cls(model, normalizer, config, p)
+        model_file, stats, config_file = _policy_files(path)
+        if vecnormalize is not None:
+            stats = Path(vecnormalize)
+            if not stats.is_file():
+                raise FileNotFoundError(f"vecnormalize: no file at {str(stats)!r}")
+        if config_file is not None:
+            config = json.loads(config_file.read_text())
+            if config.get("format") not in CONFIG_FORMATS:
+                raise ValueError(f"{config_file}: unknown format {config.get('format')!r}; "
+                                 f"this version reads {CONFIG_FORMATS}")
+            algo = _ALGOS.get(str(config.get("algo")))
+            if algo is None:
+                raise ValueError(f"{config_file}: unknown algo {config.get('algo')!r}; "
+                                 f"known: {sorted(_ALGOS)}")
+            model = algo.load(model_file, device="cpu")
+        else:
+            name = _algo_of(model_file)
+            model = _ALGOS[name].load(model_file, device="cpu")
+            config = inferred_config(model, name)
+        normalizer: VecNormalize | None = None
+        if stats.is_file():
+            with open(stats, "rb") as f:
+                normalizer = pickle.load(f)
+            if not isinstance(normalizer, VecNormalize):
+                raise ValueError(f"{stats} does not hold VecNormalize statistics")
+        where = model_file.parent if model_file.name == MODEL_FILE else model_file
+        if config_file is None:
+            warnings.warn(_inferred_warning(where, config, normalizer is not None),
+                          UserWarning, stacklevel=2)
+        return cls(model, normalizer, config, where)
 
     # --- Controller protocol ----------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
@@ -212,18 +336,33 @@ class SB3Policy:
     def normalize(self, observation: np.ndarray) -> np.ndarray:
         """The observation as the policy sees it (frozen training statistics)."""
         obs = self._check(observation)
-        out = np.asarray(self.normalizer.normalize_obs(obs[np.newaxis]))
-        return out[0]
+        return self.normalize_batch(obs[np.newaxis])[0]
+
+    def normalize_batch(self, observations: np.ndarray) -> np.ndarray:
+        """Observations (N, D) float32 as the policy sees them (unchanged without
+        statistics)."""
+        if self.normalizer is None:
+            return observations
+        return np.asarray(self.normalizer.normalize_obs(observations))
 
     def policy_action(self, observation: np.ndarray) -> np.ndarray:
         """The network's deterministic action on a raw observation (before any residual
         composition)."""
         return self.actor(self.normalize(observation)[np.newaxis])[0]
 
-    def batch(self, num: int) -> BatchSB3Policy:
+    def _batch(self, num: int) -> BatchSB3Policy:
         """This policy's batched form for ``num`` environments: one forward pass per step
-        for all of them, row i equal to this policy's action on environment i."""
+        for all of them, row i equal to this policy's action on environment i (a loaded
+        policy's: ``SB3Policy.load(path).batch(num)``)."""
         return BatchSB3Policy(self, num)
+
+    @staticmethod
+    def _batch_from_class(cls: type[Any], num: int, **kwargs: Any) -> BatchSB3Policy:
+        raise TypeError(f"SB3Policy.batch({num}) needs a trained policy, which the class "
+                        f"does not have: load one first, "
+                        f"SB3Policy.load(PATH).batch({num})")
+
+    batch = batch_method(_batch, _batch_from_class)
 
     def _check(self, observation: np.ndarray) -> np.ndarray:
         obs = np.asarray(observation, dtype=np.float32)
@@ -257,10 +396,14 @@ class BatchSB3Policy:
         self.pilot: BatchPIDAutopilot | None = (policy.pilot.batch(num)
                                                 if policy.pilot is not None else None)
 
-    def reset(self, mask: np.ndarray | None = None) -> None:
-        """Start new episodes in the rows of ``mask`` (all when None): resets the base."""
+    def reset(self, mask: np.ndarray | None = None, *, seed: BatchSeed = None) -> None:
+        """Start new episodes in the rows of ``mask`` (all when None): resets the base.
+        ``seed`` as :meth:`SB3Policy.reset` takes it (an int, or one per row; the
+        policy is deterministic)."""
+        check_batch_seed(seed, self.num, type(self).__name__)
+        reset_rows(mask, self.num, type(self).__name__)
         if self.pilot is not None:
-            self.pilot.reset(mask)
+            self.pilot.reset(mask, seed=seed)
 
     def act(self, observations: np.ndarray,
             info: Mapping[str, Any] | None = None) -> np.ndarray:
@@ -270,7 +413,7 @@ class BatchSB3Policy:
         if obs.shape != (self.num, p.observation_size):
             raise ValueError(f"BatchSB3Policy {p.path}: observations must have shape "
                              f"({self.num}, {p.observation_size}), got {obs.shape}")
-        action = p.actor(np.asarray(p.normalizer.normalize_obs(obs)))
+        action = p.actor(p.normalize_batch(obs))
         if self.pilot is None:
             return np.clip(action, -1.0, 1.0).astype(np.float32)
         assert p.residual_scale is not None
