@@ -16,15 +16,16 @@ Training episodes are ``--episode-seconds`` long (``max_episode_steps``); with
 ``--faults train`` (the training suite's sampler, :func:`agents.suites.train_sampler`:
 every target, kind and size of the validation and test suites) or ``--faults random``
 (the env's default sampler) the onsets are drawn in ``[1, T - 5]`` s, so that faults
-happen inside the episode with at least 5 s left to fly them. ``--turbulence`` takes one
-level or a list cycled over the environments, ``--plant-uncertainty`` a relative spread
+happen inside the episode with at least 5 s left to fly them. ``--wind`` (the env's
+``wind``; ``--turbulence``, its old name, is deprecated) takes one turbulence level or a
+list cycled over the environments, ``--plant-uncertainty`` a relative spread
 of every episode's plant, ``--p-permanent`` the share of faults that last to the
 episode's end (the sampler's 0.5 by default), ``--kinds`` the kinds drawn (a kind listed
 twice is drawn twice as often), ``--surfaces`` the targets drawn (the same way), ``--task
 FIELD=NUMBER`` a field of the training env's :class:`~uasfault_env.task.TaskParams`
 (reward shaping: evaluation keeps the default task);
 the training suite's conditions are
-``--faults train --turbulence none,moderate --plant-uncertainty 0.1``.
+``--faults train --wind none,moderate --plant-uncertainty 0.1``.
 
 Written to ``--out DIR`` at the end, together: ``model.zip`` (the SB3 model),
 ``vecnormalize.pkl`` (the ``VecNormalize`` statistics) and ``config.json`` (the exact
@@ -33,6 +34,15 @@ line, wall-clock time, final episode rewards). :meth:`agents.sb3_policy.SB3Polic
 reads the three. Logs go to ``--log-dir`` (default ``DIR/logs``): TensorBoard
 (``tb/``), ``monitor.csv`` (every training episode's return and length) and
 ``checkpoints/`` (model and statistics every ``--checkpoint-every`` steps).
+
+Output. On stderr: a one-line warning when the run is too short to finish an episode in
+each environment (e.g. 30,000 steps over 16 environments of 30 s episodes: one episode
+each needs 48,000) or to reach its first checkpoint; the first finished episode's return
+and length as soon as it ends; progress, SB3's bar on a terminal and, on a stream that is
+not one (a redirected log), a line at every 10 % of the steps with the recent episodes'
+mean return and length (``--no-progress``: none); the final line on stdout. ``-v``
+(``--verbose``) adds SB3's table of training figures every rollout, ``-vv`` its debug
+messages too.
 
 Reproducibility: ``--seed`` seeds SB3 (Python, NumPy, torch) and the environments
 (environment i gets ``seed + i``, continued across resets). torch runs on the CPU with
@@ -69,7 +79,7 @@ hard_over,lock_in_place`` alone; without ``--surfaces $TARGETS``, recipe GSX, th
     TARGETS=$TARGETS,elevator,elevator,elevator,elevator_left,elevator_right
     python scripts/train.py --detector --base ftpid --gate --algo ppo --action residual \\
         --residual-scale 1.0,0.1,1.0 --episode-seconds 30 --faults train \\
-        --turbulence none,moderate --plant-uncertainty 0.1 --p-permanent 1 --kinds $KINDS \\
+        --wind none,moderate --plant-uncertainty 0.1 --p-permanent 1 --kinds $KINDS \\
         --surfaces $TARGETS --set gamma=0.998 --set log_std_init=0.0 \\
         --timesteps 1500000 --num-envs 16 --seeds 0-4 --workers 2 --evaluate validation \\
         --out runs/GSXUE
@@ -80,7 +90,7 @@ The command of the earlier ``agents/policies/ppo_residual_ftpid`` (``--no-detect
 pid`` trains its detector-free twin ``agents/policies/ppo_residual_pid_blind``)::
 
     python scripts/train.py --algo ppo --action residual --detector --base ftpid \\
-        --residual-scale 0.1 --faults random --turbulence none --num-envs 16 \\
+        --residual-scale 0.1 --faults random --wind none --num-envs 16 \\
         --timesteps 3000000 --episode-seconds 100 --set gamma=0.998 \\
         --set log_std_init=-1.5 --checkpoint-every 1000000 --out runs/ftA
 """
@@ -88,16 +98,19 @@ pid`` trains its detector-free twin ``agents/policies/ppo_residual_pid_blind``):
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import datetime
 import json
+import math
 import platform
 import shlex
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import gymnasium as gym
 import numpy as np
@@ -123,6 +136,7 @@ from agents.suites import TARGETS, TRAIN_PLANT_UNCERTAINTY, TRAIN_TURBULENCE, tr
 from agents.vector_evaluation import evaluate_seeds
 from detectors import UKFBankVectorObservation
 from detectors.wrappers import ACTUATORS
+from uasfault_env.config import check_plant_uncertainty
 from uasfault_env.faults import FAULT_KINDS, PRESETS, SURFACES, FaultSampler
 from uasfault_env.sensors import PRESETS as SENSOR_PRESETS
 from uasfault_env.task import TaskParams
@@ -245,11 +259,14 @@ def build_parser() -> argparse.ArgumentParser:
                              "train_sampler: every target, kind and size of the suites) | "
                              f"random (the env's default sampler) | none | a preset: "
                              f"{', '.join(sorted(PRESETS))}")
-    parser.add_argument("--turbulence", type=_levels, default=("none",),
-                        metavar="LEVEL[,LEVEL...]",
-                        help=f"turbulence, one of {', '.join(TURBULENCE_LEVELS)}; a list is "
+    parser.add_argument("--wind", type=_levels, default=None, metavar="LEVEL[,LEVEL...]",
+                        help=f"the env's wind: a turbulence level, one of "
+                             f"{', '.join(TURBULENCE_LEVELS)} (default none); a list is "
                              "cycled over the environments (env i flies entry i mod k); "
                              "the training suite's: " + ",".join(TRAIN_TURBULENCE))
+    parser.add_argument("--turbulence", dest="turbulence_deprecated", type=_levels,
+                        default=None, metavar="LEVEL[,LEVEL...]",
+                        help="deprecated (removed in the next release): --wind")
     parser.add_argument("--p-permanent", type=float, default=None,
                         help="with --faults train or random: the probability that a fault "
                              "lasts to the episode's end (default: the sampler's, 0.5; the "
@@ -284,7 +301,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="environment steps between checkpoints (0: none)")
     parser.add_argument("--torch-threads", type=int, default=1)
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
-                        help="show SB3's progress bar (tqdm + rich)")
+                        help="show progress on stderr: SB3's progress bar on a terminal, a "
+                             "line every 10 %% of the steps otherwise (a redirected log)")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="more output: -v adds SB3's table of training figures every "
+                             "rollout (stdout), -vv SB3's debug messages too; at 0, "
+                             "warnings, progress, the first finished episode and the "
+                             "final line")
     parser.add_argument("--task", dest="task", action="append", default=[],
                         type=_task_item, metavar="FIELD=NUMBER",
                         help="override a field of the training env's TaskParams (reward "
@@ -320,7 +343,7 @@ def _names(text: str, allowed: Sequence[str], what: str) -> tuple[str, ...]:
 
 
 def _levels(text: str) -> tuple[str, ...]:
-    """``--turbulence``: comma-separated turbulence levels."""
+    """``--wind``: comma-separated turbulence levels."""
     return _names(text, TURBULENCE_LEVELS, "level")
 
 
@@ -373,8 +396,22 @@ def _scale_json(scale: ResidualScale) -> float | list[float]:
     return scale if isinstance(scale, float) else list(scale)
 
 
+def wind_levels(args: argparse.Namespace) -> tuple[str, ...]:
+    """The turbulence levels of ``--wind`` (or of the deprecated ``--turbulence``; none
+    given: ``("none",)``)."""
+    levels = args.wind if args.wind is not None else args.turbulence_deprecated
+    return tuple(levels) if levels is not None else ("none",)
+
+
 def validate(args: argparse.Namespace) -> None:
-    """Raise ``ValueError`` on inconsistent arguments (argparse checks the choices)."""
+    """Raise ``ValueError`` on inconsistent arguments (argparse checks the choices); a
+    ``DeprecationWarning`` for ``--turbulence`` (``--wind``'s old name)."""
+    if args.turbulence_deprecated is not None:
+        if args.wind is not None:
+            raise ValueError("--turbulence is the old name of --wind: give --wind only")
+        warnings.warn("train.py --turbulence is deprecated and will be removed in the next "
+                      "release: use --wind (the env's keyword)", DeprecationWarning,
+                      stacklevel=2)
     if args.faults not in ("train", "random", "none", *PRESETS):
         raise ValueError(f"--faults must be train, random, none or one of "
                          f"{sorted(PRESETS)}, got {args.faults!r}")
@@ -388,9 +425,10 @@ def validate(args: argparse.Namespace) -> None:
             raise ValueError(f"--p-permanent must be a probability in [0, 1], got "
                              f"{args.p_permanent}")
     training_task(args.task)
-    if not 0.0 <= args.plant_uncertainty <= 0.5:
-        raise ValueError(f"--plant-uncertainty must be a relative spread in [0, 0.5], "
-                         f"got {args.plant_uncertainty}")
+    try:  # the env's rule, as a scenario's (agents.suites.Scenario)
+        check_plant_uncertainty(args.plant_uncertainty)
+    except ValueError as err:
+        raise ValueError(f"--plant-uncertainty {args.plant_uncertainty}: {err}") from None
     if args.num_envs is not None and args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
     if args.timesteps < 1:
@@ -448,14 +486,14 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
         if args.surfaces is not None:
             drawn = dataclasses.replace(drawn, surfaces=tuple(args.surfaces))
         sampler = dataclasses.asdict(drawn)
-    levels = list(args.turbulence)
+    levels = list(wind_levels(args))
     return {
         "id": "UASFault-v0",
         "num_envs": num_envs,
         "action_mode": "effective",
         "faults": "random" if args.faults == "train" else args.faults,
         "fault_sampler": args.faults if sampler is not None else None,
-        "turbulence": levels[0] if len(levels) == 1 else levels,
+        "wind": levels[0] if len(levels) == 1 else levels,
         "plant_uncertainty": float(args.plant_uncertainty),
         "sensors": args.sensors,
         "duration": float(args.episode_seconds),
@@ -474,7 +512,8 @@ def env_config(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
 def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> VecNormalize:
     """The training pipeline: vector env -> [detector] -> [residual] -> SB3 -> monitor ->
     normalisation."""
-    n, levels = env_cfg["num_envs"], env_cfg["turbulence"]
+    # "turbulence": the key of configs written before it was "wind"
+    n, levels = env_cfg["num_envs"], env_cfg.get("wind", env_cfg.get("turbulence", "none"))
     wind = levels if isinstance(levels, str) else [levels[i % len(levels)] for i in range(n)]
     kwargs: dict[str, Any] = {
         "num_envs": n, "faults": env_cfg["faults"], "wind": wind,
@@ -500,15 +539,97 @@ def make_training_env(env_cfg: dict[str, Any], gamma: float, log_dir: Path) -> V
 
 
 def make_model(algo: str, hyper: Hyper, venv: VecEnv, seed: int,
-               tensorboard_log: str) -> BaseAlgorithm:
+               tensorboard_log: str, verbose: int = 0) -> BaseAlgorithm:
+    """The SB3 model; ``verbose`` is SB3's (0 quiet, 1 its training tables, 2 debug)."""
     params = dataclasses.asdict(hyper)
     policy_kwargs = {"net_arch": list(params.pop("net_arch")),
                      "log_std_init": params.pop("log_std_init")}
+    level = min(max(verbose, 0), 2)
     if algo == "ppo":
-        return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
+        return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=level,
                    tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs, **params)
-    return SAC("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
+    return SAC("MlpPolicy", venv, seed=seed, device="cpu", verbose=level,
                tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs, **params)
+
+
+def steps_per_env(algo: str, hyper: Hyper, timesteps: int, num_envs: int) -> int:
+    """Steps each environment takes in a run of ``timesteps``: SB3 goes on to the end of
+    a PPO rollout (``n_steps`` per environment) or of SAC's ``train_freq`` steps."""
+    chunk = hyper.n_steps if isinstance(hyper, PPOHyper) else max(1, hyper.train_freq)
+    return math.ceil(timesteps / (chunk * num_envs)) * chunk
+
+
+def shortfalls(algo: str, hyper: Hyper, timesteps: int, num_envs: int, episode_steps: int,
+               episode_seconds: float, checkpoint_every: int) -> list[str]:
+    """One-line warnings for a run too short to finish an episode of ``episode_steps``
+    steps (``episode_seconds`` s) in each environment, or to reach its first checkpoint
+    (``checkpoint_every`` steps, 0: none); empty when it does both."""
+    each = steps_per_env(algo, hyper, timesteps, num_envs)
+    rounded = (f" ({algo.upper()} goes on to the end of its rollout)"
+               if each * num_envs != timesteps else "")
+    out = []
+    if each < episode_steps:
+        out.append(f"train.py: warning: no episode may finish: --timesteps {timesteps} over "
+                   f"{num_envs} environments is {each:,} steps each{rounded}, fewer than an "
+                   f"episode's {episode_steps:,} (--episode-seconds {episode_seconds:g}), so "
+                   f"only a crash ends one and no episode statistics may be logged; one "
+                   f"episode each needs --timesteps {num_envs * episode_steps}")
+    every = max(1, checkpoint_every // num_envs)  # CheckpointCallback's save_freq
+    if checkpoint_every and each < every:
+        out.append(f"train.py: warning: no checkpoint will be written: --checkpoint-every "
+                   f"{checkpoint_every} is every {every:,} steps of each of the {num_envs} "
+                   f"environments, beyond this run's {each:,}; the first needs --timesteps "
+                   f"{every * num_envs}")
+    return out
+
+
+class TrainingLog(BaseCallback):
+    """Training progress and episode statistics on ``stream`` (stderr).
+
+    Every finished episode (``VecMonitor``'s ``info["episode"]``) is counted; the first
+    is reported at once (return, length, at which step). With ``lines`` (progress on a
+    stream that is not a terminal, where a bar would write hundreds of ``\\r`` updates), one
+    line at each tenth of ``total`` steps with the episodes' recent statistics.
+    """
+
+    def __init__(self, total: int, stream: TextIO, lines: bool, dt: float) -> None:
+        super().__init__(verbose=0)
+        self.total = total
+        self.stream = stream
+        self.lines = lines
+        self.dt = dt
+        self.episodes = 0
+        self.recent: collections.deque[tuple[float, int]] = collections.deque(maxlen=100)
+        self.next_tenth = 1
+        self.t0 = time.perf_counter()
+
+    def say(self, text: str) -> None:
+        print(f"train.py: {text}", file=self.stream, flush=True)
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", []):
+            episode = info.get("episode") if hasattr(info, "get") else None
+            if episode is None:
+                continue
+            self.episodes += 1
+            reward, length = float(episode["r"]), int(episode["l"])
+            self.recent.append((reward, length))
+            if self.episodes == 1:
+                self.say(f"first episode finished at step {self.num_timesteps:,}: return "
+                         f"{reward:.1f} over {length:,} steps ({length * self.dt:g} s)")
+        done = self.num_timesteps
+        while self.lines and self.next_tenth <= 10 and done >= self.next_tenth * self.total / 10:
+            elapsed = time.perf_counter() - self.t0
+            stats = "no episode finished yet"
+            if self.recent:
+                rewards, lengths = zip(*self.recent, strict=True)
+                stats = (f"{self.episodes:,} episodes, the last {len(rewards)}: mean return "
+                         f"{float(np.mean(rewards)):.1f}, mean length "
+                         f"{float(np.mean(lengths)):,.0f} steps")
+            self.say(f"{10 * self.next_tenth}% ({min(done, self.total):,} of {self.total:,} "
+                     f"steps, {elapsed:.0f} s); {stats}")
+            self.next_tenth += 1
+        return True
 
 
 def versions() -> dict[str, str]:
@@ -534,9 +655,14 @@ def train(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     log_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(args.torch_threads)
     env_cfg = env_config(args, num_envs)
+    for line in shortfalls(algo, hyper, args.timesteps, num_envs, env_cfg["max_episode_steps"],
+                           args.episode_seconds, args.checkpoint_every):
+        print(line, file=sys.stderr, flush=True)
     venv = make_training_env(env_cfg, hyper.gamma, log_dir)
-    model = make_model(algo, hyper, venv, args.seed, str(log_dir / "tb"))
-    callbacks: list[BaseCallback] = []
+    model = make_model(algo, hyper, venv, args.seed, str(log_dir / "tb"), args.verbose)
+    bar = bool(args.progress) and sys.stderr.isatty()
+    log = TrainingLog(args.timesteps, sys.stderr, bool(args.progress) and not bar, DT)
+    callbacks: list[BaseCallback] = [log]
     if args.checkpoint_every:
         callbacks.append(CheckpointCallback(
             save_freq=max(1, args.checkpoint_every // num_envs),
@@ -544,8 +670,8 @@ def train(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
             save_vecnormalize=True))
     started = datetime.datetime.now(datetime.timezone.utc)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=args.timesteps, callback=callbacks,
-                progress_bar=args.progress, tb_log_name=algo)
+    model.learn(total_timesteps=args.timesteps, callback=callbacks, progress_bar=bar,
+                tb_log_name=algo)
     wall = time.perf_counter() - t0
     model.save(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
@@ -574,6 +700,7 @@ def train(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
         "wall_time_s": round(wall, 2),
         "episode_reward_recent_mean": (float(np.mean(episodes)) if episodes else None),
         "episodes_recent": len(episodes),
+        "episodes": log.episodes,
         "log_dir": str(log_dir),
     }
     (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
@@ -631,8 +758,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             config = train(args, argv)
         except ValueError as err:
             parser.error(str(err))
+        mean = config["episode_reward_recent_mean"]
+        episodes = (f"{config['episodes']} episodes, recent mean return {mean:.1f}"
+                    if mean is not None else "no episode finished")
         print(f"trained {config['algo']} for {config['timesteps_done']} steps in "
-              f"{config['wall_time_s']:.0f} s -> {args.out}")
+              f"{config['wall_time_s']:.0f} s ({episodes}) -> {args.out}")
         return 0
     try:
         seeds = parse_seeds(args.seeds)

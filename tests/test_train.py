@@ -620,6 +620,8 @@ def test_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "--base ftpid" in err and "--detector" in err
     err = rejected("--turbulence", "none,gale")
     assert "gale" in err and "moderate" in err
+    err = rejected("--wind", "none,gale")
+    assert "--wind" in err and "gale" in err and "moderate" in err
     err = rejected("--plant-uncertainty", "2")
     assert "--plant-uncertainty" in err
     err = rejected("--residual-scale", "0.1,0.1")
@@ -696,6 +698,16 @@ def test_short_training_run_learns(tmp_path: Path) -> None:
     assert list((logs / "tb").rglob("events.out.tfevents.*"))
     assert len(list((logs / "checkpoints").glob("model_*_steps.zip"))) >= 2
     assert (logs / "monitor.csv").read_text().count("\n") > 50  # ~64 episodes logged
+    # stderr is a pipe, not a terminal: progress as ten lines, no carriage returns; the
+    # first finished episode reported; no warning (the run reaches both).
+    assert "\r" not in proc.stderr and "train.py: warning" not in proc.stderr
+    progress = [line for line in proc.stderr.splitlines()
+                if line.startswith("train.py: ") and "% (" in line]
+    assert [line.split("%")[0] for line in progress] == [
+        f"train.py: {k}" for k in range(10, 101, 10)]
+    assert progress[-1].endswith("steps") and "mean return" in progress[-1]
+    assert "train.py: first episode finished at step" in proc.stderr
+    assert "episodes, recent mean return" in proc.stdout
 
     policy = SB3Policy.load(out)
     seeds = range(10_000, 10_004)
@@ -720,6 +732,11 @@ def test_training_is_seeded(tmp_path: Path) -> None:
     for name, seed in (("a", "3"), ("b", "3"), ("c", "4")):
         proc = _run(*common, "--seed", seed, "--out", str(tmp_path / name))
         assert proc.returncode == 0, proc.stderr
+        # 512 steps per environment, episodes of 800: said in one line, and no progress
+        warned = [line for line in proc.stderr.splitlines() if "train.py: warning" in line]
+        assert warned == [line for line in warned if "no episode may finish" in line]
+        assert len(warned) == 1 and "needs --timesteps 1600" in warned[0]
+        assert "% (" not in proc.stderr  # --no-progress
         params.append(SB3Policy.load(tmp_path / name).model.policy.state_dict())
     for key, value in params[0].items():
         assert torch.equal(value, params[1][key]), key
