@@ -30,8 +30,11 @@ are deterministic, so they need not be flown again). The tables: every controlle
 whole suite, then each condition of the suite apart (``none/0%``: still air, nominal plant;
 ``moderate/10%``: moderate turbulence, plant 10 % off); with two or more controllers a
 last table compares their tracking errors on the scenarios all of them survive
-(:func:`agents.evaluation.compare_on_common`). The JSON holds the command's settings, the
-summaries (overall and by condition), that comparison and every per-scenario result
+(:func:`agents.evaluation.compare_on_common`). ``--plot FILE.png`` draws, for the whole
+suite and for each condition apart, each controller's survival of the recoverable
+scenarios and that paired comparison of the tracking errors (:func:`figure_data`). The
+JSON holds the command's settings, the summaries (overall and by condition), that
+comparison and every per-scenario result
 (fields in :mod:`agents.evaluation`). Exit status 2 when a controller cannot be built,
 needs the detector under ``--no-detector``, or a merged file does not match.
 """
@@ -53,6 +56,7 @@ from agents.evaluation import (
     check_detector,
     common_table,
     compare_on_common,
+    condition_of,
     evaluate,
     make_factory,
     markdown_table,
@@ -62,6 +66,7 @@ from agents.evaluation import (
 from agents.suites import SUITES, Scenario, load_suite
 from agents.vector_evaluation import DEFAULT_BATCH, evaluate_batched
 from uasfault_env.sensors import PRESETS as SENSOR_PRESETS
+from uasfault_env.wind import TURBULENCE_LEVELS
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -123,46 +128,97 @@ def suite_sensors(suite: list[Scenario], detector: bool) -> str:
     return names[0]
 
 
-def plot(summaries: dict[str, dict[str, Any]], path: Path) -> None:
-    """Bar charts comparing the controllers: survival, tracking errors, survival per kind."""
+WHOLE_SUITE = "the whole suite"
+"""The scope of :func:`figure_data` that holds every condition."""
+ERROR_PARTS = (("airspeed_error", "airspeed / 3 m/s"), ("altitude_error", "altitude / 20 m"),
+               ("roll_error", "roll / 20 deg"))
+"""The tracking errors of the figure, stacked, with their labels."""
+
+
+def figure_data(results: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """What :func:`plot` draws, per scope (:data:`WHOLE_SUITE`, then each condition):
+    ``survival``, each controller's recoverable survival as ``(rate, survived,
+    recoverable)``, and ``common``, :func:`agents.evaluation.compare_on_common` of the
+    scope's flights: every controller's tracking errors on the same scenarios, those that
+    all of them survive (not each controller's mean over its own survivors, which
+    differ)."""
+    groups: dict[str, list[dict[str, Any]]] = {WHOLE_SUITE: list(results)}
+    for r in results:
+        groups.setdefault(condition_of(r), []).append(r)
+    out: dict[str, dict[str, Any]] = {}
+    def still_air_first(condition: str) -> tuple[int, str]:
+        level = condition.split("/")[0]
+        return (TURBULENCE_LEVELS.index(level) if level in TURBULENCE_LEVELS else 99,
+                condition)
+
+    for scope in [WHOLE_SUITE, *sorted((k for k in groups if k != WHOLE_SUITE),
+                                       key=still_air_first)]:
+        rows = groups[scope]
+        survival: dict[str, tuple[float | None, int, int]] = {}
+        for name, s in summarise(rows).items():
+            survived = sum(bool(r["survived"]) for r in rows
+                           if r["controller"] == name and r["recoverable"])
+            survival[name] = (s["survival_rate_recoverable"], survived, s["recoverable"])
+        out[scope] = {"survival": survival, "common": compare_on_common(rows)}
+    return out
+
+
+def plot(results: list[dict[str, Any]], path: Path) -> list[str]:
+    """The comparison figure: one column per scope of :func:`figure_data` (the whole
+    suite, then each condition), the recoverable survival of each controller above and
+    the paired tracking errors below (stacked airspeed, altitude and roll parts, on the
+    scenarios every controller survives in that scope). Returns the panels' titles."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    names = list(summaries)
-    width = 0.8 / max(len(names), 1)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    panels = (
-        (axes[0], ("survival_rate", "survival_rate_recoverable"),
-         ("all", "recoverable"), "survival rate"),
-        (axes[1], ("airspeed_error", "altitude_error", "roll_error"),
-         ("airspeed / 3 m/s", "altitude / 20 m", "roll / 20 deg"),
-         "mean abs tracking error (normalised, survived flights)"),
-    )
-    for ax, keys, labels, title in panels:
-        x = np.arange(len(keys))
-        for i, name in enumerate(names):
-            values = [summaries[name][k] or 0.0 for k in keys]
-            ax.bar(x + i * width, values, width, label=name)
-        ax.set_xticks(x + width * (len(names) - 1) / 2, labels)
-        ax.set_title(title)
-    kinds = sorted({k for s in summaries.values() for k in s["survival_by_kind"]})
-    x = np.arange(len(kinds))
-    for i, name in enumerate(names):
-        by_kind = summaries[name]["survival_by_kind"]
-        axes[2].bar(x + i * width, [by_kind.get(k) or 0.0 for k in kinds], width, label=name)
-    axes[2].set_xticks(x + width * (len(names) - 1) / 2, [k.replace("_", "\n") for k in kinds],
-                       fontsize=8)
-    axes[2].set_title("survival rate by fault kind")
-    axes[0].set_ylim(0, 1.05)
-    axes[2].set_ylim(0, 1.05)
-    axes[0].legend()
+    data = figure_data(results)
+    scopes = list(data)
+    names = list(data[WHOLE_SUITE]["survival"])
+    short = [n.split("/")[-1] if n.startswith("sb3:") else n for n in names]
+    x = np.arange(len(names))
+    fig, axes = plt.subplots(2, len(scopes), figsize=(3.2 + 2.6 * len(scopes), 7.5),
+                             squeeze=False, sharey="row")
+    titles = []
+    for col, scope in enumerate(scopes):
+        top, bottom = axes[0, col], axes[1, col]
+        survival = data[scope]["survival"]
+        rates = [survival[n][0] for n in names]
+        bars = top.bar(x, [r or 0.0 for r in rates], color="tab:blue")
+        for bar, n in zip(bars, names, strict=True):
+            rate, alive, total = survival[n]
+            top.annotate("-" if rate is None else f"{alive}/{total}",
+                         (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                         ha="center", va="bottom", fontsize=8)
+        if all(r is None for r in rates):
+            top.text(0.5, 0.5, "no recoverable scenario", transform=top.transAxes,
+                     ha="center", va="center", color="grey")
+        top.set_title(f"{scope}: survival, recoverable")
+        top.set_ylim(0.0, 1.12)
+        common = data[scope]["common"]
+        base = np.zeros(len(names))
+        for key, label in ERROR_PARTS:
+            part = np.array([common["controllers"][n][key] or 0.0 for n in names])
+            bottom.bar(x, part, bottom=base, label=label)
+            base += part
+        if not common["scenarios"]:
+            bottom.text(0.5, 0.5, "no scenario survived by all", transform=bottom.transAxes,
+                        ha="center", va="center", color="grey")
+        bottom.set_title(f"{scope}: tracking error on the {common['scenarios']}\n"
+                         f"scenarios every controller survives")
+        titles += [top.get_title(), bottom.get_title()]
+        for ax in (top, bottom):
+            ax.set_xticks(x, short, rotation=30, ha="right", fontsize=8)
+    axes[0, 0].set_ylabel("share of the recoverable scenarios")
+    axes[1, 0].set_ylabel("mean normalised error (sum of the parts)")
+    axes[1, -1].legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return titles
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -246,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps(payload, indent=1))
         print(f"results: {args.json}", file=sys.stderr)
     if args.plot is not None:
-        plot(summaries, args.plot)
+        plot(results, args.plot)
         print(f"plot: {args.plot}", file=sys.stderr)
     return 0
 
