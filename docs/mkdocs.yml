@@ -74,6 +74,7 @@ nav:
       - Your own airframe: tutorials/airframe.md
       - Campaigns on Ray: tutorials/ray.md
   - Guide:
+      - The environment in full: guide/environment.md
       - Design and modelling choices: guide/design.md
       - Sensor suites and sensor faults: guide/sensors.md
   - Results:

@@ -498,7 +498,9 @@ def _source(page: str) -> str:
 
 
 def readme_blocks(kept: dict[str, dict[str, Any]]) -> dict[str, str]:
-    """README's results tables, each with the command that made it."""
+    """README's results tables, each with the command that made it: one headline table
+    for the controllers, the detection and the speed (the PID on the sensor suites is on
+    its page only, as is every other figure)."""
     makers: dict[str, Callable[[dict[str, Any]], str]] = {
         "controllers": controllers_table,
         "detection": lambda data: detection_table(data, README_CONDITIONS),
@@ -508,9 +510,6 @@ def readme_blocks(kept: dict[str, dict[str, Any]]) -> dict[str, str]:
         if name in kept:
             run = kept[name]
             out[name] = (f"```bash\n{run['command']}\n```\n\n{maker(run['data'])}")
-    if all(kind in kept for kind, _ in SENSOR_RUNS):
-        commands = "\n".join(kept[kind]["command"] for kind, _ in SENSOR_RUNS)
-        out["sensors"] = f"```bash\n{commands}\n```\n\n{sensors_table(kept)}"
     return out
 
 

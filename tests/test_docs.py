@@ -64,7 +64,7 @@ def test_readme_python_blocks_are_all_in_the_tested_section() -> None:
 
 def test_readme_stays_a_guide() -> None:
     text = (ROOT / "README.md").read_text()
-    assert len(text.splitlines()) <= 400
+    assert len(text.splitlines()) <= 300
     assert "./scripts/demo" in text and "./scripts/test" in text
     commit = r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,40}\b"
     assert not re.search(commit, _prose(text)), "a commit hash in README"
@@ -147,6 +147,22 @@ def test_fdi_tutorial_campaign_runs_as_printed(
         capsys: pytest.CaptureFixture[str]) -> None:
     page = PAGES / "tutorials" / "fdi-campaign.md"
     assert run_page(page, tmp_path, monkeypatch, capsys) == blocks(page)[1]
+
+
+@pytest.mark.slow
+def test_training_tutorial_plain_sb3_model_runs(tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """The tutorial's plain stable-baselines3 model (no config.json) loads, with the
+    warning that its config is inferred, and flies."""
+    pytest.importorskip("stable_baselines3")
+    found = FENCE.findall((PAGES / "tutorials" / "training.md").read_text())
+    (code,) = [body for lang, body in found if lang == "python" and "my_model" in body]
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {"__name__": "__docs__"}
+    with pytest.warns(UserWarning, match="no config.json: flying it as a plain"):
+        exec(compile(code, "training.md", "exec"), namespace)
+    assert (tmp_path / "runs" / "my_model.zip").is_file()
+    assert namespace["terminated"] is False
 
 
 @pytest.mark.slow
