@@ -104,6 +104,8 @@ class CampaignSpec:
     fault_flights: int = 480
     duration: float = 60.0
     seed: int = 2013
+    #: The sensor suite flown (a preset of :data:`uasfault_env.sensors.PRESETS`).
+    sensors: str = "paper"
     conditions: tuple[Condition, ...] = CONDITIONS
     grace: float = 1.0  #: s after a fault's end in which its flag still counts
 
@@ -283,16 +285,19 @@ def _windows(faults: Sequence[tuple[Fault, ...]], duration: float) -> tuple[np.n
 
 def fly_batch(condition: Condition, faults: Sequence[tuple[Fault, ...]], duration: float,
               seed: int, bank_params: BankParams | None, decision_params: DecisionParams,
-              grace: float, progress: Callable[[int], None] | None = None) -> _Tracker:
+              grace: float, progress: Callable[[int], None] | None = None,
+              sensors: str = "paper") -> _Tracker:
     """Fly one batch of flights (one per fault set; empty sets are fault-free) under the
-    PID autopilot with the detector, and return their bookkeeping."""
+    PID autopilot with the detector on the suite ``sensors``, and return their
+    bookkeeping."""
     from agents.pid import BatchPIDAutopilot
 
     n = len(faults)
     steps = round(duration / 0.01)
     env = gym.make_vec("UASFault-v0", num_envs=n, faults=[list(f) for f in faults],
                        wind=condition.turbulence, plant_uncertainty=condition.uncertainty,
-                       manoeuvres=True, duration=duration, max_episode_steps=steps)
+                       manoeuvres=True, duration=duration, max_episode_steps=steps,
+                       sensors=sensors)
     vec = UKFBankVectorObservation(env, bank_params=bank_params,
                                    decision_params=decision_params)
     base = env.unwrapped
@@ -300,7 +305,7 @@ def fly_batch(condition: Condition, faults: Sequence[tuple[Fault, ...]], duratio
     windows, kinds = _windows(faults, duration)
     track = _Tracker(n, sim.dt, decision_params.warmup, decision_params.clear_time, grace,
                      windows, kinds)
-    pilot = BatchPIDAutopilot(n)
+    pilot = BatchPIDAutopilot(n, sensors=sensors)
     obs, _ = vec.reset(seed=seed)
     dec, bank = vec.decision, vec.bank
     for k in range(1, steps + 1):
@@ -480,7 +485,7 @@ def run_campaign(spec: CampaignSpec | None = None, bank_params: BankParams | Non
     started = time.time()
     for c, condition in enumerate(spec.conditions):
         track = fly_batch(condition, sets, spec.duration, spec.seed + 100_000 * (c + 1),
-                          bank_params, dp, spec.grace, bar)
+                          bank_params, dp, spec.grace, bar, spec.sensors)
         results.append(score(condition, track, spec.nominal_flights, faults, dp.threshold))
     if bar is not None:
         bar.close()

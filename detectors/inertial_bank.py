@@ -57,7 +57,7 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit
+from numba import get_num_threads, njit, prange
 
 from detectors.bank import INTEGRATORS, BankParams, FilterPairs
 from detectors.bank_kernel import input_noise, surface_variance
@@ -290,14 +290,14 @@ _DT, _SCALE, _GAIN, _FLOOR, _ADAPT = range(5)
 
 
 @njit(cache=True)
-def inertial_step(raw: np.ndarray, inputs: np.ndarray, columns: np.ndarray,
+def _step_range(lo: int, hi: int, raw: np.ndarray, inputs: np.ndarray, columns: np.ndarray,
                   sources: np.ndarray, held: np.ndarray, noise: np.ndarray,
                   lag_state: np.ndarray, lag_gain: np.ndarray, consts: np.ndarray,
                   Wm: np.ndarray, Wc: np.ndarray, order: tuple[int, ...],
                   kp_record: np.ndarray, x: np.ndarray, P: np.ndarray, q: np.ndarray,
                   gust: np.ndarray, hat: np.ndarray, std: np.ndarray,
                   repairs: np.ndarray) -> None:
-    """One sample of every aircraft's two filters (module docstring).
+    """One sample of the two filters of aircraft ``lo..hi-1`` (module docstring).
 
     Args:
         raw: (N, C) the suite's samples of this sub-step (NaN: none arrived).
@@ -338,13 +338,14 @@ def inertial_step(raw: np.ndarray, inputs: np.ndarray, columns: np.ndarray,
     s_diag = np.empty(N_Z)
     qnoise = np.zeros((n, n))
     diag = np.empty(n)
+    dd = np.empty(n)
     picked = np.empty(N_Z, dtype=np.int64)
     z = np.empty(N_Z)
     known = np.empty((2, N_Z))
-    for i in range(raw.shape[0]):
-        lo, hi = 2 * i, 2 * i + 2
+    for i in range(lo, hi):
+        pair = slice(2 * i, 2 * i + 2)
         k, rho, thrust, other0, other1, var0, var1 = filter_inputs(
-            raw[i], inputs[i], columns, sources, held[i], x[lo:hi], P[lo:hi], q[lo:hi],
+            raw[i], inputs[i], columns, sources, held[i], x[pair], P[pair], q[pair],
             picked, z, known, kp)
         for f in range(2):
             b = 2 * i + f
@@ -378,13 +379,19 @@ def inertial_step(raw: np.ndarray, inputs: np.ndarray, columns: np.ndarray,
             for a in range(k):
                 R[a, a] = noise[picked[a]] ** 2
             _ut_one(sig_h[:, :k], Wm, Wc, R[:k, :k], True, dz[:k], zp[:k], S[:k, :k])
+            # The points are x_pr +- L[:, j] (Merwe's weights: Wc equal but for the mean):
+            # the cross-covariance pairs the channels' differences across each pair with
+            # L's lower triangle.
+            w = Wc[1]
             for c in range(k):
                 innovation[c] = z[c] - zp[c]
                 s_diag[c] = S[c, c]
+                for j in range(n):
+                    dd[j] = w * (dz[c, j + 1] - dz[c, n + j + 1])
                 for a in range(n):
                     t = 0.0
-                    for s in range(ns):
-                        t += dz[c, s] * Wc[s] * (sig[s, a] - x_pr[a])
+                    for j in range(a + 1):
+                        t += dd[j] * L[a, j]
                     pxz[c, a] = t
             repairs[b] += _factor_or_repair(S[:k, :k], 1.0, Lz[:k, :k], REPAIR_REL_FLOOR,
                                             REPAIR_ABS_FLOOR)
@@ -394,6 +401,42 @@ def inertial_step(raw: np.ndarray, inputs: np.ndarray, columns: np.ndarray,
         for f in range(2):
             hat[i, f] = x[2 * i + f, DELTA]
             std[i, f] = math.sqrt(max(P[2 * i + f, DELTA, DELTA], 0.0))
+
+
+#: Aircraft per work item of :func:`inertial_step_parallel`, and from how many aircraft on
+#: (two work items) the bank runs in parallel threads.
+_CHUNK = 32
+PARALLEL_MIN_AIRCRAFT = _CHUNK + 1
+
+
+@njit(cache=True)
+def inertial_step(raw: np.ndarray, inputs: np.ndarray, columns: np.ndarray,
+                  sources: np.ndarray, held: np.ndarray, noise: np.ndarray,
+                  lag_state: np.ndarray, lag_gain: np.ndarray, consts: np.ndarray,
+                  Wm: np.ndarray, Wc: np.ndarray, order: tuple[int, ...],
+                  kp_record: np.ndarray, x: np.ndarray, P: np.ndarray, q: np.ndarray,
+                  gust: np.ndarray, hat: np.ndarray, std: np.ndarray,
+                  repairs: np.ndarray) -> None:
+    """One sample of every aircraft's two filters (:func:`_step_range`'s arguments)."""
+    _step_range(0, raw.shape[0], raw, inputs, columns, sources, held, noise, lag_state,
+                lag_gain, consts, Wm, Wc, order, kp_record, x, P, q, gust, hat, std, repairs)
+
+
+@njit(cache=True, parallel=True)
+def inertial_step_parallel(raw: np.ndarray, inputs: np.ndarray, columns: np.ndarray,
+                           sources: np.ndarray, held: np.ndarray, noise: np.ndarray,
+                           lag_state: np.ndarray, lag_gain: np.ndarray, consts: np.ndarray,
+                           Wm: np.ndarray, Wc: np.ndarray, order: tuple[int, ...],
+                           kp_record: np.ndarray, x: np.ndarray, P: np.ndarray,
+                           q: np.ndarray, gust: np.ndarray, hat: np.ndarray,
+                           std: np.ndarray, repairs: np.ndarray) -> None:
+    """:func:`inertial_step` with chunks of :data:`_CHUNK` aircraft in parallel threads
+    (the same results: each aircraft's filters are their own)."""
+    num = raw.shape[0]
+    for c in prange((num + _CHUNK - 1) // _CHUNK):
+        _step_range(c * _CHUNK, min(num, (c + 1) * _CHUNK), raw, inputs, columns, sources,
+                    held, noise, lag_state, lag_gain, consts, Wm, Wc, order, kp_record, x, P,
+                    q, gust, hat, std, repairs)
 
 
 class InertialBank(FilterPairs):
@@ -566,10 +609,14 @@ class InertialBank(FilterPairs):
         if self.engine == "filterpy":
             self._step_filterpy(np.asarray(raw, dtype=np.float64), inputs)
             return
-        inertial_step(raw, inputs, self.columns, self.sources, self._held, self.noise,
-                      self.lag_state, self.lag_gain, self._consts, self._wm, self._wc,
-                      self._order, self._kp_record, self._x, self._P, self._q, self._gust,
-                      self._delta_hat, self._delta_std, self._repairs)
+        step = (inertial_step_parallel if self.num >= PARALLEL_MIN_AIRCRAFT
+                and get_num_threads() > 1 else inertial_step)
+        step(np.ascontiguousarray(raw, dtype=np.float64),
+             np.ascontiguousarray(inputs, dtype=np.float64), self.columns, self.sources,
+             self._held, self.noise,
+             self.lag_state, self.lag_gain, self._consts, self._wm, self._wc, self._order,
+             self._kp_record, self._x, self._P, self._q, self._gust, self._delta_hat,
+             self._delta_std, self._repairs)
 
     def _step_filterpy(self, raw: np.ndarray, inputs: np.ndarray) -> None:
         kp, consts = self.kernel_params, self._consts

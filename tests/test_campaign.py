@@ -131,10 +131,12 @@ def test_fault_scenarios_cover_every_kind_and_surface_and_are_seeded():
 
 
 @pytest.mark.slow
-def test_a_tiny_campaign_runs_end_to_end_and_detects_in_still_air():
+@pytest.mark.parametrize("sensors", ["paper", "small-uas"])
+def test_a_tiny_campaign_runs_end_to_end_and_detects_in_still_air(sensors: str):
     spec = CampaignSpec(nominal_flights=2, fault_flights=30,
-                        conditions=(Condition("none", 0.0),))
+                        conditions=(Condition("none", 0.0),), sensors=sensors)
     report = run_campaign(spec, progress=False)
+    assert report["spec"]["sensors"] == sensors
     (r,) = report["conditions"]
     assert r["false_alarms"] == 0 and r["detectable"] > 10
     assert r["detected_fraction"] >= 0.9

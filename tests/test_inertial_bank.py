@@ -23,6 +23,7 @@ from detectors.inertial_bank import (
     BIAS,
     BIASED,
     CHANNELS,
+    PARALLEL_MIN_AIRCRAFT,
     InertialBank,
     unsupported,
 )
@@ -146,6 +147,34 @@ def test_gyro_and_accelerometer_turn_on_biases_are_estimated(seed: int) -> None:
     err = np.array([t["hat"] - t["true"] for t in trace if t["time"] > 20.0])
     assert np.abs(err.mean(axis=0)).max() < 1.0 * DEG  # the pitot's bias: not estimated
     assert err.std(axis=0).max() < 0.2 * DEG
+
+
+def test_a_bank_of_many_aircraft_in_threads_gives_each_its_lone_bank_s_estimates() -> None:
+    """N aircraft in one bank (past the threaded kernel's threshold) fed N flights'
+    samples: aircraft i's filters equal those of a bank of one fed flight i, bit for
+    bit."""
+    n = PARALLEL_MIN_AIRCRAFT + 7
+    vec = gym.make_vec("UASFault-v1", num_envs=n, wind="moderate", faults="none")
+    vec.reset(seed=3)
+    sim = vec.unwrapped.sim
+    suite = vec.unwrapped.sensors
+    many = InertialBank(n, sim.dt, suite)
+    lone = [InertialBank(1, sim.dt, suite) for _ in range(n)]
+    rng = np.random.default_rng(0)
+    for i in range(n):
+        start = surfaces(sim.cmd[i])
+        many.reset(i, sim.meas_sub[i, -1], start)
+        lone[i].reset(0, sim.meas_sub[i, -1], start)
+    trim = np.zeros((n, 3), dtype=np.float32)
+    for _ in range(30):
+        vec.step(trim)
+        inputs = np.c_[rng.normal(0.0, 1e-3, (n, 2)), np.zeros((n, 2))]
+        many.step(sim.meas_sub[:, 0], inputs)
+        for i in range(n):
+            lone[i].step(sim.meas_sub[i:i + 1, 0], inputs[i:i + 1])
+    for i in range(n):
+        assert np.array_equal(many.states[2 * i:2 * i + 2], lone[i].states), i
+        assert np.array_equal(many.covariances[2 * i:2 * i + 2], lone[i].covariances), i
 
 
 def test_a_non_finite_sample_is_left_out_as_one_that_did_not_arrive() -> None:
