@@ -16,32 +16,42 @@ turbulence and with a detector model that is only nominal:
    stability or a CG a few per cent off shifts the estimate from the healthy surface by
    up to degrees, depending on the flight condition. The residual ``delta_hat - delta_h``
    is regressed, by recursive least squares with forgetting (``calibration_time``), on
-   ``1`` and the measured angle of attack (the terms by which errors in the moment
-   coefficients and the CG enter); the fit's prediction is subtracted, leaving the
-   calibrated residual ``c``. It learns freely for ``warmup`` seconds after a reset (no
-   flag is raised then), and afterwards slowly (each sample weighs ``calibration_weight``)
-   and only from samples that look healthy: ``|c|``
-   within ``gate`` spreads (step 3), with both CUSUM statistics (step 4) at 0 for
-   ``clear_time``, so a fault is not learnt while it lasts. (The healthy deflection as a
-   regressor would learn a loss of effectiveness as readily as a control-power error;
-   the control power's uncertainty is an allowance instead, step 4.)
+   ``1`` and the angle of attack (the terms by which errors in the moment coefficients
+   and the CG enter: the vane's, or the bank's estimate without vanes); the fit's
+   prediction is subtracted, leaving the calibrated residual ``c``. It learns from the
+   first sample, but only from samples that look healthy: ``|c|`` within ``gate`` spreads
+   (step 3) plus the model error's allowance (below), with both CUSUM statistics (step 4)
+   at 0 for ``clear_time``; each sample weighs ``calibration_weight``. So a fault is not
+   learnt while it lasts, nor one present from power-up that the model's error cannot
+   explain. (The healthy deflection as a regressor would learn a loss of effectiveness
+   as readily as a control-power error; the control power's uncertainty is an allowance
+   instead, step 4.)
+   **The model's error.** What the calibration does not explain (the error moves with
+   airspeed, thrust and gusts) is measured as the mean square of the calibrated
+   residual's slow part (step 3) in healthy flight, once armed: from a prior spread
+   (``model_prior_aileron``, ``model_prior_elevator``: a nominal model's error is
+   larger in the elevator) weighing ``model_prior_time`` of samples, then over
+   ``model_time``. ``model_allowance`` times its root joins the gate and the CUSUM's
+   allowance: the tolerance widens where the model is wrong, and only there.
 3. **Normalisation.** ``z = c / s``, ``s`` the calibrated residual's running spread
-   about its slow part (a first-order low-pass over ``slow_time``): the root mean square,
-   since the reset, then over ``spread_time``, of ``c`` less its slow part, clipped at
-   ``gate`` spreads, while the statistics are quiet; floor ``spread_floor``. Stronger
-   gusts widen it within seconds; a deviation that builds up, as a fault's, does not.
-4. **Sequential test.** A two-sided CUSUM ``g+ = max(0, g+ + z - a)``,
-   ``g- = max(0, g- - z - a)``, with the allowance ``a`` (in spreads) of
-   ``max(drift s, min_fault / 2)`` (the test is tuned to deviations of at least
-   ``min_fault``, or ``2 drift`` spreads) plus ``control_uncertainty`` times the healthy
-   surface's departure from its running mean (``trim_time``): a control power a few per
-   cent off shows in proportion to the deflection. It raises the flag when
+   about its slow part (a first-order low-pass over ``slow_time``, starting at the first
+   residual): the root mean square, since the reset, then over ``spread_time``, of ``c``
+   less its slow part, clipped at ``gate`` spreads, while the statistics are quiet; floor
+   ``spread_floor``. Stronger gusts widen it within seconds; a deviation that builds up,
+   as a fault's, does not.
+4. **Sequential test.** Armed ``warmup`` seconds after a reset (the filters' first
+   transient), a two-sided CUSUM ``g+ = max(0, g+ + z - a)``,
+   ``g- = max(0, g- - z - a)``, with the allowance ``a`` (in spreads) of the largest of
+   ``drift s``, ``min_fault / 2`` (the test is tuned to deviations of at least
+   ``min_fault``, or ``2 drift`` spreads) and the model error's allowance, plus
+   ``control_uncertainty`` times the healthy surface's departure from its running mean
+   (``trim_time``): a control power a few per cent off shows in proportion to the
+   deflection. It raises the flag when
    ``max(g+, g-) > threshold``; the flag clears once both have been 0 for ``clear_time``
    (they saturate at ``cusum_limit``, so that this comes soon after a fault ends). The
    statistics do not depend on the threshold, so one run gives the whole ROC
-   (:mod:`detectors.campaign`), on which the default threshold is calibrated. The onset
-   estimate is the last time the alarming statistic was zero (the CUSUM change-point
-   estimate).
+   (:mod:`detectors.campaign`). The onset estimate is the last time the alarming
+   statistic was zero (the CUSUM change-point estimate).
 5. **Kind.** While flagged, the last ``window`` seconds (at most) of the estimate since
    the flag, less the calibration's offset at the flag, against ``delta_h`` are
    classified (the first quarter second after the flag, and what remains then of the
@@ -108,8 +118,9 @@ _AIL_L, _AIL_R, _ELE_L, _ELE_R = (CHANNELS.index(name) for name in (
 class DecisionParams:
     """Decision-logic settings (our design; units in the comments).
 
-    The threshold is calibrated on the fault-detection campaign's fault-free flights in
-    moderate turbulence with 10 % plant uncertainty (``scripts/fdi_benchmark.py``).
+    The defaults were chosen on campaigns of the tuning seed
+    (:data:`detectors.campaign.TUNING_SEED`; ``scripts/fdi_benchmark.py --seed``), on the
+    paper's sensors and the small UAS's; reports fly the reporting seed.
     """
 
     threshold: float = 30.0  #: CUSUM threshold h, in residual spreads
@@ -118,11 +129,11 @@ class DecisionParams:
     cusum_limit: float = 50.0
     drift: float = 2.0  #: the CUSUM's allowance at least, in residual spreads
     min_fault: float = 1.5 * _DEG  #: rad, deviation the test is tuned to at least
-    warmup: float = 5.0  #: s after a reset of calibration before any flag
+    warmup: float = 0.5  #: s after a reset before any flag (the filters' first transient)
     calibration_time: float = 600.0  #: s, forgetting time of the calibration
-    #: weight of a sample in the calibration once armed (1 during the warm-up): it keeps
-    #: learning, slowly, so that a slowly growing fault is not learnt away
-    calibration_weight: float = 0.05
+    #: weight of a sample in the calibration (which learns only from samples within the
+    #: gate, step 2)
+    calibration_weight: float = 1.0
     #: angle of attack (rad) about which the calibration regresses
     calibration_alpha: float = 0.055
     spread_time: float = 5.0  #: s, averaging time of the residual's spread
@@ -139,6 +150,16 @@ class DecisionParams:
     window: float = 4.0  #: s of history used to classify the kind
     still_std: float = 0.1 * _DEG  #: rad, below this spread an estimate counts as still
     limit_fraction: float = 0.8  #: of the travel limit, counts as at the limit
+    #: s, averaging time of the model error's variance: the mean square of the calibrated
+    #: residual's slow part in healthy flight ...
+    model_time: float = 60.0
+    #: ... which starts at these spreads (rad; the aileron's, the elevator's: a nominal
+    #: model's error in the elevator is the larger), weighing as this many seconds of samples
+    model_prior_aileron: float = 0.3 * _DEG
+    model_prior_elevator: float = 1.5 * _DEG
+    model_prior_time: float = 1.0
+    #: model-error spreads the CUSUM allows (step 4) and within which a sample teaches
+    model_allowance: float = 2.0
 
     def __post_init__(self) -> None:
         store_floats(self)
@@ -167,10 +188,13 @@ CONSTANTS = ("threshold", "cusum_limit", "drift", "min_fault", "warmup", "calibr
              "calibration_weight", "calibration_alpha", "spread_time", "slow_time",
              "spread_floor",
              "control_uncertainty", "trim_time", "gate", "clear_time", "suspect_level",
-             "still_std", "limit_fraction")
+             "still_std", "limit_fraction", "model_time", "model_prior_aileron",
+             "model_prior_elevator", "model_prior_time", "model_allowance")
 (_THRESHOLD, _LIMIT, _DRIFT, _MIN_FAULT, _WARMUP, _CAL_TIME, _CAL_WEIGHT, _CAL_ALPHA,
  _SPREAD_TIME, _SLOW_TIME, _SPREAD_FLOOR, _CONTROL, _TRIM_TIME, _GATE, _CLEAR_TIME, _SUSPECT_LEVEL,
- _STILL, _LIMIT_FRACTION) = range(len(CONSTANTS))
+ _STILL, _LIMIT_FRACTION, _MODEL_TIME, _MODEL_PRIOR_AILERON, _MODEL_PRIOR_ELEVATOR,
+ _MODEL_PRIOR_TIME,
+ _MODEL_ALLOWANCE) = range(len(CONSTANTS))
 _AIL_LIMIT = len(CONSTANTS)  # then the elevator's
 _RATE = _AIL_LIMIT + 2
 #: A kind verdict replaces the standing one if its window's excitation is at least this
@@ -317,11 +341,12 @@ N_REGRESSORS = 2
 # onset times, the normalised residual, the kind confidence, the healthy surface, its
 # running mean, the residual's mean square about its slow part, the calibration's offset,
 # whether the surface is suspect (1.0), the residual's slow part, the offset held since the
-# flag rose, the largest excitation of a kind verdict since then, then the calibration's
-# coefficients and covariance.
+# flag rose, the largest excitation of a kind verdict since then, the model error's
+# variance (the slow part's mean square in healthy flight) and the samples it has seen,
+# then the calibration's coefficients and covariance.
 (G_POS, G_NEG, ZERO_POS, ZERO_NEG, CALM, DETECT, ONSET, Z, CONFIDENCE, REFERENCE, TRIM,
- SPREAD2, OFFSET, SUSPECT, SLOW, HELD, EXCITATION) = range(17)
-THETA = 17
+ SPREAD2, OFFSET, SUSPECT, SLOW, HELD, EXCITATION, MODEL2, MODEL_SAMPLES) = range(19)
+THETA = 19
 COVARIANCE = THETA + N_REGRESSORS
 WIDTH = COVARIANCE + N_REGRESSORS * N_REGRESSORS
 #: Initial calibration covariance (diagonal) and the bound on its trace (against wind-up
@@ -393,6 +418,14 @@ def _learn(st: np.ndarray, phi: np.ndarray, residual: float, forget: float,
 
 
 @njit(cache=True, inline="always")
+def model_gain(samples: float, dt: float, const: np.ndarray) -> float:
+    """The model-error variance's gain at its ``samples``-th sample: a mean with the prior
+    weighing ``model_prior_time`` of samples, then an exponential average over
+    ``model_time``."""
+    return max(dt / const[_MODEL_TIME], 1.0 / (samples + const[_MODEL_PRIOR_TIME] / dt))
+
+
+@njit(cache=True, inline="always")
 def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
                 delta_std: np.ndarray, alpha: np.ndarray, const: np.ndarray,
                 state: np.ndarray, flag: np.ndarray, kind: np.ndarray, hist: np.ndarray,
@@ -427,24 +460,32 @@ def _decide_one(i: int, steps: np.ndarray, dt: float, delta_hat: np.ndarray,
         z = c / s
         st[Z] = z
         quiet = st[CALM] >= const[_CLEAR_TIME]
-        # Only small residuals teach: against the spread alone (a deflection the
-        # calibration has not seen is tolerated by the control-power term, not learnt).
+        model = const[_MODEL_ALLOWANCE] * math.sqrt(st[MODEL2])
+        # Only small residuals teach: within the gate's spreads of noise and the model
+        # error's allowance (a deflection the calibration has not seen is tolerated by the
+        # control-power term, not learnt).
         bound2 = const[_GATE] ** 2 * spread2
-        if not armed:
-            _learn(st, phi, residual, forget, 1.0)
-        elif quiet and c * c < bound2:
+        teach2 = (const[_GATE] * s + model) ** 2
+        if quiet and c * c < teach2:
             _learn(st, phi, residual, forget, const[_CAL_WEIGHT])
         # The spread is that of the residual about its slow part: noise, not a deviation
         # that builds up (a fault's, which must not widen its own tolerance).
+        if steps[i] == 1:  # the slow part starts at the first residual: a deviation
+            st[SLOW] = c   # present from the start is no noise
         fast = c - st[SLOW]
         st[SLOW] += slow_gain * fast
         if not armed or quiet:  # each sample's share bounded: the spread can grow, slowly
             st[SPREAD2] += spread_gain * (min(fast * fast, bound2) - st[SPREAD2])
+            if armed and c * c < teach2:  # the model error's variance: the slow part's
+                st[MODEL_SAMPLES] += 1.0
+                st[MODEL2] += model_gain(st[MODEL_SAMPLES], dt, const) * (
+                    st[SLOW] * st[SLOW] - st[MODEL2])
         if armed:
             # What a residual may reach before it counts, in spreads: the CUSUM's drift
-            # (or half the smallest fault the test is tuned to), plus the control power's
-            # uncertainty times the deflection from the running mean.
-            allowance = (max(const[_DRIFT] * s, 0.5 * const[_MIN_FAULT])
+            # (or half the smallest fault the test is tuned to, or the model error's
+            # allowance), plus the control power's uncertainty times the deflection from
+            # the running mean.
+            allowance = (max(const[_DRIFT] * s, 0.5 * const[_MIN_FAULT], model)
                          + const[_CONTROL] * abs(ref - st[TRIM])) / s
             st[G_POS] = min(max(0.0, st[G_POS] + z - allowance), const[_LIMIT])
             st[G_NEG] = min(max(0.0, st[G_NEG] - z - allowance), const[_LIMIT])
@@ -640,6 +681,8 @@ class FaultDecision:
         st[1, REFERENCE] = 0.5 * (pos[_ELE_L] + pos[_ELE_R])
         st[:, TRIM] = st[:, REFERENCE]
         st[:, SPREAD2] = self.params.spread_floor**2
+        st[0, MODEL2] = self.params.model_prior_aileron**2
+        st[1, MODEL2] = self.params.model_prior_elevator**2
         for a in range(N_REGRESSORS):
             st[:, COVARIANCE + a * (N_REGRESSORS + 1)] = _COV0
         self.flag[index] = False

@@ -115,11 +115,16 @@ NEEDS = {"the aerodynamic force or angles (accelerometers or vanes)":
 #: the aircraft flies the step), before the sigma points are drawn.
 PRE_STEP = (0, 1, 2, DELTA)
 _RPM_TO_RAD_S = 2.0 * math.pi / 60.0
-#: Without vanes, the filters start from this angle of attack (rad: a typical cruise's),
-#: and from none of sideslip, each with this spread (rad).
-_ALPHA0, _ALPHA0_STD = 0.05, 0.05
-#: Per filter, the running powers of the gusts' change in v and w (m^2/s^2 per step).
-GUST_WIDTH = 2
+#: Without vanes, the filters start from the angle of attack that the accelerometers
+#: imply (:meth:`InertialBank.aligned_alpha`: Newton's method from a cruise's angle, rad,
+#: over a few iterations, kept within a limit, rad) and from none of sideslip, each with
+#: a spread (rad) that covers the model's error.
+_ALPHA0, _ALPHA0_STD = 0.05, 0.02
+_ALIGN_ITERATIONS, _ALIGN_LIMIT = 6, 0.3
+#: Per filter, the running powers of the gusts' change in v and w (m^2/s^2 per step),
+#: and the samples of each since the reset (each a plain mean of its samples until there
+#: are ``gust_time`` of them: the filters start without knowing the turbulence's power).
+GUST_WIDTH = 4
 #: Typical noise of a channel (its unit), of which ``BankParams.noise_floor`` is the floor.
 _TYPICAL_NOISE = {"airspeed": 0.3, "accel_x": 0.15, "accel_y": 0.15, "accel_z": 0.15,
                   **{c: math.radians(0.1) for c in ("p", "q", "r", "phi", "theta", "alpha",
@@ -275,10 +280,14 @@ def adapt(qb: np.ndarray, gb: np.ndarray, own_is_aileron: bool, suspect: bool,
                                          suspect)
         elif picked[c] == Z_AZ and per_ms > 0.0:
             slope = per_ms * (kp.cl_alpha + kp.cd_min)
-            gb[1] += gain * ((inn * inn - noise[Z_AZ] ** 2) / (slope * slope) - gb[1])
+            gb[3] += 1.0
+            gb[1] += max(gain, 1.0 / gb[3]) * (
+                (inn * inn - noise[Z_AZ] ** 2) / (slope * slope) - gb[1])
         elif picked[c] == Z_AY and per_ms > 0.0:
             slope = per_ms * abs(kp.cy_beta)
-            gb[0] += gain * ((inn * inn - noise[Z_AY] ** 2) / (slope * slope) - gb[0])
+            gb[2] += 1.0
+            gb[0] += max(gain, 1.0 / gb[2]) * (
+                (inn * inn - noise[Z_AY] ** 2) / (slope * slope) - gb[0])
     pooled = max(0.5 * (gb[0] + gb[1]), floor)
     qb[0] = qb[1] = qb[2] = pooled
 
@@ -569,15 +578,17 @@ class InertialBank(FilterPairs):
     def reset(self, index: int, sample: np.ndarray, surfaces: np.ndarray) -> None:
         """Start aircraft ``index``'s filters from the suite's reset sample (C,; every
         channel delivered) and the surfaces (effective aileron, elevator; rad): the air
-        velocity along the airspeed (at the vanes' angles, where the suite has them, else a
-        typical cruise angle of attack), the rates and attitude measured, the biases 0,
+        velocity along the airspeed (at the vanes' angles, where the suite has them, else at
+        :meth:`aligned_alpha` without sideslip), the rates and attitude measured, the biases 0,
         the lagged readings the samples; each with its data sheet's spread."""
         raw = np.asarray(sample, dtype=np.float64)
         self._held[index] = raw
         col = dict(zip(CHANNELS, self.columns.tolist(), strict=True))
         va = raw[col["airspeed"]]
-        alpha, beta = (raw[col["alpha"]], raw[col["beta"]]) if col["alpha"] >= 0 else (
-            _ALPHA0, 0.0)
+        if col["alpha"] >= 0:
+            alpha, beta = raw[col["alpha"]], raw[col["beta"]]
+        else:
+            alpha, beta = self.aligned_alpha(raw, surfaces), 0.0
         x0 = np.zeros(self.n_x)
         x0[:3] = va * np.array([math.cos(alpha) * math.cos(beta), math.sin(beta),
                                 math.sin(alpha) * math.cos(beta)])
@@ -602,6 +613,38 @@ class InertialBank(FilterPairs):
                 self._filters[b].P = p0.copy()
         self._delta_hat[index] = surfaces[:2]
         self._delta_std[index] = self.params.initial_surface_std
+
+    def aligned_alpha(self, sample: np.ndarray, surfaces: np.ndarray) -> float:
+        """The angle of attack (rad) at which the nominal model's normal specific force
+        at the sample's airspeed, pitch rate, surfaces (effective aileron, elevator; rad)
+        and thrust (from the RPM or the thrust channel) is the accelerometer's (Newton's
+        method from a cruise's angle): the filters' start without vanes, consistent with
+        what they measure (a start the accelerometer contradicts would be taken up by its
+        bias state, which then unlearns it only slowly)."""
+        col = dict(zip(CHANNELS + INPUTS, (*self.columns.tolist(), *self.sources.tolist()),
+                       strict=True))
+        if col["accel_z"] < 0:
+            return _ALPHA0
+        kp = self.kernel_params
+        va, q_rate, az = (sample[col[c]] for c in ("airspeed", "q", "accel_z"))
+        rho = isa(sample[col["altitude"]])[2]
+        thrust = (sample[col["thrust"]] if col["thrust"] >= 0 else
+                  propeller(va, sample[col["rpm"]] * _RPM_TO_RAD_S, rho, kp)[0])
+        x = np.zeros(FIRST_LAG)
+        x[4] = q_rate
+
+        def normal(alpha: float) -> float:
+            x[0], x[2] = va * math.cos(alpha), va * math.sin(alpha)
+            return specific_force(x, surfaces[0], surfaces[1], thrust, rho, kp)[2] - az
+
+        alpha, step = _ALPHA0, 1e-4
+        for _ in range(_ALIGN_ITERATIONS):
+            f = normal(alpha)
+            slope = (normal(alpha + step) - f) / step
+            if slope == 0.0 or not math.isfinite(f):
+                return _ALPHA0
+            alpha -= f / slope
+        return alpha if abs(alpha) < _ALIGN_LIMIT else _ALPHA0
 
     def step(self, raw: np.ndarray, inputs: np.ndarray) -> None:
         """One sample: the suite's samples (N, C; NaN where none arrived) and the

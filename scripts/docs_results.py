@@ -96,7 +96,8 @@ def slim(name: str, data: Any) -> Any:
                 "flights_left_out": flights}
     if name == "detection":
         return {**data, "conditions": [
-            {**{k: v for k, v in c.items() if k != "fault_records"},
+            {**{k: v for k, v in c.items()
+                if k not in ("fault_records", "sensor_fault_records")},
              "fault_records_left_out": len(c.get("fault_records", []))}
             for c in data["conditions"]]}
     return data
@@ -250,13 +251,15 @@ README_CONDITIONS = ("none/0%", "none/10%", "moderate/10%", "severe/10%")
 
 def detection_table(data: dict[str, Any], only: tuple[str, ...] | None = None) -> str:
     """The campaign's headline figures per condition (those of ``only``, if given)."""
-    rows = [[f"`{r['condition']}`", f"{r['false_alarms_per_hour']:.2f}",
-             f"{pct(r['detected_fraction'])} of {r['detectable']}",
+    rows = [[f"`{r['condition']}`",
+             f"{r['false_alarms_per_hour']:.2f} ({num(r['false_alarms_upper_95'], '.2f')})",
+             f"{pct(r['detected_3deg'])} / {pct(r['detected_2deg'])}",
              num(r["delay_median"], ".2f"), num(r["delay_p95"], ".2f"),
              pct(r["kind_correct_fraction"], 0)]
             for r in data["conditions"] if only is None or r["condition"] in only]
-    return table(["turbulence / plant error", "false alarms per hour", "detected",
-                  "median delay (s)", "95th percentile delay (s)", "kind correct"], rows)
+    return table(["turbulence / plant error", "false alarms per hour (95 % upper bound)",
+                  "detected, faults >= 3 / >= 2 deg", "median delay (s)",
+                  "95th percentile delay (s)", "kind correct"], rows)
 
 
 def detection_page(run: dict[str, Any], paper: dict[str, Any] | None) -> str:
@@ -268,21 +271,30 @@ def detection_page(run: dict[str, Any], paper: dict[str, Any] | None) -> str:
     parts = [
         "# Fault detection", "",
         "## The campaign", "",
-        f"Per condition (turbulence x plant uncertainty) {spec['nominal_flights']} "
-        f"fault-free flights and {spec['fault_flights']} fault flights of "
-        f"{spec['duration']:.0f} s (seed {spec['seed']}), with the detector's nominal model "
-        "on board and the PID autopilot flying seeded manoeuvres "
-        "(`detectors.campaign`). A fault counts as detectable when its surface deviates "
-        "from the healthy one by at least 2 deg for 0.5 s; the delay runs from the first "
-        "moment the deviation exceeds 1 deg. " + how_made(run),
+        f"On the `{spec['sensors']}` sensors, per condition (turbulence x plant "
+        f"uncertainty): fault-free flights of {spec['headline_hours']:g} armed hours in "
+        f"the headline conditions and {spec['other_hours']:g} in the others (a "
+        f"{spec['long_share']:.0%} share of them in flights of "
+        f"{spec['long_duration'] / 60:.0f} min), {spec['fault_flights']} surface-fault "
+        f"and {spec['sensor_fault_flights']} sensor-fault flights of "
+        f"{spec['duration']:.0f} s, on the reporting seed ({spec['seed']}; the detector's "
+        "defaults were chosen on campaigns of another), with the detector's nominal model "
+        "on board and the PID autopilot flying seeded manoeuvres (`detectors.campaign`). "
+        "A fault's size is the largest deviation of its surface from the healthy one that "
+        "it holds for 0.5 s; the delay runs from the first moment the deviation reaches "
+        "1 deg (or half the size); faults from t = 0 and in the first 5 s are scored "
+        "apart. " + how_made(run),
         detection_table(data), "",
         "![False alarms and delays over the conditions](img/detection-conditions.png)", "",
-        "![ROC as the CUSUM threshold moves](img/detection-roc.png)", "",
+        "![ROC as the CUSUM threshold moves, and detectability against the fault's "
+        "size](img/detection-roc.png)", "",
         "### Every figure", "",
-        "False alarms per armed hour of fault-free flight (their count), spurious flags per "
-        "hour in fault flights, detection, delays, the kind named (as the effective "
-        "surface shows it / as the physical fault is), and the surface estimate's RMS "
-        "error over fault-free flight, raw and less the decision's online calibration:", "",
+        "False alarms per armed hour of fault-free flight (their count; the 95 % Poisson "
+        "upper bound), spurious flags per hour in fault flights, detection by size, "
+        "delays, early faults detected within 2 s, sensor faults blamed on a surface, the "
+        "kind named (against the effective surface's kind; the physical fault's beside "
+        "it), and the surface estimate's RMS error over fault-free flight, raw and less "
+        "the decision's online calibration:", "",
         markdown_table(data), "",
     ]
     if paper is not None:
@@ -296,45 +308,19 @@ def detection_page(run: dict[str, Any], paper: dict[str, Any] | None) -> str:
 
 
 def detection_figures(run: dict[str, Any], folder: Path) -> None:
-    """The conditions' grid (false alarms, median delay) and the ROC."""
+    """The conditions' grid (false alarms, median delay), the ROC and the size curves."""
     import matplotlib.pyplot as plt
-    import numpy as np
+
+    from detectors.campaign import draw_conditions, draw_roc_and_sizes
 
     conds = run["data"]["conditions"]
-    levels = list(dict.fromkeys(r["turbulence"] for r in conds))
-    spreads = sorted({r["uncertainty"] for r in conds})
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, key, title in ((axes[0], "false_alarms_per_hour", "false alarms per hour"),
-                           (axes[1], "delay_median", "median detection delay (s)")):
-        grid = np.full((len(spreads), len(levels)), np.nan)
-        for r in conds:
-            if r[key] is not None:
-                grid[spreads.index(r["uncertainty"]), levels.index(r["turbulence"])] = r[key]
-        im = ax.imshow(grid, cmap="viridis", aspect="auto")
-        for (i, j), v in np.ndenumerate(grid):
-            ax.text(j, i, "-" if np.isnan(v) else f"{v:.2f}", ha="center", va="center",
-                    color="w")
-        ax.set_xticks(range(len(levels)), levels)
-        ax.set_yticks(range(len(spreads)), [f"{round(100 * s)} %" for s in spreads])
-        ax.set_xlabel("turbulence")
-        ax.set_ylabel("plant uncertainty")
-        ax.set_title(title)
-        fig.colorbar(im, ax=ax)
+    draw_conditions(conds, axes, fig)
     fig.tight_layout()
     fig.savefig(folder / "detection-conditions.png", dpi=100)
     plt.close(fig)
-    fig, ax = plt.subplots(figsize=(7, 5))
-    for r in conds:
-        pts = [(p["false_alarms_per_hour"], p["detected"]) for p in r["roc"]
-               if p["detected"] is not None]
-        if pts:
-            fa, det = zip(*pts, strict=True)
-            ax.plot(np.maximum(fa, 1e-2), det, marker=".", label=r["condition"])
-    ax.set_xscale("log")
-    ax.set_xlabel("false alarms per flight hour (0 drawn at 0.01)")
-    ax.set_ylabel("detected fraction")
-    ax.set_title("ROC as the CUSUM threshold moves")
-    ax.legend(fontsize=6, ncol=2)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    draw_roc_and_sizes(conds, axes)
     fig.tight_layout()
     fig.savefig(folder / "detection-roc.png", dpi=100)
     plt.close(fig)

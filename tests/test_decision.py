@@ -31,6 +31,9 @@ DT = 0.01
 #: A sensor sample at the cruise airspeed and the calibration's reference angle of attack.
 SAMPLE = np.zeros(13)
 SAMPLE[8], SAMPLE[9] = 27.5, DecisionParams().calibration_alpha
+#: A detector that expects no model error (the model-error term's prior at ~0), for the
+#: tests of the other steps' arithmetic.
+EXACT_MODEL = {"model_prior_aileron": 1e-12, "model_prior_elevator": 1e-12}
 
 
 def siegmund_arl(h: float, nu: float) -> float:
@@ -132,16 +135,6 @@ def test_step_offset_is_flagged_at_the_hand_computed_cusum_crossing(sign: float)
     np.testing.assert_allclose(res["z"][on - 1:, 0, 0], sign * z, rtol=1e-9)
 
 
-def test_no_flag_during_the_warmup():
-    """A 5 deg offset from the start is learnt by the calibration, not flagged: the
-    aircraft's model error shows from the first sample, a fault only later."""
-    p = DecisionParams()
-    fd, cmd = started(1, 0.0, -3.0 * DEG)
-    res = fly(fd, cmd, lambda k, ref: ref + 5.0 * DEG, round(p.warmup / DT) + 500)
-    assert not res["flag"].any()
-    assert np.all(np.abs(fd.offset - 5.0 * DEG) < 0.01 * DEG)
-
-
 @pytest.mark.parametrize("seed", range(3))
 def test_noisy_step_offset_raises_then_clears(seed: int):
     p = DecisionParams()
@@ -208,7 +201,7 @@ def test_false_alarms_of_white_residuals_match_siegmund():
     the two-sided CUSUM (drift 0.5, h 3) alarms first after about ARL+/2 samples."""
     num, drift, h, sigma = 2000, 0.5, 3.0, 1.0 * DEG
     p = DecisionParams(drift=drift, threshold=h, min_fault=0.01 * DEG, warmup=5.0,
-                       spread_time=20.0)
+                       spread_time=20.0, **EXACT_MODEL)
     fd, cmd = started(num, 1.0 * DEG, -4.0 * DEG, p)
     rng = np.random.default_rng(7)
     first = np.zeros((num, 2), dtype=np.int64)
@@ -229,7 +222,7 @@ def test_false_alarms_of_white_residuals_match_siegmund():
 
 
 def test_reset_clears_one_aircraft_only():
-    p = DecisionParams(warmup=0.05)
+    p = DecisionParams(warmup=0.05, **EXACT_MODEL)
     fd, cmd = started(2, 0.0, 0.0, p)
     fly(fd, cmd, lambda k, ref: ref + (2.0 * DEG if k > 10 else 0.0), 30)
     assert fd.flag.all()
@@ -244,56 +237,102 @@ def test_reset_clears_one_aircraft_only():
 # ------------------------------------------------------------------ 2. calibration
 def test_calibration_learns_a_model_error_and_still_flags_a_fault():
     """The estimate = reference + b + c (alpha - alpha0) + a reference, a model's error in
-    pitching moment, static stability and control power: with alpha sweeping during the
-    warm-up, the calibration's coefficients are least squares' on its documented
-    regressors (1, alpha - alpha0; the control power is the allowance's), no flag is raised
+    pitching moment, static stability and control power (the elevator's within its
+    model-error prior, the aileron's smaller, as a nominal model's are): with alpha
+    sweeping, the calibration's coefficients are least squares' on its documented
+    regressors (1, alpha - alpha0; the control power is the allowance's) over the samples
+    that teach it (here all of them: within the gate from the first), no flag is raised
     in healthy flight although the reference sweeps, and a 2 deg fault is flagged within
     0.1 s."""
     p = DecisionParams()
-    a, b, c = 0.1, 1.5 * DEG, 0.3
-    warm = round(p.warmup / DT)
-    on = warm + 1500
+    a, c = 0.1, 0.3
+    b = np.array([0.1 * DEG, 1.5 * DEG])
+    learn = 500  # samples without a control-power error: the fit is exact
+    on = learn + 1500
     fd, _ = started(1, 0.0, -3.0 * DEG)
     t = np.arange(1, on + 101) * DT
     ail = 4.0 * DEG * np.sin(2 * math.pi * 0.3 * t)
     ele = -3.0 * DEG + 3.0 * DEG * np.sin(2 * math.pi * 0.17 * t)
     alpha = p.calibration_alpha + 2.0 * DEG * np.sin(2 * math.pi * 0.11 * t + 1.0)
-    refs, residuals, flags = [], [], []
+    residuals, flags = [], []
     sample = SAMPLE.copy()
     for k in range(len(t)):
         fd.healthy(channels(ail[k:k + 1], ele[k:k + 1]))
         ref = fd.reference.copy()
         sample[9] = alpha[k]
         hat = ref + b + c * (alpha[k] - p.calibration_alpha)
-        if k < warm:  # no control-power error while it learns: the fit is exact
+        if k < learn:
             residuals.append(hat[0, 1] - ref[0, 1])
         else:
             hat += a * ref
         if k + 1 >= on:
             hat[0, 1] += 2.0 * DEG
         fd.step(sample[np.newaxis, ALPHA], hat, np.full((1, 2), 0.1 * DEG))
-        refs.append(ref[0])
         flags.append(fd.flag[0].copy())
-        if k == warm - 1:
+        if k == learn - 1:
             learnt = fd.offset[0, 1]
     flags_arr = np.array(flags)
     assert not flags_arr[:on - 1].any()
     assert flags_arr[on - 1 + 10, 1] and not flags_arr[:, 0].any()
     # Recursive least squares with forgetting lam from the prior P0 = COV0 I is, in batch
     # form, ridge regression: (lam^n / COV0 I + sum lam^(n-k) x x^T) theta =
-    # sum lam^(n-k) x y.
-    X = np.stack([np.ones(warm), alpha[:warm] - p.calibration_alpha], 1)
+    # sum lam^(n-k) x y. The prediction at the last sample of the exact stretch (made
+    # before it learns from that sample) is the batch fit's of the samples before.
+    X = np.stack([np.ones(learn), alpha[:learn] - p.calibration_alpha], 1)
     lam = 1.0 - DT / p.calibration_time
-    w = lam ** np.arange(warm - 1, -1, -1)
-    A = lam**warm / decision_module._COV0 * np.eye(2) + (X * w[:, None]).T @ X
-    coef = np.linalg.solve(A, (X * w[:, None]).T @ np.array(residuals))
-    np.testing.assert_allclose(coef, [b, c], rtol=0.1)  # the data, shrunk by the prior
-    # The calibration's prediction at the last warm-up sample (made before it learns from
-    # that sample) is the batch fit's of the samples before.
-    n = warm - 1
-    A = lam**n / decision_module._COV0 * np.eye(2) + (X[:n] * w[1:, None]).T @ X[:n]
-    before = np.linalg.solve(A, (X[:n] * w[1:, None]).T @ np.array(residuals[:n]))
+    n = learn - 1
+    w = lam ** np.arange(n - 1, -1, -1)
+    A = lam**n / decision_module._COV0 * np.eye(2) + (X[:n] * w[:, None]).T @ X[:n]
+    before = np.linalg.solve(A, (X[:n] * w[:, None]).T @ np.array(residuals[:n]))
+    np.testing.assert_allclose(before, [b[1], c], rtol=0.1)  # the data, shrunk by the prior
     assert learnt == pytest.approx(before[0] + before[1] * X[n, 1], rel=1e-6)
+
+
+def test_the_model_error_allowance_follows_its_documented_mean():
+    """A noise-free residual of a constant slow part r (within the gate from the start;
+    the calibration held): the model error's variance is the prior's until the warm-up
+    ends, then the mean of the prior (weighing model_prior_time) and the slow part's
+    squares, then their exponential average over model_time."""
+    p = DecisionParams(calibration_weight=1e-12)  # a calibration that does not move
+    fd, cmd = started(1, 0.0, -3.0 * DEG, p)
+    slow = 0.2 * DEG
+    steps = 400
+    model = []
+    for _ in range(steps):
+        fd.healthy(cmd)
+        hat = fd.reference + np.array([0.0, slow])
+        fd.step(SAMPLE[np.newaxis, ALPHA].repeat(1), hat, np.full((1, 2), 0.1 * DEG))
+        model.append(fd.state[0, 1, decision_module.MODEL2])
+    # The slow part: the constant residual from the first sample on.
+    slow_part = np.full(steps, slow)
+    n0 = p.model_prior_time / DT
+    want, m, j = [], p.model_prior_elevator**2, 0
+    for k, sp in enumerate(slow_part, start=1):
+        if k * DT >= p.warmup:  # it learns once armed
+            j += 1
+            m += max(DT / p.model_time, 1.0 / (j + n0)) * (sp * sp - m)
+        want.append(m)
+    np.testing.assert_allclose(model, want, rtol=1e-7)
+
+
+@pytest.mark.parametrize(("offset", "flagged"), [(0.2, False), (3.0, True)])
+def test_armed_from_the_start_a_fault_beyond_the_model_prior_is_flagged(
+        offset: float, flagged: bool):
+    """An aileron offset present from the first sample: one within its model-error prior
+    is learnt as the model's error, not flagged; one far beyond it is flagged as soon as
+    the warm-up ends (the calibration learns only within its gate)."""
+    p = DecisionParams()
+    fd, cmd = started(1, 0.0, -3.0 * DEG)
+    res = fly(fd, cmd, lambda k, ref: ref + np.array([offset * DEG, 0.0]),
+              round(p.warmup / DT) + 100)
+    flag = res["flag"][:, 0, 0]
+    assert flag.any() == flagged
+    if flagged:
+        first = int(np.argmax(flag)) + 1
+        assert first * DT <= p.warmup + 0.1
+        assert abs(fd.offset[0, 0]) < 0.5 * DEG
+    else:
+        assert fd.offset[0, 0] == pytest.approx(offset * DEG, rel=0.05)
 
 
 # ------------------------------------------------------------------ 3. kinds

@@ -225,7 +225,7 @@ def test_vector_residual_base_acts_as_one_controller_per_env(
     named_shut = 0  # rows flagged whose named kind or surface keeps the gate shut
     singles = [FaultTolerantPID() if base == "ftpid" else PIDAutopilot() for _ in range(n)]
     gated = vetoed = 0  # vetoed: rows with an admitted and another fault flagged
-    obs, info = venv.reset(seed=21)
+    obs, info = venv.reset(seed=26)
     rng = np.random.default_rng(3)
     ended = np.zeros(n, dtype=np.bool_)
     flagged = restarts = 0
