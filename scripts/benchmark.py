@@ -22,7 +22,13 @@ Measured in one run, so that ratios are free of machine drift:
    alternation with the paper's env step, their cost ratio
    ``ratio_cost_small_uas_over_paper`` (the median of per-repeat ratios), and
    ``vector_small_uas_N`` (the vector env on the small UAS, no detector) for N = 256 and
-   4096 with their cost ratio per env-step.
+   4096 with their cost ratio per env-step;
+8. the detector on the small UAS's sensors: ``bank_step_small_uas`` and
+   ``bank_step_paper``, one aircraft's bank step (its two filters, on samples recorded
+   from each suite's env) timed in alternation, and their cost ratio
+   ``ratio_bank_cost_small_uas_over_paper``; ``vector_bank_small_uas_1024``, the vector env
+   with the detector on the small UAS, and its ratio to the paper's filterpy bank per
+   env-step ``ratio_1024_small_uas_over_filterpy``.
 
 Every scenario flies paper-floating faults, with the paper's sensor noise but in 7. Targets
 (issues 2-4 and the sensor suites') are printed with the ratio to them; a missed target
@@ -70,6 +76,8 @@ TARGETS: list[tuple[str, float, bool]] = [
     ("memory_bytes_per_env", 20_000.0, False),
     ("ratio_cost_small_uas_over_paper", 1.3, False),
     ("ratio_small_uas_cost_4096_over_256", 1.2, False),
+    ("ratio_bank_cost_small_uas_over_paper", 1.5, False),
+    ("ratio_1024_small_uas_over_filterpy", 200.0, True),
 ]
 
 
@@ -151,13 +159,15 @@ def bench_suites(steps: int, repeats: int) -> tuple[float, float]:
 
 def bench_vector(num: int, steps: int, repeats: int,
                  reference: tuple[Callable[[], None], int] | None = None,
-                 sensors: str | None = None) -> tuple[float, float]:
-    """Env-steps/s of the vector env with the bank (with ``sensors``, on that suite
-    without the bank); with a ``reference`` run (and its step count) timed after each
-    repeat, also the median of the per-repeat ratios of the two rates (else NaN)."""
+                 sensors: str | None = None, detector: bool | None = None
+                 ) -> tuple[float, float]:
+    """Env-steps/s of the vector env on ``sensors`` (default the paper's), with the bank
+    (``detector``; by default only on the paper's); with a ``reference`` run (and its step
+    count) timed after each repeat, also the median of the per-repeat ratios of the two
+    rates (else NaN)."""
     env: Any = gym.make_vec("UASFault-v0", num_envs=num, faults="paper-floating",
                             sensors=sensors)
-    if sensors is None:
+    if detector if detector is not None else sensors is None:
         env = UKFBankVectorObservation(env)
     obs, _ = env.reset(seed=0)
     action = np.tile(_trim(env, obs[0]), (num, 1))
@@ -174,6 +184,45 @@ def bench_vector(num: int, steps: int, repeats: int,
             ratios.append(rates[-1] / _timed_rate(*reference))
     env.close()
     return statistics.median(rates), statistics.median(ratios) if ratios else math.nan
+
+
+def bench_bank_steps(steps: int, repeats: int) -> tuple[float, float, float]:
+    """One aircraft's bank step (microseconds) on the small UAS's suite and on the
+    paper's, each on ``steps`` samples recorded from its env at trim, timed in
+    alternation, and the median of the per-repeat cost ratios (small UAS over paper)."""
+    from detectors.bank import UKFBank
+    from detectors.inertial_bank import InertialBank
+
+    runs = []
+    inputs = np.zeros((1, 4))  # the surfaces held: no healthy increments, none suspect
+    for sensors in ("small-uas", "paper"):
+        env, action = _single_env(None, sensors)
+        sim = env.unwrapped.sim  # type: ignore[attr-defined]
+        start = sim.meas_sub[0, -1].copy()
+        samples = []
+        for _ in range(steps):
+            env.step(action)
+            samples.append(sim.meas_sub[:, 0].copy())
+        base = env.unwrapped
+        suite = base.sensors  # type: ignore[attr-defined]
+        bank: InertialBank | UKFBank = (
+            InertialBank(1, sim.dt, suite) if sensors != "paper"
+            else UKFBank(1, sim.dt, suite.channel_values("noise")))
+
+        def run(bank: InertialBank | UKFBank = bank, samples: list[np.ndarray] = samples,
+                start: np.ndarray = start) -> None:
+            bank.reset(0, start, np.zeros(2))
+            for sample in samples:
+                bank.step(sample, inputs)
+
+        run()
+        runs.append(run)
+    costs: list[list[float]] = [[], []]
+    for _ in range(repeats):
+        for k, run in enumerate(runs):
+            costs[k].append(1e6 / _timed_rate(run, steps))
+    ratio = statistics.median(a / b for a, b in zip(*costs, strict=True))
+    return statistics.median(costs[0]), statistics.median(costs[1]), ratio
 
 
 def bench_simulator(num: int, steps: int, repeats: int) -> tuple[float, float]:
@@ -274,6 +323,11 @@ def main() -> None:
                                                         sensors="small-uas")
     f["ratio_small_uas_cost_4096_over_256"] = (f["vector_small_uas_256"]
                                                / f["vector_small_uas_4096"])
+    (f["bank_step_small_uas"], f["bank_step_paper"],
+     f["ratio_bank_cost_small_uas_over_paper"]) = bench_bank_steps(int(2000 * scale), paired)
+    blocks = max(1, round(scale * 20_000 / 1024 / BLOCK))
+    f["vector_bank_small_uas_1024"], f["ratio_1024_small_uas_over_filterpy"] = bench_vector(
+        1024, min(BLOCK * blocks, 2000), paired, filterpy, sensors="small-uas", detector=True)
 
     info = machine()
     print("machine: " + ", ".join(f"{k} {v}" for k, v in info.items()))
@@ -292,7 +346,9 @@ def main() -> None:
         print(f"| {name} | {value:,.4g} | {goal} | {verdict} |")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({"machine": info, "figures": f,
-                                     "targets": {n: t for n, t, _ in TARGETS}}, indent=2))
+                                     "targets": {n: t for n, t, _ in TARGETS},
+                                     "at_most": [n for n, _, higher in TARGETS if not higher]},
+                                    indent=2))
     print(f"wrote {args.json}")
 
 

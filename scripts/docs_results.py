@@ -84,6 +84,15 @@ SPEED = (
      "env-steps/s"),
     ("ratio_small_uas_cost_4096_over_256", "cost per env-step on the small UAS, N = 4096 "
      "over N = 256", "x"),
+    ("bank_step_small_uas", "the detector's bank step on the small UAS's sensors, one "
+     "aircraft", "us"),
+    ("bank_step_paper", "the same on the paper's sensors", "us"),
+    ("ratio_bank_cost_small_uas_over_paper", "bank step cost, small UAS over the paper's "
+     "sensors", "x"),
+    ("vector_bank_small_uas_1024", "vector env with the detector on the small UAS's "
+     "sensors, N = 1024", "env-steps/s"),
+    ("ratio_1024_small_uas_over_filterpy", "that over the paper's filterpy bank per "
+     "env-step", "x"),
 )
 
 
@@ -343,7 +352,7 @@ def speed_table(data: dict[str, Any], keys: tuple[str, ...] | None = None) -> st
         value = figures[key]
         shown = f"{value:,.{2 if value < 10 else 1}f}" if unit == "x" else f"{value:,.0f}"
         target = targets.get(key)
-        bound = "<=" if key in ("ratio_cost_4096_over_256", "memory_bytes_per_env") else ">="
+        bound = "<=" if key in data.get("at_most", ()) else ">="
         goal = "-" if target is None else f"{bound} {target:,.{0 if target >= 100 else 1}f}"
         rows.append([what, f"{shown} {unit}", goal])
     return table(["figure", "measured", "target"], rows)
@@ -357,8 +366,9 @@ def speed_page(run: dict[str, Any]) -> str:
         "# Speed", "",
         "`scripts/benchmark.py` times, in one run, one env step, the env with the detector "
         "(its compiled bank and filterpy's UKF in alternation), the vector env with the "
-        "detector for N = 1 to 4096 and the simulator; every scenario flies the "
-        "`paper-floating` faults with the paper's sensor noise. Medians over repeats. "
+        "detector for N = 1 to 4096 and the simulator, every scenario with the "
+        "`paper-floating` faults and the paper's sensors; then the same on the small UAS's "
+        "sensors, and the two banks' steps in alternation. Medians over repeats. "
         + how_made(run),
         f"Machine: {machine}.", "",
         speed_table(data), "",
@@ -373,7 +383,9 @@ def speed_figure(run: dict[str, Any], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     figures = run["data"]["figures"]
-    sizes = sorted(int(k.rsplit("_", 1)[1]) for k in figures if k.startswith("vector_bank_"))
+    sizes = sorted(int(k.rsplit("_", 1)[1]) for k in figures
+                   if k.startswith("vector_bank_") and k.rsplit("_", 1)[1].isdigit()
+                   and k.count("_") == 2)
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(sizes, [figures[f"vector_bank_{n}"] for n in sizes], marker="o")
     ax.axhline(figures["env_bank_batched"], color="gray", ls="--",
