@@ -54,7 +54,7 @@ process and measurement functions: the reference).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import get_num_threads, njit, prange
@@ -73,6 +73,7 @@ from detectors.ukf import (
     merwe_weights,
     posterior,
 )
+from uasfault_env._numba_cache import compile_in_child
 from uasfault_env.aerodynamics import aero_forces, air_data
 from uasfault_env.atmosphere import isa
 from uasfault_env.params import AerosondeParams, KernelParams, kernel_record
@@ -505,6 +506,26 @@ class InertialBank(FilterPairs):
         self._repairs = np.zeros(nb, dtype=np.int64)
         self._filters = ([self._filterpy_filter(f == 0) for _ in range(num) for f in range(2)]
                          if engine == "filterpy" else [])
+        # From an empty cache, the step kernel (the largest) compiles in a child process
+        # while the caller's other kernels compile (uasfault_env._numba_cache); the first
+        # step waits for it.
+        self._child = (compile_in_child([(self._kernel(), self._kernel_args(
+            np.zeros((num, len(channels))), np.zeros((num, 4))))])
+            if engine == "batched" else None)
+
+    def _kernel(self) -> Any:
+        """The compiled step: threaded from :data:`PARALLEL_MIN_AIRCRAFT` aircraft on."""
+        return (inertial_step_parallel if self.num >= PARALLEL_MIN_AIRCRAFT
+                and get_num_threads() > 1 else inertial_step)
+
+    def _kernel_args(self, raw: np.ndarray, inputs: np.ndarray) -> tuple[Any, ...]:
+        """The compiled step's arguments for the samples ``raw`` (N, C) and the surfaces'
+        inputs (N, 4)."""
+        return (np.ascontiguousarray(raw, dtype=np.float64),
+                np.ascontiguousarray(inputs, dtype=np.float64), self.columns, self.sources,
+                self._held, self.noise, self.lag_state, self.lag_gain, self._consts,
+                self._wm, self._wc, self._order, self._kp_record, self._x, self._P, self._q,
+                self._gust, self._delta_hat, self._delta_std, self._repairs)
 
     def constants(self) -> np.ndarray:
         """The kernel's constants (:data:`_DT` ..): the step, the sigma scale, the gust
@@ -652,14 +673,10 @@ class InertialBank(FilterPairs):
         if self.engine == "filterpy":
             self._step_filterpy(np.asarray(raw, dtype=np.float64), inputs)
             return
-        step = (inertial_step_parallel if self.num >= PARALLEL_MIN_AIRCRAFT
-                and get_num_threads() > 1 else inertial_step)
-        step(np.ascontiguousarray(raw, dtype=np.float64),
-             np.ascontiguousarray(inputs, dtype=np.float64), self.columns, self.sources,
-             self._held, self.noise,
-             self.lag_state, self.lag_gain, self._consts, self._wm, self._wc, self._order,
-             self._kp_record, self._x, self._P, self._q, self._gust, self._delta_hat,
-             self._delta_std, self._repairs)
+        if self._child is not None:
+            self._child.wait()
+            self._child = None
+        self._kernel()(*self._kernel_args(raw, inputs))
 
     def _step_filterpy(self, raw: np.ndarray, inputs: np.ndarray) -> None:
         kp, consts = self.kernel_params, self._consts

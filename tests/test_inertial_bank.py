@@ -251,3 +251,28 @@ def test_the_wrapper_flies_the_small_uas_with_this_bank_deterministically() -> N
     assert np.array_equal(outputs[0], outputs[1])
     err = outputs[0][200:, :2]
     assert np.sqrt(np.mean(err**2, axis=0)).max() < 1.0 * DEG
+
+
+def test_a_mid_flight_copy_of_the_wrapper_flies_on_identically() -> None:
+    """Pickle and deepcopy of the detector wrapper on ``UASFault-v1`` mid-flight (the
+    bank's child compile, if any, is inert in a copy): each copy flies the next steps as
+    the original does, bit for bit."""
+    import copy
+    import pickle
+
+    env = UKFBankObservation(gym.make("UASFault-v1", wind="moderate", faults="random"))
+    pilot = PIDAutopilot.from_env(env)
+    obs, info = env.reset(seed=11)
+    pilot.reset()
+    for _ in range(150):
+        obs, _, _, _, info = env.step(pilot.act(obs, info))
+    copies = [pickle.loads(pickle.dumps((env, pilot, obs, info))),
+              copy.deepcopy((env, pilot, obs, info))]
+    runs = []
+    for e, p, o, i in [(env, pilot, obs, info), *copies]:
+        trace = []
+        for _ in range(100):
+            o, _, _, _, i = e.step(p.act(o, i))
+            trace.append(np.r_[o, i["detector"]["delta_hat"]["elevator"]])
+        runs.append(np.array(trace))
+    assert np.array_equal(runs[0], runs[1]) and np.array_equal(runs[0], runs[2])
